@@ -1,0 +1,1 @@
+"""drivers: instruments and links - sans-IO codecs, device emulators, transports, host drivers."""

@@ -1,0 +1,1 @@
+"""hil: the only package that wires processes together (scenarios, runners, reports, CLI)."""

@@ -1,0 +1,128 @@
+"""The single command-line entry point, ``phoenix-hil``.
+
+Conventions shared by every sub-command (helpers below keep them uniform):
+
+* a scenario is given as a positional ``NAME|PATH`` or ``--scenario NAME|PATH``;
+* ``--json FILE`` writes the run's summary as JSON;
+* usage errors (unknown option values, impossible numbers) exit with code 2 and a
+  message naming the option; failures of the run itself exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import pkgutil
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import hil.commands
+
+
+class UsageError(Exception):
+    """A bad command-line value; reported with exit code 2. The message names the option."""
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """Add the positional ``SCENARIO`` and its ``--scenario`` alias (same destination)."""
+    parser.add_argument(
+        "scenario_pos",
+        nargs="?",
+        metavar="SCENARIO",
+        help="built-in scenario name or path to a scenario TOML file"
+        + (f" (default: {default})" if default else ""),
+    )
+    parser.add_argument(
+        "--scenario",
+        dest="scenario_opt",
+        metavar="NAME|PATH",
+        help="same as the positional SCENARIO",
+    )
+    parser.set_defaults(scenario_default=default)
+
+
+def scenario_argument(args: argparse.Namespace) -> str | None:
+    """The scenario the user named (positional or ``--scenario``), or the default."""
+    pos, opt = getattr(args, "scenario_pos", None), getattr(args, "scenario_opt", None)
+    if pos and opt and pos != opt:
+        raise UsageError(f"scenario given twice: positional {pos!r} and --scenario {opt!r}")
+    return pos or opt or getattr(args, "scenario_default", None)
+
+
+def add_json_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--json FILE`` (write the summary as JSON)."""
+    parser.add_argument("--json", metavar="FILE", type=Path, help="write the summary as JSON to FILE")
+
+
+def _jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays and non-finite floats into plain JSON values."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(summary: dict[str, Any], path: Path | None) -> None:
+    """Write ``summary`` to ``path`` (if given) as pretty, key-sorted JSON."""
+    if path is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(summary), indent=2, sort_keys=True) + "\n")
+
+
+def positive_float(option: str):
+    """argparse ``type=`` factory: a finite float > 0, else an error naming ``option``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{option} must be > 0, got {text!r}")
+        return value
+
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser, with every sub-command module in :mod:`hil.commands` registered."""
+    parser = argparse.ArgumentParser(
+        prog="phoenix-hil",
+        description=(
+            "Emulator of the NPS Phoenix AUV's station-keeping firmware (Disturbance "
+            "Compensation Controller) in the loop with a simulated vehicle in waves."
+        ),
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for info in sorted(pkgutil.iter_modules(hil.commands.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"hil.commands.{info.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: parse, dispatch, map :class:`UsageError` to exit code 2."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except UsageError as exc:
+        parser.exit(2, f"phoenix-hil {args.command}: error: {exc}\n")
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
