@@ -1,0 +1,134 @@
+"""``phoenix-hil sim``: one in-process closed-loop run (plant + simulated sensors + controller).
+
+Also home of the scenario options shared by ``compare`` and ``sweep``
+(:func:`add_override_arguments`, :func:`scenario_from_args`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from hil.cli import UsageError, add_json_argument, add_scenario_argument, positive_float, \
+    scenario_argument, write_json
+from hil.scenario import CONTROLLERS, DEFAULT_SCENARIO, Scenario, load, parse_set
+
+# flag -> (dotted scenario key, type, help)
+_FLAGS: dict[str, tuple[str, Any, str]] = {
+    "--eta": ("controller.smc.eta", positive_float("--eta"), "SMC gain eta"),
+    "--phi": ("controller.smc.phi", positive_float("--phi"), "SMC boundary layer phi"),
+    "--lam": ("controller.smc.lam", positive_float("--lam"), "SMC surface bandwidth lambda (1/s)"),
+    "--lqr-r": ("controller.lqr.r", positive_float("--lqr-r"), "LQR control weight R"),
+    "--r-adv": ("controller.ekf.r_adv", positive_float("--r-adv"), "EKF ADV noise setting R_ADV"),
+    "--hs": ("sea.hs_m", positive_float("--hs"), "significant wave height (m)"),
+    "--depth": ("vehicle.depth_m", positive_float("--depth"), "vehicle depth (m)"),
+    "--water-depth": ("sea.water_depth_m", positive_float("--water-depth"), "water depth (m)"),
+    "--excess-noise": ("sensors.excess_noise", positive_float("--excess-noise"),
+                       "ADV noise factor over the vendor figure"),
+    "--settle": ("run.settle_s", float, "statistics start after this many seconds"),
+}
+
+
+def nonneg_int(option: str):
+    """argparse type: an integer >= 0, else an error naming ``option``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} must be an integer, got {text!r}") from None
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"{option} must be >= 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def add_override_arguments(p: argparse.ArgumentParser, duration: bool = True) -> None:
+    """``--duration``, ``--seed``, ``--set KEY=VALUE`` and the named parameter flags."""
+    if duration:
+        p.add_argument("--duration", type=positive_float("--duration"), metavar="S",
+                       help="simulated seconds (default: the scenario's)")
+    p.add_argument("--seed", type=nonneg_int("--seed"), metavar="N",
+                   help="random seed (default: the scenario's)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                   help="override any scenario field, e.g. --set sea.hs_m=0.5 (repeatable)")
+    for flag, (key, typ, text) in _FLAGS.items():
+        p.add_argument(flag, type=typ, dest="ovr_" + key.replace(".", "__"),
+                       help=f"{text} (= --set {key}=...)")
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The dotted-key overrides the user gave (``--set`` first, named flags win)."""
+    try:
+        ovr = parse_set(getattr(args, "set", []))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for name, value in vars(args).items():
+        if name.startswith("ovr_") and value is not None:
+            ovr[name[4:].replace("__", ".")] = value
+    if getattr(args, "duration", None) is not None:
+        ovr["run.duration_s"] = args.duration
+    if getattr(args, "seed", None) is not None:
+        ovr["run.seed"] = args.seed
+    if getattr(args, "controller", None):
+        ovr["controller.name"] = args.controller
+    return ovr
+
+
+def scenario_from_args(args: argparse.Namespace, name: str | None = None) -> Scenario:
+    """Load the named scenario with the command-line overrides; UsageError naming the option."""
+    name = name or scenario_argument(args)
+    ovr = overrides_from_args(args)
+    try:
+        base = load(name)
+    except ValueError as exc:
+        raise UsageError(f"--scenario: {exc}") from None
+    try:
+        return base.with_overrides(ovr)
+    except ValueError as exc:
+        key = str(exc).split(":")[0]
+        flag = next((f for f, (k, _, _) in _FLAGS.items() if k == key), None)
+        if key == "run.duration_s":
+            flag = "--duration"
+        raise UsageError(f"{flag or '--set'}: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil import study  # heavy imports only when a run happens
+
+    scenario = scenario_from_args(args)
+    if args.plot is not None and args.plot.suffix.lower() != ".png":
+        raise UsageError(f"--plot: expected a .png file name, got {str(args.plot)!r}")
+    result = study.simulate(scenario)
+    summary = study.run_summary(scenario, result)
+    for key in ("scenario", "controller", "duration_s", "seed", "position_std_m",
+                "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr", "rpm_std_norm",
+                "rpm_max_abs", "pct_time_saturated"):
+        v = summary[key]
+        print(f"{key:26s} {v:.5g}" if isinstance(v, float) else f"{key:26s} {v}")
+    write_json(summary, args.json)
+    if args.plot is not None:
+        from hil import plots
+
+        plots.plot_run(result, Path(args.plot), title=f"{scenario.name} / {scenario.controller.name}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sim",
+        help="in-process closed loop: plant + simulated sensors + controller",
+        description="Run one scenario in process (no links) and print the station-keeping "
+        "statistics (after the scenario's settling time).",
+    )
+    add_scenario_argument(p, default=DEFAULT_SCENARIO)
+    p.add_argument("--controller", choices=CONTROLLERS,
+                   help="none | lqr | lqr-ar | smc (true states + measured u_f) | dcc (EKF on "
+                   "noisy asynchronous sensors + SMC); default: the scenario's")
+    add_override_arguments(p)
+    add_json_argument(p)
+    p.add_argument("--plot", type=Path, metavar="FILE.png",
+                   help="write position / rpm / fluid-velocity / thrust plots")
+    p.set_defaults(handler=run)
