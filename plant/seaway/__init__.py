@@ -1,0 +1,16 @@
+"""plant.seaway: the wave field and current the vehicle swims in.
+
+Conventions used throughout the package (and at every public API surface):
+
+* SI units; angular frequency omega [rad/s]; g = 9.81 m/s^2 (:data:`dispersion.G`).
+* Earth frame NED: north [m], east [m], depth [m] positive down from still-water level;
+  velocities and accelerations are returned as (..., 3) arrays (N, E, D).
+* Wave directions are nautical "from", degrees true (clockwise from north, where the waves
+  come from) at the API; internally radians. A sea "from 270" travels toward the east.
+* Currents are given as the direction they flow "toward", degrees true.
+* Linear (Airy) finite-depth kinematics; 0 <= depth <= water_depth is enforced.
+
+Modules: :mod:`dispersion`, :mod:`spectra`, :mod:`spreading`, :mod:`synthesis`
+(:class:`Seaway`), :mod:`record` (buoy records -> sub-surface velocity), :mod:`current`,
+:mod:`encounter`. The Rayleigh amplitude statistics live in :mod:`plant.seaway.rayleigh`.
+"""
