@@ -50,8 +50,12 @@ def fluid_velocity_std_mps(t, u_f, settle_s: float) -> np.ndarray:
 
 
 def drr(t, u_g, u_f, settle_s: float) -> np.ndarray:
-    """Disturbance rejection ratio std(u_g) / std(u_f) (dimensionless)."""
-    return ground_velocity_std_mps(t, u_g, settle_s) / fluid_velocity_std_mps(t, u_f, settle_s)
+    """Disturbance rejection ratio std(u_g) / std(u_f) (dimensionless); NaN where the water
+    velocity does not vary (still water: the ratio is undefined)."""
+    sg = ground_velocity_std_mps(t, u_g, settle_s)
+    sf = fluid_velocity_std_mps(t, u_f, settle_s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(sf > 0, sg / np.where(sf > 0, sf, 1.0), np.nan)
 
 
 def rpm_std_norm(t, n_rev_s, settle_s: float, n_max_rpm: float = N_MAX_RPM) -> np.ndarray:

@@ -83,11 +83,14 @@ class CurrentSpec:
 class VehicleSpec:
     """Vehicle placement: depth below the still-water level (m), surge-axis heading (deg
     true), plant model ``propulsion``: ``ideal`` (shafts turn at the commanded speed, the
-    chapter-V model) or ``motor`` (voltage map + motor lag per shaft, the flown chain)."""
+    chapter-V model) or ``motor`` (voltage map + motor lag per shaft, the flown chain).
+    ``hull``: ``phoenix`` (the plant's defaults: ~2 lb buoyant, less thrust astern) or
+    ``eq2.94`` (neutrally buoyant, symmetric thrust: the model of the chapter-V studies)."""
 
     depth_m: float = 10.0
     heading_deg: float = 0.0
     propulsion: str = "ideal"
+    hull: str = "phoenix"
     north_m: float = 0.0
     east_m: float = 0.0
 
@@ -283,6 +286,8 @@ def _validated(s: Scenario) -> Scenario:
         )
     if v.propulsion not in ("ideal", "motor"):
         raise ValueError(f"vehicle.propulsion: unknown {v.propulsion!r}; known: ideal, motor")
+    if v.hull not in ("phoenix", "eq2.94"):
+        raise ValueError(f"vehicle.hull: unknown {v.hull!r}; known: phoenix, eq2.94")
     se = s.sensors
     for key in ("nav_rate_hz", "adv_rate_hz", "dvl_rate_hz", "adv_range_cm_s", "excess_noise"):
         pos(getattr(se, key), f"sensors.{key}")

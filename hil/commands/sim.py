@@ -10,8 +10,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from hil.cli import UsageError, add_json_argument, add_scenario_argument, positive_float, \
-    scenario_argument, write_json
+from hil.cli import (
+    UsageError,
+    add_json_argument,
+    add_scenario_argument,
+    positive_float,
+    scenario_argument,
+    write_json,
+)
 from hil.scenario import CONTROLLERS, DEFAULT_SCENARIO, Scenario, load, parse_set
 
 # flag -> (dotted scenario key, type, help)
@@ -112,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from hil import plots
 
-        plots.plot_run(result, Path(args.plot), title=f"{scenario.name} / {scenario.controller.name}")
+        title = f"{scenario.name} / {scenario.controller.name}"
+        plots.plot_run(result, Path(args.plot), title=title)
     return 0
 
 

@@ -1,0 +1,345 @@
+"""The in-process closed loop: plant + simulated sensors + controller, batched over runs.
+
+One call of :func:`simulate` advances a batch of B runs (seeds and/or controller gains)
+together with numpy: every array carries the batch on its first axis. Per control tick
+(8 Hz, T = 0.125 s):
+
+1. the truth at the tick (X, u_r, F from the plant state, u_f from the seaway) is recorded;
+2. the simulated sensors deliver the channels that updated (``dcc`` only);
+3. the controller computes the propeller command n (rev/s, one equivalent shaft);
+4. the plant (:func:`plant.surge.step`, RK4 with ``run.plant_substeps`` internal steps)
+   advances one tick with both shafts held at n (zero-order hold).
+
+The disturbance (along-hull water velocity u_f and its time derivative) is synthesised by
+:mod:`plant.seaway` once per seed on a grid of half the internal step - exactly the RK4
+stage times - and looked up there (linear interpolation only between grid points, which
+the stage times never need). Each run's randomness comes from
+``numpy.random.SeedSequence(seed)``: child 0 draws the sea (random phases, or the start
+offset in a recorded sea), child 1 the sensor noise, so a run gives the same numbers in
+any batch and for a given seed, bit for bit.
+
+Controllers (``controller.name``): ``none`` (free drift, n = 0), ``lqr`` (Case I),
+``lqr-ar`` (Case II), ``smc`` (Case III: true states + the measured u_f) and ``dcc`` (EKF on
+the noisy asynchronous sensors + SMC, chapter VI).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from hil import metrics
+from hil.scenario import Scenario
+from hil.sensors_sim import SimulatedSensors
+
+# ---------------------------------------------------------------- disturbance
+
+
+@dataclass(frozen=True)
+class GridDisturbance:
+    """u_f(t), du_f/dt(t) of B runs on a uniform time grid: ``t -> ((B,), (B,))``.
+
+    ``u`` and ``a`` are (B, M) on t_j = j * h (m/s, m/s^2); between grid points the value
+    is interpolated linearly (the loop only asks for grid points).
+    """
+
+    h: float
+    u: np.ndarray
+    a: np.ndarray
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        s = t / self.h
+        j = int(math.floor(s + 1e-9))
+        w = s - j
+        if j < 0 or j + 1 >= self.u.shape[1] and w > 1e-9:
+            raise ValueError(f"t = {t} s outside the synthesised disturbance "
+                             f"(0..{(self.u.shape[1] - 1) * self.h} s)")
+        if abs(w) <= 1e-9:
+            return self.u[:, j], self.a[:, j]
+        return (self.u[:, j] + w * (self.u[:, j + 1] - self.u[:, j]),
+                self.a[:, j] + w * (self.a[:, j + 1] - self.a[:, j]))
+
+    def rows(self, index: np.ndarray) -> GridDisturbance:
+        """The disturbance of runs ``index`` (e.g. one sea shared by several gains)."""
+        return GridDisturbance(self.h, self.u[index], self.a[index])
+
+
+def _hull_axis(heading_deg: float) -> np.ndarray:
+    """Unit vector of the surge axis in NED for a heading in degrees true."""
+    psi = math.radians(heading_deg)
+    return np.array([math.cos(psi), math.sin(psi), 0.0])
+
+
+def current_along_hull(s: Scenario) -> float:
+    """The steady current's component along the hull (m/s, positive ahead)."""
+    from plant.seaway.current import SteadyCurrent
+
+    v = np.asarray(SteadyCurrent(s.current.speed_mps, s.current.direction_to_deg).velocity())
+    return float(v[..., :3].reshape(-1, 3)[0] @ _hull_axis(s.vehicle.heading_deg))
+
+
+def _record_velocity(s: Scenario):
+    """(fs, (N, 3) NED velocity) of the recorded sea at the vehicle depth, scaled."""
+    from hil.data import BUOY_RECORD, shared_file
+    from plant.seaway.record import load_spotter_csv, velocity_from_displacements
+
+    sea = s.sea
+    path = shared_file(BUOY_RECORD) if sea.record_file == "buoy" else sea.record_file
+    rec = load_spotter_csv(path)
+    z = np.asarray(rec.z_up, float)
+    scale = sea.record_hs_m / (4.0 * np.std(z)) if sea.record_hs_m > 0 else sea.record_scale
+    vel = velocity_from_displacements(scale * np.asarray(rec.x_east, float),
+                                      scale * np.asarray(rec.y_north, float), scale * z,
+                                      fs=rec.fs, depth=s.vehicle.depth_m,
+                                      water_depth=sea.water_depth_m,
+                                      cutoff_hz=sea.record_cutoff_hz)
+    return float(rec.fs), np.asarray(vel, float)
+
+
+def record_scale(s: Scenario) -> float:
+    """The elevation scale factor applied to the recorded sea (1 for other kinds)."""
+    if s.sea.kind != "record":
+        return 1.0
+    from hil.data import BUOY_RECORD, shared_file
+    from plant.seaway.record import load_spotter_csv
+
+    path = shared_file(BUOY_RECORD) if s.sea.record_file == "buoy" else s.sea.record_file
+    z = np.asarray(load_spotter_csv(path).z_up, float)
+    return s.sea.record_hs_m / (4.0 * np.std(z)) if s.sea.record_hs_m > 0 else s.sea.record_scale
+
+
+def build_seaway(s: Scenario, rng: np.random.Generator):
+    """The :mod:`plant.seaway` object of a ``regular`` or ``spectrum`` scenario."""
+    from plant.seaway import Seaway
+
+    sea = s.sea
+    if sea.kind == "regular":
+        return Seaway.regular(sea.height_m, sea.period_s, sea.water_depth_m,
+                              direction_from_deg=sea.direction_from_deg)
+    kw: dict[str, Any] = {"hs": sea.hs_m}
+    if sea.tp_s > 0:
+        kw["tp"] = sea.tp_s
+    return Seaway.from_spectrum(sea.spectrum, sea.water_depth_m, rng, n_freq=sea.n_freq,
+                                n_dir=sea.n_dir, direction_from_deg=sea.direction_from_deg,
+                                spreading_s=sea.spreading_s, **kw)
+
+
+def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], h: float, n_grid: int,
+                          ) -> GridDisturbance:
+    """u_f and du_f/dt along the hull for each seed on t_j = j*h, j < n_grid (current
+    included; m/s, m/s^2)."""
+    t = np.arange(n_grid) * h
+    axis = _hull_axis(s.vehicle.heading_deg)
+    u_c = current_along_hull(s) if s.current.speed_mps > 0 else 0.0
+    u = np.zeros((len(seeds), n_grid))
+    a = np.zeros((len(seeds), n_grid))
+    v = s.vehicle
+    if s.sea.kind == "record":
+        from scipy.interpolate import CubicSpline
+
+        fs, vel = _record_velocity(s)
+        along = vel @ axis
+        spline = CubicSpline(np.arange(len(along)) / fs, along)
+        span = (len(along) - 1) / fs - t[-1]
+        if span < 0:
+            raise ValueError(f"run.duration_s: {t[-1]:.0f} s is longer than the recorded sea "
+                             f"({(len(along) - 1) / fs:.0f} s)")
+    for i, seed in enumerate(seeds):
+        sea_rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[0])
+        if s.sea.kind == "none":
+            continue
+        if s.sea.kind == "record":
+            t0 = sea_rng.uniform(0.0, span)
+            u[i] = spline(t0 + t)
+            a[i] = spline(t0 + t, 1)
+            continue
+        sw = build_seaway(s, sea_rng)
+        u[i] = np.asarray(sw.velocity(t, v.north_m, v.east_m, v.depth_m)) @ axis
+        a[i] = np.asarray(sw.acceleration(t, v.north_m, v.east_m, v.depth_m)) @ axis
+    return GridDisturbance(h, u + u_c, a)
+
+
+def sensor_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
+    """The sensor-noise generator of each seed (SeedSequence child 1)."""
+    return [np.random.default_rng(np.random.SeedSequence(int(sd)).spawn(2)[1]) for sd in seeds]
+
+
+# ---------------------------------------------------------------- controllers
+
+
+def surge_params(s: Scenario):
+    """Plant surge parameters for the scenario's hull."""
+    from plant.surge import SurgeParams
+
+    if s.vehicle.hull == "eq2.94":
+        return SurgeParams(net_buoyancy_n=0.0, astern_efficiency=1.0)
+    return SurgeParams()
+
+
+class _Controller:
+    """Adapter: ``step(truth, meas) -> n`` (rev/s, (B,)) for one controller family."""
+
+    estimates: dict[str, np.ndarray] | None = None
+
+    def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError
+
+
+class _NoControl(_Controller):
+    def __init__(self, batch: int):
+        self.zero = np.zeros(batch)
+
+    def step(self, truth, meas):
+        return self.zero
+
+
+def _per_run(value, batch: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(value, dtype=float), (batch,))
+
+
+def make_controller(s: Scenario, batch: int, gains: dict[str, np.ndarray] | None = None,
+                    ekf: str = "filterpy") -> _Controller:
+    """The controller adapter of ``s.controller.name`` for ``batch`` runs.
+
+    ``gains`` may hold per-run arrays for ``eta`` (SMC), ``r`` (LQR weight) and ``r_adv``.
+    ``ekf``: ``filterpy`` (the firmware's SurgeEKF, one per run) or ``batch``
+    (BatchSurgeEKF, numpy over the batch; equal to filterpy to 1e-9 per its tests).
+    """
+    from hil import study_controllers as sc
+
+    gains = gains or {}
+    name = s.controller.name
+    if name == "none":
+        return _NoControl(batch)
+    if name == "smc":
+        return sc.SMCTrue(s, batch, gains)
+    if name == "dcc":
+        return sc.DCC(s, batch, gains, ekf=ekf)
+    if name == "lqr":
+        return sc.LQRTrue(s, batch, gains, ar=False)
+    if name == "lqr-ar":
+        return sc.LQRTrue(s, batch, gains, ar=True)
+    raise ValueError(f"controller.name: unknown {name!r}")
+
+
+# ---------------------------------------------------------------- the loop
+
+
+@dataclass
+class StudyResult:
+    """Time series of a batch (first axis B runs, last axis ticks) and per-run labels.
+
+    t (N,) s; x, u_r, thrust (F), u_f, u_g (B, N) truth at the ticks; n_cmd (B, N) rev/s
+    command applied after tick k; est: EKF estimates x/u_r/thrust/u_f (dcc only).
+    """
+
+    scenario: Scenario
+    seeds: np.ndarray
+    gains: dict[str, np.ndarray]
+    t: np.ndarray
+    x: np.ndarray
+    u_r: np.ndarray
+    thrust: np.ndarray
+    u_f: np.ndarray
+    u_g: np.ndarray
+    n_cmd: np.ndarray
+    est: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def stats(self) -> dict[str, np.ndarray]:
+        """Per-run statistics after the settling time (arrays of shape (B,))."""
+        r = self.scenario.run
+        out = metrics.summary(self.t, self.x, self.u_g, self.u_f, self.n_cmd, r.settle_s,
+                              r.setpoint_m, self.scenario.controller.smc.n_max_rpm)
+        return {k: np.atleast_1d(v) for k, v in out.items()}
+
+
+def simulate(s: Scenario, seeds: Sequence[int] | None = None,
+             gains: dict[str, Sequence[float]] | None = None, ekf: str = "filterpy",
+             sea_index: Sequence[int] | None = None, progress=None) -> StudyResult:
+    """Run scenario ``s`` for a batch of runs.
+
+    ``seeds``: one per run (default ``[s.run.seed]``); ``gains``: optional per-run arrays
+    (``eta``, ``r``, ``r_adv``) of the same length; ``sea_index``: run b uses the sea of
+    ``seeds[sea_index[b]]`` (default: its own). ``progress(k_done)`` is called every
+    1000 ticks if given.
+    """
+    from plant import surge
+
+    seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
+    batch = len(seeds)
+    g = {k: _per_run(v, batch).copy() for k, v in (gains or {}).items()}
+    r = s.run
+    dt = 1.0 / r.control_rate_hz
+    n_ticks = int(round(r.duration_s / dt))
+    if n_ticks < 2:
+        raise ValueError(f"run.duration_s: {r.duration_s} s is shorter than two control ticks")
+    h = dt / (2 * r.plant_substeps)
+    n_grid = 2 * r.plant_substeps * n_ticks + 1
+    if sea_index is None:
+        dist = disturbance_for_seeds(s, seeds, h, n_grid)
+    else:
+        uniq, inv = np.unique(np.asarray(seeds)[np.asarray(sea_index)], return_inverse=True)
+        dist = disturbance_for_seeds(s, uniq, h, n_grid).rows(inv[np.asarray(sea_index)])
+    p = surge_params(s)
+    ctrl = make_controller(s, batch, g, ekf=ekf)
+    sensors = SimulatedSensors(s.sensors, dt, n_ticks, sensor_rngs(seeds)) \
+        if s.controller.name == "dcc" else None
+
+    u_c = float(dist.u[0, 0]) if s.sea.kind == "none" else (
+        current_along_hull(s) if s.current.speed_mps > 0 else 0.0)
+    state = np.zeros((batch, 3))
+    state[:, 0] = r.initial_position_m
+    if s.controller.name != "none":  # start holding station in the mean current
+        hp = surge.holding_point(u_c, p)
+        state[:, 1], state[:, 2] = hp.u_r, hp.thrust
+    rec = {k: np.empty((batch, n_ticks)) for k in ("x", "u_r", "thrust", "u_f", "u_g", "n")}
+    est: dict[str, np.ndarray] = {}
+    truth_prev = None
+    for k in range(n_ticks):
+        t = k * dt
+        u_f = dist.u[:, 2 * r.plant_substeps * k]
+        truth = {"x": state[:, 0], "u_r": state[:, 1], "thrust": state[:, 2], "u_f": u_f,
+                 "u_g": state[:, 1] + u_f}
+        meas = sensors.measure(k, truth_prev or truth, truth) if sensors is not None else {}
+        n = ctrl.step(truth, meas)
+        for key in ("x", "u_r", "thrust", "u_f", "u_g"):
+            rec[key][:, k] = truth[key]
+        rec["n"][:, k] = n
+        if ctrl.estimates is not None:
+            for key, val in ctrl.estimates.items():
+                est.setdefault(key, np.empty((batch, n_ticks)))[:, k] = val
+        truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
+        shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
+        state = surge.step(state, shafts, t, dt, dist, p, substeps=r.plant_substeps)
+        if progress is not None and (k + 1) % 1000 == 0:
+            progress(k + 1)
+    t_arr = np.arange(n_ticks) * dt
+    return StudyResult(s, seeds, g, t_arr, rec["x"], rec["u_r"], rec["thrust"], rec["u_f"],
+                       rec["u_g"], rec["n"], est)
+
+
+def run_summary(s: Scenario, result: StudyResult, index: int = 0) -> dict[str, Any]:
+    """The JSON summary of run ``index`` of ``result`` (plain floats/ints/strings)."""
+    st = {k: float(v[index]) for k, v in result.stats().items()}
+    st.update({
+        "scenario": s.name,
+        "controller": s.controller.name,
+        "duration_s": float(s.run.duration_s),
+        "settle_s": float(s.run.settle_s),
+        "seed": int(result.seeds[index]),
+        "control_rate_hz": float(s.run.control_rate_hz),
+        "plant_substeps": int(s.run.plant_substeps),
+    })
+    for k, v in result.gains.items():
+        st[f"gain_{k}"] = float(v[index])
+    return st
+
+
+def with_controller(s: Scenario, name: str, **overrides: Any) -> Scenario:
+    """A copy of ``s`` with another controller (and dotted-key overrides)."""
+    s2 = replace(s, controller=replace(s.controller, name=name))
+    return s2.with_overrides(overrides) if overrides else s2
