@@ -1,0 +1,191 @@
+"""The firmware's own design model of the Phoenix surge dynamics (dissertation eq. 2.94).
+
+This is the model the controllers and the estimator are *designed on*; it is deliberately a
+separate object from the plant's truth model (``plant/``), which the firmware never imports.
+
+States (body surge axis, positive ahead; X is the along-track position in the local NED
+frame projected on the commanded heading):
+
+* ``X``   position, m
+* ``u_r`` velocity relative to the water, m/s
+* ``F``   generalised thrust, m/s^2 ("units of an acceleration")
+
+Input ``n``: propeller speed, rev/s (one equivalent shaft). Disturbance ``u_f``: water-particle
+velocity along the hull, m/s.
+
+    dX/dt   = u_r + u_f
+    du_r/dt = alpha * u_r*|u_r| + F
+    dF/dt   = (-F + beta * n*|n| + gamma * |n| * u_r) / tau
+
+Default parameters are the identified values of Table 4.1 (Monterey Harbor, 5 Mar 1999),
+sample period T = 0.125 s (the 8 Hz control loop). Every function accepts scalars or arrays
+with leading batch dimensions; a state ``x`` has its three components on the LAST axis.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+import scipy.linalg
+
+__all__ = [
+    "SurgeModelParams",
+    "SurgeModel",
+    "LinearSurgeModel",
+    "solve_thrust_equation",
+    "check_finite",
+]
+
+
+def check_finite(**values: object) -> None:
+    """Raise ValueError naming every argument that holds a NaN or infinite entry."""
+    bad = [name for name, v in values.items() if not np.all(np.isfinite(np.asarray(v, float)))]
+    if bad:
+        raise ValueError(f"non-finite value in {', '.join(bad)}")
+
+
+@dataclass(frozen=True)
+class SurgeModelParams:
+    """Surge-model parameters (Table 4.1) and the firmware sample period.
+
+    alpha: quadratic drag, 1/m (< 0). beta: thrust coefficient of one equivalent shaft,
+    m/rev^2 (> 0). gamma: thrust-reduction coefficient, 1/rev. tau: thrust lag, s (> 0).
+    T: control/estimation sample period, s (> 0).
+    """
+
+    alpha: float = -2.5412
+    beta: float = 0.0359
+    gamma: float = -0.1796
+    tau: float = 3.0997
+    T: float = 0.125
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"SurgeModelParams.{f.name} must be a finite number, got {v!r}")
+        if self.alpha >= 0:
+            raise ValueError(f"SurgeModelParams.alpha must be < 0 (drag), got {self.alpha}")
+        for name in ("beta", "tau", "T"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"SurgeModelParams.{name} must be > 0, got {getattr(self, name)}")
+
+
+def solve_thrust_equation(y, u_r, beta: float, gamma: float):
+    """Solve ``beta*n*|n| + gamma*|n|*u_r = y`` for n (rev/s), taking sign(n) = sign(y).
+
+    With s = sign(y) and m = |n| >= 0 this is the quadratic beta*m^2 + s*gamma*u_r*m - |y| = 0,
+    whose non-negative root is returned with sign s. With gamma = 0 it is the signed square
+    root n = sign(y) * sqrt(|y| / beta). Broadcasts over arrays.
+    """
+    y = np.asarray(y, float)
+    s = np.sign(y)
+    b = s * gamma * np.asarray(u_r, float)
+    m = (-b + np.sqrt(b * b + 4.0 * beta * np.abs(y))) / (2.0 * beta)
+    return s * m
+
+
+@dataclass(frozen=True)
+class LinearSurgeModel:
+    """The surge model linearised about holding station in a steady current ``u_c`` (m/s).
+
+    Deviation variables: dx = x - x0 (x0 = [X_d, u_r0, F0]), dn = n - n0 (rev/s),
+    du_f = u_f - u_c (m/s). Continuous: d(dx)/dt = A dx + B dn + E du_f.
+    Discrete (period T, ``method``): dx[k+1] = Ad dx[k] + Bd dn[k] + Ed du_f[k].
+    B, E, Bd, Ed are column vectors shaped (3, 1).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Ed: np.ndarray
+    x0: np.ndarray
+    n0: float
+    u_c: float
+    T: float
+    method: str
+
+
+class SurgeModel:
+    """Nonlinear surge model with Jacobians, holding point, linearisation and Euler step."""
+
+    def __init__(self, params: SurgeModelParams | None = None) -> None:
+        self.params = params if params is not None else SurgeModelParams()
+
+    # ---- nonlinear dynamics -------------------------------------------------------------
+    def deriv(self, x, n, u_f) -> np.ndarray:
+        """Time derivative of x = [X, u_r, F] (last axis) for propeller n, water velocity u_f."""
+        p = self.params
+        x = np.asarray(x, float)
+        n = np.asarray(n, float)
+        u_r, F = x[..., 1], x[..., 2]
+        dX = u_r + np.asarray(u_f, float)
+        du = p.alpha * u_r * np.abs(u_r) + F
+        dF = (-F + p.beta * n * np.abs(n) + p.gamma * np.abs(n) * u_r) / p.tau
+        return np.stack(np.broadcast_arrays(dX, du, dF), axis=-1)
+
+    def euler_step(self, x, n, u_f, dt: float | None = None) -> np.ndarray:
+        """One forward-Euler step of length dt (default T), the discretisation of chapter V."""
+        h = self.params.T if dt is None else dt
+        return np.asarray(x, float) + h * self.deriv(x, n, u_f)
+
+    def jacobians(self, x, n, u_f=0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Partial derivatives of deriv(): (d/dx (...,3,3), d/dn (...,3), d/du_f (...,3)).
+
+        |.| is differentiated as sign(.) (d|v|/dv = sign v, 0 at v = 0).
+        """
+        p = self.params
+        x = np.asarray(x, float)
+        n = np.asarray(n, float)
+        u_r = x[..., 1]
+        shape = np.broadcast_shapes(u_r.shape, n.shape, np.shape(u_f))
+        A = np.zeros(shape + (3, 3))
+        A[..., 0, 1] = 1.0
+        A[..., 1, 1] = 2.0 * p.alpha * np.abs(u_r)
+        A[..., 1, 2] = 1.0
+        A[..., 2, 1] = p.gamma * np.abs(n) / p.tau
+        A[..., 2, 2] = -1.0 / p.tau
+        B = np.zeros(shape + (3,))
+        B[..., 2] = (2.0 * p.beta * np.abs(n) + p.gamma * np.sign(n) * u_r) / p.tau
+        E = np.zeros(shape + (3,))
+        E[..., 0] = 1.0
+        return A, B, E
+
+    # ---- holding station -------------------------------------------------------------------
+    def holding_point(self, u_c: float, X_d: float = 0.0) -> tuple[np.ndarray, float]:
+        """Steady state holding X_d in a steady current u_c (m/s): (x0 = [X_d, u_r0, F0], n0).
+
+        u_r0 = -u_c, F0 = -alpha*u_r0*|u_r0|, and n0 solves beta*n|n| + gamma*|n|*u_r0 = F0
+        with the sign of u_r0 (dissertation eq. 5.14).
+        """
+        check_finite(u_c=u_c, X_d=X_d)
+        p = self.params
+        u_r0 = -float(u_c)
+        F0 = -p.alpha * u_r0 * abs(u_r0)
+        n0 = float(solve_thrust_equation(F0, u_r0, p.beta, p.gamma))
+        return np.array([float(X_d), u_r0, F0]), n0
+
+    def linearise(self, u_c: float = -0.1, method: str = "euler") -> LinearSurgeModel:
+        """Linearise about holding station in current u_c and discretise at T.
+
+        method "euler" (the dissertation's: Ad = I + T A, Bd = T B, Ed = T E) or "zoh"
+        (exact zero-order hold via the matrix exponential).
+        """
+        if method not in ("euler", "zoh"):
+            raise ValueError(f"method must be 'euler' or 'zoh', got {method!r}")
+        x0, n0 = self.holding_point(u_c)
+        A, b, e = self.jacobians(x0, n0, u_c)
+        B, E = b.reshape(3, 1), e.reshape(3, 1)
+        T = self.params.T
+        if method == "euler":
+            Ad, Bd, Ed = np.eye(3) + T * A, T * B, T * E
+        else:
+            M = np.zeros((5, 5))
+            M[:3, :3], M[:3, 3:4], M[:3, 4:5] = A, B, E
+            Md = scipy.linalg.expm(M * T)
+            Ad, Bd, Ed = Md[:3, :3], Md[:3, 3:4], Md[:3, 4:5]
+        return LinearSurgeModel(A, B, E, Ad, Bd, Ed, x0, n0, float(u_c), T, method)
