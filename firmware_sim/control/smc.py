@@ -151,9 +151,7 @@ class SlidingModeController:
         u_f_dot (m/s^2) and u_f_ddot (m/s^3) are the disturbance derivatives of the full law
         eq. 5.27 (Case IIIa, "perfect cancellation"); the flown law leaves them 0.
         """
-        check_finite(
-            X=X, u_r=u_r, F=F, u_f=u_f, X_d=X_d, u_f_dot=u_f_dot, u_f_ddot=u_f_ddot
-        )
+        check_finite(X=X, u_r=u_r, F=F, u_f=u_f, X_d=X_d, u_f_dot=u_f_dot, u_f_ddot=u_f_ddot)
         mp, cp = self.model.params, self.params
         a, lam = mp.alpha, cp.lam
         u_r = np.asarray(u_r, float)
