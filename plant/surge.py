@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -127,7 +128,7 @@ class SurgeParams:
         """Displaced volume Vol (m^3) from mass and net buoyancy: rho*Vol*g = m*g + (B - W)."""
         return (self.mass + self.net_buoyancy_n / G) / self.rho
 
-    @property
+    @cached_property
     def mismatch_gain(self) -> float:
         """k_b = (rho*Vol - m) / (m - X_udot), the gain on du_f/dt in du_r/dt (-)."""
         return (self.rho * self.displaced_volume - self.mass) / (self.mass + self.added_mass)
@@ -167,17 +168,23 @@ def shaft_thrust(shaft_speeds, u_r, p: SurgeParams, thrust_factor=1.0) -> np.nda
 
 
 def derivative(state, shaft_speeds, u_f, du_f_dt, p: SurgeParams,
-               thrust_factor=1.0) -> np.ndarray:
+               thrust_factor=1.0, out: np.ndarray | None = None) -> np.ndarray:
     """d/dt [X, u_r, F] (m/s, m/s^2, m/s^3) for state (..., 3), shaft speeds (..., 2) rev/s,
-    water velocity u_f (m/s) and acceleration du_f_dt (m/s^2) along the hull."""
+    water velocity u_f (m/s) and acceleration du_f_dt (m/s^2) along the hull.
+
+    ``out`` (optional, shape (..., 3) of the broadcast batch) receives the result."""
     y = np.asarray(state, dtype=float)
     u_r = y[..., 1]
     big_f = y[..., 2]
     thrust = shaft_thrust(shaft_speeds, u_r, p, thrust_factor).sum(axis=-1)
-    dx = u_r + u_f
-    du = p.alpha * u_r * np.abs(u_r) + big_f + p.mismatch_gain * du_f_dt
-    dfo = (thrust - big_f) / p.tau
-    return np.stack(np.broadcast_arrays(dx, du, dfo), axis=-1)
+    if out is None:
+        batch = np.broadcast_shapes(y.shape[:-1], np.shape(u_f), np.shape(du_f_dt),
+                                    thrust.shape)
+        out = np.empty(batch + (3,))
+    out[..., 0] = u_r + u_f
+    out[..., 1] = p.alpha * u_r * np.abs(u_r) + big_f + p.mismatch_gain * du_f_dt
+    out[..., 2] = (thrust - big_f) / p.tau
+    return out
 
 
 def _sample(disturbance: Disturbance, t: float) -> tuple[np.ndarray, np.ndarray]:

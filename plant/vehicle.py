@@ -1,0 +1,119 @@
+"""The full longitudinal vehicle: surge model (:mod:`plant.surge`) + two shafts
+(:mod:`plant.propulsion`), driven by the two motor voltages.
+
+State (..., 5): [X (m), u_r (m/s), F (m/s^2), n_port (rev/s), n_stbd (rev/s)].
+Input (..., 2): motor voltages [port, starboard] (V), held over the step (zero-order hold,
+as the 8 Hz controller's output is). The shaft speeds are integrated together with the
+surge states by one RK4 scheme, so thrust follows the shaft lag inside the control period.
+Pure functions, no global state: the in-process study and the plant process share them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plant import propulsion, surge
+from plant.checks import finite_array, finite_float
+from plant.integrate import integrate_fixed
+from plant.propulsion import PORT, STARBOARD, ShaftFailure, ShaftParams
+from plant.surge import Disturbance, SurgeParams
+
+STATE_SIZE = 5
+X, U_R, F, N_PORT, N_STBD = range(STATE_SIZE)
+"""Indices into the vehicle state."""
+
+NO_FAILURES = (ShaftFailure.NONE, ShaftFailure.NONE)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Surge parameters and the two shafts [port, starboard]."""
+
+    surge: SurgeParams = field(default_factory=SurgeParams)
+    port: ShaftParams = PORT
+    starboard: ShaftParams = STARBOARD
+
+    @property
+    def shafts(self) -> tuple[ShaftParams, ShaftParams]:
+        return self.port, self.starboard
+
+
+def initial_state(x: float = 0.0, u_r: float = 0.0, thrust: float = 0.0,
+                  shaft_speeds=(0.0, 0.0)) -> np.ndarray:
+    """A state vector [X, u_r, F, n_port, n_stbd] (defaults: at rest in still water)."""
+    n = finite_array("shaft_speeds", shaft_speeds, last_dim=2)
+    return np.array([finite_float("x", x), finite_float("u_r", u_r),
+                     finite_float("thrust", thrust), n[0], n[1]])
+
+
+def holding_state(u_c: float, params: VehicleParams | None = None,
+                  x: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(state, voltages) holding station at ``x`` in a steady current ``u_c`` (m/s):
+    both shafts at :func:`plant.surge.holding_speed`, each fed the voltage that holds it."""
+    params = VehicleParams() if params is None else params
+    hp = surge.holding_point(u_c, params.surge)
+    volts = np.array([float(propulsion.voltage_for_speed(hp.n_rps, s)) for s in params.shafts])
+    return initial_state(x, hp.u_r, hp.thrust, (hp.n_rps, hp.n_rps)), volts
+
+
+def shaft_targets(voltages, params: VehicleParams, failures=NO_FAILURES) -> np.ndarray:
+    """Steady shaft speeds n_ss (..., 2) rev/s the held ``voltages`` (..., 2) drive toward."""
+    v = np.asarray(voltages, dtype=float)
+    return np.stack([propulsion.steady_shaft_speed(v[..., i], s, failures[i])
+                     for i, s in enumerate(params.shafts)], axis=-1)
+
+
+def _rhs(y: np.ndarray, n_ss: np.ndarray, u_f, du_f_dt, params: VehicleParams,
+         factors: np.ndarray) -> np.ndarray:
+    n = y[..., N_PORT:]
+    batch = np.broadcast_shapes(y.shape[:-1], np.shape(u_f), np.shape(du_f_dt),
+                                n_ss.shape[:-1])
+    out = np.empty(batch + (STATE_SIZE,))
+    surge.derivative(y[..., :N_PORT], n, u_f, du_f_dt, params.surge, factors,
+                     out=out[..., :N_PORT])
+    out[..., N_PORT:] = (n_ss - n) / np.array([s.time_constant_s for s in params.shafts])
+    return out
+
+
+def derivative(state, voltages, u_f, du_f_dt, params: VehicleParams,
+               failures=NO_FAILURES, factors: np.ndarray | None = None) -> np.ndarray:
+    """d/dt of the vehicle state (..., 5) for held ``voltages`` (..., 2) V, water velocity
+    ``u_f`` (m/s) and acceleration ``du_f_dt`` (m/s^2) along the hull. ``factors`` are the
+    per-shaft thrust factors (default from ``failures``)."""
+    if factors is None:
+        factors = propulsion.thrust_factors(failures)
+    y = np.asarray(state, dtype=float)
+    return _rhs(y, shaft_targets(voltages, params, failures), u_f, du_f_dt, params, factors)
+
+
+def step(state, voltages, t: float, dt: float, disturbance: Disturbance | None = None,
+         params: VehicleParams | None = None, failures=NO_FAILURES,
+         thrust_loss=(0.0, 0.0), substeps: int = 10) -> np.ndarray:
+    """Advance the vehicle state (..., 5) from ``t`` over ``dt`` (s) with ``voltages``
+    (..., 2) V [port, starboard] held. ``disturbance(t) -> (u_f, du_f_dt)`` is sampled at
+    every RK4 stage; ``failures`` / ``thrust_loss`` are per shaft [port, starboard].
+    Voltages beyond the drive limit saturate (see :func:`plant.propulsion.is_saturated`);
+    NaN/inf anywhere, a wrong shape or dt <= 0 raise ValueError naming the argument."""
+    params = VehicleParams() if params is None else params
+    disturbance = surge.still_water if disturbance is None else disturbance
+    y0 = finite_array("state", state, last_dim=STATE_SIZE)
+    v = finite_array("voltages", voltages, last_dim=2)
+    t = finite_float("t", t)
+    finite_float("dt", dt, positive=True)
+    failures = tuple(propulsion.as_failure("failures", f) for f in failures)
+    factors = propulsion.thrust_factors(failures, thrust_loss)
+    n_ss = shaft_targets(v, params, failures)  # voltage held: constant over the step
+
+    def f(tt: float, y: np.ndarray) -> np.ndarray:
+        u_f, a_f = surge._sample(disturbance, tt)
+        return _rhs(y, n_ss, u_f, a_f, params, factors)
+
+    return integrate_fixed(f, t, y0, dt, substeps)
+
+
+def ground_velocity(state, u_f) -> np.ndarray:
+    """Velocity over the ground dX/dt = u_r + u_f (m/s), what the DVL measures."""
+    y = np.asarray(state, dtype=float)
+    return y[..., U_R] + np.asarray(u_f, dtype=float)
