@@ -84,8 +84,9 @@ def current_along_hull(s: Scenario) -> float:
 
 def _record_velocity(s: Scenario):
     """(fs, (N, 3) NED velocity) of the recorded sea at the vehicle depth, scaled."""
-    from hil.data import BUOY_RECORD, shared_file
     from plant.seaway.record import load_spotter_csv, velocity_from_displacements
+
+    from hil.data import BUOY_RECORD, shared_file
 
     sea = s.sea
     path = shared_file(BUOY_RECORD) if sea.record_file == "buoy" else sea.record_file
@@ -104,8 +105,9 @@ def record_scale(s: Scenario) -> float:
     """The elevation scale factor applied to the recorded sea (1 for other kinds)."""
     if s.sea.kind != "record":
         return 1.0
-    from hil.data import BUOY_RECORD, shared_file
     from plant.seaway.record import load_spotter_csv
+
+    from hil.data import BUOY_RECORD, shared_file
 
     path = shared_file(BUOY_RECORD) if s.sea.record_file == "buoy" else s.sea.record_file
     z = np.asarray(load_spotter_csv(path).z_up, float)
@@ -264,8 +266,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
 
     ``seeds``: one per run (default ``[s.run.seed]``); ``gains``: optional per-run arrays
     (``eta``, ``r``, ``r_adv``) of the same length; ``sea_index``: run b uses the sea of
-    ``seeds[sea_index[b]]`` (default: its own). ``progress(k_done)`` is called every
-    1000 ticks if given.
+    ``seeds[sea_index[b]]`` (default: its own). ``progress(n)`` is called with the number
+    of ticks done since its last call (every 500 ticks and at the end) if given.
     """
     from plant import surge
 
@@ -315,8 +317,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
         truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
         shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
         state = surge.step(state, shafts, t, dt, dist, p, substeps=r.plant_substeps)
-        if progress is not None and (k + 1) % 1000 == 0:
-            progress(k + 1)
+        if progress is not None and ((k + 1) % 500 == 0 or k + 1 == n_ticks):
+            progress(500 if (k + 1) % 500 == 0 else (k + 1) % 500)
     t_arr = np.arange(n_ticks) * dt
     return StudyResult(s, seeds, g, t_arr, rec["x"], rec["u_r"], rec["thrust"], rec["u_f"],
                        rec["u_g"], rec["n"], est)
@@ -343,3 +345,37 @@ def with_controller(s: Scenario, name: str, **overrides: Any) -> Scenario:
     """A copy of ``s`` with another controller (and dotted-key overrides)."""
     s2 = replace(s, controller=replace(s.controller, name=name))
     return s2.with_overrides(overrides) if overrides else s2
+
+
+def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int], progress=None,
+              ekf: str = "batch") -> list[dict[str, Any]]:
+    """Figure 8.9: for each SMC gain eta, the seed-mean DRR and sigma_n/n_max (with their
+    seed standard deviations) of ``s``'s controller (smc or dcc), plus the free-drift point
+    (controller none, zero input) on the same seas. All gains x seeds run in one batch."""
+    etas = [float(e) for e in etas]
+    seeds = [int(x) for x in seeds]
+    ns = len(seeds)
+    run_seeds = np.tile(seeds, len(etas))
+    res = simulate(s, seeds=run_seeds, gains={"eta": np.repeat(etas, ns)}, ekf=ekf,
+                   sea_index=np.tile(np.arange(ns), len(etas)), progress=progress)
+    st = res.stats()
+    free = simulate(with_controller(s, "none"), seeds=seeds, progress=progress).stats()
+    points = [_point("free drift", float("nan"), free, slice(None))]
+    for i, eta in enumerate(etas):
+        points.append(_point(f"eta={eta:g}", eta, st, slice(i * ns, (i + 1) * ns)))
+    return points
+
+
+def _point(label: str, eta: float, st: dict[str, np.ndarray], sel) -> dict[str, Any]:
+    d = {k: v[sel] for k, v in st.items()}
+    return {
+        "label": label, "eta": eta, "runs": int(len(d["drr"])),
+        "drr": float(np.mean(d["drr"])), "drr_sd": float(np.std(d["drr"])),
+        "input": float(np.mean(d["rpm_std_norm"])),
+        "input_sd": float(np.std(d["rpm_std_norm"])),
+        "position_std_m": float(np.mean(d["position_std_m"])),
+        "ground_velocity_std_mps": float(np.mean(d["ground_velocity_std_mps"])),
+        "fluid_velocity_std_mps": float(np.mean(d["fluid_velocity_std_mps"])),
+        "rpm_max_abs": float(np.max(d["rpm_max_abs"])),
+        "pct_time_saturated": float(np.mean(d["pct_time_saturated"])),
+    }

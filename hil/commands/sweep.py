@@ -1,0 +1,114 @@
+"""``phoenix-hil sweep``: DRR vs normalised propeller input over SMC gains (Figure 8.9)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+from hil.cli import UsageError, add_json_argument, add_scenario_argument, positive_float, write_json
+from hil.commands.sim import add_override_arguments, scenario_from_args
+from hil.scenario import CONTROLLERS
+
+DEFAULT_GAINS = "10,25,50,100"
+
+
+def parse_gains(text: str) -> list[float]:
+    """``"10,25,50"`` -> [10.0, 25.0, 50.0]; UsageError naming --gains unless all > 0."""
+    out = []
+    for part in text.split(","):
+        try:
+            v = float(part)
+        except ValueError:
+            raise UsageError(f"--gains: {part!r} is not a number") from None
+        if not math.isfinite(v) or v <= 0:
+            raise UsageError(f"--gains: every gain must be > 0, got {part!r}")
+        out.append(v)
+    if not out:
+        raise UsageError("--gains: empty list")
+    return out
+
+
+def positive_int(option: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} must be an integer, got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{option} must be >= 1, got {text!r}")
+        return v
+
+    return parse
+
+
+def write_csv(points: list[dict], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    keys = list(points[0])
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(points)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from hil import study
+
+    gains = parse_gains(args.gains)
+    s = scenario_from_args(args)
+    if s.controller.name not in ("smc", "dcc"):
+        raise UsageError(f"--controller: the sweep varies the SMC gain eta; use smc or dcc, "
+                         f"not {s.controller.name!r}")
+    for opt, path, ext in (("--csv", args.csv, ".csv"), ("--png", args.png, ".png")):
+        if path is not None and path.suffix.lower() != ext:
+            raise UsageError(f"{opt}: expected a {ext} file name, got {str(path)!r}")
+    seeds = [s.run.seed + i for i in range(args.seeds)]
+    n_ticks = int(round(s.run.duration_s * s.run.control_rate_hz))
+    with tqdm(total=2 * n_ticks, desc=f"sweep {len(gains)}x{len(seeds)}", unit="tick",
+              disable=args.quiet) as bar:
+        points = study.drr_sweep(s, gains, seeds, progress=bar.update)
+    print(f"{'label':>10s} {'eta':>6s} {'runs':>4s} {'DRR':>7s} {'+/-':>6s} "
+          f"{'sig_n/nmax':>10s} {'sigma_x cm':>10s} {'rpm max':>8s} {'% sat':>6s}")
+    for p in points:
+        print(f"{p['label']:>10s} {p['eta']:6.4g} {p['runs']:4d} {p['drr']:7.3f} "
+              f"{p['drr_sd']:6.3f} {p['input']:10.3f} {100 * p['position_std_m']:10.2f} "
+              f"{p['rpm_max_abs']:8.0f} {p['pct_time_saturated']:6.1f}")
+    if args.csv is not None:
+        write_csv(points, args.csv)
+    if args.png is not None:
+        from hil import plots
+
+        plots.plot_sweep(points, args.png,
+                         title=f"{s.name}: {s.controller.name}, {len(seeds)} seeds x "
+                         f"{s.run.duration_s:.0f} s")
+    write_json({"scenario": s.name, "controller": s.controller.name, "seeds": seeds,
+                "duration_s": s.run.duration_s, "points": points}, args.json)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="DRR vs normalised input over SMC gains (Figure 8.9), batched over seeds",
+        description="Sweep the SMC gain eta (dcc by default) over many seeds in one numpy "
+        "batch and report DRR against sigma_n/n_max, plus the free-drift point.",
+    )
+    add_scenario_argument(p, default="harbor-buoy")
+    p.add_argument("--controller", choices=[c for c in CONTROLLERS if c in ("smc", "dcc")],
+                   help="smc or dcc (default: the scenario's)")
+    p.add_argument("--gains", default=DEFAULT_GAINS, metavar="LIST",
+                   help=f"comma-separated eta values, each > 0 (default {DEFAULT_GAINS})")
+    p.add_argument("--seeds", type=positive_int("--seeds"), default=25, metavar="N",
+                   help="seeds per gain (default 25; seeds are scenario seed .. +N-1)")
+    p.add_argument("--csv", type=Path, metavar="FILE", help="write the points as CSV")
+    p.add_argument("--png", type=Path, metavar="FILE", help="write the Figure 8.9 plot")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_override_arguments(p)
+    add_json_argument(p)
+    p.set_defaults(handler=run)
+
+
+__all__ = ["register", "parse_gains", "positive_float"]
