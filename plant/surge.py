@@ -210,10 +210,13 @@ def step(state, shaft_speeds, t: float, dt: float, disturbance: Disturbance | No
     n = finite_array("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
     t = finite_float("t", t)
     finite_float("dt", dt, positive=True)
+    factor = finite_array("thrust_factor", thrust_factor)
+    if np.any((factor < 0.0) | (factor > 1.0)):
+        raise ValueError(f"thrust_factor must lie in [0, 1], got {thrust_factor!r}")
 
     def f(tt: float, y: np.ndarray) -> np.ndarray:
         u_f, a_f = _sample(disturbance, tt)
-        return derivative(y, n, u_f, a_f, p, thrust_factor)
+        return derivative(y, n, u_f, a_f, p, factor)
 
     return integrate_fixed(f, t, y0, dt, substeps)
 

@@ -100,10 +100,8 @@ def test_each_shaft_contributes_beta_over_two_and_failed_shaft_halves_thrust():
     assert both.sum() == pytest.approx(P.beta * n * n)  # equivalent single shaft
     one = surge.shaft_thrust([n, n], 0.0, P, thrust_factor=np.array([1.0, 0.0]))
     assert one.sum() == pytest.approx(0.5 * both.sum())
-    # dynamic check at a held relative speed: F settles on half the thrust
+    # at any relative speed the thrust drive (dF/dt from F = 0) halves
     fixed_ur = 0.3
-    f_both = run([0.0, fixed_ur, 0.0], [n, n], 0.125, None, P)  # just to exercise shape
-    assert f_both.shape == (3,)
     d = surge.derivative([0.0, fixed_ur, 0.0], [n, n], 0.0, 0.0, P, np.array([0.0, 1.0]))
     d2 = surge.derivative([0.0, fixed_ur, 0.0], [n, n], 0.0, 0.0, P)
     assert d[2] == pytest.approx(0.5 * d2[2])
@@ -184,10 +182,12 @@ def test_rk4_fourth_order_convergence():
     ({"t": float("inf")}, "t"),
     ({"substeps": 0}, "substeps"),
     ({"disturbance": lambda t: (float("nan"), 0.0)}, "disturbance"),
+    ({"thrust_factor": 1.5}, "thrust_factor"),
+    ({"thrust_factor": [1.0, float("nan")]}, "thrust_factor"),
 ])
 def test_bad_input_raises_naming_argument(kwargs, match):
     args = {"state": [0.0, 0.0, 0.0], "shaft_speeds": [1.0, 1.0], "t": 0.0, "dt": T,
-            "disturbance": None, "p": P, "substeps": 10}
+            "disturbance": None, "p": P, "substeps": 10, "thrust_factor": 1.0}
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         surge.step(**args)
