@@ -11,9 +11,9 @@ together with numpy: every array carries the batch on its first axis. Per contro
    advances one tick with both shafts held at n (zero-order hold).
 
 The disturbance (along-hull water velocity u_f and its time derivative) is synthesised by
-:mod:`plant.seaway` once per seed on a grid of half the internal step - exactly the RK4
-stage times - and looked up there (linear interpolation only between grid points, which
-the stage times never need). Each run's randomness comes from
+:mod:`plant.seaway` once per seed at the ticks and refined by cubic Hermite interpolation
+to a grid of half the internal step - exactly the RK4 stage times - where the plant looks
+it up (see :func:`hermite_fill` for the error bound). Each run's randomness comes from
 ``numpy.random.SeedSequence(seed)``: child 0 draws the sea (random phases, or the start
 offset in a recorded sea), child 1 the sensor noise, so a run gives the same numbers in
 any batch and for a given seed, bit for bit.
@@ -116,7 +116,7 @@ def record_scale(s: Scenario) -> float:
 
 def build_seaway(s: Scenario, rng: np.random.Generator):
     """The :mod:`plant.seaway` object of a ``regular`` or ``spectrum`` scenario."""
-    from plant.seaway import Seaway
+    from plant.seaway.synthesis import Seaway
 
     sea = s.sea
     if sea.kind == "regular":
@@ -125,20 +125,49 @@ def build_seaway(s: Scenario, rng: np.random.Generator):
     kw: dict[str, Any] = {"hs": sea.hs_m}
     if sea.tp_s > 0:
         kw["tp"] = sea.tp_s
+    if sea.n_dir > 1:
+        kw["spreading_s"] = sea.spreading_s
     return Seaway.from_spectrum(sea.spectrum, sea.water_depth_m, rng, n_freq=sea.n_freq,
                                 n_dir=sea.n_dir, direction_from_deg=sea.direction_from_deg,
-                                spreading_s=sea.spreading_s, **kw)
+                                **kw)
 
 
-def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], h: float, n_grid: int,
-                          ) -> GridDisturbance:
-    """u_f and du_f/dt along the hull for each seed on t_j = j*h, j < n_grid (current
-    included; m/s, m/s^2)."""
-    t = np.arange(n_grid) * h
+def hermite_fill(u: np.ndarray, a: np.ndarray, dt: float, per_tick: int,
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Refine series sampled every ``dt`` (values ``u`` and exact derivatives ``a``, last
+    axis) to ``per_tick`` points per interval by cubic Hermite interpolation; the refined
+    derivative is the interpolant's own derivative. For a wave component of angular
+    frequency omega the interpolation error is about (omega*dt)^4/384 of its amplitude
+    (5e-5 at omega = 3 rad/s, dt = 0.125 s), far below the sensor noise."""
+    s = np.arange(per_tick) / per_tick  # fractions inside one interval
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    d00, d10 = (6 * s**2 - 6 * s) / dt, 3 * s**2 - 4 * s + 1
+    d01, d11 = (-6 * s**2 + 6 * s) / dt, 3 * s**2 - 2 * s
+    u0, u1, a0, a1 = (x[..., :, None] for x in (u[..., :-1], u[..., 1:], a[..., :-1], a[..., 1:]))
+    uu = h00 * u0 + dt * h10 * a0 + h01 * u1 + dt * h11 * a1
+    aa = d00 * u0 + d10 * a0 + d01 * u1 + d11 * a1
+    lead = u.shape[:-1]
+    uu = np.concatenate([uu.reshape(lead + (-1,)), u[..., -1:]], axis=-1)
+    aa = np.concatenate([aa.reshape(lead + (-1,)), a[..., -1:]], axis=-1)
+    return uu, aa
+
+
+def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], dt: float, n_ticks: int,
+                          per_tick: int) -> GridDisturbance:
+    """u_f and du_f/dt along the hull (current included; m/s, m/s^2) for each seed on the
+    grid t_j = j * dt / per_tick, 0 <= j <= n_ticks * per_tick.
+
+    Synthesised seas are evaluated exactly (:meth:`Seaway.kinematics`) at the control
+    ticks and refined by :func:`hermite_fill` (4x fewer trigonometric evaluations than
+    the full grid; exact at the ticks). A recorded sea (2.5 Hz) is a cubic spline of the
+    transformed velocity record, started at a seed-drawn offset inside the record.
+    """
+    t = np.arange(n_ticks + 1) * dt
     axis = _hull_axis(s.vehicle.heading_deg)
     u_c = current_along_hull(s) if s.current.speed_mps > 0 else 0.0
-    u = np.zeros((len(seeds), n_grid))
-    a = np.zeros((len(seeds), n_grid))
+    u = np.zeros((len(seeds), n_ticks + 1))
+    a = np.zeros((len(seeds), n_ticks + 1))
     v = s.vehicle
     if s.sea.kind == "record":
         from scipy.interpolate import CubicSpline
@@ -159,10 +188,11 @@ def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], h: float, n_grid: i
             u[i] = spline(t0 + t)
             a[i] = spline(t0 + t, 1)
             continue
-        sw = build_seaway(s, sea_rng)
-        u[i] = np.asarray(sw.velocity(t, v.north_m, v.east_m, v.depth_m)) @ axis
-        a[i] = np.asarray(sw.acceleration(t, v.north_m, v.east_m, v.depth_m)) @ axis
-    return GridDisturbance(h, u + u_c, a)
+        kin = build_seaway(s, sea_rng).kinematics(t, v.north_m, v.east_m, v.depth_m)
+        u[i] = np.asarray(kin.velocity) @ axis
+        a[i] = np.asarray(kin.acceleration) @ axis
+    uu, aa = hermite_fill(u, a, dt, per_tick)
+    return GridDisturbance(dt / per_tick, uu + u_c, aa)
 
 
 def sensor_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
@@ -261,12 +291,12 @@ class StudyResult:
 
 def simulate(s: Scenario, seeds: Sequence[int] | None = None,
              gains: dict[str, Sequence[float]] | None = None, ekf: str = "filterpy",
-             sea_index: Sequence[int] | None = None, progress=None) -> StudyResult:
+             progress=None) -> StudyResult:
     """Run scenario ``s`` for a batch of runs.
 
     ``seeds``: one per run (default ``[s.run.seed]``); ``gains``: optional per-run arrays
-    (``eta``, ``r``, ``r_adv``) of the same length; ``sea_index``: run b uses the sea of
-    ``seeds[sea_index[b]]`` (default: its own). ``progress(n)`` is called with the number
+    (``eta``, ``r``, ``r_adv``) of the same length (runs with equal seeds share one sea
+    and one noise draw). ``progress(n)`` is called with the number
     of ticks done since its last call (every 500 ticks and at the end) if given.
     """
     from plant import surge
@@ -279,13 +309,9 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     n_ticks = int(round(r.duration_s / dt))
     if n_ticks < 2:
         raise ValueError(f"run.duration_s: {r.duration_s} s is shorter than two control ticks")
-    h = dt / (2 * r.plant_substeps)
-    n_grid = 2 * r.plant_substeps * n_ticks + 1
-    if sea_index is None:
-        dist = disturbance_for_seeds(s, seeds, h, n_grid)
-    else:
-        uniq, inv = np.unique(np.asarray(seeds)[np.asarray(sea_index)], return_inverse=True)
-        dist = disturbance_for_seeds(s, uniq, h, n_grid).rows(inv[np.asarray(sea_index)])
+    per_tick = 2 * r.plant_substeps  # the RK4 stage times
+    uniq, inv = np.unique(seeds, return_inverse=True)  # runs sharing a seed share its sea
+    dist = disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
     p = surge_params(s)
     ctrl = make_controller(s, batch, g, ekf=ekf)
     sensors = SimulatedSensors(s.sensors, dt, n_ticks, sensor_rngs(seeds)) \
@@ -357,7 +383,7 @@ def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int], progress
     ns = len(seeds)
     run_seeds = np.tile(seeds, len(etas))
     res = simulate(s, seeds=run_seeds, gains={"eta": np.repeat(etas, ns)}, ekf=ekf,
-                   sea_index=np.tile(np.arange(ns), len(etas)), progress=progress)
+                   progress=progress)
     st = res.stats()
     free = simulate(with_controller(s, "none"), seeds=seeds, progress=progress).stats()
     points = [_point("free drift", float("nan"), free, slice(None))]

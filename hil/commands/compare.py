@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
         ("lqr", "lqr-ar", "smc", "dcc", "none"))
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad:
-        raise UsageError(f"--controllers: unknown {', '.join(bad)}; known: {', '.join(CONTROLLERS)}")
+        known = ", ".join(CONTROLLERS)
+        raise UsageError(f"--controllers: unknown {', '.join(bad)}; known: {known}")
     rows = compare(scenarios, controllers)
     print(format_table(rows))
     write_json({"rows": rows}, args.json)
