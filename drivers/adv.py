@@ -56,7 +56,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from drivers.codec import BinaryFrameDecoder, FrameError, LineDecoder, StreamDecoder
+from drivers.codec import BinaryFrameDecoder, StreamDecoder
+from drivers.lines import ResyncLineDecoder
 
 ID_COMPASS = 0x83
 ID_TEMP_PRESSURE = 0x85
@@ -291,13 +292,10 @@ class AdvDecoder(BinaryFrameDecoder[AdvSample]):
         return n if n is not None and header[1] == n else None
 
     def parse(self, frame: bytes) -> AdvSample:
-        try:
-            return decode_binary(frame, self.velocity_scale)
-        except ValueError as exc:
-            raise FrameError(str(exc)) from None
+        return decode_binary(frame, self.velocity_scale)  # ValueError: a bad frame
 
 
-class AdvAsciiDecoder(LineDecoder[AdvSample]):
+class AdvAsciiDecoder(ResyncLineDecoder[AdvSample]):
     """Incremental decoder of ADV ASCII lines.
 
     The lines have no start marker and no checksum: garbage on the same line as a sample
@@ -309,12 +307,7 @@ class AdvAsciiDecoder(LineDecoder[AdvSample]):
     max_line = 160
 
     def parse_line(self, line: bytes) -> AdvSample | None:
-        if not line:
-            return None
-        try:
-            return decode_ascii(line)
-        except ValueError as exc:
-            raise FrameError(str(exc)) from None
+        return decode_ascii(line) if line else None  # ValueError: a bad frame
 
 
 def make_decoder(out_format: str, velocity_range_cm_s: int) -> StreamDecoder[AdvSample]:

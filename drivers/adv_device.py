@@ -10,7 +10,8 @@ A valid command answers ``OK`` then the prompt; an invalid one ``ERROR: <text>``
 prompt.  A setting command without argument shows its value (``<value>`` line, ``OK``).
 
 =================== ==========================================================================
-``Start`` / ``Run`` start real-time output in the current format (answers ``OK``, no prompt)
+``Start`` / ``Run`` start real-time output in the current format (answers ``OK``, no prompt);
+                    ``ERROR`` if the rate's longest frames exceed the line's capacity
 ``Go``              same as ``Start`` (resumes sampling)
 ``Deploy``          autonomous recording: ``ERROR: no recorder`` (none is emulated)
 ``OutFormat F``     ``BINARY`` or ``ASCII``
@@ -177,9 +178,27 @@ class AdvEmulator(DeviceEmulator):
             return "OK"
         return handler
 
+    def max_frame_bytes(self) -> int:
+        """Longest frame the current format and record type can produce, bytes."""
+        rid = int(self.settings["record_id"])
+        if self.settings["out_format"] == "BINARY":
+            return adv.RECORD_LENGTHS[rid]
+        worst = adv.AdvSample(65535, (-5.0, -5.0, -5.0), (255,) * 3, (255,) * 3, rid,
+                              -359.9, -90.0, -180.0, -40.0, 65535)  # type: ignore[arg-type]
+        return len(adv.encode_ascii(worst))
+
+    def line_capacity_hz(self) -> float:
+        """Highest sample rate whose longest frames fit the line (baud / bits per frame)."""
+        return self.baud / (self.bits_per_byte * self.max_frame_bytes())
+
     def _cmd_start(self, arg: str) -> Reply:
         if arg:
             raise CommandError(f"Invalid Argument {arg!r}")
+        cap = self.line_capacity_hz()
+        if float(self.settings["sample_rate_hz"]) > cap:
+            raise CommandError(f"SampleRate {self.settings['sample_rate_hz']:g} Hz exceeds "
+                               f"{cap:.1f} Hz, the line capacity in {self.settings['out_format']}"
+                               f" at {self.baud} baud")
         self.start(self._now)
         return Reply("OK", prompt=False)
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from drivers.codec import FrameError, LineDecoder
+from drivers.lines import ResyncLineDecoder
 from drivers.nmea import frame_sentence, parse_sentence
 
 
@@ -96,7 +96,7 @@ def decode(sentence: bytes) -> AuxReading:
     raise ValueError(f"unknown aux sentence {','.join(fields)[:40]!r}")
 
 
-class AuxDecoder(LineDecoder[AuxReading]):
+class AuxDecoder(ResyncLineDecoder[AuxReading]):
     """Incremental decoder of the aux sentences (all three kinds; one port may carry any).
 
     A sentence starts at the last ``$`` before its LF; ``OK``/``ERR`` reply lines are
@@ -107,7 +107,4 @@ class AuxDecoder(LineDecoder[AuxReading]):
     max_line = 64
 
     def parse_line(self, line: bytes) -> AuxReading | None:
-        try:
-            return decode(line)
-        except ValueError as exc:
-            raise FrameError(str(exc)) from None
+        return decode(line)  # ValueError: a bad frame (counted by the base class)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from drivers.codec import FrameError, LineDecoder
+from drivers.lines import ResyncLineDecoder
 from drivers.nmea import frame_sentence, parse_sentence
 
 ERR_DISTORTION = 0x001
@@ -131,7 +131,7 @@ def decode(sentence: bytes) -> Tcm2Word:
     return Tcm2Word(**values)  # type: ignore[arg-type]
 
 
-class Tcm2Decoder(LineDecoder[Tcm2Word]):
+class Tcm2Decoder(ResyncLineDecoder[Tcm2Word]):
     """Incremental decoder of TCM2 words (standard and NMEA HDM) from arbitrary chunks.
 
     A word starts at the last ``$`` before its LF; lines without ``$`` (command replies
@@ -142,7 +142,4 @@ class Tcm2Decoder(LineDecoder[Tcm2Word]):
     max_line = 96
 
     def parse_line(self, line: bytes) -> Tcm2Word | None:
-        try:
-            return decode(line)
-        except ValueError as exc:
-            raise FrameError(str(exc)) from None
+        return decode(line)  # ValueError: a bad frame (counted by the base class)
