@@ -1,0 +1,537 @@
+"""The shared-memory bus: one named POSIX segment and named semaphores (posix_ipc).
+
+Why posix_ipc and not multiprocessing.shared_memory: every task is a separate, *unrelated*
+process (started with subprocess, a fresh interpreter, so no fork-after-threads and no
+inherited scheduling policy). posix_ipc opens segments and semaphores by name from any
+process; multiprocessing semaphores can only be handed over at Process creation, and its
+SharedMemory unlinks segments it merely attached to at exit (resource tracker, 3.11).
+
+Why one bus-wide semaphore (a mutex around every read and write) and not a seqlock:
+CPython gives no memory barriers, so a lock-free seqlock reader would rely on x86 store
+ordering; the critical sections are a few microseconds (a copy of a few hundred bytes) at
+8 Hz, so contention is negligible; one lock makes any set of fields (a snapshot) mutually
+consistent, which per-field locks would not without lock ordering. A per-field raw sequence
+number that is odd while a write is in progress is kept anyway: it lets a process that takes
+the lock over from a dead holder find the fields that holder left half-written.
+
+Crash recovery: the holder writes its pid into the header after acquiring. ``acquire`` has
+a timeout; on timeout, if the recorded holder is dead (or a zombie), the caller takes the
+lock over (under a second, "recovery" semaphore so two callers cannot both take over),
+counts a recovery, and marks every half-written field ``tick = -1, stamp = NaN`` (invalid)
+before going on. A live holder past the timeout raises :class:`BusTimeout`.
+
+Names: ``/phx.<creator pid>.<random>.<what>`` (unique per run, so parallel tests do not
+collide); ``clean_leftovers`` removes names whose creator pid is dead.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import re
+import secrets
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+import posix_ipc
+
+from firmware_sim.schema import (
+    HEADER_DTYPE,
+    MAGIC,
+    STATS_DTYPE,
+    STATS_MSG,
+    STATS_RING,
+    VERSION,
+    Layout,
+    Schema,
+)
+
+STATE_INIT, STATE_RUNNING, STATE_STOPPING, STATE_STOPPED = 0, 1, 2, 3
+STATE_NAMES = {0: "init", 1: "running", 2: "stopping", 3: "stopped"}
+SHM_DIR = "/dev/shm"
+_BASE = "phx"
+_PREFIX_RE = re.compile(rf"^(?:sem\.)?({_BASE}\.(\d+)\.[0-9a-f]+)\.")
+
+
+class BusError(RuntimeError):
+    """A bus misuse (unknown field, wrong owner, schema mismatch)."""
+
+
+class BusTimeout(BusError):
+    """The bus lock could not be taken in time and its holder is alive."""
+
+
+class Sample(NamedTuple):
+    """One field as read: value (float/int/bool for scalars, ndarray copy otherwise), the
+    number of completed writes ``seq``, the tick and executive time (s) of the last write,
+    and ``valid`` (False if never written or left half-written by a killed writer)."""
+
+    value: Any
+    seq: int
+    tick: int
+    stamp: float
+    valid: bool
+
+
+def new_prefix() -> str:
+    """A fresh, unique name prefix for one run: ``/phx.<pid>.<hex>``."""
+    return f"/{_BASE}.{os.getpid()}.{secrets.token_hex(4)}"
+
+
+def pid_alive(pid: int) -> bool:
+    """True if ``pid`` exists and is not a zombie."""
+    if pid <= 0:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+def leftovers(prefix: str | None = None) -> list[str]:
+    """Entries in /dev/shm belonging to ``prefix`` (or to any phoenix-hil run if None)."""
+    try:
+        entries = os.listdir(SHM_DIR)
+    except FileNotFoundError:
+        return []
+    out = []
+    for e in entries:
+        m = _PREFIX_RE.match(e)
+        if m and (prefix is None or "/" + m.group(1) == prefix):
+            out.append(e)
+    return sorted(out)
+
+
+def _unlink_entry(entry: str) -> None:
+    try:
+        if entry.startswith("sem."):
+            posix_ipc.unlink_semaphore("/" + entry[4:])
+        else:
+            posix_ipc.unlink_shared_memory("/" + entry)
+    except posix_ipc.ExistentialError:
+        pass
+
+
+def clean_leftovers() -> list[str]:
+    """Unlink segments/semaphores of runs whose creator process is dead; return them."""
+    removed = []
+    for e in leftovers():
+        m = _PREFIX_RE.match(e)
+        if m and not pid_alive(int(m.group(2))):
+            _unlink_entry(e)
+            removed.append(e)
+    return removed
+
+
+def unlink_all(prefix: str) -> list[str]:
+    """Unlink every name of ``prefix``; return what was removed."""
+    names = leftovers(prefix)
+    for e in names:
+        _unlink_entry(e)
+    return names
+
+
+def _sem_name(prefix: str, what: str) -> str:
+    return f"{prefix}.{what}"
+
+
+@dataclass
+class _Slot:
+    seq: np.ndarray
+    tick: np.ndarray
+    stamp: np.ndarray
+    value: np.ndarray
+    scalar: bool
+    writer: str
+    kind: str
+
+
+class Bus:
+    """A handle on the bus (creator or attached). Not thread-safe; one per process."""
+
+    def __init__(self, prefix: str, schema: Schema, mm: mmap.mmap, creator: bool,
+                 lock_timeout: float) -> None:
+        self.prefix = prefix
+        self.schema = schema
+        self.layout: Layout = schema.layout()
+        self.creator = creator
+        self.lock_timeout = float(lock_timeout)
+        self._mm = mm
+        self._pid = os.getpid()
+        flags = posix_ipc.O_CREX if creator else 0
+        self._lock = posix_ipc.Semaphore(_sem_name(prefix, "lock"), flags, initial_value=1)
+        self._rec = posix_ipc.Semaphore(_sem_name(prefix, "rec"), flags, initial_value=1)
+        self._sems: dict[str, posix_ipc.Semaphore] = {}
+        self._map_views()
+
+    # ---------------------------------------------------------------- life cycle
+    @classmethod
+    def create(cls, schema: Schema, prefix: str | None = None,
+               lock_timeout: float = 1.0) -> Bus:
+        """Create the segment and the semaphores (exclusively) and write the header."""
+        clean_leftovers()
+        prefix = prefix or new_prefix()
+        layout = schema.layout()
+        shm = posix_ipc.SharedMemory(prefix + ".bus", posix_ipc.O_CREX, size=layout.size)
+        try:
+            mm = mmap.mmap(shm.fd, layout.size)
+        finally:
+            shm.close_fd()
+        text = schema.to_json().encode()
+        mm[layout.schema_off:layout.schema_off + len(text)] = text
+        h = np.frombuffer(mm, HEADER_DTYPE, 1, 0)
+        h["magic"], h["version"], h["schema_len"] = MAGIC, VERSION, len(text)
+        h["tick"], h["ticks_done"] = -1, -1
+        del h
+        try:
+            return cls(prefix, schema, mm, True, lock_timeout)
+        except Exception:
+            mm.close()
+            unlink_all(prefix)
+            raise
+
+    @classmethod
+    def attach(cls, prefix: str, lock_timeout: float = 1.0) -> Bus:
+        """Open an existing bus by prefix; the schema is read from the block itself."""
+        try:
+            shm = posix_ipc.SharedMemory(prefix + ".bus")
+        except posix_ipc.ExistentialError:
+            raise BusError(f"no bus named {prefix!r} (not running?)") from None
+        try:
+            mm = mmap.mmap(shm.fd, shm.size)
+        finally:
+            shm.close_fd()
+        h = np.frombuffer(mm, HEADER_DTYPE, 1, 0)
+        if int(h["magic"][0]) != MAGIC or int(h["version"][0]) != VERSION:
+            del h
+            mm.close()
+            raise BusError(f"{prefix!r} is not a phoenix-hil bus of version {VERSION}")
+        n = int(h["schema_len"][0])
+        del h
+        from firmware_sim.schema import HEADER_SIZE
+
+        schema = Schema.from_json(bytes(mm[HEADER_SIZE:HEADER_SIZE + n]))
+        return cls(prefix, schema, mm, False, lock_timeout)
+
+    def _map_views(self) -> None:
+        mm, lay = self._mm, self.layout
+        hv = np.frombuffer(mm, HEADER_DTYPE, 1, 0)
+        self._h = {k: hv[k] for k in HEADER_DTYPE.names}
+        self._slots: dict[str, _Slot] = {}
+        for f, off in zip(self.schema.fields, lay.field_offs, strict=True):
+            a = np.frombuffer(mm, f.slot_dtype(), 1, off)
+            scalar = f.shape == ()
+            self._slots[f.name] = _Slot(a["seq"], a["tick"], a["stamp"],
+                                        a["value"] if scalar else a["value"][0], scalar,
+                                        f.writer, np.dtype(f.dtype).kind)
+        self._stats = {r: RoleStats(np.frombuffer(mm, STATS_DTYPE, 1, off))
+                       for r, off in zip(self.schema.roles, lay.stats_offs, strict=True)}
+
+    def close(self) -> None:
+        """Drop the mapping and the semaphore handles (names stay)."""
+        if self._mm is None:
+            return
+        self._h = {}
+        self._slots = {}
+        self._stats = {}
+        try:
+            self._mm.close()
+        except BufferError:  # a caller still holds a RoleStats view; GC unmaps it later
+            pass
+        self._mm = None
+        for s in [self._lock, self._rec, *self._sems.values()]:
+            s.close()
+        self._sems = {}
+
+    def unlink(self) -> list[str]:
+        """Remove every name of this bus (segment and semaphores); return what was removed."""
+        return unlink_all(self.prefix)
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+        if self.creator:
+            self.unlink()
+
+    # ---------------------------------------------------------------- semaphores
+    def sem(self, what: str) -> posix_ipc.Semaphore:
+        """A named auxiliary semaphore of this bus (created by the creator on first use)."""
+        s = self._sems.get(what)
+        if s is None:
+            flags = posix_ipc.O_CREAT if self.creator else 0
+            s = posix_ipc.Semaphore(_sem_name(self.prefix, what), flags, initial_value=0)
+            self._sems[what] = s
+        return s
+
+    # ---------------------------------------------------------------- the lock
+    def _acquire(self) -> None:
+        try:
+            self._lock.acquire(self.lock_timeout)
+        except posix_ipc.BusyError:
+            self._take_over()
+        self._h["lock_holder"][0] = self._pid
+
+    def _release(self) -> None:
+        self._h["lock_holder"][0] = 0
+        self._lock.release()
+
+    def _take_over(self) -> None:
+        holder = int(self._h["lock_holder"][0])
+        if holder and pid_alive(holder):
+            raise BusTimeout(f"bus lock {self.prefix}: held by live pid {holder} "
+                             f"for more than {self.lock_timeout} s")
+        self._rec.acquire(self.lock_timeout)
+        try:
+            try:  # somebody else may have recovered and released meanwhile
+                self._lock.acquire(0)
+                return
+            except posix_ipc.BusyError:
+                pass
+            now = int(self._h["lock_holder"][0])
+            if now != holder and now and pid_alive(now):
+                raise BusTimeout(f"bus lock {self.prefix}: taken over by live pid {now}")
+            self._h["lock_holder"][0] = self._pid
+            self._h["recoveries"][0] += 1
+            for s in self._slots.values():
+                if int(s.seq[0]) & 1:
+                    s.seq[0] += 1
+                    s.tick[0] = -1
+                    s.stamp[0] = np.nan
+                    self._h["torn_repairs"][0] += 1
+        finally:
+            self._rec.release()
+
+    # ---------------------------------------------------------------- data
+    def _get(self, name: str) -> _Slot:
+        try:
+            return self._slots[name]
+        except KeyError:
+            raise BusError(f"unknown bus field {name!r}") from None
+
+    @staticmethod
+    def _sample(s: _Slot) -> Sample:
+        raw = int(s.seq[0])
+        tick = int(s.tick[0])
+        value = s.value[0].item() if s.scalar else s.value.copy()
+        return Sample(value, raw >> 1, tick, float(s.stamp[0]), raw > 0 and tick >= 0)
+
+    def read(self, names: Iterable[str]) -> dict[str, Sample]:
+        """A consistent snapshot of ``names`` (one lock around all of them)."""
+        slots = [(n, self._get(n)) for n in names]
+        self._acquire()
+        try:
+            return {n: self._sample(s) for n, s in slots}
+        finally:
+            self._release()
+
+    def read_one(self, name: str) -> Sample:
+        return self.read((name,))[name]
+
+    def snapshot(self) -> dict[str, Sample]:
+        """Every field, consistently."""
+        return self.read(self.schema.names)
+
+    def raw_data(self) -> tuple[int, float, bytes]:
+        """(tick, time, bytes of every field slot) copied under the lock: the cheapest
+        consistent copy of the whole bus (decode with :func:`decode_raw`)."""
+        lay = self.layout
+        self._acquire()
+        try:
+            return (int(self._h["tick"][0]), float(self._h["time"][0]),
+                    bytes(self._mm[lay.data_off:lay.data_end]))
+        finally:
+            self._release()
+
+    def write(self, values: Mapping[str, Any], tick: int, stamp: float,
+              owner: str | None = None) -> None:
+        """Write several fields atomically with respect to every reader.
+
+        ``owner`` (a task name) is checked against each field's declared writer; the
+        executive validates ownership at start-up, so this is a second line of defence.
+        Shapes must match exactly and integer/bool fields refuse values they cannot hold.
+        """
+        staged = []
+        for n, v in values.items():
+            s = self._get(n)
+            if owner is not None and s.writer != owner:
+                raise BusError(f"task {owner!r} may not write field {n!r} "
+                               f"(writer is {s.writer!r})")
+            staged.append((n, s, self._coerce(n, s, v)))
+        self._acquire()
+        try:
+            for _, s, v in staged:
+                s.seq[0] += 1
+                if s.scalar:
+                    s.value[0] = v
+                else:
+                    s.value[...] = v
+                s.tick[0] = tick
+                s.stamp[0] = stamp
+                s.seq[0] += 1
+        finally:
+            self._release()
+
+    @staticmethod
+    def _coerce(name: str, s: _Slot, v: Any) -> Any:
+        a = np.asarray(v)
+        want = () if s.scalar else s.value.shape
+        if a.shape != want:
+            raise BusError(f"field {name!r}: value of shape {a.shape}, declared {want}")
+        if s.kind in "biu":
+            c = a.astype(s.value.dtype)
+            if not np.array_equal(c, a):
+                raise BusError(f"field {name!r}: value {v!r} not representable as "
+                               f"{s.value.dtype}")
+            return c
+        return a
+
+    # ---------------------------------------------------------------- header
+    def header(self) -> dict[str, Any]:
+        """A copy of the header (state, tick, time, lock recoveries...)."""
+        return {k: v[0].item() for k, v in self._h.items()}
+
+    @property
+    def state(self) -> int:
+        return int(self._h["state"][0])
+
+    def set_state(self, state: int) -> None:
+        self._acquire()
+        try:
+            self._h["state"][0] = state
+        finally:
+            self._release()
+
+    @property
+    def tick(self) -> int:
+        return int(self._h["tick"][0])
+
+    @property
+    def ticks_done(self) -> int:
+        return int(self._h["ticks_done"][0])
+
+    def set_header(self, **values: Any) -> None:
+        """Set header words under the lock (clock: tick, time, release_ns...)."""
+        self._acquire()
+        try:
+            for k, v in values.items():
+                self._h[k][0] = v
+        finally:
+            self._release()
+
+    def tick_info(self) -> tuple[int, float, int]:
+        """(tick, time, release_ns) of the current tick, consistently."""
+        self._acquire()
+        try:
+            return (int(self._h["tick"][0]), float(self._h["time"][0]),
+                    int(self._h["release_ns"][0]))
+        finally:
+            self._release()
+
+    def stats(self, role: str) -> RoleStats:
+        try:
+            return self._stats[role]
+        except KeyError:
+            raise BusError(f"no stats slot for role {role!r}") from None
+
+
+def decode_raw(schema: Schema, raw: bytes) -> dict[str, Sample]:
+    """Decode the bytes of :meth:`Bus.raw_data` into samples."""
+    lay = schema.layout()
+    out = {}
+    for f, off in zip(schema.fields, lay.field_offs, strict=True):
+        a = np.frombuffer(raw, f.slot_dtype(), 1, off - lay.data_off)[0]
+        raw_seq, tick = int(a["seq"]), int(a["tick"])
+        v = a["value"]
+        value = v.item() if f.shape == () else np.array(v)
+        out[f.name] = Sample(value, raw_seq >> 1, tick, float(a["stamp"]),
+                             raw_seq > 0 and tick >= 0)
+    return out
+
+
+class RoleStats:
+    """Timing statistics of one process role, in the shared block.
+
+    Single writer (the role itself), lock-free: readers (``bus dump``, the supervisor)
+    may see a sample from one update mixed with the previous one, which is acceptable for
+    monitoring; the final summary is read after the writer has stopped.
+    """
+
+    def __init__(self, arr: np.ndarray) -> None:
+        self._a = arr
+        self._v = {k: arr[k] for k in STATS_DTYPE.names}
+        self._late = arr["late"][0]
+        self._exec = arr["exec"][0]
+
+    def set(self, **values: Any) -> None:
+        for k, v in values.items():
+            if k == "msg":
+                v = str(v).encode("utf-8", "replace")[:STATS_MSG]
+            self._v[k][0] = v
+
+    def get(self, key: str) -> Any:
+        v = self._v[key][0]
+        if key == "msg":
+            return bytes(v).decode("utf-8", "replace")
+        return v.item()
+
+    def record(self, tick: int, late: float, exec_s: float, missed: bool,
+               overruns: int = 0) -> None:
+        """One completed run: lateness and execution time in seconds."""
+        v = self._v
+        n = int(v["n"][0])
+        i = n % STATS_RING
+        self._late[i] = late
+        self._exec[i] = exec_s
+        v["n"][0] = n + 1
+        v["runs"][0] += 1
+        if missed:
+            v["missed"][0] += 1
+        if overruns:
+            v["overruns"][0] += overruns
+        if late > v["late_max"][0]:
+            v["late_max"][0] = late
+        if exec_s > v["exec_max"][0]:
+            v["exec_max"][0] = exec_s
+        v["last_tick"][0] = tick
+
+    def summary(self) -> dict[str, Any]:
+        """Counts and p50/p99/max of lateness and execution time, in milliseconds.
+
+        Percentiles are over the last ``STATS_RING`` runs (8192: 17 min at 8 Hz); counts
+        and maxima over the whole run."""
+        n = int(self._v["n"][0])
+        k = min(n, STATS_RING)
+        late = np.asarray(self._late[:k], dtype=float) * 1e3
+        ex = np.asarray(self._exec[:k], dtype=float) * 1e3
+        out: dict[str, Any] = {
+            "pid": self.get("pid"), "state": self.get("state"),
+            "last_tick": self.get("last_tick"), "runs": self.get("runs"),
+            "overruns": self.get("overruns"), "missed": self.get("missed"),
+            "late_max_ms": self.get("late_max") * 1e3,
+            "exec_max_ms": self.get("exec_max") * 1e3,
+            "msg": self.get("msg"),
+        }
+        for key, arr in (("late", late), ("exec", ex)):
+            if k:
+                p50, p99 = np.percentile(arr, [50, 99])
+                out[f"{key}_p50_ms"], out[f"{key}_p99_ms"] = float(p50), float(p99)
+            else:
+                out[f"{key}_p50_ms"] = out[f"{key}_p99_ms"] = None
+        return out
+
+
+def wait_gone(prefix: str, timeout: float = 1.0) -> list[str]:
+    """Poll until no name of ``prefix`` is left (or timeout); return what is left."""
+    end = time.monotonic() + timeout
+    while True:
+        left = leftovers(prefix)
+        if not left or time.monotonic() > end:
+            return left
+        time.sleep(0.01)

@@ -1,0 +1,408 @@
+"""The supervisor ("main" on the QNX side): start, watch, and stop the executive.
+
+:class:`Executive` checks the configuration (:func:`firmware_sim.computers.plan`, every
+error at start-up), creates the bus, starts each computer as its own process group
+(``subprocess`` with a fresh interpreter per task: no fork-after-threads, no inherited
+scheduling policy), computer by computer in the configured order, waiting for each task
+to report ready; the clock (in its computer's group) starts last and is released with "go".
+
+Watchdog: every child has a pidfd, so a dead child is seen at once (``poll``), not at the
+next polling interval; the clock must complete a tick every period (realtime, 2 periods of
+slack) or a step within ``lockstep_timeout`` (lockstep), and every task must complete its
+runs (realtime: within 2 of its periods).
+
+Shutdown (Ctrl-C, SIGTERM, end of run, or fault): bus state -> stopping (the clock stops
+releasing ticks); the actuator tasks (writers of fields that declare a ``safe`` value) are
+woken first and command their safe state (motor voltage 0) in ``on_stop``; any safe field
+not at its safe value afterwards (its writer dead) is written by the supervisor itself and
+``safe_hook`` is called. Then every other process is woken to exit; stragglers get SIGTERM
+then SIGKILL per process group; every child is reaped; every segment/semaphore of the run is
+unlinked and the summary records what is left (nothing, normally), the reason, and per-role
+timing. ``exit_code`` is 1 on a fault, else 0.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import posix_ipc
+
+from firmware_sim import rt
+from firmware_sim.bus import (
+    STATE_RUNNING,
+    STATE_STOPPED,
+    STATE_STOPPING,
+    Bus,
+    leftovers,
+    unlink_all,
+)
+from firmware_sim.computers import ExecutiveConfig, Plan, bus_schema, load_class, plan
+from firmware_sim.task import TASK_FAULT, TASK_READY, TASK_STATE_NAMES, TASK_STOPPED
+
+
+class ExecutiveFault(RuntimeError):
+    """The executive stopped on a fault (the summary is in ``.summary``)."""
+
+    def __init__(self, reason: str, summary: dict | None = None) -> None:
+        super().__init__(reason)
+        self.summary = summary
+
+
+class _Child:
+    def __init__(self, role: str, computer: str, proc: subprocess.Popen) -> None:
+        self.role, self.computer, self.proc = role, computer, proc
+        try:
+            self.pidfd: int | None = os.pidfd_open(proc.pid)
+        except (AttributeError, OSError):  # pragma: no cover - pre-5.3 kernels
+            self.pidfd = None
+
+    def close(self) -> None:
+        if self.pidfd is not None:
+            os.close(self.pidfd)
+            self.pidfd = None
+
+
+def _exit_text(rc: int) -> str:
+    if rc < 0:
+        try:
+            return f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"killed by signal {-rc}"
+    return f"exited with code {rc}"
+
+
+class Executive:
+    """One run of the executive. Use as a context manager, or call start()/stop().
+
+    Realtime: ``run(duration=s)``. Lockstep: ``step()`` once per plant step (or
+    ``run(ticks=n)`` to step as fast as possible). ``stop()`` returns the summary dict.
+    """
+
+    def __init__(self, config: ExecutiveConfig, prefix: str | None = None,
+                 python: str = sys.executable) -> None:
+        self.config = config
+        self.plan: Plan = plan(config)  # raises ConfigError at start-up
+        self.prefix = prefix
+        self.python = python
+        self.bus: Bus | None = None
+        self.children: list[_Child] = []
+        self.groups: dict[str, int] = {}
+        self.fault: str | None = None
+        self.reason: str | None = None
+        self.summary: dict | None = None
+        self.noticed_ns: int | None = None
+        self._signal: str | None = None
+        self._last_progress = 0
+        self._last_done = -1
+        self._start_ns = 0
+
+    # ------------------------------------------------------------------ start
+    def __enter__(self) -> Executive:
+        self.start()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.summary is None:
+            self.stop("exception: " + repr(exc) if exc is not None else "end of run",
+                      fault=exc is not None)
+
+    def start(self) -> None:
+        schema = bus_schema(self.config, self.plan)
+        self.bus = Bus.create(schema, self.prefix)
+        self.prefix = self.bus.prefix
+        bus = self.bus
+        try:
+            bus.set_header(mode=0 if self.plan.mode == "realtime" else 1,
+                           period_ns=round(self.plan.period * 1e9))
+            for n in ("go", "step", "tickdone"):
+                bus.sem(n)
+            for t in self.plan.tasks:
+                bus.sem(f"rel.{t.name}")
+                bus.sem(f"done.{t.name}")
+            for comp in self.plan.computers:
+                roles = [t.name for t in self.plan.tasks if t.computer == comp]
+                for r in roles:
+                    self._spawn(r, comp)
+                self._wait_ready(roles)
+            self._spawn("clock", self.plan.clock_computer)
+            self._wait_ready(["clock"])
+            bus.set_state(STATE_RUNNING)
+            self._start_ns = self._last_progress = rt.now_ns()
+            bus.sem("go").release()
+        except BaseException as exc:
+            self.stop(f"start-up failed: {exc}", fault=True)
+            raise ExecutiveFault(f"start-up failed: {exc}", self.summary) from exc
+
+    def _spawn(self, role: str, computer: str) -> None:
+        pgid = self.groups.get(computer, 0)
+        proc = subprocess.Popen([self.python, "-m", "firmware_sim.task", self.prefix, role],
+                                process_group=pgid, stdin=subprocess.DEVNULL)
+        self.groups.setdefault(computer, proc.pid)
+        self.children.append(_Child(role, computer, proc))
+
+    def _wait_ready(self, roles: list[str]) -> None:
+        end = time.monotonic() + self.plan.start_timeout
+        while True:
+            dead = self._dead_child()
+            if dead:
+                raise ExecutiveFault(dead)
+            states = {r: self.bus.stats(r).get("state") for r in roles}
+            if all(s == TASK_READY for s in states.values()):
+                return
+            bad = [r for r, s in states.items() if s == TASK_FAULT]
+            if bad:
+                raise ExecutiveFault(f"task {bad[0]!r} failed in setup: "
+                                     f"{self.bus.stats(bad[0]).get('msg')}")
+            if time.monotonic() > end:
+                late = [r for r, s in states.items() if s != TASK_READY]
+                raise ExecutiveFault(f"not ready within {self.plan.start_timeout} s: {late}")
+            time.sleep(0.005)
+
+    # ------------------------------------------------------------------ watchdog
+    def _dead_child(self, timeout: float = 0.0) -> str | None:
+        """Reason text if a child has exited (waits up to ``timeout`` s on the pidfds)."""
+        fds = {c.pidfd: c for c in self.children if c.pidfd is not None}
+        if fds:
+            p = select.poll()
+            for fd in fds:
+                p.register(fd, select.POLLIN)
+            ready = p.poll(timeout * 1000)
+            cands = [fds[fd] for fd, _ in ready]
+        else:  # pragma: no cover
+            time.sleep(timeout)
+            cands = self.children
+        for c in cands:
+            rc = c.proc.poll()
+            if rc is not None:
+                msg = self.bus.stats(c.role).get("msg") if self.bus else ""
+                tail = f": {msg}" if msg and self.bus.stats(c.role).get("state") == TASK_FAULT \
+                    else ""
+                return f"{c.role} (pid {c.proc.pid}, {c.computer}) {_exit_text(rc)}{tail}"
+        return None
+
+    def check(self, timeout: float = 0.0) -> str | None:
+        """One watchdog pass; returns the fault reason (and records it) or None."""
+        if self.fault:
+            return self.fault
+        reason = self._dead_child(timeout)
+        now = rt.now_ns()
+        if reason is None and self.bus is not None:
+            done = self.bus.ticks_done
+            if done != self._last_done:
+                self._last_done, self._last_progress = done, now
+            if self.plan.mode == "realtime":
+                period = round(self.plan.period * 1e9)
+                if now - self._last_progress > 2 * period + period // 2:
+                    reason = (f"clock not ticking: no tick completed for "
+                              f"{(now - self._last_progress) * 1e-9:.3f} s (last {done})")
+                else:
+                    tick = self.bus.tick
+                    for t in self.plan.tasks:
+                        last = self.bus.stats(t.name).get("last_tick")
+                        if tick - last > 2 * t.divisor and tick >= 2 * t.divisor:
+                            reason = (f"task {t.name!r} not ticking: last run tick {last}, "
+                                      f"clock at {tick}")
+                            break
+        if reason:
+            self.fault = reason
+            self.noticed_ns = now
+        return reason
+
+    # ------------------------------------------------------------------ running
+    def step(self, n: int = 1) -> int:
+        """Lockstep: advance ``n`` ticks, each after the previous completed; returns the
+        last completed tick. Raises :class:`ExecutiveFault` (after stopping) on a fault."""
+        if self.plan.mode != "lockstep":
+            raise RuntimeError("step() is for lockstep mode")
+        bus = self.bus
+        step, done = bus.sem("step"), bus.sem("tickdone")
+        timeout_ns = round(self.plan.lockstep_timeout * 1e9)
+        for _ in range(n):
+            reason = self.check()
+            if reason is None:
+                t0 = rt.now_ns()
+                bus.set_header(step_ns=t0)
+                step.release()
+                while True:
+                    try:
+                        done.acquire(0.05)
+                        break
+                    except posix_ipc.BusyError:
+                        reason = self.check()
+                        if reason is None and rt.now_ns() - t0 > timeout_ns:
+                            reason = self.fault = (f"lockstep tick {bus.tick} not done within "
+                                                   f"{self.plan.lockstep_timeout} s")
+                            self.noticed_ns = rt.now_ns()
+                        if reason:
+                            break
+            if reason:
+                summary = self.stop(reason, fault=True)
+                raise ExecutiveFault(reason, summary)
+        return bus.ticks_done
+
+    def run(self, duration: float | None = None, ticks: int | None = None,
+            on_poll: Callable[[Executive], None] | None = None) -> dict:
+        """Run until ``duration`` s (realtime) / ``ticks`` ticks, a signal, or a fault;
+        then stop and return the summary. SIGINT/SIGTERM stop cleanly (exit code 0)."""
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            if self.plan.mode == "lockstep":
+                while self._signal is None and (ticks is None or self.bus.ticks_done + 1 < ticks):
+                    self.step()
+                    if on_poll:
+                        on_poll(self)
+            else:
+                end = None if duration is None else rt.now_ns() + round(duration * 1e9)
+                slice_s = min(self.plan.period / 4, 0.02)
+                while self._signal is None:
+                    if end is not None and rt.now_ns() >= end:
+                        break
+                    if ticks is not None and self.bus.ticks_done + 1 >= ticks:
+                        break
+                    if self.check(slice_s):
+                        break
+                    if on_poll:
+                        on_poll(self)
+        except ExecutiveFault:
+            return self.summary
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+        if self.fault:
+            return self.stop(self.fault, fault=True)
+        return self.stop(self._signal or "end of run", fault=False)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        self._signal = signal.Signals(signum).name
+
+    # ------------------------------------------------------------------ stopping
+    def stop(self, reason: str, fault: bool = False) -> dict:
+        """Shut everything down (safe state first); return and keep the summary."""
+        if self.summary is not None:
+            return self.summary
+        t_stop = rt.now_ns()
+        bus = self.bus
+        safe_report: dict[str, Any] = {}
+        timing: dict[str, Any] = {}
+        header: dict[str, Any] = {}
+        if bus is not None:
+            bus.set_state(STATE_STOPPING)
+            safe_report = self._safe_state()
+            for t in self.plan.tasks:
+                bus.sem(f"rel.{t.name}").release()
+            bus.sem("step").release()
+        self._reap()
+        if bus is not None:
+            header = bus.header()
+            for role in bus.schema.roles:
+                s = bus.stats(role).summary()
+                s["state"] = TASK_STATE_NAMES.get(s["state"], str(s["state"]))
+                timing[role] = s
+            bus.set_state(STATE_STOPPED)
+            bus.close()
+        left = unlink_all(self.prefix) if self.prefix else []
+        remaining = leftovers(self.prefix) if self.prefix else []
+        for c in self.children:
+            c.close()
+        self.summary = {
+            "reason": reason,
+            "fault": bool(fault),
+            "exit_code": 1 if fault else 0,
+            "mode": self.plan.mode,
+            "period_s": self.plan.period,
+            "ticks_done": header.get("ticks_done", -1) + 1 if header else 0,
+            "stages": self.plan.stages,
+            "noticed_ns": self.noticed_ns,
+            "stop_ns": t_stop,
+            "safe_state": safe_report,
+            "lock_recoveries": header.get("recoveries", 0),
+            "torn_repairs": header.get("torn_repairs", 0),
+            "timing": timing,
+            "children": {c.role: {"pid": c.proc.pid, "computer": c.computer,
+                                  "exit": c.proc.returncode} for c in self.children},
+            "unlinked_at_stop": left,
+            "leftover_names": remaining,
+            "notes": list(self.plan.notes),
+        }
+        return self.summary
+
+    def _safe_state(self) -> dict[str, Any]:
+        """Actuators to their safe values, first. Returns {field: {value, by}}."""
+        bus = self.bus
+        safe = {f.name: f for f in bus.schema.fields if f.safe is not None}
+        if not safe:
+            return {}
+        writers = {f.writer for f in safe.values()}
+        alive = {c.role: c for c in self.children if c.proc.poll() is None}
+        for w in writers:
+            if w in alive:
+                bus.sem(f"rel.{w}").release()
+        end = time.monotonic() + 1.0
+        for w in writers:
+            c = alive.get(w)
+            while c is not None and time.monotonic() < end:
+                st = bus.stats(w).get("state")
+                if st in (TASK_STOPPED, TASK_FAULT) or c.proc.poll() is not None:
+                    break
+                time.sleep(0.001)
+        report: dict[str, Any] = {}
+        samples = bus.read(safe)
+        override: dict[str, Any] = {}
+        tick, t, _ = bus.tick_info()
+        for n, f in safe.items():
+            s = samples[n]
+            ok = s.valid and bool(np.all(np.asarray(s.value) == f.safe)) and \
+                bus.stats(f.writer).get("state") == TASK_STOPPED
+            if ok:
+                report[n] = {"value": f.safe, "by": f.writer}
+            else:
+                override[n] = f.safe_value()
+                report[n] = {"value": f.safe, "by": "supervisor"}
+        if override:
+            bus.write(override, max(tick, 0), t)
+            if self.plan.safe_hook:
+                try:
+                    load_class(self.plan.safe_hook)(bus, {n: safe[n].safe for n in override})
+                    for n in override:
+                        report[n]["hook"] = self.plan.safe_hook
+                except Exception as exc:  # recorded, shutdown goes on
+                    for n in override:
+                        report[n]["hook_error"] = repr(exc)
+        return report
+
+    def _reap(self, grace: float = 2.0) -> None:
+        end = time.monotonic() + grace
+        for c in self.children:
+            try:
+                c.proc.wait(max(0.0, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        for sig, wait in ((signal.SIGTERM, 1.0), (signal.SIGKILL, 5.0)):
+            live = [c for c in self.children if c.proc.poll() is None]
+            if not live:
+                break
+            for pg in {g for c in live if (g := _pgid(c.proc.pid))}:
+                try:
+                    os.killpg(pg, sig)
+                except ProcessLookupError:
+                    pass
+            for c in live:
+                try:
+                    c.proc.wait(wait)
+                except subprocess.TimeoutExpired:
+                    pass
+
+
+def _pgid(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None

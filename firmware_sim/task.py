@@ -1,0 +1,235 @@
+"""The task model (DUNE task / MOOS app style) and the per-process task loop.
+
+Write a task by subclassing :class:`Task`::
+
+    class DepthFilter(Task):
+        consumes = ("depth_raw",)          # bus fields read each run
+        produces = ("depth",)              # bus fields this task alone writes
+        frequency = 8.0                    # Hz; must divide the tick rate (None = every tick)
+
+        def __init__(self, alpha: float = 0.5):   # params from the TaskSpec
+            self.alpha = alpha
+            self.z = None
+
+        def on_new_mail(self, mail):       # only fields written since this task's last run
+            self.z = mail["depth_raw"].value
+
+        def iterate(self, tick, inputs):   # every run; inputs = all consumed fields
+            return {"depth": self.z}        # written atomically, stamped with tick.time
+
+The framework does all bus I/O: it waits for the clock's release, reads ``consumes`` in
+one consistent snapshot, calls the hooks, writes what ``iterate`` returned (only fields in
+``produces``), records lateness/execution time, and signals completion. ``setup`` runs
+once in the task's own process before the first tick (open drivers there), ``on_stop``
+at shutdown (command actuators to a safe state there; the framework then writes the
+``safe`` value of every produced field that declares one), ``teardown`` last.
+
+The process entry point is ``python -m firmware_sim.task PREFIX ROLE``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import posix_ipc
+
+from firmware_sim import rt
+from firmware_sim.bus import STATE_STOPPING, Bus, Sample
+
+# per-role states in the stats block
+TASK_NEW, TASK_READY, TASK_RUNNING, TASK_STOPPED, TASK_FAULT = 0, 1, 2, 3, 4
+TASK_STATE_NAMES = {0: "new", 1: "ready", 2: "running", 3: "stopped", 4: "fault"}
+WAIT_SLICE = 0.25  # s: how often a blocked task re-checks the stop flag and its parent
+
+
+@dataclass(frozen=True)
+class Tick:
+    """The tick a run belongs to: number, executive time ``time`` (s since start; in
+    lockstep the simulated time ``number * period``), the task's own period (s) and the
+    CLOCK_MONOTONIC ns at which the clock released it."""
+
+    number: int
+    time: float
+    period: float
+    release_ns: int
+
+
+class Task:
+    """Base class of every task. Override the hooks; declare the class attributes."""
+
+    consumes: ClassVar[tuple[str, ...]] = ()
+    produces: ClassVar[tuple[str, ...]] = ()
+    frequency: ClassVar[float | None] = None
+    priority: ClassVar[int | None] = None
+    #: an observer reads every field (``consumes`` is ignored) and runs after all others
+    observer: ClassVar[bool] = False
+
+    name: str = ""
+    period: float = 0.0
+    bus: Bus | None = None
+
+    def setup(self) -> None:
+        """Once, in the task's process, before the first tick."""
+
+    def on_new_mail(self, mail: Mapping[str, Sample]) -> None:
+        """Consumed fields written since this task's previous run (MOOS OnNewMail)."""
+
+    def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> Mapping[str, Any] | None:
+        """Every run (MOOS Iterate). Return {field: value} for (some of) ``produces``."""
+        return None
+
+    def on_stop(self) -> Mapping[str, Any] | None:
+        """At shutdown, before the framework writes the safe values. May return outputs."""
+        return None
+
+    def teardown(self) -> None:
+        """Last, after ``on_stop`` (close drivers)."""
+
+
+class StopFlag:
+    """Set by SIGTERM (the handler only sets it: raising inside a handler could leave the
+    bus lock taken). SIGINT is ignored in children: Ctrl-C is the supervisor's business."""
+
+    def __init__(self) -> None:
+        self.reason = ""
+
+    def install(self) -> StopFlag:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, self._handler)
+        return self
+
+    def _handler(self, signum: int, frame: object) -> None:
+        self.reason = signal.Signals(signum).name
+
+    def __bool__(self) -> bool:
+        return bool(self.reason)
+
+
+def wait_sem(sem: posix_ipc.Semaphore, timeout: float) -> bool:
+    """Acquire with timeout; False on timeout or when a signal interrupted the wait."""
+    try:
+        sem.acquire(timeout)
+        return True
+    except (posix_ipc.BusyError, posix_ipc.SignalError):
+        return False
+
+
+def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
+    """The loop of one task process; returns the exit code."""
+    from firmware_sim.computers import Plan, load_class
+
+    plan = Plan.from_json(bus.schema.extra["plan"])
+    spec = plan.task(role)
+    stats = bus.stats(role)
+    stats.set(pid=os.getpid())
+    pol = rt.set_policy(spec.priority)
+    stats.set(msg=pol.note)
+    rel, done = bus.sem(f"rel.{role}"), bus.sem(f"done.{role}")
+    ppid = os.getppid()
+    safe = {f.name: f.safe_value() for f in bus.schema.fields
+            if f.name in spec.produces and f.safe is not None}
+    produces = set(spec.produces)
+    task: Task | None = None
+    code = 0
+    try:
+        task = load_class(spec.cls)(**spec.params)
+        task.name, task.period, task.bus = role, plan.period * spec.divisor, bus
+        task.setup()
+        stats.set(state=TASK_READY)
+        last_seq: dict[str, int] = {}
+        last_tick = -1
+        while True:
+            if not wait_sem(rel, WAIT_SLICE):
+                if stop or bus.state >= STATE_STOPPING or os.getppid() != ppid:
+                    break
+                continue
+            wake = rt.now_ns()
+            if stop or bus.state >= STATE_STOPPING:
+                break
+            stats.set(state=TASK_RUNNING)
+            extra = 0
+            while True:  # surplus releases pile up only if we overran
+                try:
+                    rel.acquire(0)
+                    extra += 1
+                except posix_ipc.BusyError:
+                    break
+            number, t, _ = bus.tick_info()
+            release_ns = stats.get("release_ns")
+            skipped = max(0, (number - last_tick) // spec.divisor - 1) if last_tick >= 0 else 0
+            inputs = bus.read(spec.consumes)
+            mail = {n: s for n, s in inputs.items() if s.seq != last_seq.get(n, 0)}
+            for n, s in mail.items():
+                last_seq[n] = s.seq
+            if mail:
+                task.on_new_mail(mail)
+            out = task.iterate(Tick(number, t, task.period, release_ns), inputs)
+            if out:
+                bad = [k for k in out if k not in produces]
+                if bad:
+                    raise RuntimeError(f"task {role!r} returned fields it does not produce: "
+                                       f"{bad}")
+                bus.write(out, number, t, owner=role)
+            end = rt.now_ns()
+            missed = bus.tick >= number + spec.divisor
+            stats.record(number, (wake - release_ns) * 1e-9, (end - wake) * 1e-9, missed,
+                         max(skipped, extra))
+            last_tick = number
+            done.release()
+    except BaseException as exc:  # report, then still try to reach the safe state
+        code = 1
+        stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])
+        traceback.print_exc()
+    finally:
+        _shutdown(bus, task, role, safe, stats, code)
+    return code
+
+
+def _shutdown(bus: Bus, task: Task | None, role: str, safe: dict, stats: Any,
+              code: int) -> None:
+    t = bus.tick_info()
+    try:
+        out = dict(task.on_stop() or {}) if task is not None else {}
+        out.update(safe)
+        if out:
+            bus.write(out, t[0], t[1], owner=role)
+    except Exception as exc:
+        stats.set(state=TASK_FAULT, msg=f"on_stop: {type(exc).__name__}: {exc}"[:160])
+        traceback.print_exc()
+        code = 1
+    finally:
+        if task is not None:
+            try:
+                task.teardown()
+            except Exception:
+                traceback.print_exc()
+    if code == 0:
+        stats.set(state=TASK_STOPPED)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Child entry: ``PREFIX ROLE``; ROLE ``clock`` runs the clock, else the named task."""
+    argv = sys.argv[1:] if argv is None else argv
+    prefix, role = argv
+    rt.reset_policy()  # never keep a policy inherited from whoever started us
+    rt.die_with_parent(signal.SIGTERM)
+    stop = StopFlag().install()
+    bus = Bus.attach(prefix)
+    try:
+        if role == "clock":
+            from firmware_sim.clock import run_clock
+
+            return run_clock(bus, stop)
+        return run_task(bus, role, stop)
+    finally:
+        bus.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
