@@ -55,7 +55,9 @@ def scenario_argument(args: argparse.Namespace) -> str | None:
 
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
     """Add ``--json FILE`` (write the summary as JSON)."""
-    parser.add_argument("--json", metavar="FILE", type=Path, help="write the summary as JSON to FILE")
+    parser.add_argument(
+        "--json", metavar="FILE", type=Path, help="write the summary as JSON to FILE"
+    )
 
 
 def _jsonable(obj: Any) -> Any:

@@ -19,15 +19,18 @@ def run(args: argparse.Namespace) -> int:
     if args.only:
         unknown = sorted(set(args.only) - set(groups))
         if unknown:
-            raise UsageError(f"--only: unknown group(s) {', '.join(unknown)}; known: {', '.join(groups)}")
+            raise UsageError(
+                f"--only: unknown group(s) {', '.join(unknown)}; known: {', '.join(groups)}"
+            )
     rows = collect(args.only)
     header = f"{'claim':60s} {'seed':>10s} {'reproduced':>11s} {'band':>23s} {'ok':>4s}"
     print(header)
     print("-" * len(header))
     for r in rows:
         band = f"[{_fmt(r.band[0])}, {_fmt(r.band[1])}]"
+        status = "ok" if r.ok else "FAIL"
         print(f"{r.claim[:60]:60s} {_fmt(r.seed):>10s} {_fmt(r.reproduced):>11s} {band:>23s} "
-              f"{'ok' if r.ok else 'FAIL':>4s}")
+              f"{status:>4s}")
         if r.note and (args.verbose or not r.ok):
             print(f"    note: {r.note}")
     failed = [r for r in rows if not r.ok]
@@ -42,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "validate",
         help="reproduce the dissertation's stated numbers and check them against their bands",
         description="Reproduce the dissertation's stated numbers from the library (not from "
-        "constants) and print claim / seed value / reproduced / band / ok. Exit 1 if any row fails.",
+        "constants) and print claim / seed value / reproduced / band / ok. "
+        "Exit 1 if any row fails.",
     )
     p.add_argument("--only", nargs="+", metavar="GROUP", help="only these row groups (modules)")
     p.add_argument("-v", "--verbose", action="store_true", help="print every row's note")
