@@ -167,10 +167,11 @@ class LineDecoder(StreamDecoder[R]):
 
     ``start`` lists the characters a line may begin with (empty: any). Within a line the
     frame starts at the LAST start character, so garbage before it is skipped even without a
-    line break between garbage and frame. Lines longer than ``max_line`` without LF are
-    dropped as garbage. Subclasses implement :meth:`parse_line` (gets the line without the
-    line ending; raises :class:`FrameError` for a bad one; returns None for a line that is
-    valid but carries no record, counted as skipped).
+    line break between garbage and frame. A line longer than ``max_line`` (with or without
+    its LF) is garbage: it is skipped up to its LF, or up to the next start character, and
+    the lines after it are still found. Subclasses implement :meth:`parse_line` (gets the
+    line without the line ending; raises :class:`FrameError` for a bad one; returns None
+    for a line that is valid but carries no record, counted as skipped).
     """
 
     start: bytes = b""
@@ -181,29 +182,24 @@ class LineDecoder(StreamDecoder[R]):
         """Decode one line (no CR/LF)."""
 
     def _scan(self, buf: bytearray, pos: int) -> tuple[int, int, R | None]:
-        end = buf.find(b"\n", pos, pos + self.max_line + 1)
-        if end < 0:
-            if len(buf) - pos > self.max_line:
-                return SKIP, len(buf) - pos, None
-            # a start character later in the pending bytes means everything before it is junk
-            if self.start:
-                s = max(buf.rfind(bytes([c]), pos) for c in self.start)
-                if s > pos:
-                    return SKIP, s - pos, None
-                if s < 0:
-                    return SKIP, len(buf) - pos, None
-            return NEED, 0, None
-        line_end = end + 1
-        begin = pos
+        n = len(buf)
+        end = buf.find(b"\n", pos)
         if self.start:
-            s = max(buf.rfind(bytes([c]), pos, end) for c in self.start)
+            # the frame starts at the last start character before the line end
+            limit = end if end >= 0 else n
+            s = max(buf.rfind(bytes([c]), pos, limit) for c in self.start)
             if s < 0:
-                return SKIP, line_end - pos, None
+                return SKIP, (end + 1 if end >= 0 else n) - pos, None
             if s > pos:
                 return SKIP, s - pos, None
-            begin = s
-        stop = end - 1 if end > begin and buf[end - 1] == 0x0D else end
-        line = bytes(buf[begin:stop])
+        if end < 0:
+            # an unterminated line longer than max_line cannot become a frame
+            return (SKIP, n - pos, None) if n - pos > self.max_line else (NEED, 0, None)
+        line_end = end + 1
+        if end - pos > self.max_line:
+            return SKIP, line_end - pos, None
+        stop = end - 1 if end > pos and buf[end - 1] == 0x0D else end
+        line = bytes(buf[pos:stop])
         try:
             rec = self.parse_line(line)
         except (FrameError, ValueError, IndexError, KeyError):
