@@ -139,19 +139,26 @@ class LQRSpec:
 
 @dataclass(frozen=True)
 class EKFSpec:
-    """EKF measurement-noise settings (R_ADV = 10 or 100 in chapter VI)."""
+    """EKF measurement-noise variances in the millimetre system of
+    :mod:`firmware_sim.control.ekf`: r_nav mm^2, r_adv and r_dvl (mm/s)^2. Chapter VI:
+    R_ADV = 10 (first flown, tracked the ADV noise into the propellers) and 100 (final).
+    ``ar_order``: order of the AR model of u_f inside the filter (4 as flown)."""
 
     r_adv: float = 100.0
-    r_dvl: float = 1.0
-    r_nav: float = 1.0
+    r_dvl: float = 9.0
+    r_nav: float = 100.0
     ar_order: int = 4
 
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """Which controller and its parameters."""
+    """Which controller and its parameters. ``design_seed``: seed of the design record (a
+    realisation of the scenario's sea, independent of the runs' seeds) to which the AR
+    disturbance models of lqr-ar and the EKF are fitted - the firmware is designed once,
+    before the runs, as in chapter V."""
 
     name: str = "dcc"
+    design_seed: int = 0
     smc: SMCSpec = field(default_factory=SMCSpec)
     lqr: LQRSpec = field(default_factory=LQRSpec)
     ekf: EKFSpec = field(default_factory=EKFSpec)
@@ -303,6 +310,10 @@ def _validated(s: Scenario) -> Scenario:
     pos(c.lqr.r, "controller.lqr.r")
     if len(c.lqr.q) != 3 or min(c.lqr.q) < 0:
         raise ValueError(f"controller.lqr.q: need 3 weights >= 0, got {c.lqr.q}")
+    if c.design_seed < 0:
+        raise ValueError(f"controller.design_seed: must be >= 0, got {c.design_seed}")
+    if c.ekf.ar_order < 1:
+        raise ValueError("controller.ekf.ar_order: must be >= 1")
     if c.lqr.ar_order < 1:
         raise ValueError("controller.lqr.ar_order: must be >= 1")
     for key in ("r_adv", "r_dvl", "r_nav"):

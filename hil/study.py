@@ -304,6 +304,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
     batch = len(seeds)
     g = {k: _per_run(v, batch).copy() for k, v in (gains or {}).items()}
+    if "free" in g and s.controller.name not in ("smc", "dcc"):
+        raise ValueError("gains: 'free' rows are supported by the smc and dcc adapters only")
     r = s.run
     dt = 1.0 / r.control_rate_hz
     n_ticks = int(round(r.duration_s / dt))
@@ -323,7 +325,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     state[:, 0] = r.initial_position_m
     if s.controller.name != "none":  # start holding station in the mean current
         hp = surge.holding_point(u_c, p)
-        state[:, 1], state[:, 2] = hp.u_r, hp.thrust
+        held = ~np.asarray(g.get("free", np.zeros(batch)), bool)
+        state[held, 1], state[held, 2] = hp.u_r, hp.thrust
     rec = {k: np.empty((batch, n_ticks)) for k in ("x", "u_r", "thrust", "u_f", "u_g", "n")}
     est: dict[str, np.ndarray] = {}
     truth_prev = None
@@ -377,18 +380,19 @@ def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int], progress
               ekf: str = "batch") -> list[dict[str, Any]]:
     """Figure 8.9: for each SMC gain eta, the seed-mean DRR and sigma_n/n_max (with their
     seed standard deviations) of ``s``'s controller (smc or dcc), plus the free-drift point
-    (controller none, zero input) on the same seas. All gains x seeds run in one batch."""
+    (zero input) on the same seas. All gains x seeds and the free-drift runs form one batch
+    (one loop, one sea per seed)."""
     etas = [float(e) for e in etas]
     seeds = [int(x) for x in seeds]
-    ns = len(seeds)
-    run_seeds = np.tile(seeds, len(etas))
-    res = simulate(s, seeds=run_seeds, gains={"eta": np.repeat(etas, ns)}, ekf=ekf,
-                   progress=progress)
-    st = res.stats()
-    free = simulate(with_controller(s, "none"), seeds=seeds, progress=progress).stats()
-    points = [_point("free drift", float("nan"), free, slice(None))]
-    for i, eta in enumerate(etas):
-        points.append(_point(f"eta={eta:g}", eta, st, slice(i * ns, (i + 1) * ns)))
+    ns, ng = len(seeds), len(etas)
+    run_seeds = np.tile(seeds, ng + 1)  # last block: the free-drift references
+    eta = np.concatenate([np.repeat(etas, ns), np.full(ns, etas[0])])
+    free = np.concatenate([np.zeros(ng * ns, bool), np.ones(ns, bool)])
+    st = simulate(s, seeds=run_seeds, gains={"eta": eta, "free": free}, ekf=ekf,
+                  progress=progress).stats()
+    points = [_point("free drift", float("nan"), st, slice(ng * ns, None))]
+    for i, e in enumerate(etas):
+        points.append(_point(f"eta={e:g}", e, st, slice(i * ns, (i + 1) * ns)))
     return points
 
 

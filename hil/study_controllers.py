@@ -11,8 +11,6 @@ Units: X m, u_r m/s, F m/s^2, u_f m/s, n rev/s (one equivalent shaft, both shaft
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from hil.scenario import Scenario
@@ -51,15 +49,19 @@ class _Grouped:
 
 
 class SMCTrue(_Grouped):
-    """Case III: SMC on the true states with the measured (true) u_f fed forward."""
+    """Case III: SMC on the true states with the measured (true) u_f fed forward.
+    Rows with ``gains["free"]`` true drift freely (n = 0)."""
 
     def __init__(self, s: Scenario, batch: int, gains: dict[str, np.ndarray]):
         from firmware_sim.control.smc import SlidingModeController
 
         super().__init__(batch)
         self.x_d = s.run.setpoint_m
-        self.parts = [(SlidingModeController(smc_params(s, g.get("eta"))), idx)
-                      for g, idx in groups(gains, ("eta",), batch)]
+        free = np.asarray(gains.get("free", np.zeros(batch)), bool)
+        active = np.flatnonzero(~free)
+        sub = {k: np.asarray(v)[active] for k, v in gains.items() if k != "free"}
+        self.parts = [(SlidingModeController(smc_params(s, g.get("eta"))), active[idx])
+                      for g, idx in groups(sub, ("eta",), len(active))]
 
     def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:
         for ctrl, idx in self.parts:
@@ -69,7 +71,12 @@ class SMCTrue(_Grouped):
 
 
 class DCC(_Grouped):
-    """Chapter VI: EKF on the noisy asynchronous sensors, SMC on the estimates."""
+    """Chapter VI: EKF on the noisy asynchronous sensors, SMC on the estimates.
+
+    Runs with equal ``r_adv`` share one (batched) EKF, runs with equal ``eta`` one SMC.
+    Rows with ``gains["free"]`` true are free-drift references inside the same batch:
+    n = 0 and no filter (the sweep's zero-input point costs no separate loop).
+    """
 
     def __init__(self, s: Scenario, batch: int, gains: dict[str, np.ndarray],
                  ekf: str = "filterpy"):
@@ -77,28 +84,81 @@ class DCC(_Grouped):
 
         super().__init__(batch)
         self.x_d = s.run.setpoint_m
-        self.n_prev = np.zeros(batch)
-        self.parts: list[tuple[Any, Any, np.ndarray]] = []
-        for g, idx in groups(gains, ("eta", "r_adv"), batch):
-            ctrl = SlidingModeController(smc_params(s, g.get("eta")))
-            filt = make_ekf(s, len(idx), g.get("r_adv"), kind=ekf)
-            self.parts.append((ctrl, filt, idx))
-        self.estimates = {k: np.zeros(batch) for k in ("x", "u_r", "thrust", "u_f")}
+        free = np.asarray(gains.get("free", np.zeros(batch)), bool)
+        active = np.flatnonzero(~free)
+        sub = {k: np.asarray(v)[active] for k, v in gains.items() if k != "free"}
+        self.filters = [(make_ekf(s, len(idx), g.get("r_adv"), kind=ekf), active[idx])
+                        for g, idx in groups(sub, ("r_adv",), len(active))]
+        self.laws = [(SlidingModeController(smc_params(s, g.get("eta"))), active[idx])
+                     for g, idx in groups(sub, ("eta",), len(active))]
+        self.estimates = {k: np.full(batch, np.nan) for k in ("x", "u_r", "thrust", "u_f")}
 
     def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:
-        for ctrl, filt, idx in self.parts:
+        est = self.estimates
+        for filt, idx in self.filters:
             z = {c: v[idx] for c, v in meas.items()}
-            x, u_r, f, u_f = filt.step(self.n_prev[idx], z)
-            self.out[idx] = ctrl.step(x, u_r, f, u_f, self.x_d)
-            for key, val in zip(("x", "u_r", "thrust", "u_f"), (x, u_r, f, u_f), strict=True):
-                self.estimates[key][idx] = val
-        self.n_prev = self.out.copy()
+            out = filt.step(self.out[idx], z)  # the command held over the past tick
+            for key, val in zip(("x", "u_r", "thrust", "u_f"), out, strict=True):
+                est[key][idx] = val
+        for law, idx in self.laws:
+            self.out[idx] = law.step(est["x"][idx], est["u_r"][idx], est["thrust"][idx],
+                                     est["u_f"][idx], self.x_d)
         return self.out
 
 
+def design_record(s: Scenario, duration_s: float = 600.0) -> np.ndarray:
+    """u_f along the hull (m/s, current included) of the design record sampled at the
+    firmware period T: the scenario's sea drawn with ``controller.design_seed``."""
+    from hil.study import disturbance_for_seeds
+
+    dt = 1.0 / s.run.control_rate_hz
+    n = int(round(duration_s / dt))
+    if s.sea.kind == "record":  # the offset draw needs room for the design record too
+        duration_s = min(duration_s, s.run.duration_s)
+        n = int(round(duration_s / dt))
+    return disturbance_for_seeds(s, [s.controller.design_seed], dt, n, 1).u[0]
+
+
+def fit_disturbance_ar(s: Scenario, order: int):
+    """AR(order) model of the design record (least squares; mean = the steady current).
+    Still water (no variation) raises ValueError naming sea.kind."""
+    from firmware_sim.control.ar import fit_ar
+
+    rec = design_record(s)
+    if np.std(rec) == 0:
+        raise ValueError(f"sea.kind: {s.sea.kind!r} has no wave motion to fit the AR "
+                         f"disturbance model of {s.controller.name} to")
+    return fit_ar(rec, order)
+
+
+class _FilterpyBank:
+    """One filterpy SurgeEKF per run, stepped in a loop (the firmware's own filter)."""
+
+    def __init__(self, design, batch: int, x0: float):
+        from firmware_sim.control.ekf import SurgeEKF
+
+        self.filters = [SurgeEKF(design, X0=x0) for _ in range(batch)]
+
+    def step(self, n_cmd: np.ndarray, z: dict[str, np.ndarray]):
+        out = np.array([f.step(float(n_cmd[b]), {c: float(v[b]) for c, v in z.items()})
+                        for b, f in enumerate(self.filters)])
+        return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
+
+
 def make_ekf(s: Scenario, batch: int, r_adv: float | None, kind: str = "filterpy"):
-    """An EKF stepping ``batch`` runs: ``step(n_cmd (b,), z) -> (X, u_r, F, u_f)``."""
-    raise NotImplementedError("firmware_sim.control EKF not yet available")
+    """An EKF stepping ``batch`` runs: ``step(n_cmd (b,), z) -> (X, u_r, F, u_f)``.
+    ``kind``: ``filterpy`` (SurgeEKF per run) or ``batch`` (BatchSurgeEKF)."""
+    from firmware_sim.control.ekf import BatchSurgeEKF, EKFDesign
+    from firmware_sim.model import SurgeModel
+
+    e = s.controller.ekf
+    design = EKFDesign(model=SurgeModel(), ar=fit_disturbance_ar(s, e.ar_order),
+                       r_x=e.r_nav, r_adv=e.r_adv if r_adv is None else r_adv, r_dvl=e.r_dvl)
+    if kind == "batch":
+        return BatchSurgeEKF(design, batch, X0=s.run.initial_position_m)
+    if kind == "filterpy":
+        return _FilterpyBank(design, batch, s.run.initial_position_m)
+    raise ValueError(f"ekf: unknown kind {kind!r}; use filterpy or batch")
 
 
 class LQRTrue(_Grouped):
