@@ -35,10 +35,13 @@ y starboard, z down; angles in degrees, heading true, nautical "to" direction of
     n_stbd rev/s), voltage_v (float[2]: applied port/stbd shaft voltage, V),
     shaft_current_a (float[2], A), shaft_failure (str[2]: "none"|"stopped"|"freewheel"...),
     position_ned (float[3], m; down = depth), heading_deg, pitch_deg, roll_deg (float),
+    u_f (float, m/s, water-particle velocity along the hull: the surge disturbance),
+    water_particle_velocity_ned (float[3], m/s, waves + current at the vehicle),
     ground_velocity_body (float[3], m/s, vehicle over ground in body axes),
-    water_velocity_ned (float[3], m/s, water-particle velocity at the vehicle incl. current),
-    water_velocity_body (float[3], m/s, the same in body axes), depth_m, altitude_m,
-    temperature_c, salinity_ppt, battery_v (float), leak (bool).
+    water_velocity_body (float[3], m/s, the water relative to the vehicle in body axes:
+    what the ADV sees), depth_m, altitude_m (above the seabed), temperature_c,
+    salinity_ppt, battery_v (float), leak (bool).  The last eleven are exactly the fields
+    of :class:`drivers.truth.InstrumentTruth`.
 ``voltage`` (any -> plant, on ``cmd/voltage``: shaft voltages without CAN, e.g. tests)
     voltage_v (float[2], V), seq (int).
 ``error`` (plant -> requester, as a query error reply)
@@ -84,8 +87,9 @@ KINDS: dict[str, dict[str, str]] = {
         "heading_deg": "float",
         "pitch_deg": "float",
         "roll_deg": "float",
+        "u_f": "float",
+        "water_particle_velocity_ned": "float[3]",
         "ground_velocity_body": "float[3]",
-        "water_velocity_ned": "float[3]",
         "water_velocity_body": "float[3]",
         "depth_m": "float",
         "altitude_m": "float",

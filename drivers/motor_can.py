@@ -1,0 +1,177 @@
+"""Motor link frames (drivers/motor.dbc, read with cantools): commands out, status back.
+
+Message ids (11-bit, signals little-endian; see the DBC for the bit layout):
+
+===========  =====================  ======  =====================================================
+id           name                   sender  signals
+===========  =====================  ======  =====================================================
+0x101 (257)  MOTOR_CMD_PORT         EXEC    Voltage V (int16, 1 mV, -30..30), Enable, Counter (u8)
+0x102 (258)  MOTOR_CMD_STBD         EXEC    same, starboard shaft
+0x181 (385)  MOTOR_STATUS_PORT      motor   ShaftSpeed rev/s (int16, 1e-3), Current A (int16, 0.01),
+                                            CmdCounter (u8, last command applied), Counter (u8),
+                                            Fault (2 bit: none, stopped, freewheel, other)
+0x182 (386)  MOTOR_STATUS_STBD      motor   same, starboard shaft
+===========  =====================  ======  =====================================================
+
+Counters advance by 1 mod 256 per frame; :class:`SequenceCheck` counts the frames lost
+between two received ones (a repeated counter is a duplicate).  Values outside a
+signal's range raise (cantools strict encoding): nothing is silently clipped.
+
+Shafts are ordered ``("port", "stbd")`` everywhere (as in :mod:`plant.surge`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+import cantools
+
+DBC_PATH = Path(__file__).with_name("motor.dbc")
+SHAFTS = ("port", "stbd")
+FAULTS = ("none", "stopped", "freewheel", "other")
+CMD_NAMES = {"port": "MOTOR_CMD_PORT", "stbd": "MOTOR_CMD_STBD"}
+STATUS_NAMES = {"port": "MOTOR_STATUS_PORT", "stbd": "MOTOR_STATUS_STBD"}
+
+
+@dataclass(frozen=True)
+class MotorCommand:
+    """A decoded command: shaft ("port"|"stbd"), voltage_v (V), enable, counter (0..255)."""
+
+    shaft: str
+    voltage_v: float
+    enable: bool
+    counter: int
+
+
+@dataclass(frozen=True)
+class MotorStatus:
+    """A decoded status: shaft, speed_rps (rev/s), current_a (A), cmd_counter, counter, fault."""
+
+    shaft: str
+    speed_rps: float
+    current_a: float
+    cmd_counter: int
+    counter: int
+    fault: str
+
+
+def _shaft(shaft: str) -> str:
+    if shaft not in SHAFTS:
+        raise ValueError(f"shaft: {shaft!r} is not one of {', '.join(SHAFTS)}")
+    return shaft
+
+
+class MotorCodec:
+    """Encode/decode the motor frames with the DBC database (``dbc`` path optional)."""
+
+    def __init__(self, dbc: Path | str = DBC_PATH) -> None:
+        self.db = cantools.database.load_file(str(dbc))
+        self._cmd = {s: self.db.get_message_by_name(n) for s, n in CMD_NAMES.items()}
+        self._status = {s: self.db.get_message_by_name(n) for s, n in STATUS_NAMES.items()}
+        self._cmd_ids = {m.frame_id: s for s, m in self._cmd.items()}
+        self._status_ids = {m.frame_id: s for s, m in self._status.items()}
+
+    @property
+    def command_ids(self) -> dict[int, str]:
+        """Arbitration id -> shaft of the command frames."""
+        return dict(self._cmd_ids)
+
+    @property
+    def status_ids(self) -> dict[int, str]:
+        """Arbitration id -> shaft of the status frames."""
+        return dict(self._status_ids)
+
+    def encode_command(self, shaft: str, voltage_v: float, counter: int,
+                       enable: bool = True) -> can.Message:
+        """One command frame; ValueError (cantools EncodeError) outside -30..30 V."""
+        m = self._cmd[_shaft(shaft)]
+        data = m.encode({"Voltage": float(voltage_v), "Enable": int(bool(enable)),
+                         "Counter": int(counter)}, strict=True)
+        return can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False)
+
+    def encode_status(self, shaft: str, speed_rps: float, current_a: float, cmd_counter: int,
+                      counter: int, fault: str = "none") -> can.Message:
+        """One status frame (fault one of :data:`FAULTS`)."""
+        if fault not in FAULTS:
+            raise ValueError(f"fault: {fault!r} is not one of {', '.join(FAULTS)}")
+        m = self._status[_shaft(shaft)]
+        data = m.encode({"ShaftSpeed": float(speed_rps), "Current": float(current_a),
+                         "CmdCounter": int(cmd_counter), "Counter": int(counter),
+                         "Fault": FAULTS.index(fault)}, strict=True)
+        return can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False)
+
+    def decode_command(self, msg: can.Message) -> MotorCommand | None:
+        """The command in ``msg``, or None when ``msg`` is not a motor command frame."""
+        shaft = self._cmd_ids.get(msg.arbitration_id)
+        if shaft is None or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            return None
+        d = self._cmd[shaft].decode(bytes(msg.data), decode_choices=False)
+        return MotorCommand(shaft, float(d["Voltage"]), bool(d["Enable"]), int(d["Counter"]))
+
+    def decode_status(self, msg: can.Message) -> MotorStatus | None:
+        """The status in ``msg``, or None when ``msg`` is not a motor status frame."""
+        shaft = self._status_ids.get(msg.arbitration_id)
+        if shaft is None or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            return None
+        d = self._status[shaft].decode(bytes(msg.data), decode_choices=False)
+        return MotorStatus(shaft, float(d["ShaftSpeed"]), float(d["Current"]),
+                           int(d["CmdCounter"]), int(d["Counter"]), FAULTS[int(d["Fault"])])
+
+
+class SequenceCheck:
+    """Tracks one 8-bit frame counter: counts received, lost (gaps) and duplicated frames."""
+
+    def __init__(self, modulo: int = 256) -> None:
+        self.modulo = modulo
+        self.last: int | None = None
+        self.received = 0
+        self.lost = 0
+        self.duplicates = 0
+
+    def update(self, counter: int) -> int:
+        """Register ``counter``; return the number of frames lost just before it (0 if none)."""
+        self.received += 1
+        if self.last is None:
+            self.last = counter
+            return 0
+        gap = (counter - self.last - 1) % self.modulo
+        if gap == self.modulo - 1:  # same counter again
+            self.duplicates += 1
+            return 0
+        self.lost += gap
+        self.last = counter
+        return gap
+
+    def counters(self) -> dict[str, int]:
+        return {"received": self.received, "lost": self.lost, "duplicates": self.duplicates}
+
+
+class MotorCommander:
+    """Execution-side motor driver: sends both shafts' voltages with one shared counter."""
+
+    def __init__(self, bus: can.BusABC, codec: MotorCodec | None = None) -> None:
+        self.bus = bus
+        self.codec = codec or MotorCodec()
+        self.counter = -1
+        self.status_seq = {s: SequenceCheck() for s in SHAFTS}
+        self.last_status: dict[str, MotorStatus] = {}
+
+    def send(self, voltages_v: tuple[float, float] | list[float], enable: bool = True) -> int:
+        """Send [port, stbd] voltages (V); return the counter used (0..255)."""
+        if len(voltages_v) != len(SHAFTS):
+            raise ValueError(f"voltages_v: need {len(SHAFTS)} values [port, stbd], "
+                             f"got {voltages_v!r}")
+        self.counter = (self.counter + 1) % 256
+        for shaft, v in zip(SHAFTS, voltages_v, strict=True):
+            self.bus.send(self.codec.encode_command(shaft, v, self.counter, enable))
+        return self.counter
+
+    def on_message(self, msg: can.Message) -> MotorStatus | None:
+        """Feed a received frame (e.g. from a Notifier); returns the status if it was one."""
+        st = self.codec.decode_status(msg)
+        if st is not None:
+            self.status_seq[st.shaft].update(st.counter)
+            self.last_status[st.shaft] = st
+        return st

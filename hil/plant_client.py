@@ -1,0 +1,245 @@
+"""Client of the plant process (firmware side / runner side), over Zenoh.
+
+``PlantClient(endpoint)`` opens a loopback-only peer session that connects to the plant's
+endpoint, waits for the plant's liveliness token (``phoenix/<vehicle>/alive``) and reads
+its ``hello``; an endpoint where no plant answers raises :class:`PlantUnreachable` after
+``timeout_s`` (default 4 s), naming the endpoint and the key it waited for.  A plant
+speaking another payload version raises :class:`hil.wire.WireVersionError` naming both.
+
+Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
+and returns the plant's ``step_reply``; a refused request (duplicate, skipped number,
+barrier timeout, version) raises :class:`StepError` with the plant's code, expected and
+received numbers; a reply for another step number also raises.  A plant that dies while
+we wait raises :class:`PlantLost` (its liveliness token vanished).
+
+Truth: :meth:`PlantClient.subscribe_truth` returns a :class:`TruthFeed` (decoded wire
+``truth`` messages, in order); :func:`instrument_truth` turns one into
+:class:`drivers.truth.InstrumentTruth` for the sensor devices.
+
+Close the client (context manager or :meth:`close`): zenoh callback threads keep the
+interpreter alive otherwise.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import zenoh
+
+from hil import wire
+from hil.zenoh_config import LOOPBACK_ENDPOINT, open_session
+from plant.server import plant_keys
+
+
+class PlantUnreachable(ConnectionError):
+    """No plant answered at the endpoint within the timeout."""
+
+
+class PlantLost(ConnectionError):
+    """The plant's liveliness token vanished (process exited, crashed or hung)."""
+
+
+class StepError(RuntimeError):
+    """A lockstep step refused by the plant or answered inconsistently."""
+
+    def __init__(self, message: str, code: str = "step", expected: int | None = None,
+                 got: int | None = None):
+        super().__init__(message)
+        self.code, self.expected, self.got = code, expected, got
+
+
+class TruthFeed:
+    """Truth messages from the plant, in arrival order (a bounded-memory FIFO)."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self._q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._sub = session.declare_subscriber(key, lambda s: self._q.put(s.payload.to_bytes()))
+
+    def get(self, timeout: float | None = None) -> dict[str, Any] | None:
+        """Next truth message (decoded, checked), or None after ``timeout`` s."""
+        try:
+            payload = self._q.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        return wire.decode(payload, "truth")
+
+    def latest(self) -> dict[str, Any] | None:
+        """Drop everything but the newest waiting message and return it (None if none)."""
+        last = None
+        while True:
+            try:
+                last = self._q.get_nowait()
+            except queue.Empty:
+                return None if last is None else wire.decode(last, "truth")
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def instrument_truth(msg: dict[str, Any]):
+    """A :class:`drivers.truth.InstrumentTruth` from a decoded ``truth`` message."""
+    from drivers.truth import InstrumentTruth
+
+    names = ("t", "ground_velocity_body", "water_velocity_body", "altitude_m", "depth_m",
+             "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt", "leak",
+             "battery_v")
+    return InstrumentTruth(**{n: msg[n] for n in names})
+
+
+class PlantClient:
+    """Connection to one plant (see the module docstring).
+
+    ``endpoint``: where the plant (or a router) listens, one or several locators.
+    ``vehicle``: the plant's vehicle name (key prefix ``phoenix/<vehicle>/``).
+    ``timeout_s``: how long to wait for the plant's liveliness token on open.
+    ``step_timeout_s``: how long one step may take before :class:`StepError`.
+    ``wire_version``: the payload version to speak (tests of the version refusal only).
+    """
+
+    def __init__(self, endpoint: str | Sequence[str] = LOOPBACK_ENDPOINT,
+                 vehicle: str = "phoenix", *, timeout_s: float = 4.0,
+                 step_timeout_s: float = 10.0, session_mode: str = "peer",
+                 wire_version: int = wire.WIRE_VERSION) -> None:
+        self.endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
+        self.keys = plant_keys(vehicle)
+        self.timeout_s = float(timeout_s)
+        self.step_timeout_s = float(step_timeout_s)
+        self.session_mode = session_mode
+        self.wire_version = wire_version
+        self.session: zenoh.Session | None = None
+        self.hello: dict[str, Any] = {}
+        self.last_step = 0
+        self._alive = threading.Event()
+        self._lost = threading.Event()
+        self._live_sub = None
+        self._feeds: list[TruthFeed] = []
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self) -> PlantClient:
+        self.session = open_session(connect=self.endpoints, mode=self.session_mode)
+        try:
+            self._live_sub = self.session.liveliness().declare_subscriber(
+                self.keys.alive, self._on_liveliness, history=True)
+            if not self._alive.wait(self.timeout_s):
+                raise PlantUnreachable(
+                    f"no plant at {', '.join(self.endpoints)}: liveliness token "
+                    f"{self.keys.alive!r} not seen within {self.timeout_s:g} s (is "
+                    f"`phoenix-hil plant --listen ...` running there, vehicle "
+                    f"{self.keys.vehicle!r}?)")
+            self.hello = self._info()
+            self.last_step = self.hello["step"]
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        for f in self._feeds:
+            try:
+                f.close()
+            except Exception:
+                pass
+        self._feeds.clear()
+        if self._live_sub is not None:
+            try:
+                self._live_sub.undeclare()
+            except Exception:
+                pass
+            self._live_sub = None
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def __enter__(self) -> PlantClient:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._lost.clear()
+            self._alive.set()
+        else:
+            self._alive.clear()
+            self._lost.set()
+
+    @property
+    def plant_alive(self) -> bool:
+        return self._alive.is_set()
+
+    def wait_lost(self, timeout: float) -> bool:
+        """Wait until the plant's token vanishes; True if it did within ``timeout`` s."""
+        return self._lost.wait(timeout)
+
+    # ------------------------------------------------------------------ requests
+    def _info(self) -> dict[str, Any]:
+        assert self.session is not None
+        deadline = time.monotonic() + self.timeout_s
+        while time.monotonic() < deadline:
+            for reply in self.session.get(self.keys.info, timeout=max(0.1, deadline -
+                                                                       time.monotonic())):
+                if reply.ok is not None:
+                    return wire.decode(reply.ok.payload.to_bytes(), "hello")
+            time.sleep(0.05)
+        raise PlantUnreachable(f"plant {self.keys.vehicle!r} is alive but {self.keys.info!r} "
+                               f"did not answer within {self.timeout_s:g} s")
+
+    def info(self) -> dict[str, Any]:
+        """A fresh ``hello`` from the plant (mode, step, t, ...)."""
+        return self._info()
+
+    def step(self, number: int | None = None, command_seq: int | None = None) -> dict[str, Any]:
+        """Ask the plant (lockstep) to perform step ``number`` (default last + 1).
+
+        ``command_seq``: the counter of the motor command sent for this step (the plant
+        waits until it has applied it).  Returns the ``step_reply`` fields.
+        """
+        assert self.session is not None, "PlantClient is not open"
+        number = self.last_step + 1 if number is None else int(number)
+        payload = wire.encode("step_request", {"step": number, "command_seq": command_seq},
+                              version=self.wire_version)
+        reply = next(iter(self.session.get(self.keys.step, payload=payload,
+                                           timeout=self.step_timeout_s)), None)
+        if reply is None:
+            if self._lost.is_set() or not self._alive.is_set():
+                raise PlantLost(f"plant {self.keys.vehicle!r} vanished while step {number} "
+                                f"was pending")
+            raise StepError(f"step {number}: no reply within {self.step_timeout_s:g} s",
+                            "timeout", number, None)
+        if reply.err is not None:
+            raw = reply.err.payload.to_bytes()
+            try:
+                err = wire.decode(raw, "error")
+            except wire.WireVersionError:
+                raise
+            except wire.WireError:  # zenoh's own error reply, e.g. b"Timeout"
+                text = raw.decode(errors="replace")
+                code = "timeout" if text == "Timeout" else "transport"
+                raise StepError(f"step {number}: {text} (after {self.step_timeout_s:g} s)",
+                                code, number, None) from None
+            raise StepError(f"plant refused step {number}: {err['message']}", err["code"],
+                            err["expected"], err["got"])
+        ans = wire.decode(reply.ok.payload.to_bytes(), "step_reply")
+        if ans["step"] != number:
+            raise StepError(f"plant answered step {ans['step']} to a request for step {number}",
+                            "step", number, ans["step"])
+        self.last_step = number
+        return ans
+
+    def subscribe_truth(self) -> TruthFeed:
+        """A new :class:`TruthFeed` on ``phoenix/<vehicle>/truth`` (closed with the client)."""
+        assert self.session is not None, "PlantClient is not open"
+        feed = TruthFeed(self.session, self.keys.truth)
+        self._feeds.append(feed)
+        return feed
+
+    def send_voltages(self, voltages_v: Sequence[float], seq: int = 0) -> None:
+        """Put shaft voltages [port, stbd] (V) on ``cmd/voltage`` (bypassing CAN)."""
+        assert self.session is not None, "PlantClient is not open"
+        self.session.put(self.keys.voltage, wire.encode(
+            "voltage", {"voltage_v": list(voltages_v), "seq": seq}, version=self.wire_version))

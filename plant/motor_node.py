@@ -1,0 +1,125 @@
+"""Motor controller node, plant side: CAN commands in, shaft speed and current out.
+
+The node plays the two motor controllers of the Phoenix's main shafts.  It reads
+``MOTOR_CMD_*`` frames (drivers/motor.dbc) from a python-can bus, keeps the latest
+commanded voltage per shaft (a disabled command, ``Enable = 0``, is 0 V: the drive
+coasts) and hands the pair [port, stbd] to the propulsion model (plant.vehicle.step's
+``voltages`` input).  After each plant step it reports every shaft's speed and armature
+current back as ``MOTOR_STATUS_*`` frames, echoing the counter of the last command
+applied (``CmdCounter``) and numbering its own frames (``Counter``).
+
+Armature current (A), the one quantity :mod:`plant.propulsion` does not model, follows the
+same permanent-magnet DC motor: the back-EMF is n/K (V, K the no-load rev/s per volt), so
+``I = (V_applied - n/K) / R_a`` with R_a = :data:`ARMATURE_RESISTANCE_OHM` - an ASSUMPTION
+(no motor data in the dissertation; 1 ohm gives a 24 A stall current for the 24 V drive).
+
+Sans transport: the node only needs a ``can.BusABC`` (the CAN-over-Zenoh bus of
+:mod:`drivers.can_zenoh` on the desktop, socketcan with real hardware).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import can
+import numpy as np
+
+from drivers.motor_can import SHAFTS, MotorCodec, SequenceCheck
+from plant.propulsion import ShaftFailure, ShaftParams, applied_voltage
+
+ARMATURE_RESISTANCE_OHM = 1.0
+"""Motor armature resistance (ohm) - ASSUMPTION, see the module docstring."""
+
+
+def armature_current(voltage_v, speed_rps, shaft: ShaftParams,
+                     resistance_ohm: float = ARMATURE_RESISTANCE_OHM) -> np.ndarray:
+    """Armature current (A) of a shaft's motor: (V_applied - n/K) / R_a.
+
+    ``voltage_v`` is the commanded voltage (V; the drive's limit is applied first),
+    ``speed_rps`` the shaft speed (rev/s, positive ahead)."""
+    if not resistance_ohm > 0:
+        raise ValueError(f"resistance_ohm: must be > 0, got {resistance_ohm!r}")
+    v = applied_voltage(voltage_v, shaft)
+    back_emf = np.asarray(speed_rps, dtype=float) / shaft.gain_rps_per_volt
+    return (v - back_emf) / resistance_ohm
+
+
+def _fault_name(failure: ShaftFailure | str) -> str:
+    value = failure.value if isinstance(failure, ShaftFailure) else str(failure)
+    return value if value in ("none", "stopped", "freewheel") else "other"
+
+
+class MotorNode:
+    """The two motor controllers on one CAN bus (see the module docstring)."""
+
+    def __init__(self, bus: can.BusABC, shafts: Sequence[ShaftParams],
+                 codec: MotorCodec | None = None) -> None:
+        if len(shafts) != len(SHAFTS):
+            raise ValueError(f"shafts: need {len(SHAFTS)} ShaftParams [port, stbd]")
+        self.bus = bus
+        self.codec = codec or MotorCodec()
+        self.shafts = tuple(shafts)
+        self.voltage_v = np.zeros(len(SHAFTS))
+        self.cmd_counter = {s: -1 for s in SHAFTS}
+        self.cmd_seq = {s: SequenceCheck() for s in SHAFTS}
+        self.status_counter = -1
+        self.status_sent = 0
+        self.frames_ignored = 0
+
+    def apply(self, msg: can.Message) -> bool:
+        """Apply one received frame; True if it was a motor command."""
+        cmd = self.codec.decode_command(msg)
+        if cmd is None:
+            self.frames_ignored += 1
+            return False
+        i = SHAFTS.index(cmd.shaft)
+        self.voltage_v[i] = cmd.voltage_v if cmd.enable else 0.0
+        self.cmd_counter[cmd.shaft] = cmd.counter
+        self.cmd_seq[cmd.shaft].update(cmd.counter)
+        return True
+
+    def poll(self, timeout: float = 0.0) -> int:
+        """Drain the frames waiting on the bus (waiting up to ``timeout`` s for the first);
+        return the number of commands applied."""
+        applied = 0
+        msg = self.bus.recv(timeout)
+        while msg is not None:
+            applied += self.apply(msg)
+            msg = self.bus.recv(0.0)
+        return applied
+
+    def has_applied(self, counter: int) -> bool:
+        """True once both shafts' latest command carries ``counter``."""
+        return all(self.cmd_counter[s] == counter for s in SHAFTS)
+
+    def last_command_counter(self) -> int | None:
+        """The command counter both shafts agree on, or None (none yet / shafts differ)."""
+        c = {self.cmd_counter[s] for s in SHAFTS}
+        return c.pop() if len(c) == 1 and -1 not in c else None
+
+    def voltages(self) -> np.ndarray:
+        """Commanded voltages [port, stbd] (V) for the propulsion model."""
+        return self.voltage_v.copy()
+
+    def currents(self, shaft_speeds_rps) -> np.ndarray:
+        """Armature currents [port, stbd] (A) at the given shaft speeds."""
+        n = np.asarray(shaft_speeds_rps, dtype=float)
+        return np.array([float(armature_current(self.voltage_v[i], n[i], s))
+                         for i, s in enumerate(self.shafts)])
+
+    def report(self, shaft_speeds_rps, failures=("none", "none")) -> np.ndarray:
+        """Send one status frame per shaft; return the currents reported (A)."""
+        n = np.asarray(shaft_speeds_rps, dtype=float)
+        amps = self.currents(n)
+        self.status_counter = (self.status_counter + 1) % 256
+        self.status_sent += 1
+        for i, shaft in enumerate(SHAFTS):
+            self.bus.send(self.codec.encode_status(
+                shaft, float(n[i]), float(amps[i]), max(self.cmd_counter[shaft], 0),
+                self.status_counter, _fault_name(failures[i])))
+        return amps
+
+    def counters(self) -> dict[str, object]:
+        """Commands received/lost/duplicated per shaft, status frames sent, frames ignored."""
+        return {"commands": {s: self.cmd_seq[s].counters() for s in SHAFTS},
+                "status_sent": self.status_sent, "frames_ignored": self.frames_ignored}

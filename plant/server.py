@@ -1,0 +1,494 @@
+"""The plant process: vehicle + seaway integrated at a fixed rate, linked over Zenoh.
+
+The server owns the vehicle state [X, u_r, F, n_port, n_stbd] (plant.vehicle) and the
+water around it; it integrates one control period T (1/run.control_rate_hz of the
+scenario, 0.125 s) at a time with plant.vehicle.step (RK4, T/substeps internal steps,
+voltages held over the period), publishes the truth after every period, takes the shaft
+voltages from its motor controller node (:mod:`plant.motor_node`, CAN over Zenoh), and
+answers over Zenoh.  Payloads are :mod:`hil.wire` messages (versioned JSON), CAN frames
+the :mod:`drivers.can_zenoh` layout.
+
+Key expressions (all under ``phoenix/<vehicle>/``, ``<vehicle>`` default ``phoenix``):
+
+=============================  ===========  ==============================================
+key                            entity       payload / meaning
+=============================  ===========  ==============================================
+``phoenix/<v>/alive``          liveliness   declared once everything below is ready; it
+                               token        vanishes on exit or crash (ms) or when the
+                                            process hangs (after the 1 s lease)
+``phoenix/<v>/info``           queryable    reply: wire ``hello`` (mode, period, step, t)
+``phoenix/<v>/step``           queryable    lockstep only: request wire ``step_request``,
+                                            reply ``step_reply`` or an ``error`` reply
+``phoenix/<v>/truth``          publisher    wire ``truth`` after every period (and once at
+                                            start, step 0)
+``phoenix/<v>/cmd/voltage``    subscriber   wire ``voltage``: shaft voltages without CAN
+``phoenix/<v>/can/motor``      CAN bus      drivers/motor.dbc frames: MOTOR_CMD_* in,
+                                            MOTOR_STATUS_* out after every period
+=============================  ===========  ==============================================
+
+Time modes:
+
+* ``realtime``: period k ends at the absolute deadline t0 + k*T on the monotonic clock;
+  the server sleeps to each deadline (no accumulated drift), steps, publishes, and counts
+  lateness (wake - deadline) and deadline misses (a step finished after the next deadline).
+* ``lockstep``: the server advances exactly one period per ``step_request`` and replies
+  when done.  Requests are numbered: step k must follow step k-1.  A repeated number
+  (duplicate) or a jump (a lost request) is refused with an ``error`` reply of code
+  ``step`` naming the expected and received numbers; the plant does not move.  A request
+  carrying ``command_seq`` waits (up to ``barrier_timeout_s``) until the motor node has
+  applied that command on both shafts, so a CAN frame in flight is never skipped.
+
+Water during a period: the seaway is sampled at the vehicle's position at the start of
+the period (the hull moves centimetres per period) and at every RK4 stage time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from drivers.can_zenoh import ZenohBus
+from hil import wire
+from hil.zenoh_config import DEFAULT_LEASE_MS, open_session
+from plant import vehicle
+from plant.motor_node import MotorNode
+from plant.propulsion import ShaftFailure
+from plant.vehicle import NO_FAILURES, VehicleParams
+
+KEY_PREFIX = "phoenix"
+MODES = ("realtime", "lockstep")
+
+WaterField = Callable[[float, float, float, float], tuple[np.ndarray, np.ndarray]]
+"""``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration NED (3,) m/s^2)``."""
+
+
+@dataclass(frozen=True)
+class PlantKeys:
+    """The key expressions of one vehicle (see the module docstring)."""
+
+    vehicle: str
+
+    def _k(self, suffix: str) -> str:
+        return f"{KEY_PREFIX}/{self.vehicle}/{suffix}"
+
+    @property
+    def alive(self) -> str:
+        return self._k("alive")
+
+    @property
+    def info(self) -> str:
+        return self._k("info")
+
+    @property
+    def step(self) -> str:
+        return self._k("step")
+
+    @property
+    def truth(self) -> str:
+        return self._k("truth")
+
+    @property
+    def voltage(self) -> str:
+        return self._k("cmd/voltage")
+
+    @property
+    def can_motor(self) -> str:
+        return self._k("can/motor")
+
+
+def plant_keys(vehicle_name: str) -> PlantKeys:
+    """Keys for ``vehicle_name`` (a single zenoh chunk: no ``/``, ``*``, ``$``, ``#``, ``?``)."""
+    if (not isinstance(vehicle_name, str) or not vehicle_name
+            or any(c in vehicle_name for c in "/*$#? ")):
+        raise ValueError(f"vehicle: {vehicle_name!r} must be a non-empty name without "
+                         f"'/', '*', '$', '#', '?' or spaces")
+    return PlantKeys(vehicle_name)
+
+
+def still_water_field(current_ned=(0.0, 0.0, 0.0)) -> WaterField:
+    """A water field with only a steady uniform current (m/s NED)."""
+    c = np.asarray(current_ned, dtype=float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"current_ned: need 3 finite components (m/s NED), got {current_ned!r}")
+
+    def water(t: float, north: float, east: float, depth: float):
+        return c.copy(), np.zeros(3)
+
+    return water
+
+
+@dataclass(frozen=True)
+class World:
+    """What the plant integrates: vehicle parameters, placement and the water field.
+
+    heading_deg: surge axis (deg true); north_m/east_m: position of X = 0; depth_m: below
+    the still-water level; water_depth_m: to the seabed; failures: per shaft [port, stbd].
+    temperature_c, salinity_ppt, battery_v: the constant instrument environment.
+    """
+
+    water: WaterField = field(default_factory=still_water_field)
+    params: VehicleParams = field(default_factory=VehicleParams)
+    initial_state: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    heading_deg: float = 0.0
+    north_m: float = 0.0
+    east_m: float = 0.0
+    depth_m: float = 10.0
+    water_depth_m: float = 45.0
+    failures: tuple[ShaftFailure, ShaftFailure] = NO_FAILURES
+    temperature_c: float = 14.0
+    salinity_ppt: float = 33.5
+    battery_v: float = 24.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.depth_m < self.water_depth_m:
+            raise ValueError(f"depth_m: {self.depth_m} m must lie in [0, water_depth_m "
+                             f"{self.water_depth_m} m)")
+        if len(self.initial_state) != vehicle.STATE_SIZE:
+            raise ValueError(f"initial_state: need {vehicle.STATE_SIZE} values "
+                             f"[X, u_r, F, n_port, n_stbd]")
+
+
+class PlantCore:
+    """The plant's state machine without any transport: step, and truth as wire fields."""
+
+    def __init__(self, world: World, control_period_s: float = 0.125, substeps: int = 10):
+        if not (math.isfinite(control_period_s) and control_period_s > 0):
+            raise ValueError(f"control_period_s: must be > 0, got {control_period_s!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
+        self.world = world
+        self.period = float(control_period_s)
+        self.substeps = substeps
+        self.state = np.array(world.initial_state, dtype=float)
+        self.voltage = np.zeros(2)
+        self.step_count = 0
+        h = math.radians(world.heading_deg)
+        self._cos, self._sin = math.cos(h), math.sin(h)
+
+    @property
+    def t(self) -> float:
+        """Simulated time (s): step_count * period (no accumulated rounding)."""
+        return self.step_count * self.period
+
+    def position_ned(self) -> np.ndarray:
+        x = float(self.state[vehicle.X])
+        w = self.world
+        return np.array([w.north_m + x * self._cos, w.east_m + x * self._sin, w.depth_m])
+
+    def _along_hull(self, v_ned: np.ndarray) -> float:
+        return float(v_ned[0] * self._cos + v_ned[1] * self._sin)
+
+    def advance(self, voltages_v) -> np.ndarray:
+        """Integrate one control period with ``voltages_v`` [port, stbd] (V) held."""
+        v = np.asarray(voltages_v, dtype=float)
+        pos = self.position_ned()
+        water = self.world.water
+
+        def disturbance(tt: float) -> tuple[float, float]:
+            vel, acc = water(tt, pos[0], pos[1], pos[2])
+            return self._along_hull(vel), self._along_hull(acc)
+
+        self.state = vehicle.step(self.state, v, self.t, self.period, disturbance,
+                                  self.world.params, self.world.failures,
+                                  substeps=self.substeps)
+        self.voltage = v.copy()
+        self.step_count += 1
+        return self.state
+
+    def truth(self, shaft_current_a=(0.0, 0.0)) -> dict[str, Any]:
+        """The wire ``truth`` fields at the current time."""
+        w = self.world
+        pos = self.position_ned()
+        vel, _ = w.water(self.t, pos[0], pos[1], pos[2])
+        vel = np.asarray(vel, dtype=float)
+        u_f = self._along_hull(vel)
+        u_g = float(vehicle.ground_velocity(self.state, u_f))
+        particle_body = np.array([u_f, -vel[0] * self._sin + vel[1] * self._cos, vel[2]])
+        ground_body = np.array([u_g, 0.0, 0.0])
+        return {
+            "t": self.t,
+            "step": self.step_count,
+            "state": self.state.tolist(),
+            "voltage_v": self.voltage.tolist(),
+            "shaft_current_a": list(map(float, shaft_current_a)),
+            "shaft_failure": [f.value for f in w.failures],
+            "position_ned": pos.tolist(),
+            "heading_deg": w.heading_deg % 360.0,
+            "pitch_deg": 0.0,
+            "roll_deg": 0.0,
+            "u_f": u_f,
+            "water_particle_velocity_ned": vel.tolist(),
+            "ground_velocity_body": ground_body.tolist(),
+            "water_velocity_body": (particle_body - ground_body).tolist(),
+            "depth_m": w.depth_m,
+            "altitude_m": w.water_depth_m - w.depth_m,
+            "temperature_c": w.temperature_c,
+            "salinity_ppt": w.salinity_ppt,
+            "battery_v": w.battery_v,
+            "leak": False,
+        }
+
+
+@dataclass
+class TimingStats:
+    """Realtime pacing statistics (ms)."""
+
+    lateness_ms: list[float] = field(default_factory=list)
+    deadline_misses: int = 0
+
+    def summary(self) -> dict[str, float | int]:
+        lat = np.asarray(self.lateness_ms) if self.lateness_ms else np.zeros(1)
+        return {"ticks": len(self.lateness_ms), "deadline_misses": self.deadline_misses,
+                "lateness_p50_ms": float(np.percentile(lat, 50)),
+                "lateness_p99_ms": float(np.percentile(lat, 99)),
+                "lateness_max_ms": float(lat.max())}
+
+
+class StepRefused(Exception):
+    """A step request the plant refuses; carries the wire ``error`` fields."""
+
+    def __init__(self, code: str, message: str, expected: int | None = None,
+                 got: int | None = None):
+        super().__init__(message)
+        self.fields = {"code": code, "message": message, "expected": expected, "got": got}
+
+
+class PlantServer:
+    """A :class:`PlantCore` served over one Zenoh session (see the module docstring).
+
+    Use as a context manager (opens the session and declares everything, then the
+    liveliness token) and call :meth:`serve` with a stop event; :meth:`close` undeclares
+    the token first and closes the session last.
+    """
+
+    def __init__(self, core: PlantCore, *, mode: str = "lockstep", vehicle_name: str = "phoenix",
+                 listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
+                 session_mode: str = "peer", lease_ms: int = DEFAULT_LEASE_MS,
+                 barrier_timeout_s: float = 2.0) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode: {mode!r} is not one of {', '.join(MODES)}")
+        self.core = core
+        self.mode = mode
+        self.keys = plant_keys(vehicle_name)
+        self.listen, self.connect = tuple(listen), tuple(connect)
+        self.session_mode, self.lease_ms = session_mode, lease_ms
+        self.barrier_timeout_s = barrier_timeout_s
+        self.timing = TimingStats()
+        self.step_errors: list[dict[str, Any]] = []
+        self.session: zenoh.Session | None = None
+        self._entities: list[Any] = []
+        self._queries: queue.SimpleQueue = queue.SimpleQueue()
+        self._direct_voltage: tuple[int, np.ndarray] | None = None
+        self._voltage_lock = threading.Lock()
+        self.bus: ZenohBus | None = None
+        self.motor: MotorNode | None = None
+        self._token = None
+        self._truth_pub = None
+        self._can_counters: dict[str, Any] = {}
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self) -> PlantServer:
+        self.session = open_session(listen=self.listen, connect=self.connect,
+                                    mode=self.session_mode, lease_ms=self.lease_ms)
+        try:
+            s, k = self.session, self.keys
+            self._truth_pub = s.declare_publisher(
+                k.truth, reliability=zenoh.Reliability.RELIABLE,
+                congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+            self._entities.append(self._truth_pub)
+            self._entities.append(s.declare_queryable(k.info, self._on_info))
+            self._entities.append(s.declare_queryable(k.step, self._queries.put))
+            self._entities.append(s.declare_subscriber(k.voltage, self._on_voltage))
+            self.bus = ZenohBus(k.can_motor, session=s)
+            self.motor = MotorNode(self.bus, self.core.world.params.shafts)
+            self._publish_truth()
+            self._token = s.liveliness().declare_token(k.alive)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        """Undeclare the token, then everything else, then close the session."""
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+        if self.bus is not None:
+            self._can_counters = self._can_summary()
+            self.bus.shutdown()
+            self.bus = None
+        for e in reversed(self._entities):
+            try:
+                e.undeclare()
+            except Exception:
+                pass
+        self._entities.clear()
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def __enter__(self) -> PlantServer:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ callbacks
+    def hello(self) -> dict[str, Any]:
+        return {"vehicle": self.keys.vehicle, "mode": self.mode, "pid": os.getpid(),
+                "control_period_s": self.core.period,
+                "internal_dt_s": self.core.period / self.core.substeps,
+                "step": self.core.step_count, "t": self.core.t,
+                "can_channel": self.keys.can_motor}
+
+    def _on_info(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.info, wire.encode("hello", self.hello()))
+
+    def _on_voltage(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = wire.decode(sample.payload.to_bytes(), "voltage")
+        except wire.WireError as exc:
+            print(f"phoenix-hil plant: refused voltage message: {exc}", flush=True)
+            return
+        with self._voltage_lock:
+            self._direct_voltage = (msg["seq"], np.array(msg["voltage_v"]))
+
+    # ------------------------------------------------------------------ one period
+    def _voltages(self) -> np.ndarray:
+        """Latest commanded voltages: CAN commands, or a direct ``voltage`` message if newer."""
+        assert self.motor is not None
+        self.motor.poll(0.0)
+        with self._voltage_lock:
+            direct, self._direct_voltage = self._direct_voltage, None
+        if direct is not None:
+            self.motor.voltage_v[:] = direct[1]
+        return self.motor.voltages()
+
+    def _publish_truth(self, currents=(0.0, 0.0)) -> None:
+        self._truth_pub.put(wire.encode("truth", self.core.truth(currents)))
+
+    def period_step(self) -> None:
+        """Advance one control period with the latest voltages; publish truth and status."""
+        assert self.motor is not None
+        volts = self._voltages()
+        self.core.advance(volts)
+        n = self.core.state[vehicle.N_PORT:]
+        currents = self.motor.report(n, [f.value for f in self.core.world.failures])
+        self._publish_truth(currents)
+
+    # ------------------------------------------------------------------ lockstep
+    def _check_request(self, query: zenoh.Query) -> dict[str, Any]:
+        payload = query.payload
+        if payload is None:
+            raise StepRefused("schema", "step request without payload (a wire step_request)")
+        try:
+            req = wire.decode(payload.to_bytes(), "step_request")
+        except wire.WireVersionError as exc:
+            raise StepRefused("version", str(exc), wire.WIRE_VERSION, None) from None
+        except wire.WireError as exc:
+            raise StepRefused("schema", str(exc)) from None
+        if self.mode != "lockstep":
+            raise StepRefused("state", "plant runs in realtime mode; step requests need "
+                              "--lockstep")
+        expected, got = self.core.step_count + 1, req["step"]
+        if got <= self.core.step_count:
+            raise StepRefused("step", f"duplicate step {got}: the plant already completed step "
+                              f"{self.core.step_count} and expects step {expected}",
+                              expected, got)
+        if got > expected:
+            lost = f"step {expected}" if got == expected + 1 else f"steps {expected}..{got - 1}"
+            raise StepRefused("step", f"step {got} skips ahead: the plant expects step "
+                              f"{expected} ({lost} lost?)", expected, got)
+        return req
+
+    def _await_command(self, seq: int, stop: threading.Event) -> None:
+        assert self.motor is not None
+        deadline = time.monotonic() + self.barrier_timeout_s
+        while not self.motor.has_applied(seq):
+            left = deadline - time.monotonic()
+            if left <= 0 or stop.is_set():
+                raise StepRefused("timeout", f"motor command {seq} did not arrive on "
+                                  f"{self.keys.can_motor} within {self.barrier_timeout_s} s "
+                                  f"(last applied: {self.motor.cmd_counter})", seq, None)
+            self.motor.poll(min(left, 0.05))
+
+    def handle_step(self, query: zenoh.Query, stop: threading.Event) -> None:
+        """Serve one step request (reply or error reply; never raises for a bad request)."""
+        try:
+            req = self._check_request(query)
+            if req["command_seq"] is not None:
+                self._await_command(req["command_seq"], stop)
+            self.period_step()
+            reply = {"step": self.core.step_count, "t": self.core.t,
+                     "command_seq": self.motor.last_command_counter()}
+            query.reply(self.keys.step, wire.encode("step_reply", reply))
+        except StepRefused as exc:
+            self.step_errors.append(exc.fields)
+            print(f"phoenix-hil plant: refused step: {exc}", flush=True)
+            query.reply_err(wire.encode("error", exc.fields))
+        finally:
+            query.drop()  # finalise the query now: the requester's get completes at once
+
+    def serve_lockstep(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            try:
+                query = self._queries.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self.handle_step(query, stop)
+
+    # ------------------------------------------------------------------ realtime
+    def _refuse_queued(self) -> None:
+        while True:
+            try:
+                self.handle_step(self._queries.get_nowait(), threading.Event())
+            except queue.Empty:
+                return
+
+    def serve_realtime(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        period = self.core.period
+        t0 = time.monotonic()
+        k = 0
+        while not stop.is_set():
+            k += 1
+            deadline = t0 + k * period
+            remaining = deadline - time.monotonic()
+            if remaining > 0 and stop.wait(remaining):
+                break
+            woke = time.monotonic()
+            self.timing.lateness_ms.append(1e3 * (woke - deadline))
+            self._refuse_queued()
+            self.period_step()
+            if time.monotonic() > deadline + period:
+                self.timing.deadline_misses += 1
+            if duration_s is not None and self.core.t >= duration_s - 1e-9:
+                break
+
+    def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        """Run until ``stop`` is set (or, realtime, until ``duration_s`` of sim time)."""
+        if self.mode == "lockstep":
+            self.serve_lockstep(stop)
+        else:
+            self.serve_realtime(stop, duration_s)
+
+    def summary(self) -> dict[str, Any]:
+        """Counters for the run's summary (steps, refused steps, CAN, timing)."""
+        out: dict[str, Any] = {"mode": self.mode, "steps": self.core.step_count,
+                               "t": self.core.t, "step_errors": len(self.step_errors)}
+        if self.mode == "realtime":
+            out.update(self.timing.summary())
+        out["can"] = self._can_summary() if self.bus is not None else self._can_counters
+        return out
+
+    def _can_summary(self) -> dict[str, Any]:
+        assert self.bus is not None and self.motor is not None
+        return {**self.bus.counters(), **self.motor.counters()}
