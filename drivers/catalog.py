@@ -15,7 +15,9 @@ from functools import cache
 from drivers.device import DeviceEmulator
 
 #: modules that define emulators, in the order ``devices serve`` starts them
-DEVICE_MODULES: tuple[str, ...] = ("drivers.dvl", "drivers.adv", "drivers.tcm2", "drivers.aux")
+DEVICE_MODULES: tuple[str, ...] = (
+    "drivers.dvl", "drivers.adv", "drivers.adv_device", "drivers.tcm2", "drivers.tcm2_device",
+    "drivers.aux", "drivers.aux_device")
 
 
 @cache

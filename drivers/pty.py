@@ -160,7 +160,8 @@ class RunnerStats:
 
     bytes_in: int = 0
     bytes_out: int = 0
-    bytes_dropped: int = 0
+    bytes_dropped: int = 0  # written while the pty buffer was full (nobody reading)
+    bytes_overrun: int = 0  # device output dropped because the line was max_backlog_s behind
 
 
 class DeviceRunner:
@@ -170,7 +171,9 @@ class DeviceRunner:
     ``device.receive``; ``truth(t)`` (if given) goes to ``device.set_truth``; ``device.poll``'s
     output is queued; bytes are written paced at the device's baud (``baud_source='client'``
     paces at the baud the client set instead). ``t`` is seconds since :meth:`start`.
-    ``tap(data, t)`` sees every byte written (for capture). :meth:`stop` joins the thread.
+    ``tap(data, t)`` sees every byte written (for capture). When more than ``max_backlog_s``
+    of bytes wait for the line (output rate above the line's capacity), new frames are
+    dropped and counted in ``stats.bytes_overrun``. :meth:`stop` joins the thread.
     """
 
     #: s, shortest wait between paced writes while bytes are queued
@@ -186,6 +189,7 @@ class DeviceRunner:
         baud_source: str = "device",
         tap: Callable[[bytes, float], None] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        max_backlog_s: float = 1.0,
     ) -> None:
         if baud_source not in ("device", "client"):
             raise ValueError(f"baud_source must be 'device' or 'client', got {baud_source!r}")
@@ -198,6 +202,7 @@ class DeviceRunner:
         self.baud_source = baud_source
         self.tap = tap
         self.clock = clock
+        self.max_backlog_s = max_backlog_s
         self.stats = RunnerStats()
         self.writer = PacedWriter()
         self._stop = threading.Event()
@@ -259,8 +264,13 @@ class DeviceRunner:
                     out += dev.receive(data, t)
                 if self.truth is not None:
                     dev.set_truth(self.truth(t))
-                out += dev.poll(t)
+                polled = dev.poll(t)
                 baud = self.baud()
+                if polled and w.queued * bits / baud > self.max_backlog_s:
+                    # the line cannot keep up with the output rate: drop the new frame
+                    self.stats.bytes_overrun += len(polled)
+                    polled = b""
+                out += polled
                 w.push(bytes(out), t, baud, bits)
                 chunk = w.due(self.now(), baud, bits)
                 if chunk:
