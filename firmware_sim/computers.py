@@ -73,13 +73,15 @@ class ExecutiveConfig:
     """Everything the supervisor needs. ``mode``: "realtime" or "lockstep".
     ``safe_hook``: optional ``"module:function"`` the supervisor calls with
     ``(bus, {field: safe value})`` at shutdown if an actuator task could not command its
-    safe values itself (e.g. it was killed)."""
+    safe values itself (e.g. it was killed). ``task_priority``: SCHED_FIFO priority of
+    every task that does not set its own (None: SCHED_OTHER); keep it below the clock's."""
 
     fields: tuple[Field, ...]
     computers: tuple[Computer, ...]
     clock: ClockSpec = ClockSpec()
     mode: str = "realtime"
     safe_hook: str | None = None
+    task_priority: int | None = None
     start_timeout: float = 20.0
     lockstep_timeout: float = 5.0
 
@@ -226,6 +228,8 @@ def plan(config: ExecutiveConfig) -> Plan:
                     raise ConfigError(f"task {n!r}: frequency {freq:g} Hz is not the tick rate "
                                       f"{1 / period:g} Hz divided by a whole number")
             prio = spec.priority if spec.priority is not None else cls.priority
+            if prio is None:
+                prio = config.task_priority
             if prio is not None and not 1 <= prio <= 99:
                 raise ConfigError(f"task {n!r}: priority must be 1..99 or None, got {prio}")
             for f in consumes:

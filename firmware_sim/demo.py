@@ -107,7 +107,6 @@ class DemoMotorOutput(Task):
 
     consumes = ("volt_cmd",)
     produces = ("prop_voltage",)
-    priority = None
 
     def __init__(self, sink: str | None = None) -> None:
         self.sink_path = sink
@@ -139,8 +138,10 @@ class NoOp(Task):
 
 def demo_config(mode: str = "realtime", period: float = 0.125, log: str | None = None,
                 sink: str | None = None, priority: int | None = 80,
-                spin_us: float = 0.0) -> ExecutiveConfig:
-    """The demo wiring. ``log``: MCAP path (adds the logger); ``sink``: motor sink file."""
+                spin_us: float = 0.0, task_priority: int | None = 60) -> ExecutiveConfig:
+    """The demo wiring. ``log``: MCAP path (adds the logger); ``sink``: motor sink file;
+    ``priority``/``task_priority``: SCHED_FIFO priorities of the clock / tasks (None:
+    SCHED_OTHER)."""
     mission = [
         TaskSpec("sensors", DemoSensors),
         TaskSpec("navigation", DemoNavigation),
@@ -159,7 +160,7 @@ def demo_config(mode: str = "realtime", period: float = 0.125, log: str | None =
         computers=(Computer("mission", tuple(mission)), Computer("execution", tuple(execution))),
         clock=ClockSpec(period=period, computer="execution", priority=priority,
                         spin_us=spin_us),
-        mode=mode,
+        mode=mode, task_priority=task_priority,
     )
 
 
@@ -173,3 +174,20 @@ def noop_config(n_tasks: int = 4, mode: str = "lockstep", chain: bool = False,
     return ExecutiveConfig(fields=fields, computers=(Computer("mission", tasks),
                                                      Computer("execution", ())),
                            clock=ClockSpec(period=period, priority=None), mode=mode)
+
+
+class DemoFault(Task):
+    """Fault drill: at tick ``at_tick`` raise (``how="raise"``) or hang (``"hang"``)."""
+
+    def __init__(self, at_tick: int = 3, how: str = "raise") -> None:
+        if how not in ("raise", "hang"):
+            raise ValueError(f"how: 'raise' or 'hang', got {how!r}")
+        self.at_tick, self.how = at_tick, how
+
+    def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> None:
+        if tick.number >= self.at_tick:
+            if self.how == "raise":
+                raise RuntimeError(f"drill fault at tick {tick.number}")
+            import time
+
+            time.sleep(3600)

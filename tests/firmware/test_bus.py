@@ -1,0 +1,146 @@
+"""The shared-memory bus: layout, freshness, ownership, torn reads, crash recovery, cleanup."""
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_sim.bus import Bus, BusError, BusTimeout, clean_leftovers, leftovers, pid_alive
+from firmware_sim.schema import Field, Schema
+
+HELPER = str(Path(__file__).with_name("_bus_helper.py"))
+
+SCHEMA = Schema(
+    (Field("a", "f8", (64,), "m", "w"), Field("b", "f8", (), "m", "w"),
+     Field("c", "f8", (), "m", "w"), Field("n", "u1", (), "", "other"),
+     Field("flag", "b1", (), "", "w")),
+    roles=("clock", "w"),
+)
+
+
+@pytest.fixture
+def bus():
+    b = Bus.create(SCHEMA, lock_timeout=0.3)
+    yield b
+    b.close()
+    b.unlink()
+    assert leftovers(b.prefix) == []
+
+
+def _helper(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, HELPER, *args], stdout=subprocess.PIPE, text=True)
+
+
+def test_roundtrip_seq_tick_stamp(bus):
+    s = bus.read_one("b")
+    assert (s.seq, s.valid) == (0, False)
+    bus.write({"b": 1.5, "a": np.arange(64.0)}, tick=3, stamp=0.375, owner="w")
+    bus.write({"b": 2.5}, tick=4, stamp=0.5, owner="w")
+    r = bus.read(["a", "b"])
+    assert r["b"] == (2.5, 2, 4, 0.5, True)
+    assert r["a"].seq == 1 and r["a"].tick == 3 and np.array_equal(r["a"].value, np.arange(64.0))
+    other = Bus.attach(bus.prefix)  # an unrelated handle sees the same data and schema
+    try:
+        assert other.schema == bus.schema
+        assert other.read_one("b").value == 2.5
+    finally:
+        other.close()
+
+
+def test_write_refusals_name_the_field(bus):
+    with pytest.raises(BusError, match="'zz'"):
+        bus.write({"zz": 1.0}, 0, 0.0)
+    with pytest.raises(BusError, match="'w'.*'n'"):
+        bus.write({"n": 1}, 0, 0.0, owner="w")
+    with pytest.raises(BusError, match="'a'.*shape"):
+        bus.write({"a": np.zeros(3)}, 0, 0.0)
+    with pytest.raises(BusError, match="'n'.*not representable"):
+        bus.write({"n": 300}, 0, 0.0)  # u1 would wrap silently otherwise
+    with pytest.raises(BusError, match="'zz'"):
+        bus.read(["b", "zz"])
+    assert bus.read_one("n").seq == 0  # nothing half-applied
+
+
+def test_unique_prefixes_and_cleanup_of_dead_runs():
+    a, b = Bus.create(SCHEMA), Bus.create(SCHEMA)
+    try:
+        assert a.prefix != b.prefix
+    finally:
+        for x in (a, b):
+            x.close()
+            x.unlink()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    pid = int(dead.stdout)
+    assert not pid_alive(pid)
+    stale = Bus.create(SCHEMA, prefix=f"/phx.{pid}.abcdef01")
+    stale.sem("go")
+    stale.close()  # left behind, as after a crash of process `pid`
+    names = leftovers(f"/phx.{pid}.abcdef01")
+    assert len(names) == 4  # segment, lock, rec, go
+    removed = clean_leftovers()
+    assert set(names) <= set(removed)
+    assert leftovers(f"/phx.{pid}.abcdef01") == []
+
+
+def test_no_torn_multifield_reads_across_processes(bus):
+    """One writer and two readers hammer (a[64], b, c) with a == b, c == -b."""
+    w = _helper("hammer-write", bus.prefix, "1.5")
+    readers = [_helper("hammer-read", bus.prefix, "1.5") for _ in range(2)]
+    writes = int(w.communicate(timeout=30)[0])
+    for r in readers:
+        reads, torn, distinct = map(int, r.communicate(timeout=30)[0].split())
+        assert torn == 0
+        assert reads > 1000 and distinct > 100  # really interleaved with the writer
+    assert writes > 1000
+
+
+def test_the_torn_read_check_detects_unlocked_reads(bus):
+    """Sanity check of the invariant test itself: without the lock, reads do tear."""
+    w = _helper("hammer-write", bus.prefix, "1.0")
+    r = _helper("hammer-read-nolock", bus.prefix, "1.0")
+    w.communicate(timeout=30)
+    reads, torn, _ = map(int, r.communicate(timeout=30)[0].split())
+    assert torn > 0, f"{reads} unlocked reads and none torn: the check would be vacuous"
+
+
+def test_recovers_lock_from_sigkilled_holder(bus):
+    bus.write({"a": np.ones(64), "b": 1.0}, 1, 0.125)
+    h = _helper("hold", bus.prefix)
+    assert h.stdout.readline().strip() == "held"
+    with pytest.raises(BusTimeout, match=str(h.pid)):  # live holder: a clear timeout
+        bus.read(["b"])
+    h.send_signal(signal.SIGKILL)
+    h.wait(5)
+    h.stdout.close()
+    r = bus.read(["a", "b"])  # after lock_timeout the dead holder's lock is taken over
+    assert r["b"].value == 1.0 and r["b"].valid
+    assert not r["a"].valid  # it was mid-write when killed: marked, not trusted
+    hdr = bus.header()
+    assert hdr["recoveries"] == 1 and hdr["torn_repairs"] == 1 and hdr["lock_holder"] == 0
+    bus.write({"a": np.zeros(64)}, 2, 0.25)
+    assert bus.read_one("a").valid
+
+
+def test_schema_refusals():
+    with pytest.raises(ValueError, match="'x'.*twice"):
+        Schema((Field("x", writer="w"), Field("x", writer="w")))
+    with pytest.raises(ValueError, match="'y'.*no writer"):
+        Field("y")
+    with pytest.raises(ValueError, match="'z'.*dtype"):
+        Field("z", "U8", writer="w")
+    with pytest.raises(ValueError, match="'q'.*shape"):
+        Field("q", shape=(0,), writer="w")
+
+
+def test_stats_block_percentiles(bus):
+    st = bus.stats("w")
+    for i in range(100):
+        st.record(i, late=i * 1e-4, exec_s=1e-3, missed=i == 50, overruns=0)
+    s = st.summary()
+    assert s["runs"] == 100 and s["missed"] == 1 and s["last_tick"] == 99
+    assert s["late_p50_ms"] == pytest.approx(4.95, rel=1e-3)
+    assert s["late_max_ms"] == pytest.approx(9.9, rel=1e-5)
