@@ -128,10 +128,13 @@ class SMCSpec:
 
 @dataclass(frozen=True)
 class LQRSpec:
-    """LQR weights on [X, u_r, F] and the input n (rev/s); linearised in ``u_c`` (m/s)."""
+    """LQR weights on [X, u_r, F] deviations (m, m/s, m/s^2)^-2 and on the input deviation
+    (rev/s)^-2; linearised about holding station in the along-hull current ``u_c`` (m/s,
+    -0.1 in chapter V); ``ar_order`` of the Case II disturbance model (6 in chapter V);
+    ``saturate``: clip at n_max (false: the unlimited propellers of Case I)."""
 
     q: tuple[float, ...] = (1.0, 0.0, 0.0)
-    r: float = 0.01
+    r: float = 1e-3
     u_c: float = -0.1
     ar_order: int = 6
     saturate: bool = True

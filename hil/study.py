@@ -260,6 +260,9 @@ def make_controller(s: Scenario, batch: int, gains: dict[str, np.ndarray] | None
 
 # ---------------------------------------------------------------- the loop
 
+DIVERGED_M = 1000.0
+"""A run whose |X| exceeds this (m) has left station for good: marked diverged."""
+
 
 @dataclass
 class StudyResult:
@@ -267,6 +270,10 @@ class StudyResult:
 
     t (N,) s; x, u_r, thrust (F), u_f, u_g (B, N) truth at the ticks; n_cmd (B, N) rev/s
     command applied after tick k; est: EKF estimates x/u_r/thrust/u_f (dcc only).
+    diverged (B,) bool: the closed loop blew up (state non-finite or |X| > 1 km); such a
+    run's series are NaN from then on and its statistics NaN - reported, never hidden.
+    meas_noise: per channel the noise of the sample held at each tick (dcc only; the ADV
+    -> propeller transfer of :mod:`hil.freqresp` is estimated against it).
     """
 
     scenario: Scenario
@@ -280,13 +287,20 @@ class StudyResult:
     u_g: np.ndarray
     n_cmd: np.ndarray
     est: dict[str, np.ndarray] = field(default_factory=dict)
+    diverged: np.ndarray | None = None
+    meas_noise: dict[str, np.ndarray] = field(default_factory=dict)
 
     def stats(self) -> dict[str, np.ndarray]:
         """Per-run statistics after the settling time (arrays of shape (B,))."""
         r = self.scenario.run
-        out = metrics.summary(self.t, self.x, self.u_g, self.u_f, self.n_cmd, r.settle_s,
-                              r.setpoint_m, self.scenario.controller.smc.n_max_rpm)
-        return {k: np.atleast_1d(v) for k, v in out.items()}
+        with np.errstate(invalid="ignore"):
+            out = metrics.summary(self.t, self.x, self.u_g, self.u_f, self.n_cmd, r.settle_s,
+                                  r.setpoint_m, self.scenario.controller.smc.n_max_rpm)
+        out = {k: np.atleast_1d(v).astype(float) for k, v in out.items()}
+        if self.diverged is not None and self.diverged.any():
+            for v in out.values():
+                v[self.diverged] = np.nan
+        return out
 
 
 def simulate(s: Scenario, seeds: Sequence[int] | None = None,
@@ -330,6 +344,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     rec = {k: np.empty((batch, n_ticks)) for k in ("x", "u_r", "thrust", "u_f", "u_g", "n")}
     est: dict[str, np.ndarray] = {}
     truth_prev = None
+    diverged = np.zeros(batch, bool)
     for k in range(n_ticks):
         t = k * dt
         u_f = dist.u[:, 2 * r.plant_substeps * k]
@@ -337,26 +352,39 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
                  "u_g": state[:, 1] + u_f}
         meas = sensors.measure(k, truth_prev or truth, truth) if sensors is not None else {}
         n = ctrl.step(truth, meas)
+        live = ~diverged
         for key in ("x", "u_r", "thrust", "u_f", "u_g"):
-            rec[key][:, k] = truth[key]
-        rec["n"][:, k] = n
+            rec[key][live, k] = truth[key][live]
+        rec["n"][live, k] = n[live]
         if ctrl.estimates is not None:
             for key, val in ctrl.estimates.items():
                 est.setdefault(key, np.empty((batch, n_ticks)))[:, k] = val
         truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
         shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
-        state = surge.step(state, shafts, t, dt, dist, p, substeps=r.plant_substeps)
+        with np.errstate(over="ignore", invalid="ignore"):
+            state = surge.step(state, shafts, t, dt, dist, p, substeps=r.plant_substeps)
+        bad = ~np.isfinite(state).all(axis=1) | (np.abs(state[:, 0]) > DIVERGED_M)
+        if bad.any():  # park the blown-up runs at rest; their records become NaN below
+            new = bad & ~diverged
+            diverged |= bad
+            state[bad] = 0.0
+            for key in rec:
+                rec[key][new, k + 1:] = np.nan
         if progress is not None and ((k + 1) % 500 == 0 or k + 1 == n_ticks):
             progress(500 if (k + 1) % 500 == 0 else (k + 1) % 500)
     t_arr = np.arange(n_ticks) * dt
+    noise = {}
+    if sensors is not None:
+        noise = {c: sensors.noise[c][:, sensors.sched.index[c]] for c in sensors.noise}
     return StudyResult(s, seeds, g, t_arr, rec["x"], rec["u_r"], rec["thrust"], rec["u_f"],
-                       rec["u_g"], rec["n"], est)
+                       rec["u_g"], rec["n"], est, diverged, noise)
 
 
 def run_summary(s: Scenario, result: StudyResult, index: int = 0) -> dict[str, Any]:
     """The JSON summary of run ``index`` of ``result`` (plain floats/ints/strings)."""
     st = {k: float(v[index]) for k, v in result.stats().items()}
     st.update({
+        "diverged": bool(result.diverged[index]) if result.diverged is not None else False,
         "scenario": s.name,
         "controller": s.controller.name,
         "duration_s": float(s.run.duration_s),

@@ -162,7 +162,34 @@ def make_ekf(s: Scenario, batch: int, r_adv: float | None, kind: str = "filterpy
 
 
 class LQRTrue(_Grouped):
-    """Case I (``ar=False``) and Case II (``ar=True``) on the true states."""
+    """Case I (``ar=False``) and Case II (``ar=True``, AR model of u_f - u_c fitted to the
+    design record, estimator fed by the true u_f) on the true states. Runs with equal
+    control weight ``r`` share one design."""
 
     def __init__(self, s: Scenario, batch: int, gains: dict[str, np.ndarray], ar: bool):
-        raise NotImplementedError("firmware_sim.control LQR not yet available")
+        from firmware_sim.control.lqr import LQRARController, LQRController
+
+        super().__init__(batch)
+        c = s.controller.lqr
+        self.x_d = s.run.setpoint_m
+        self.ar = ar
+        q = np.diag(c.q)
+        n_max = s.controller.smc.n_max_rpm if c.saturate else None
+        model = fit_disturbance_ar(s, c.ar_order) if ar else None
+        self.parts = []
+        for g, idx in groups(gains, ("r",), batch):
+            r = np.array([[g.get("r", c.r)]])
+            if ar:
+                law = LQRARController.design(model, u_c=c.u_c, Q=q, R=r, n_max_rpm=n_max)
+            else:
+                law = LQRController.design(u_c=c.u_c, Q=q, R=r, n_max_rpm=n_max)
+            self.parts.append((law, idx))
+
+    def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:
+        for law, idx in self.parts:
+            args = (truth["x"][idx], truth["u_r"][idx], truth["thrust"][idx])
+            if self.ar:
+                self.out[idx] = law.step(*args, truth["u_f"][idx], self.x_d)
+            else:
+                self.out[idx] = law.step(*args, self.x_d)
+        return self.out
