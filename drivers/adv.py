@@ -56,8 +56,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from drivers.codec import BinaryFrameDecoder, StreamDecoder
-from drivers.lines import ResyncLineDecoder
+from drivers.codec import BinaryFrameDecoder, LineDecoder, StreamDecoder
 
 ID_COMPASS = 0x83
 ID_TEMP_PRESSURE = 0x85
@@ -295,7 +294,7 @@ class AdvDecoder(BinaryFrameDecoder[AdvSample]):
         return decode_binary(frame, self.velocity_scale)  # ValueError: a bad frame
 
 
-class AdvAsciiDecoder(ResyncLineDecoder[AdvSample]):
+class AdvAsciiDecoder(LineDecoder[AdvSample]):
     """Incremental decoder of ADV ASCII lines.
 
     The lines have no start marker and no checksum: garbage on the same line as a sample

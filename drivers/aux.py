@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from drivers.lines import ResyncLineDecoder
+from drivers.codec import LineDecoder
 from drivers.nmea import frame_sentence, parse_sentence
 
 
@@ -96,7 +96,7 @@ def decode(sentence: bytes) -> AuxReading:
     raise ValueError(f"unknown aux sentence {','.join(fields)[:40]!r}")
 
 
-class AuxDecoder(ResyncLineDecoder[AuxReading]):
+class AuxDecoder(LineDecoder[AuxReading]):
     """Incremental decoder of the aux sentences (all three kinds; one port may carry any).
 
     A sentence starts at the last ``$`` before its LF; ``OK``/``ERR`` reply lines are

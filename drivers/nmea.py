@@ -1,8 +1,9 @@
 """NMEA-0183 style sentence framing shared by the TCM2 compass and the auxiliary sensors.
 
 A sentence is ``$<payload>*hh`` followed by CR LF, where ``hh`` is the XOR of every payload
-byte (the bytes strictly between ``$`` and ``*``) written as two upper-case hex digits.
-Readers accept lower-case hex too.  The payload is printable ASCII without ``$`` or ``*``.
+byte (the bytes strictly between ``$`` and ``*``) written as two upper-case hex digits
+(readers here insist on upper case, so a flipped case bit is a bad frame, not a twin).
+The payload is printable ASCII without ``$`` or ``*``.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 from functools import reduce
 from operator import xor
 
-_HEX = b"0123456789ABCDEFabcdef"
+_HEX = b"0123456789ABCDEF"
 
 
 def xor_checksum(payload: bytes) -> int:
@@ -36,7 +37,7 @@ def parse_sentence(line: bytes) -> bytes:
         raise ValueError(f"not a $...*hh sentence: {bytes(line[:40])!r}")
     payload, hh = body[1:-3], body[-2:]
     if any(c not in _HEX for c in hh):
-        raise ValueError(f"sentence checksum {hh!r} is not two hex digits")
+        raise ValueError(f"sentence checksum {hh!r} is not two upper-case hex digits")
     if any(b < 0x20 or b > 0x7E or b in b"$*" for b in payload):
         raise ValueError("sentence payload holds a non-printable, '$' or '*'")
     want, got = int(hh, 16), xor_checksum(payload)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from drivers.lines import ResyncLineDecoder
+from drivers.codec import LineDecoder
 from drivers.nmea import frame_sentence, parse_sentence
 
 ERR_DISTORTION = 0x001
@@ -131,7 +131,7 @@ def decode(sentence: bytes) -> Tcm2Word:
     return Tcm2Word(**values)  # type: ignore[arg-type]
 
 
-class Tcm2Decoder(ResyncLineDecoder[Tcm2Word]):
+class Tcm2Decoder(LineDecoder[Tcm2Word]):
     """Incremental decoder of TCM2 words (standard and NMEA HDM) from arbitrary chunks.
 
     A word starts at the last ``$`` before its LF; lines without ``$`` (command replies
