@@ -1,0 +1,73 @@
+"""hil.zenoh_config: loopback-only peers, scouting off, short lease, clear errors."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import pytest
+import zenoh
+
+from hil import zenoh_config as zc
+
+
+def test_default_config_is_explicit_and_quiet():
+    d = zc.config_dict(listen=["tcp/127.0.0.1:7447"])
+    assert d["mode"] == "peer"
+    assert d["listen"]["endpoints"] == ["tcp/127.0.0.1:7447"]
+    assert d["connect"]["endpoints"] == []
+    assert d["scouting"]["multicast"]["enabled"] is False
+    assert d["scouting"]["gossip"]["enabled"] is False
+    assert d["transport"]["link"]["tx"] == {"lease": 1000, "keep_alive": 4}
+    cfg = zc.make_config(connect=["tcp/127.0.0.1:7447"])
+    assert json.loads(cfg.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(cfg.get_json("listen/endpoints")) == []
+    assert json.loads(cfg.get_json("transport/link/tx/lease")) == 1000
+
+
+@pytest.mark.parametrize("bad", ["127.0.0.1:7447", "tcp/127.0.0.1", "tcp/127.0.0.1:99999",
+                                 "http://x:1", ""])
+def test_bad_endpoint_named(bad):
+    with pytest.raises(ValueError, match="--plant"):
+        zc.parse_endpoint(bad, "--plant")
+
+
+def test_bad_options_named():
+    with pytest.raises(ValueError, match="mode"):
+        zc.config_dict(mode="mesh")
+    with pytest.raises(ValueError, match="connect"):
+        zc.config_dict(mode="client")
+    with pytest.raises(ValueError, match="lease_ms"):
+        zc.config_dict(lease_ms=5)
+    with pytest.raises(ValueError, match="sequence"):
+        zc.config_dict(listen="tcp/127.0.0.1:7447")
+
+
+def test_loopback_classification():
+    assert zc.is_loopback("tcp/127.0.0.1:7447")
+    assert zc.is_loopback("tcp/localhost:7447")
+    assert zc.is_loopback("tcp/[::1]:7447")
+    assert not zc.is_loopback("tcp/0.0.0.0:7447")
+    assert not zc.is_loopback("tcp/192.168.1.4:7447")
+
+
+def test_port_in_use_raises_naming_endpoint():
+    ep = zc.loopback_endpoint()
+    with zc.open_session(listen=[ep]):
+        with pytest.raises(OSError, match=ep.split("/")[1]):
+            zc.open_session(listen=[ep])
+
+
+def test_two_peers_link_on_loopback_and_dead_peer_is_seen():
+    ep = zc.loopback_endpoint()
+    got, gone = threading.Event(), threading.Event()
+    with zc.open_session(listen=[ep]) as a:
+        sub = a.liveliness().declare_subscriber(
+            "t/alive", lambda s: (got if s.kind == zenoh.SampleKind.PUT else gone).set(),
+            history=True)
+        b = zc.open_session(connect=[ep])
+        b.liveliness().declare_token("t/alive")
+        assert got.wait(5.0), "peer's token not seen over the explicit loopback link"
+        b.close()
+        assert gone.wait(2.0), "closed peer's token did not vanish"
+        sub.undeclare()
