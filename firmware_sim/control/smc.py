@@ -45,6 +45,10 @@ without any fitting: eta = 100 rev^2/s^2 is a switching authority of sqrt(100) =
 beta*eta/(tau*phi) = 1.16 1/s at eta = 100, phi = 1 m/s^2 is well inside the 8 Hz loop
 (no chattering), and it falls below lam for the low gains, where the closed loop amplifies
 low-frequency water motion (DRR > 1), as chapter V reports for low/medium gains.
+Table 8.1 supports the reading: the in-water propeller activity sigma_n/n_max at
+high / medium-high / medium-low / low gain (0.27 / 0.19-0.20 / 0.13-0.14 / 0.083) falls as
+sqrt(eta) (1 : 0.71 : 0.50 : 0.32), the signature of a switching term in n|n|, whereas the
+literal law at 8 Hz would sit at the rail (sigma_n/n_max ~ 1) for every gain above 16.
 ``eta_acts_on="sigma_dot"`` gives the literal reading for comparison (it chatters at 8 Hz,
 which a unit test demonstrates).
 

@@ -180,3 +180,28 @@ def test_bad_inputs_raise_naming_them():
         SurgeModelParams(tau=0.0)
     with pytest.raises(ValueError, match="alpha"):
         SurgeModelParams(alpha=float("nan"))
+
+
+def test_propeller_activity_scales_as_sqrt_eta_like_table_8_1():
+    """Table 8.1: sigma_n/n_max 0.27/0.19/0.13/0.083 at eta 100/50/25/10, i.e. ~ sqrt(eta)."""
+    from firmware_sim.control.ar import ARModel, simulate_ar
+
+    r, w = 0.995, 2 * np.pi * 0.08 * T
+    d = simulate_ar(
+        ARModel(np.array([2 * r * np.cos(w), -r * r]), 1.0), 2400, np.random.default_rng(4)
+    )
+    uf = -0.1 + 0.015 * d / np.std(d)
+    etas = np.array([100.0, 50.0, 25.0, 10.0])
+    ctrls = [SlidingModeController(SMCParams(eta=e), MODEL) for e in etas]
+    x0, _ = MODEL.holding_point(-0.1)
+    x = np.tile(x0, (etas.size, 1))
+    ns = []
+    for k in range(uf.size):
+        n = np.array([c.step(*x[i], uf[k]) for i, c in enumerate(ctrls)])
+        for _ in range(SUB):
+            x = MODEL.euler_step(x, n, uf[k], T / SUB)
+        ns.append(n)
+    sn = np.std(np.array(ns)[480:], axis=0)
+    ratio = sn / np.sqrt(etas)
+    assert np.all(np.diff(sn) < 0)
+    assert np.max(ratio) / np.min(ratio) < 1.5
