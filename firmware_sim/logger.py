@@ -14,7 +14,9 @@ tick's messages closes the chunk and flushes the stream to the kernel; no fsync,
 process kill loses nothing the kernel has, a power cut may). A killed logger leaves a file
 with no summary/footer and possibly a partial last chunk; :func:`read_log` reads it
 sequentially and stops at the first incomplete record, which is at a tick boundary, so
-every tick it returns is complete. A cleanly stopped logger writes the summary section
+every tick it returns is complete (mcap's own ``NonSeekingReader(f).iter_messages(
+log_time_order=False)`` also yields every message before the cut, then raises). A cleanly
+stopped logger writes the summary section
 (chunk and message indexes, statistics), so Foxglove opens it indexed.
 """
 
@@ -112,8 +114,17 @@ class McapLogger(Task):
             meta = {"unit": f.unit, "writer": f.writer, "dtype": f.dtype,
                     "shape": json.dumps(list(f.shape)), "doc": f.doc}
             self._chan[f.name] = w.register_channel(TOPIC_PREFIX + f.name, "json", sid, meta)
-        w.add_metadata(METADATA_NAME, {"schema": schema.to_json()})
+        w.add_metadata(METADATA_NAME, {"schema": self._schema_text()})
         w.flush()
+
+    def _schema_text(self) -> str:
+        """The bus schema and plan, with this logger's own output path blanked (it is not
+        an input of the run, so two runs differing only in it log identical bytes)."""
+        d = json.loads(self.bus.schema.to_json())
+        for t in d.get("extra", {}).get("plan", {}).get("tasks", []):
+            if t["name"] == self.name and "path" in t["params"]:
+                t["params"]["path"] = "(this file)"
+        return json.dumps(d, sort_keys=True, separators=(",", ":"))
 
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> None:
         w = self._w

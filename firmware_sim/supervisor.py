@@ -48,6 +48,10 @@ from firmware_sim.computers import ExecutiveConfig, Plan, bus_schema, load_class
 from firmware_sim.task import TASK_FAULT, TASK_READY, TASK_STATE_NAMES, TASK_STOPPED
 
 
+# the child entry (not ``-m firmware_sim.task``, which would load that module twice)
+_CHILD = "import sys; from firmware_sim.task import main; sys.exit(main(sys.argv[1:]))"
+
+
 class ExecutiveFault(RuntimeError):
     """The executive stopped on a fault (the summary is in ``.summary``)."""
 
@@ -143,7 +147,7 @@ class Executive:
 
     def _spawn(self, role: str, computer: str) -> None:
         pgid = self.groups.get(computer, 0)
-        proc = subprocess.Popen([self.python, "-m", "firmware_sim.task", self.prefix, role],
+        proc = subprocess.Popen([self.python, "-c", _CHILD, self.prefix, role],
                                 process_group=pgid, stdin=subprocess.DEVNULL)
         self.groups.setdefault(computer, proc.pid)
         self.children.append(_Child(role, computer, proc))

@@ -24,7 +24,7 @@ once in the task's own process before the first tick (open drivers there), ``on_
 at shutdown (command actuators to a safe state there; the framework then writes the
 ``safe`` value of every produced field that declares one), ``teardown`` last.
 
-The process entry point is ``python -m firmware_sim.task PREFIX ROLE``.
+The process entry point is :func:`main` (``PREFIX ROLE``), started by the supervisor.
 """
 
 from __future__ import annotations

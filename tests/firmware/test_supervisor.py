@@ -23,6 +23,9 @@ from firmware_sim.demo import DEMO_FIELDS, DemoFault, NoOp, demo_config
 from firmware_sim.schema import Field
 from firmware_sim.supervisor import Executive, ExecutiveFault
 
+# the installed entry point (``python -m hil.cli`` would duplicate hil.cli.UsageError)
+CLI = [sys.executable, "-c", "import sys; from hil.cli import main; sys.exit(main())"]
+
 PERIOD = 0.125
 
 
@@ -147,7 +150,7 @@ def test_sigterm_stops_cleanly(nothing_left):
 
 def test_cli_fault_drill_exits_nonzero(tmp_path, children):
     out = tmp_path / "s.json"
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "bus", "demo", "--duration", "8",
+    r = subprocess.run([*CLI, "bus", "demo", "--duration", "8",
                         "--kill", "dcc@1", "--json", str(out)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 1, r.stdout + r.stderr

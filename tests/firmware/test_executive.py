@@ -1,0 +1,86 @@
+"""The executive end to end: lockstep determinism and ordering, realtime deadlines, bus dump."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from firmware_sim.demo import RPM_PER_VOLT, demo_config
+from firmware_sim.logger import read_log
+from firmware_sim.supervisor import Executive
+
+# the installed entry point (``python -m hil.cli`` would duplicate hil.cli.UsageError)
+CLI = [sys.executable, "-c", "import sys; from hil.cli import main; sys.exit(main())"]
+
+TICKS = 60
+
+
+def _lockstep_log(path):
+    ex = Executive(demo_config(mode="lockstep", log=str(path)))
+    ex.start()
+    s = ex.run(ticks=TICKS)
+    return ex, s
+
+
+def test_lockstep_same_inputs_identical_log_twice(tmp_path, nothing_left):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    ex1, s1 = _lockstep_log(a)
+    ex2, s2 = _lockstep_log(b)
+    for ex, s in ((ex1, s1), (ex2, s2)):
+        assert s["exit_code"] == 0 and s["ticks_done"] == TICKS
+        nothing_left(s, ex.prefix)
+    assert ex1.prefix != ex2.prefix
+    assert a.read_bytes() == b.read_bytes()  # byte-identical MCAP
+    log = read_log(a)
+    assert log.complete and len(log.ticks) == TICKS
+    # the values are the demo's functions of the tick, in dataflow order within a tick
+    for k, row in enumerate(log.ticks):
+        assert row["water_u"]["value"] == pytest.approx(0.2 * math.sin(2 * math.pi * 0.1 *
+                                                                        k * 0.125))
+        rpm = np.array(row["rpm_cmd"]["value"])
+        nav_x, nav_u = row["nav_x"]["value"], row["nav_u"]["value"]
+        assert rpm == pytest.approx(-500 * nav_x - 250 * nav_u)  # dcc ran after navigation
+        assert np.array(row["volt_cmd"]["value"]) == pytest.approx(rpm / RPM_PER_VOLT)
+        assert row["prop_voltage"]["value"] == row["volt_cmd"]["value"]
+        assert row["prop_voltage"]["tick"] == k and row["prop_voltage"]["seq"] == k + 1
+        assert row["mission_mode"]["seq"] == k // 4 + 1  # 2 Hz task: every 4th tick
+
+
+def test_realtime_20s_8hz_no_missed_deadlines(nothing_left, capsys):
+    ex = Executive(demo_config(mode="realtime"))
+    ex.start()
+    s = ex.run(duration=20.0)
+    nothing_left(s, ex.prefix)
+    assert s["exit_code"] == 0, s["reason"]
+    clock = s["timing"]["clock"]
+    assert clock["runs"] >= 158  # 20 s at 8 Hz
+    for role, t in s["timing"].items():
+        assert t["missed"] == 0 and t["overruns"] == 0, (role, t)
+    with capsys.disabled():
+        print(f"\n20 s realtime 8 Hz: clock lateness p50 {clock['late_p50_ms']:.3f} ms, "
+              f"p99 {clock['late_p99_ms']:.3f} ms, max {clock['late_max_ms']:.3f} ms "
+              f"({clock['msg']}); tick exec p99 {clock['exec_p99_ms']:.3f} ms")
+    # generous bound on a shared 2-core machine; bench/bench_deadline.py measures properly
+    assert clock["late_p99_ms"] < 5.0
+
+
+def test_bus_dump_shows_live_fields(tmp_path):
+    ex = Executive(demo_config(mode="lockstep"))
+    ex.start()
+    try:
+        ex.step(5)
+        r = subprocess.run([*CLI, "bus", "dump", "--once", "--bus",
+                            ex.prefix], capture_output=True, text=True, timeout=30)
+    finally:
+        s = ex.stop("end of test")
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    assert "tick 4" in out and "mode lockstep" in out
+    for name, unit, writer in (("prop_voltage", "V", "motor_output"),
+                               ("water_u", "m/s", "sensors")):
+        line = next(ln for ln in out.splitlines() if ln.startswith(name))
+        assert unit in line.split() and writer in line.split()
+    assert any(ln.startswith("clock") and "SCHED" in ln for ln in out.splitlines())
+    assert s["exit_code"] == 0
