@@ -7,6 +7,7 @@ import pytest
 
 from firmware_sim.control.ar import ARModel, fit_ar, simulate_ar
 from firmware_sim.control.ekf import CHANNELS, BatchSurgeEKF, EKFDesign, SurgeEKF
+from firmware_sim.control.linear_dcc import adv_to_propeller, smc_gain
 from firmware_sim.control.smc import SlidingModeController
 from firmware_sim.model import SurgeModel
 
@@ -33,7 +34,7 @@ def arrivals(k: int) -> tuple[bool, bool, bool]:
     return True, int(t * 6 + 1e-9) != int((t - T) * 6 + 1e-9), k % 4 == 3
 
 
-def closed_loop(design: EKFDesign, ticks: int, adv_noise=0.01, seed=1, X0_true=0.3):
+def closed_loop(design: EKFDesign, ticks: int, adv_noise=0.01, seed=1, X0_true=0.3, uf=UF):
     """SMC on EKF estimates, truth from the design model at 80 Hz; returns logs."""
     ekf = SurgeEKF(design, X0=0.0)
     ctrl = SlidingModeController(model=MODEL)
@@ -44,18 +45,18 @@ def closed_loop(design: EKFDesign, ticks: int, adv_noise=0.01, seed=1, X0_true=0
     est, true, ns, chans = [], [], [], []
     for k in range(ticks):
         for _ in range(10):
-            x = MODEL.euler_step(x, n, UF[k], T / 10)
+            x = MODEL.euler_step(x, n, uf[k], T / 10)
         nav, adv, dvl = arrivals(k)
         noise = rng.normal(size=3)
         z = {"x": x[0] + 0.01 * noise[0]}
         if adv:
             z["u_r"] = x[1] + adv_noise * noise[1]
         if dvl:
-            z["u_g"] = x[1] + UF[k] + 0.003 * noise[2]
+            z["u_g"] = x[1] + uf[k] + 0.003 * noise[2]
         e = ekf.step(n, z)
         n = ctrl.step(*e)
         est.append(e)
-        true.append((x[0], x[1], x[2], UF[k]))
+        true.append((x[0], x[1], x[2], uf[k]))
         ns.append(n)
         chans.append(ekf.last_channels)
     return ekf, np.array(est), np.array(true), np.array(ns), chans
@@ -136,6 +137,38 @@ def test_r_adv_100_attenuates_adv_noise_in_propeller_command():
         pos = (np.std(true_n[400:, 0]), np.std(true_c[400:, 0]))
         assert pos[0] < 2.0 * pos[1]
     assert share[100.0] < 0.7 * share[10.0]
+
+
+def test_linear_adv_to_propeller_gain_lower_at_r_adv_100_above_0p1_hz():
+    """Figs 6.11-6.12: the ADV -> propeller transfer is attenuated by R_ADV = 100."""
+    ctrl = SlidingModeController(model=MODEL)
+    f = np.linspace(0.1, 3.9, 200)
+    g10 = np.abs(adv_to_propeller(EKFDesign(MODEL, AR4, r_adv=10.0), ctrl, -0.1, f))
+    g100 = np.abs(adv_to_propeller(EKFDesign(MODEL, AR4, r_adv=100.0), ctrl, -0.1, f))
+    assert np.all(g100 < g10)
+    assert np.max(g100) < 0.5 * np.max(g10)
+    g = smc_gain(ctrl, -0.1)
+    assert g[0] < 0  # position error ahead -> less propeller (astern-going)
+    with pytest.raises(ValueError, match="freqs_hz"):
+        adv_to_propeller(EKFDesign(MODEL, AR4), ctrl, -0.1, [5.0])
+
+
+def test_linear_dcc_predicts_adv_noise_share_of_nonlinear_loop_in_still_water():
+    """About holding station (steady current, small ADV noise) the LTI model of the
+    asynchronous loop (rate-equivalent R) predicts the simulated propeller noise share."""
+    ctrl = SlidingModeController(model=MODEL)
+    still = np.full(UF.size, -0.1)
+    f = (np.arange(4000) + 0.5) / 4000 * (0.5 / T)
+    for r_adv in (10.0, 100.0):
+        d = EKFDesign(MODEL, AR4, r_adv=r_adv)
+        a = 5e-4  # m/s: small enough to stay linear
+        _, _, _, n1, _ = closed_loop(d, 1600, adv_noise=a, seed=3, X0_true=0.0, uf=still)
+        _, _, _, n0, _ = closed_loop(d, 1600, adv_noise=0.0, seed=3, X0_true=0.0, uf=still)
+        simulated = np.std(n1[400:] - n0[400:])
+        # ADV samples at 6 Hz: white noise of variance a^2 per sample -> a^2 * 8/6 per tick
+        gain = adv_to_propeller(d, ctrl, -0.1, f)
+        predicted = np.sqrt(a * a * 8.0 / 6.0 * np.mean(np.abs(gain) ** 2))
+        assert simulated == pytest.approx(predicted, rel=0.25)
 
 
 def test_batch_filter_equals_filterpy_path():
