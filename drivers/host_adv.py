@@ -59,5 +59,9 @@ class AdvHost(HostDriver[adv.AdvSample]):
         self.decoder = decoder
         self.sample_rate_hz = sample_rate_hz
         if start:
-            self.transact(b"Start\r", rb"\r\nOK\r\n", _ERR)
-            self.start_stream()
+            self.start()
+
+    def start(self) -> None:
+        """``Start`` (answers ``OK`` without prompt; CommandFailed on ``ERROR``) and stream."""
+        self.transact(b"Start\r", rb"\r\nOK\r\n", _ERR)
+        self.start_stream()

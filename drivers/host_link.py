@@ -9,9 +9,10 @@ Timestamps are host clock seconds (``clock``, default ``time.monotonic``) taken 
 read that completed the frame returned: the frame's arrival time, late by at most one read
 (the serial timeout, 50 ms by default, and usually a few ms at the emulators' pacing).
 
-Link health (:class:`LinkHealth`): the decoder's counters, the record rate over the last
-``rate_window_s`` seconds and the silence since the last good record; ``silent`` is True
-when that silence exceeds ``silence_timeout_s``.
+Link health (:class:`LinkHealth`): the decoder's counters (cumulative), the record rate
+over the last ``rate_window_s`` seconds of the current streaming session and the silence
+since its last good record (or its start); ``silent`` is True when that silence exceeds
+``silence_timeout_s``.
 """
 
 from __future__ import annotations
@@ -128,8 +129,10 @@ class HostDriver(Generic[R]):
         if self._thread is not None:
             return
         self._stop.clear()
-        self._last = None
-        self._opened = self.clock()
+        with self._lock:  # rate and silence are measured per streaming session
+            self._last = None
+            self._times.clear()
+            self._opened = self.clock()
         self._thread = threading.Thread(target=self._run, name=f"host-{self.url}", daemon=True)
         self._thread.start()
 
