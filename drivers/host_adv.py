@@ -49,8 +49,10 @@ class AdvHost(HostDriver[adv.AdvSample]):
         return self.transact(text.encode("ascii") + b"\r", _OK, _ERR, timeout)
 
     def configure(self, *, out_format: str = "BINARY", sample_rate_hz: float = 6.0,
-                  velocity_range_cm_s: int = 200, start: bool = True) -> None:
-        """Set format, rate and range through command mode, then (by default) Start."""
+                  velocity_range_cm_s: int = 200, start: bool = True, thread: bool = True
+                  ) -> None:
+        """Set format, rate and range through command mode, then (by default) Start and
+        stream on the reader thread (``thread=False``: read with :meth:`poll`)."""
         decoder = adv.make_decoder(out_format, velocity_range_cm_s)
         self.enter_command_mode()
         self.command(f"OutFormat {out_format.upper()}")
@@ -59,9 +61,11 @@ class AdvHost(HostDriver[adv.AdvSample]):
         self.decoder = decoder
         self.sample_rate_hz = sample_rate_hz
         if start:
-            self.start()
+            self.start(thread)
 
-    def start(self) -> None:
-        """``Start`` (answers ``OK`` without prompt; CommandFailed on ``ERROR``) and stream."""
+    def start(self, thread: bool = True) -> None:
+        """``Start`` (answers ``OK`` without prompt; CommandFailed on ``ERROR``), then stream
+        on the reader thread unless ``thread`` is False."""
         self.transact(b"Start\r", rb"\r\nOK\r\n", _ERR)
-        self.start_stream()
+        if thread:
+            self.start_stream()

@@ -23,11 +23,13 @@ class AuxHost(HostDriver[aux.AuxReading]):
         """Send one command; answer up to ``ok``; CommandFailed on ``ERR``."""
         return self.transact(text.encode("ascii") + b"\r", ok, _ERR, timeout)
 
-    def configure(self, *, rate_hz: float, start: bool = True) -> None:
-        """``STOP``, ``RATE``, then (by default) ``GO`` and stream."""
+    def configure(self, *, rate_hz: float, start: bool = True, thread: bool = True) -> None:
+        """``STOP``, ``RATE``, then (by default) ``GO`` and stream on the reader thread
+        (``thread=False``: read with :meth:`poll`)."""
         self.stop_stream()
         self.command("STOP")
         self.command(f"RATE {rate_hz:g}")
         if start:
             self.command("GO")
-            self.start_stream()
+            if thread:
+                self.start_stream()

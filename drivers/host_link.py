@@ -2,8 +2,11 @@
 thread feeding a sans-IO stream decoder, timestamped records and link health.
 
 The instrument-specific host drivers (:mod:`drivers.host_adv`, :mod:`drivers.host_tcm2`,
-:mod:`drivers.host_aux`) only add their configuration dialogue.  Any pyserial URL works
-(a pty slave path from ``devices serve``, ``/dev/ttyUSB0`` for a real instrument).
+:mod:`drivers.host_aux`) only add their configuration dialogue.  Records come either from
+a reader thread (:meth:`HostDriver.start_stream`, then :meth:`HostDriver.drain`) or, for a
+periodic task without threads, from non-blocking :meth:`HostDriver.poll` calls.  Any
+pyserial URL works (a pty slave path from ``devices serve``, ``/dev/ttyUSB0`` for a real
+instrument).
 
 Timestamps are host clock seconds (``clock``, default ``time.monotonic``) taken when the
 read that completed the frame returned: the frame's arrival time, late by at most one read
@@ -146,29 +149,42 @@ class HostDriver(Generic[R]):
             raise RuntimeError(f"reader thread of {self.url} did not stop")
         self._thread = None
 
-    def _feed(self, data: bytes, t: float) -> None:
-        recs = self.decoder.feed(data)
-        if not recs:
-            return
+    def _feed(self, data: bytes, t: float, keep: bool) -> list[Stamped[R]]:
+        out = [Stamped(t, rec) for rec in self.decoder.feed(data)]
+        if not out:
+            return out
         with self._lock:
-            for rec in recs:
-                st = Stamped(t, rec)
-                self._records.append(st)
+            for st in out:
+                if keep:
+                    self._records.append(st)
                 self._times.append(t)
                 if self.on_record is not None:
                     self.on_record(st)
             self._last = t
+        return out
+
+    def poll(self) -> list[Stamped[R]]:
+        """Without a reader thread (a periodic task's call): read what has arrived, without
+        blocking, and return the records it completes (bytes a transaction left over first)."""
+        if self._thread is not None:
+            raise RuntimeError("poll() while the reader thread streams: use drain()")
+        data = bytes(self._rx)
+        self._rx.clear()
+        n = self.serial.in_waiting
+        if n:
+            data += self.serial.read(n)
+        return self._feed(data, self.clock(), keep=False) if data else []
 
     def _run(self) -> None:
         try:
             if self._rx:
                 pending = bytes(self._rx)
                 self._rx.clear()
-                self._feed(pending, self.clock())
+                self._feed(pending, self.clock(), keep=True)
             while not self._stop.is_set():
                 data = self.serial.read(max(1, self.serial.in_waiting))
                 if data:
-                    self._feed(data, self.clock())
+                    self._feed(data, self.clock(), keep=True)
         except BaseException as exc:  # reported through health()/error, thread ends
             self.error = exc
 

@@ -30,13 +30,15 @@ class Tcm2Host(HostDriver[tcm2.Tcm2Word]):
         """A query (``s?``, ``c?``, ``sp?``) while halted: the answer line."""
         return self.command(text, ok=rb"[^\r\n]+\r\n", timeout=timeout)
 
-    def configure(self, *, rate_hz: float = 8.0, output: str = "t", start: bool = True
-                  ) -> None:
-        """Halt, set ``sp=`` and ``sdo=``, then (by default) ``go`` and stream."""
+    def configure(self, *, rate_hz: float = 8.0, output: str = "t", start: bool = True,
+                  thread: bool = True) -> None:
+        """Halt, set ``sp=`` and ``sdo=``, then (by default) ``go`` and stream on the reader
+        thread (``thread=False``: read with :meth:`poll`)."""
         self.stop_stream()
         self.command("h")
         self.command(f"sp={rate_hz:g}")
         self.command(f"sdo={output}")
         if start:
             self.command("go")
-            self.start_stream()
+            if thread:
+                self.start_stream()

@@ -186,3 +186,21 @@ def test_three_aux_devices_at_their_rates() -> None:
         assert rate_of([r.t for r in recs]) == pytest.approx(rate, rel=0.1)
     assert all(not r.record.leak for r in got[1])  # type: ignore[union-attr]
     assert all(abs(r.record.depth_m - 2.0) < 0.5 for r in got[0])  # type: ignore[union-attr]
+
+
+def test_poll_mode_without_a_reader_thread() -> None:
+    """A periodic task (8 Hz) polls the ADV: every sample once, in order, no thread."""
+    dev = AdvEmulator({}, np.random.default_rng(8))
+    with on_pty(dev) as (path,):
+        with AdvHost(path) as host:
+            n_threads = threading.active_count()
+            host.configure(sample_rate_hz=6.0, thread=False)
+            assert threading.active_count() == n_threads
+            recs = []
+            t_end = time.monotonic() + 2.6
+            while time.monotonic() < t_end:
+                recs += host.poll()
+                time.sleep(0.125)
+            nums = [r.record.sample_number for r in recs]
+            assert len(recs) >= 13 and np.diff(nums).tolist() == [1] * (len(nums) - 1)
+            assert host.health().rate_hz == pytest.approx(6.0, rel=0.25)
