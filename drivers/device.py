@@ -289,7 +289,8 @@ class DeviceEmulator(ABC):
                 self._next_ping = t + period
             if t >= self._next_ping:
                 out += self._ping(self._next_ping)
-                self._next_ping += period
+                # on a nanosecond grid so that k periods add up without float drift
+                self._next_ping = round((self._next_ping + period) * 1e9) / 1e9
                 if t >= self._next_ping:
                     self._next_ping = t + period
         return bytes(out)

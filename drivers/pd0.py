@@ -310,11 +310,19 @@ def decode_bottom(buf: bytes, off: int) -> BottomTrack:
         max_depth_m=u[48] * 0.1, rssi=tuple(u[49:53]), gain=u[53])
 
 
+#: largest plausible ensemble (255 cells x 4 beams with every profile type is ~ 6 KB)
+MAX_ENSEMBLE = 16384
+
+
 def frame_length(header: bytes) -> int | None:
-    """Total ensemble length (nbytes + 2) from the first 6 bytes, None if implausible."""
+    """Total ensemble length (nbytes + 2) from the first 8 bytes, None if implausible:
+    spare byte not 0, N outside 1..32, the first data type not right after the offsets
+    table (RDI always writes it there), or nbytes too small or above MAX_ENSEMBLE."""
     nbytes = header[2] | (header[3] << 8)
     n = header[5]
-    if header[4] != 0 or n == 0 or n > 32 or nbytes < 6 + 2 * n + 2 + 2:
+    first = header[6] | (header[7] << 8)
+    if header[4] != 0 or not 1 <= n <= 32 or first != 6 + 2 * n \
+            or not 6 + 2 * n + 2 + 2 <= nbytes <= MAX_ENSEMBLE:
         return None
     return nbytes + 2
 
@@ -323,7 +331,7 @@ def decode(frame: bytes) -> Pd0Ensemble:
     """Decode one whole ensemble (checksum included); FrameError if anything is wrong."""
     if len(frame) < 8 or frame[0] != 0x7F or frame[1] != 0x7F:
         raise FrameError("PD0: no 0x7F7F header")
-    length = frame_length(frame[:6])
+    length = frame_length(frame[:8])
     if length is None or length != len(frame):
         raise FrameError(f"PD0: length field says {length}, frame has {len(frame)} bytes")
     nbytes = length - 2
@@ -364,7 +372,7 @@ class Pd0Decoder(BinaryFrameDecoder[Pd0Ensemble]):
     """Incremental PD0 decoder: sync 0x7F7F, length from nbytes, checksum verified."""
 
     sync = b"\x7f\x7f"
-    header_len = 6
+    header_len = 8
 
     def frame_length(self, header: bytes) -> int | None:
         return frame_length(header)
