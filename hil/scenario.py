@@ -118,12 +118,16 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class SMCSpec:
-    """Sliding-mode gains (chapter V: eta = 100, phi = 1.0, lambda = 0.5)."""
+    """Sliding-mode gains (chapter V: eta = 100, phi = 1.0, lambda = 0.5). ``eta_acts_on``:
+    the firmware's reading of eta (``n_abs_n``: switching gain on n|n|, rev^2/s^2, the
+    default; ``sigma_dot``: the literal sigma' = -eta sat(sigma/phi)), see
+    :mod:`firmware_sim.control.smc`."""
 
     eta: float = 100.0
     phi: float = 1.0
     lam: float = 0.5
     n_max_rpm: float = 800.0
+    eta_acts_on: str = "n_abs_n"
 
 
 @dataclass(frozen=True)
@@ -310,6 +314,9 @@ def _validated(s: Scenario) -> Scenario:
         raise ValueError(f"controller.name: unknown {c.name!r}; known: {', '.join(CONTROLLERS)}")
     for key in ("eta", "phi", "lam", "n_max_rpm"):
         pos(getattr(c.smc, key), f"controller.smc.{key}")
+    if c.smc.eta_acts_on not in ("n_abs_n", "sigma_dot"):
+        raise ValueError(f"controller.smc.eta_acts_on: unknown {c.smc.eta_acts_on!r}; "
+                         "known: n_abs_n, sigma_dot")
     pos(c.lqr.r, "controller.lqr.r")
     if len(c.lqr.q) != 3 or min(c.lqr.q) < 0:
         raise ValueError(f"controller.lqr.q: need 3 weights >= 0, got {c.lqr.q}")

@@ -87,7 +87,10 @@ class SimulatedSensors:
     """
 
     def __init__(self, spec: SensorSpec, control_dt: float, n_ticks: int,
-                 rngs: Sequence[np.random.Generator]):
+                 rngs: Sequence[np.random.Generator],
+                 scale: dict[str, np.ndarray] | None = None):
+        """``scale``: optional per-run factor (B,) on a channel's noise, applied after the
+        draw (so runs differing only in scale see the same noise shape; 0 = noiseless)."""
         self.spec = spec
         self.sched = schedule(spec, control_dt, n_ticks)
         self.sigma = noise_std(spec)
@@ -97,6 +100,13 @@ class SimulatedSensors:
         for b, rng in enumerate(rngs):
             for c in CHANNELS:
                 self.noise[c][b] = rng.standard_normal(n_samples[c]) * self.sigma[c]
+        for c, f in (scale or {}).items():
+            if c not in self.noise:
+                raise ValueError(f"scale: unknown channel {c!r}; known: {', '.join(CHANNELS)}")
+            f = np.broadcast_to(np.asarray(f, float), (len(rngs),))
+            if np.any(f < 0) or not np.all(np.isfinite(f)):
+                raise ValueError(f"scale[{c!r}]: factors must be finite and >= 0")
+            self.noise[c] *= f[:, None]
         self.held = {c: np.full(len(rngs), np.nan) for c in CHANNELS}
 
     def measure(self, k: int, truth_prev: dict[str, np.ndarray],

@@ -78,40 +78,41 @@ def current_along_hull(s: Scenario) -> float:
     """The steady current's component along the hull (m/s, positive ahead)."""
     from plant.seaway.current import SteadyCurrent
 
-    v = np.asarray(SteadyCurrent(s.current.speed_mps, s.current.direction_to_deg).velocity())
-    return float(v[..., :3].reshape(-1, 3)[0] @ _hull_axis(s.vehicle.heading_deg))
+    c = SteadyCurrent(s.current.speed_mps, s.current.direction_to_deg)
+    return float(c.along_track(s.vehicle.heading_deg))
 
 
-def _record_velocity(s: Scenario):
-    """(fs, (N, 3) NED velocity) of the recorded sea at the vehicle depth, scaled."""
-    from plant.seaway.record import load_spotter_csv, velocity_from_displacements
-
+def _record(s: Scenario):
+    """(t_s, x_east, y_north, z_up) of the scenario's displacement record."""
     from hil.data import BUOY_RECORD, shared_file
+    from plant.seaway.record import load_spotter_csv
 
-    sea = s.sea
-    path = shared_file(BUOY_RECORD) if sea.record_file == "buoy" else sea.record_file
-    rec = load_spotter_csv(path)
-    z = np.asarray(rec.z_up, float)
-    scale = sea.record_hs_m / (4.0 * np.std(z)) if sea.record_hs_m > 0 else sea.record_scale
-    vel = velocity_from_displacements(scale * np.asarray(rec.x_east, float),
-                                      scale * np.asarray(rec.y_north, float), scale * z,
-                                      fs=rec.fs, depth=s.vehicle.depth_m,
-                                      water_depth=sea.water_depth_m,
-                                      cutoff_hz=sea.record_cutoff_hz)
-    return float(rec.fs), np.asarray(vel, float)
+    path = shared_file(BUOY_RECORD) if s.sea.record_file == "buoy" else s.sea.record_file
+    return load_spotter_csv(path)
 
 
 def record_scale(s: Scenario) -> float:
-    """The elevation scale factor applied to the recorded sea (1 for other kinds)."""
+    """The factor on the record's displacements: ``record_hs_m / (4 std(z))`` when
+    ``record_hs_m`` > 0, else ``record_scale`` (1 for other sea kinds)."""
     if s.sea.kind != "record":
         return 1.0
-    from plant.seaway.record import load_spotter_csv
+    if s.sea.record_hs_m > 0:
+        return s.sea.record_hs_m / (4.0 * float(np.std(_record(s)[3])))
+    return s.sea.record_scale
 
-    from hil.data import BUOY_RECORD, shared_file
 
-    path = shared_file(BUOY_RECORD) if s.sea.record_file == "buoy" else s.sea.record_file
-    z = np.asarray(load_spotter_csv(path).z_up, float)
-    return s.sea.record_hs_m / (4.0 * np.std(z)) if s.sea.record_hs_m > 0 else s.sea.record_scale
+def _record_kinematics(s: Scenario):
+    """(t (N,), velocity (N, 3), acceleration (N, 3)) NED at the vehicle depth of the scaled
+    record, by the plant's FFT depth transfer (chapter III.E)."""
+    from plant.seaway.record import sample_rate, velocity_from_displacements
+
+    t, x, y, z = _record(s)
+    fs = sample_rate(t)
+    k = record_scale(s)
+    args = (k * x, k * y, k * z, fs, s.vehicle.depth_m, s.sea.water_depth_m)
+    vel = velocity_from_displacements(*args, cutoff_hz=s.sea.record_cutoff_hz)
+    acc = velocity_from_displacements(*args, cutoff_hz=s.sea.record_cutoff_hz, derivative=1)
+    return np.arange(len(t)) / fs, vel, acc
 
 
 def build_seaway(s: Scenario, rng: np.random.Generator):
@@ -160,8 +161,9 @@ def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], dt: float, n_ticks:
 
     Synthesised seas are evaluated exactly (:meth:`Seaway.kinematics`) at the control
     ticks and refined by :func:`hermite_fill` (4x fewer trigonometric evaluations than
-    the full grid; exact at the ticks). A recorded sea (2.5 Hz) is a cubic spline of the
-    transformed velocity record, started at a seed-drawn offset inside the record.
+    the full grid; exact at the ticks). A recorded sea (2.5 Hz) is the cubic Hermite
+    interpolant of the transformed velocity and acceleration records, started at a
+    seed-drawn offset inside the record.
     """
     t = np.arange(n_ticks + 1) * dt
     axis = _hull_axis(s.vehicle.heading_deg)
@@ -170,15 +172,14 @@ def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], dt: float, n_ticks:
     a = np.zeros((len(seeds), n_ticks + 1))
     v = s.vehicle
     if s.sea.kind == "record":
-        from scipy.interpolate import CubicSpline
+        from scipy.interpolate import CubicHermiteSpline
 
-        fs, vel = _record_velocity(s)
-        along = vel @ axis
-        spline = CubicSpline(np.arange(len(along)) / fs, along)
-        span = (len(along) - 1) / fs - t[-1]
+        tr, vel, acc = _record_kinematics(s)
+        spline = CubicHermiteSpline(tr, vel @ axis, acc @ axis)
+        span = tr[-1] - t[-1]
         if span < 0:
             raise ValueError(f"run.duration_s: {t[-1]:.0f} s is longer than the recorded sea "
-                             f"({(len(along) - 1) / fs:.0f} s)")
+                             f"({tr[-1]:.0f} s)")
     for i, seed in enumerate(seeds):
         sea_rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[0])
         if s.sea.kind == "none":
@@ -309,8 +310,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     """Run scenario ``s`` for a batch of runs.
 
     ``seeds``: one per run (default ``[s.run.seed]``); ``gains``: optional per-run arrays
-    (``eta``, ``r``, ``r_adv``) of the same length (runs with equal seeds share one sea
-    and one noise draw). ``progress(n)`` is called with the number
+    (``eta``, ``r``, ``r_adv``, ``adv_noise_scale``, ``free``) of the same length (runs
+    with equal seeds share one sea and one noise draw). ``progress(n)`` is called with the number
     of ticks done since its last call (every 500 ticks and at the end) if given.
     """
     from plant import surge
@@ -330,7 +331,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     dist = disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
     p = surge_params(s)
     ctrl = make_controller(s, batch, g, ekf=ekf)
-    sensors = SimulatedSensors(s.sensors, dt, n_ticks, sensor_rngs(seeds)) \
+    scale = {"u_r": g["adv_noise_scale"]} if "adv_noise_scale" in g else None
+    sensors = SimulatedSensors(s.sensors, dt, n_ticks, sensor_rngs(seeds), scale) \
         if s.controller.name == "dcc" else None
 
     u_c = float(dist.u[0, 0]) if s.sea.kind == "none" else (

@@ -35,7 +35,7 @@ def smc_params(s: Scenario, eta: float | None = None):
 
     c = s.controller.smc
     return SMCParams(eta=c.eta if eta is None else eta, phi=c.phi, lam=c.lam,
-                     n_max_rpm=c.n_max_rpm)
+                     n_max_rpm=c.n_max_rpm, eta_acts_on=c.eta_acts_on)
 
 
 class _Grouped:

@@ -1,0 +1,118 @@
+"""Closed-loop frequency responses estimated from the in-process simulation.
+
+Method (documented choice): the responses are *measured* on the nonlinear closed loop,
+not derived from a linearisation - cross-spectral (H1) estimates
+H(f) = sum_b P_xy,b(f) / sum_b P_xx,b(f) over a batch of seeds, with Welch/CSD segments
+of ``nperseg`` ticks (scipy.signal.csd / welch, Hann window, 50 % overlap) on the settled
+part of each run. Averaging P_xy and P_xx over seeds before dividing keeps the estimate
+unbiased by output noise that is uncorrelated with the input.
+
+* :func:`disturbance_to_position` (Fig. 5.31): input u_f (along-hull water velocity, m/s),
+  output X (m); |H| in s. Free drift gives |H| = 1/(2 pi f) (X is the integral of u_f).
+  The estimate is only meaningful where the sea has energy (elsewhere window leakage of
+  the large low-frequency position wander dominates): :func:`energetic_band` gives the band
+  where the u_f spectrum exceeds 1 % of its peak, as in Fig. 5.31 which superimposes the
+  response over the disturbance spectrum.
+* :func:`adv_to_propeller` (Figs. 6.11-12): input the ADV measurement noise held at each
+  tick (m/s), output the propeller command n (rev/s), for the DCC with two EKF settings
+  R_ADV. Paired runs: each seed is run twice, with and without the ADV noise (same sea,
+  same draws of every other noise), and the output is the difference of the two propeller
+  commands - the part of n the ADV noise caused. Without the pairing the sea-driven
+  propeller motion swamps the coherence in the 0.1-0.3 Hz wave band.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from hil import study
+from hil.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Response:
+    """|H(f)| and coherence of one configuration; ``f`` Hz."""
+
+    label: str
+    f: np.ndarray
+    mag: np.ndarray
+    coherence: np.ndarray
+    stats: dict
+
+
+def h1(x: np.ndarray, y: np.ndarray, fs: float, nperseg: int):
+    """(f, |H1|, coherence) of y over x, each (B, N), spectra averaged over B first."""
+    f, pxy = scipy.signal.csd(x, y, fs=fs, nperseg=nperseg, axis=-1)
+    _, pxx = scipy.signal.welch(x, fs=fs, nperseg=nperseg, axis=-1)
+    _, pyy = scipy.signal.welch(y, fs=fs, nperseg=nperseg, axis=-1)
+    sxy, sxx, syy = pxy.mean(axis=0), pxx.mean(axis=0), pyy.mean(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return f, np.abs(sxy) / sxx, np.abs(sxy) ** 2 / (sxx * syy)
+
+
+def _settled(r: study.StudyResult, *series: np.ndarray) -> list[np.ndarray]:
+    m = r.t >= r.scenario.run.settle_s
+    return [np.asarray(x)[:, m] for x in series]
+
+
+def sea_spectrum(s: Scenario, seeds: Sequence[int], nperseg: int = 512):
+    """(f Hz, one-sided PSD of u_f (m/s)^2/Hz) of the scenario's sea, seed-averaged."""
+    r = study.simulate(study.with_controller(s, "none"), seeds=seeds)
+    (u,) = _settled(r, r.u_f)
+    f, p = scipy.signal.welch(u, fs=s.run.control_rate_hz, nperseg=nperseg, axis=-1)
+    return f, p.mean(axis=0)
+
+
+def disturbance_to_position(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
+                            nperseg: int = 512) -> list[Response]:
+    """|X/u_f| of ``s``'s SMC-family controller (smc or dcc) for each eta, and free drift."""
+    seeds = list(seeds)
+    ns = len(seeds)
+    etas = [float(e) for e in etas]
+    free = np.concatenate([np.zeros(len(etas) * ns, bool), np.ones(ns, bool)])
+    eta = np.concatenate([np.repeat(etas, ns), np.full(ns, etas[0])])
+    r = study.simulate(s, seeds=np.tile(seeds, len(etas) + 1), gains={"eta": eta, "free": free},
+                       ekf="batch")
+    st = r.stats()
+    u, x = _settled(r, r.u_f, r.x)
+    out = []
+    labels = [f"eta={e:g}" for e in etas] + ["free drift"]
+    for i, label in enumerate(labels):
+        sel = slice(i * ns, (i + 1) * ns)
+        f, mag, coh = h1(u[sel], x[sel], s.run.control_rate_hz, nperseg)
+        out.append(Response(label, f, mag, coh, {k: float(np.mean(v[sel])) for k, v in
+                                                 st.items()}))
+    return out
+
+
+def energetic_band(f: np.ndarray, psd: np.ndarray, frac: float = 0.01) -> np.ndarray:
+    """Mask of the frequencies where ``psd`` is at least ``frac`` of its peak."""
+    return psd >= frac * np.max(psd)
+
+
+def adv_to_propeller(s: Scenario, r_advs: Sequence[float], seeds: Sequence[int],
+                     nperseg: int = 256) -> list[Response]:
+    """|n/u_ADV| (rev/s per m/s) of the DCC for each EKF setting R_ADV ((mm/s)^2): all
+    runs in one batch, paired with and without ADV noise (module docstring). ``stats`` are
+    those of the noisy runs (what the vehicle does with that filter)."""
+    s = study.with_controller(s, "dcc")
+    seeds = list(seeds)
+    ns, nr = len(seeds), len(r_advs)
+    r_adv = np.repeat([float(v) for v in r_advs], 2 * ns)
+    scale = np.tile(np.repeat([1.0, 0.0], ns), nr)
+    r = study.simulate(s, seeds=np.tile(seeds, 2 * nr),
+                       gains={"r_adv": r_adv, "adv_noise_scale": scale}, ekf="batch")
+    st = r.stats()
+    e, n = _settled(r, r.meas_noise["u_r"], r.n_cmd)
+    out = []
+    for i, ra in enumerate(r_advs):
+        noisy = slice(2 * i * ns, (2 * i + 1) * ns)
+        clean = slice((2 * i + 1) * ns, (2 * i + 2) * ns)
+        f, mag, coh = h1(e[noisy], n[noisy] - n[clean], s.run.control_rate_hz, nperseg)
+        out.append(Response(f"R_ADV={ra:g}", f, mag, coh,
+                            {k: float(np.mean(v[noisy])) for k, v in st.items()}))
+    return out

@@ -1,0 +1,121 @@
+"""Validation rows of the DCC and its chapter-V baselines (issue 3), computed at call time
+by running the in-process study (:mod:`hil.study`, :mod:`hil.freqresp`).
+
+Which sea. The text states the chapter-V PM case as Hs = 1 m in 45 m of water with the
+vehicle at 25 m (scenario ``chapter5-pm``). There the short PM waves (Tp ~ 5 s) have
+decayed to a u_f std of ~0.8 cm/s and the free-drift position std is itself < 1 cm, so no
+controller can show the published 6.4 cm. Chapter VI says its simulator used "the same
+controller, with the same disturbance input" that gave 6.5 cm, and Figure 6.2's caption
+gives that input as "PM Spectrum, Hs = 1 meter, operating depth 10 meters": the bands are
+therefore checked on ``chapter5-pm-10m`` (only the vehicle depth changed), and the stated
+setup keeps its own row, which fails, with the numbers in its note.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+
+from hil import freqresp, study
+from hil.scenario import load
+from hil.validate import Row
+
+SRC5 = "dissertation V.J.3.b, Figs 5.26-5.27"
+PM = "chapter5-pm-10m"
+INF = float("inf")
+
+
+def _stats(name: str, controller: str, seeds=(1,), **overrides) -> dict[str, float]:
+    s = study.with_controller(load(name), controller, **overrides)
+    st = study.simulate(s, seeds=list(seeds), ekf="batch").stats()
+    return {k: float(np.mean(v)) for k, v in st.items()}
+
+
+@cache
+def measurements() -> dict[str, dict]:
+    """Every number the rows need (one study per configuration, ~20-30 s in all)."""
+    m: dict[str, dict] = {}
+    m["smc_stated"] = _stats("chapter5-pm", "smc")
+    m["none_stated"] = _stats("chapter5-pm", "none", **{"current.speed_mps": 0.0})
+    for c in ("smc", "dcc", "lqr", "lqr-ar"):
+        m[f"{c}_pm"] = _stats(PM, c)
+    m["smc_pm_low"] = _stats(PM, "smc", **{"controller.smc.eta": 10.0})
+    m["dcc_harbor"] = _stats("harbor-buoy", "dcc", seeds=(1, 2, 3))
+    s = load(PM)
+    res = freqresp.adv_to_propeller(s, [10.0, 100.0], [1, 2, 3])
+    f = res[0].f
+    above = f > 0.1
+    m["adv"] = {
+        "frac_below": float(np.mean(res[1].mag[above] < res[0].mag[above])),
+        "min_ratio_db": float(20 * np.log10(np.max(res[1].mag[above] / res[0].mag[above]))),
+        "pos10": res[0].stats["position_std_m"], "pos100": res[1].stats["position_std_m"],
+    }
+    return m
+
+
+def rows() -> list[Row]:
+    m = measurements()
+    pm, st = m["smc_pm"], m["smc_stated"]
+    out = [
+        Row("smc, chapter5-pm AS STATED (25 m in 45 m), 600 s: position std", 0.064,
+            st["position_std_m"], (0.04, 0.09), "m", SRC5,
+            f"physics: u_f std at 25 m is only {100 * st['fluid_velocity_std_mps']:.2f} cm/s "
+            f"and free drift (no current) has sigma_x "
+            f"{100 * m['none_stated']['position_std_m']:.2f} cm, so 6.4 cm cannot come from "
+            "this setup; chapter VI / Fig 6.2 place the same disturbance at 10 m depth "
+            "(next row)."),
+        Row("smc, PM Hs 1 m at 10 m depth (Fig 6.2), 600 s: position std", 0.064,
+            pm["position_std_m"], (0.04, 0.09), "m", SRC5,
+            f"scenario {PM}; u_f std {100 * pm['fluid_velocity_std_mps']:.2f} cm/s, DRR "
+            f"{pm['drr']:.2f}: the eta = 100 design of firmware_sim.control.smc holds "
+            "position in the band but amplifies the ground velocity (DRR > 1)."),
+        Row("smc, same sea: max |rpm| within the 800 rpm limit", None, pm["rpm_max_abs"],
+            (0.0, 800.0), "rpm", SRC5, "\"always within propulsion system limits\""),
+        Row("dcc (EKF on async noisy sensors + SMC), same sea: position std", 0.08,
+            m["dcc_pm"]["position_std_m"], (0.05, 0.12), "m", "dissertation VI.O, Fig 6.3",
+            f"vendor sensor noise, R_ADV = 100; smc on true states gave "
+            f"{100 * pm['position_std_m']:.2f} cm."),
+    ]
+    lqr, lqrar = m["lqr_pm"], m["lqr-ar_pm"]
+    out.append(Row("lqr-ar / lqr position std at equal control weight (R = 1e-3)", 1 / 1.5,
+                   lqrar["position_std_m"] / lqr["position_std_m"], (0.0, 1.0), "-",
+                   "dissertation V.J.2.b (\"improves by a factor of 1.5\")",
+                   f"lqr {100 * lqr['position_std_m']:.2f} cm, lqr-ar "
+                   f"{100 * lqrar['position_std_m']:.2f} cm"))
+    within = max(lqr["rpm_max_abs"], lqrar["rpm_max_abs"], pm["rpm_max_abs"]) <= 800.0
+    out.append(Row("plain LQR worst of the three at gains within rpm limits: "
+                   "sigma_x(lqr) / max(others)", None,
+                   lqr["position_std_m"] / max(lqrar["position_std_m"], pm["position_std_m"])
+                   if within else float("nan"), (1.0, INF), "-", "dissertation V.J.4",
+                   f"max rpm lqr {lqr['rpm_max_abs']:.0f}, lqr-ar {lqrar['rpm_max_abs']:.0f}, "
+                   f"smc {pm['rpm_max_abs']:.0f}"))
+    out.append(Row("smc rpm std / lqr-ar rpm std (same sea)", 0.5,
+                   pm["rpm_std_norm"] / lqrar["rpm_std_norm"], (0.0, 1.0), "-", SRC5,
+                   f"smc sigma_n/n_max {pm['rpm_std_norm']:.3f}, lqr-ar "
+                   f"{lqrar['rpm_std_norm']:.3f}: with the firmware's LQR weights the "
+                   "AR-augmented LQR is the gentler law here; the text's LQR weights did "
+                   "not survive, so 'equal control weight' cannot be matched to its design."))
+    adv = m["adv"]
+    out.append(Row("ADV->propeller |H|, R_ADV=100 below R_ADV=10: fraction of f > 0.1 Hz",
+                   1.0, adv["frac_below"], (1.0, 1.0), "-", "dissertation VI.P, Figs 6.11-12",
+                   f"largest |H100|/|H10| above 0.1 Hz {adv['min_ratio_db']:.1f} dB "
+                   "(paired-run cross-spectral estimate, hil.freqresp)"))
+    out.append(Row("position std change R_ADV 10 -> 100", 0.0,
+                   abs(adv["pos100"] / adv["pos10"] - 1.0), (0.0, 0.3), "-",
+                   "dissertation VI.P (\"position response has remained unchanged\")",
+                   f"{100 * adv['pos10']:.2f} cm -> {100 * adv['pos100']:.2f} cm"))
+    h = m["dcc_harbor"]
+    out.append(Row("dcc high gain (eta=100) on a harbour sea: DRR", None, h["drr"], (0.3, 0.7),
+                   "-", "dissertation Table 8.1, Fig 8.9",
+                   f"harbor-buoy, 3 seeds: u_f std {100 * h['fluid_velocity_std_mps']:.2f} cm/s, "
+                   f"sigma_n/n_max {h['rpm_std_norm']:.3f}. With the published lambda = 0.5 and "
+                   "the firmware's eta scaling the SMC's surface rate beta*eta/(tau*phi) = "
+                   "1.2 1/s is too slow for the 8.5 s swell: the loop amplifies (DRR > 1). "
+                   "Study: DRR < 0.85 needs ~10x the switching gain (eta ~ 1000 in these "
+                   "units), DRR ~ 0.55 needs lambda = 1 as well (phoenix-hil sweep)."))
+    low = m["smc_pm_low"]
+    out.append(Row("low gain (eta=10) excites the vehicle on the PM sea: DRR >= 1", None,
+                   low["drr"], (1.0, INF), "-", "dissertation V.J.4, Figs 5.30-5.31",
+                   f"sigma_n/n_max {low['rpm_std_norm']:.3f}"))
+    return out
