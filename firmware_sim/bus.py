@@ -30,6 +30,7 @@ import mmap
 import os
 import re
 import secrets
+import struct
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -140,8 +141,19 @@ def _sem_name(prefix: str, what: str) -> str:
     return f"{prefix}.{what}"
 
 
+_HDR = struct.Struct("<Qqd")  # seq, tick, stamp at the start of every slot
+_SEQ = struct.Struct("<Q")
+_VALUE_OFF = 24
+_CODES = {("f", 8): "d", ("f", 4): "f", ("f", 2): "e", ("i", 1): "b", ("i", 2): "h",
+          ("i", 4): "i", ("i", 8): "q", ("u", 1): "B", ("u", 2): "H", ("u", 4): "I",
+          ("u", 8): "Q", ("b", 1): "?"}
+
+
 @dataclass
 class _Slot:
+    """One field's slot: numpy views (arrays, recovery) and struct codecs (fast path)."""
+
+    off: int
     seq: np.ndarray
     tick: np.ndarray
     stamp: np.ndarray
@@ -149,6 +161,9 @@ class _Slot:
     scalar: bool
     writer: str
     kind: str
+    full: struct.Struct | None  # scalar: seq, tick, stamp, value in one record
+    val: struct.Struct | None
+    nbytes: int
 
 
 class Bus:
@@ -224,12 +239,18 @@ class Bus:
         self._h = {k: hv[k] for k in HEADER_DTYPE.names}
         self._slots: dict[str, _Slot] = {}
         for f, off in zip(self.schema.fields, lay.field_offs, strict=True):
-            a = np.frombuffer(mm, f.slot_dtype(), 1, off)
+            sd = f.slot_dtype()
+            assert sd.fields["value"][1] == _VALUE_OFF
+            a = np.frombuffer(mm, sd, 1, off)
             scalar = f.shape == ()
-            self._slots[f.name] = _Slot(a["seq"], a["tick"], a["stamp"],
-                                        a["value"] if scalar else a["value"][0], scalar,
-                                        f.writer, np.dtype(f.dtype).kind)
-        self._stats = {r: RoleStats(np.frombuffer(mm, STATS_DTYPE, 1, off))
+            dt = np.dtype(f.dtype)
+            code = _CODES[(dt.kind, dt.itemsize)]
+            self._slots[f.name] = _Slot(
+                off, a["seq"], a["tick"], a["stamp"], a["value"] if scalar else a["value"][0],
+                scalar, f.writer, dt.kind,
+                struct.Struct("<Qqd" + code) if scalar else None,
+                struct.Struct("<" + code), dt.itemsize * int(np.prod(f.shape, dtype=int)))
+        self._stats = {r: RoleStats(mm, off)
                        for r, off in zip(self.schema.roles, lay.stats_offs, strict=True)}
 
     def close(self) -> None:
@@ -315,12 +336,13 @@ class Bus:
         except KeyError:
             raise BusError(f"unknown bus field {name!r}") from None
 
-    @staticmethod
-    def _sample(s: _Slot) -> Sample:
-        raw = int(s.seq[0])
-        tick = int(s.tick[0])
-        value = s.value[0].item() if s.scalar else s.value.copy()
-        return Sample(value, raw >> 1, tick, float(s.stamp[0]), raw > 0 and tick >= 0)
+    def _sample(self, s: _Slot) -> Sample:
+        if s.scalar:
+            raw, tick, stamp, value = s.full.unpack_from(self._mm, s.off)
+        else:
+            raw, tick, stamp = _HDR.unpack_from(self._mm, s.off)
+            value = s.value.copy()
+        return Sample(value, raw >> 1, tick, stamp, raw > 0 and tick >= 0)
 
     def read(self, names: Iterable[str]) -> dict[str, Sample]:
         """A consistent snapshot of ``names`` (one lock around all of them)."""
@@ -328,6 +350,16 @@ class Bus:
         self._acquire()
         try:
             return {n: self._sample(s) for n, s in slots}
+        finally:
+            self._release()
+
+    def read_tick(self, names: Iterable[str]) -> tuple[int, float, dict[str, Sample]]:
+        """(current tick, its time, snapshot of ``names``) in one critical section."""
+        slots = [(n, self._get(n)) for n in names]
+        self._acquire()
+        try:
+            return (int(self._h["tick"][0]), float(self._h["time"][0]),
+                    {n: self._sample(s) for n, s in slots})
         finally:
             self._release()
 
@@ -364,33 +396,52 @@ class Bus:
                 raise BusError(f"task {owner!r} may not write field {n!r} "
                                f"(writer is {s.writer!r})")
             staged.append((n, s, self._coerce(n, s, v)))
+        mm = self._mm
         self._acquire()
         try:
             for _, s, v in staged:
-                s.seq[0] += 1
+                raw = _SEQ.unpack_from(mm, s.off)[0] | 1  # odd: write in progress
+                _SEQ.pack_into(mm, s.off, raw)
                 if s.scalar:
-                    s.value[0] = v
+                    s.val.pack_into(mm, s.off + _VALUE_OFF, v)
                 else:
-                    s.value[...] = v
-                s.tick[0] = tick
-                s.stamp[0] = stamp
-                s.seq[0] += 1
+                    mm[s.off + _VALUE_OFF:s.off + _VALUE_OFF + s.nbytes] = v
+                _HDR.pack_into(mm, s.off, raw + 1, tick, stamp)
         finally:
             self._release()
 
     @staticmethod
     def _coerce(name: str, s: _Slot, v: Any) -> Any:
-        a = np.asarray(v)
-        want = () if s.scalar else s.value.shape
-        if a.shape != want:
-            raise BusError(f"field {name!r}: value of shape {a.shape}, declared {want}")
-        if s.kind in "biu":
-            c = a.astype(s.value.dtype)
-            if not np.array_equal(c, a):
+        """Check a value against the field: scalars as Python numbers, arrays as bytes."""
+        if s.scalar:
+            if s.kind == "f" and type(v) is float:  # the common case, fast
+                return v
+            if np.ndim(v) != 0:
+                raise BusError(f"field {name!r}: value of shape {np.shape(v)}, declared ()")
+            if s.kind == "f":
+                return float(v)
+            if s.kind == "b":
+                if v not in (0, 1):
+                    raise BusError(f"field {name!r}: value {v!r} is not a bool")
+                return bool(v)
+            iv = int(v)
+            if iv != v:
+                raise BusError(f"field {name!r}: value {v!r} not representable as an integer")
+            try:
+                s.val.pack(iv)
+            except struct.error:
                 raise BusError(f"field {name!r}: value {v!r} not representable as "
-                               f"{s.value.dtype}")
-            return c
-        return a
+                               f"{s.value.dtype}") from None
+            return iv
+        a = np.asarray(v)
+        if a.shape != s.value.shape:
+            raise BusError(f"field {name!r}: value of shape {a.shape}, declared "
+                           f"{s.value.shape}")
+        c = a.astype(s.value.dtype)
+        if s.kind in "biu" and not np.array_equal(c, a):
+            raise BusError(f"field {name!r}: value {v!r} not representable as "
+                           f"{s.value.dtype}")
+        return c.tobytes()
 
     # ---------------------------------------------------------------- header
     def header(self) -> dict[str, Any]:
@@ -455,19 +506,26 @@ def decode_raw(schema: Schema, raw: bytes) -> dict[str, Sample]:
     return out
 
 
+_COUNTERS = struct.Struct("<qqQQQQdd")  # last_tick .. exec_max, at offset 16 of a stats slot
+_COUNTERS_OFF = 16
+
+
 class RoleStats:
     """Timing statistics of one process role, in the shared block.
 
-    Single writer (the role itself), lock-free: readers (``bus dump``, the supervisor)
-    may see a sample from one update mixed with the previous one, which is acceptable for
-    monitoring; the final summary is read after the writer has stopped.
+    Single writer (the role itself; ``release_ns`` is written by the clock), lock-free:
+    readers (``bus dump``, the supervisor) may see one update half applied, which is
+    acceptable for monitoring; the final summary is read after the writer has stopped.
     """
 
-    def __init__(self, arr: np.ndarray) -> None:
-        self._a = arr
+    def __init__(self, mm: mmap.mmap, off: int) -> None:
+        assert STATS_DTYPE.fields["last_tick"][1] == _COUNTERS_OFF
+        arr = np.frombuffer(mm, STATS_DTYPE, 1, off)
+        self._mm, self._off = mm, off
         self._v = {k: arr[k] for k in STATS_DTYPE.names}
         self._late = arr["late"][0]
         self._exec = arr["exec"][0]
+        self._rel = off + STATS_DTYPE.fields["release_ns"][1]
 
     def set(self, **values: Any) -> None:
         for k, v in values.items():
@@ -481,25 +539,22 @@ class RoleStats:
             return bytes(v).decode("utf-8", "replace")
         return v.item()
 
+    def release_ns(self) -> int:
+        return _SEQ.unpack_from(self._mm, self._rel)[0]
+
+    def set_release_ns(self, ns: int) -> None:
+        _SEQ.pack_into(self._mm, self._rel, ns)
+
     def record(self, tick: int, late: float, exec_s: float, missed: bool,
                overruns: int = 0) -> None:
         """One completed run: lateness and execution time in seconds."""
-        v = self._v
-        n = int(v["n"][0])
+        mm, o = self._mm, self._off + _COUNTERS_OFF
+        _, rel, runs, ovr, mis, n, lmax, emax = _COUNTERS.unpack_from(mm, o)
         i = n % STATS_RING
         self._late[i] = late
         self._exec[i] = exec_s
-        v["n"][0] = n + 1
-        v["runs"][0] += 1
-        if missed:
-            v["missed"][0] += 1
-        if overruns:
-            v["overruns"][0] += overruns
-        if late > v["late_max"][0]:
-            v["late_max"][0] = late
-        if exec_s > v["exec_max"][0]:
-            v["exec_max"][0] = exec_s
-        v["last_tick"][0] = tick
+        _COUNTERS.pack_into(mm, o, tick, rel, runs + 1, ovr + overruns, mis + bool(missed),
+                            n + 1, max(lmax, late), max(emax, exec_s))
 
     def summary(self) -> dict[str, Any]:
         """Counts and p50/p99/max of lateness and execution time, in milliseconds.

@@ -133,7 +133,7 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         for stage in stages:
             due = [n for n in stage if k % tasks[n].divisor == 0]
             for n in due:
-                tstats[n].set(release_ns=rt.now_ns())
+                tstats[n].set_release_ns(rt.now_ns())
                 rel[n].release()
             for n in due:
                 if not _wait_done(bus, stop, done[n], tstats[n], k, deadline):

@@ -47,7 +47,6 @@ from firmware_sim.bus import (
 from firmware_sim.computers import ExecutiveConfig, Plan, bus_schema, load_class, plan
 from firmware_sim.task import TASK_FAULT, TASK_READY, TASK_STATE_NAMES, TASK_STOPPED
 
-
 # the child entry (not ``-m firmware_sim.task``, which would load that module twice)
 _CHILD = "import sys; from firmware_sim.task import main; sys.exit(main(sys.argv[1:]))"
 
@@ -107,6 +106,9 @@ class Executive:
         self._last_progress = 0
         self._last_done = -1
         self._start_ns = 0
+        self._poller: select.poll | None = None
+        self._polled = 0
+        self._fds: dict[int, _Child] = {}
 
     # ------------------------------------------------------------------ start
     def __enter__(self) -> Executive:
@@ -173,13 +175,13 @@ class Executive:
     # ------------------------------------------------------------------ watchdog
     def _dead_child(self, timeout: float = 0.0) -> str | None:
         """Reason text if a child has exited (waits up to ``timeout`` s on the pidfds)."""
-        fds = {c.pidfd: c for c in self.children if c.pidfd is not None}
-        if fds:
-            p = select.poll()
-            for fd in fds:
-                p.register(fd, select.POLLIN)
-            ready = p.poll(timeout * 1000)
-            cands = [fds[fd] for fd, _ in ready]
+        if self._poller is None or self._polled != len(self.children):
+            self._poller, self._polled = select.poll(), len(self.children)
+            self._fds = {c.pidfd: c for c in self.children if c.pidfd is not None}
+            for fd in self._fds:
+                self._poller.register(fd, select.POLLIN)
+        if self._fds:
+            cands = [self._fds[fd] for fd, _ in self._poller.poll(timeout * 1000)]
         else:  # pragma: no cover
             time.sleep(timeout)
             cands = self.children

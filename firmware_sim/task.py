@@ -152,18 +152,15 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             wake = rt.now_ns()
             if stop or bus.state >= STATE_STOPPING:
                 break
-            stats.set(state=TASK_RUNNING)
+            if last_tick < 0:
+                stats.set(state=TASK_RUNNING)
             extra = 0
-            while True:  # surplus releases pile up only if we overran
-                try:
-                    rel.acquire(0)
+            while rel.value > 0:  # surplus releases pile up only if we overran
+                if wait_sem(rel, 0):
                     extra += 1
-                except posix_ipc.BusyError:
-                    break
-            number, t, _ = bus.tick_info()
-            release_ns = stats.get("release_ns")
+            number, t, inputs = bus.read_tick(spec.consumes)
+            release_ns = stats.release_ns()
             skipped = max(0, (number - last_tick) // spec.divisor - 1) if last_tick >= 0 else 0
-            inputs = bus.read(spec.consumes)
             mail = {n: s for n, s in inputs.items() if s.seq != last_seq.get(n, 0)}
             for n, s in mail.items():
                 last_seq[n] = s.seq
