@@ -14,19 +14,17 @@ from hil.scenario import CONTROLLERS
 DEFAULT_GAINS = "10,25,50,100"
 
 
-def parse_gains(text: str) -> list[float]:
-    """``"10,25,50"`` -> [10.0, 25.0, 50.0]; UsageError naming --gains unless all > 0."""
+def parse_gains(text: str, option: str = "--gains") -> list[float]:
+    """``"10,25,50"`` -> [10.0, 25.0, 50.0]; UsageError naming ``option`` unless all > 0."""
     out = []
     for part in text.split(","):
         try:
             v = float(part)
         except ValueError:
-            raise UsageError(f"--gains: {part!r} is not a number") from None
+            raise UsageError(f"{option}: {part!r} is not a number") from None
         if not math.isfinite(v) or v <= 0:
-            raise UsageError(f"--gains: every gain must be > 0, got {part!r}")
+            raise UsageError(f"{option}: every value must be > 0, got {part!r}")
         out.append(v)
-    if not out:
-        raise UsageError("--gains: empty list")
     return out
 
 

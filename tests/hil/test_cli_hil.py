@@ -32,6 +32,9 @@ def no_run(monkeypatch):
     (["sweep", "--seeds", "0"], "--seeds"),
     (["sweep", "--duration", "-1"], "--duration"),
     (["compare", "no-such-scenario"], "--scenario"),
+    (["freqresp", "--gains", "0"], "--gains"),
+    (["freqresp", "--r-adv-list", "10,-1"], "--r-adv-list"),
+    (["freqresp", "--seeds", "0"], "--seeds"),
     (["compare", "--controllers", "lqr,pid"], "--controllers"),
 ])
 def test_bad_input_exit_2(argv, option, capsys, no_run):
