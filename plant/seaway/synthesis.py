@@ -21,7 +21,8 @@ sin pass and a matrix product with the amplitude weights sum the components. A c
 phase increments could exceed 64 rad (points scattered in time or space) takes its phase in
 float64, reduced mod 2 pi, before the float32 trig. Phase error < ~1e-5 rad either way;
 results are accurate to ~1e-5 of the amplitude sum. :meth:`Seaway.straight_track`
-evaluates a constant-velocity track exactly with complex matrix products (no per-sample trig).
+evaluates a constant-velocity track in float64 with complex matrix products and no
+per-sample trig (each component is a tone at its encounter frequency there).
 """
 
 from __future__ import annotations
@@ -299,6 +300,52 @@ class Seaway:
         uN, uE = self._evaluate(t, north, east, depth, _VEL[:2])
         return uN * np.cos(psi) + uE * np.sin(psi)
 
+    def straight_track(
+        self,
+        t0: float,
+        dt: float,
+        n_samples: int,
+        north0: float,
+        east0: float,
+        velocity_north: float,
+        velocity_east: float,
+        depth: float,
+    ) -> Kinematics:
+        """Kinematics along a constant-velocity track, exactly (float64), without per-sample trig.
+
+        Samples t_n = t0 + n dt at (north0 + v_N (t_n - t0), east0 + v_E (t_n - t0)), constant
+        ``depth``. Each component is then a pure tone at its encounter frequency, so with
+        n = b M + m its phasor factorises as P[b, c] Q[m, c]; the sums over components become
+        complex matrix products (P * weights) @ Q^T, with P and Q built by complex
+        recurrences. Same results as :meth:`kinematics` on the same points (to its float32
+        accuracy); use it for transects and station keeping (zero velocity).
+        """
+        if not isinstance(n_samples, int | np.integer) or n_samples < 1:
+            raise ValueError(f"n_samples: need an integer >= 1 (got {n_samples!r})")
+        t0_, n0, e0, vn, ve = (
+            float(finite(name, v))
+            for name, v in (("t0", t0), ("north0", north0), ("east0", east0),
+                            ("velocity_north", velocity_north), ("velocity_east", velocity_east))
+        )
+        dt_ = float(positive("dt", dt))
+        d = float(depth_in_column(depth, self.water_depth))
+        names = ("eta",) + _VEL + _ACC
+        base, kinds = self._column_weights(names, d)
+        kN, kE = self.k * self._cb, self.k * self._sb
+        step = (kN * vn + kE * ve - self.omega) * dt_  # phase advance per sample [rad]
+        chi0 = kN * n0 + kE * e0 - self.omega * t0_ + self.phase
+        M = int(np.ceil(np.sqrt(n_samples)))
+        B = int(np.ceil(n_samples / M))
+        Q = _phasor_powers(np.exp(1j * step), M)  # (M, C): e^{i step m}
+        P = np.exp(1j * chi0) * _phasor_powers(np.exp(1j * step * M), B)  # (B, C)
+        out = np.empty((len(names), B * M))
+        QT = np.ascontiguousarray(Q.T)
+        for j, kind in enumerate(kinds):
+            Z = (P * base[:, j]) @ QT  # (B, M)
+            out[j] = (Z.imag if kind == "sin" else Z.real).reshape(-1)
+        out = out[:, :n_samples]
+        return Kinematics(out[0], out[1:4].T.copy(), out[4:7].T.copy())
+
     # ------------------------------------------------------------------ engine
     def _column_weights(
         self, names: tuple[str, ...], depth: float | None
@@ -406,13 +453,32 @@ class Seaway:
                 if const_depth:
                     out[rows, sl] = (tb @ wts).T
                     continue
-                for col, (j, fac) in enumerate(zip(rows, facs, strict=True)):
+                for fac in dict.fromkeys(facs):  # each distinct depth factor once
+                    cols = [c for c, fa in enumerate(facs) if fa == fac]
                     if fac is None:
-                        out[j, sl] = tb @ wts[:, col]
+                        scaled = tb
                     else:  # the sign of "-s" is in the weights
-                        f = fc32 if fac == "c" else fs32
-                        out[j, sl] = (tb * f) @ wts[:, col]
+                        scaled = tb * (fc32 if fac == "c" else fs32)
+                    out[[rows[c] for c in cols], sl] = (scaled @ wts[:, cols]).T
         return [o.reshape(shape) for o in out]
+
+
+def _phasor_powers(z: NDArray[np.complex128], n: int) -> NDArray[np.complex128]:
+    """(n, C) array of z^m, m = 0..n-1, by doubling (log2 n vectorised products).
+
+    Each row is a product of at most log2(n) + 1 exact-to-rounding factors, and |z| = 1 is
+    restored after every doubling, so errors stay at ~1e-15 x log2(n).
+    """
+    out = np.empty((n, z.size), dtype=complex)
+    out[0] = 1.0
+    have, zp = 1, z.copy()
+    while have < n:
+        take = min(have, n - have)
+        np.multiply(out[:take], zp, out=out[have : have + take])
+        have += take
+        zp = zp * zp
+        zp /= np.abs(zp)
+    return out
 
 
 def _band_edges(

@@ -275,3 +275,36 @@ SEA = Seaway.regular(1.0, 8.0, 10.0)
 def test_bad_input_names_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+@pytest.mark.parametrize("n", [1, 7, 1000, 1031])
+def test_straight_track_equals_general_kernel_and_float64_sum(n):
+    sea = Seaway.from_spectrum("jonswap", 25.0, np.random.default_rng(n), n_freq=48, n_dir=8,
+                               spreading_s=5.0, hs=2.0, tp=8.0)
+    t0, dt, n0, e0, vn, ve, d = 100.0, 0.125, 50.0, -20.0, 1.2, -0.9, 4.0
+    k1 = sea.straight_track(t0, dt, n, n0, e0, vn, ve, d)
+    t = t0 + dt * np.arange(n)
+    k2 = sea.kinematics(t, n0 + vn * (t - t0), e0 + ve * (t - t0), d)
+    for a, b in zip(k1, k2, strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, atol=1e-5 * np.sum(sea.amplitude))
+    beta = sea.direction_from + math.pi
+    chi = (sea.k * (np.outer(n0 + vn * (t - t0), np.cos(beta))
+                    + np.outer(e0 + ve * (t - t0), np.sin(beta)))
+           - np.outer(t, sea.omega) + sea.phase)
+    np.testing.assert_allclose(k1.elevation, np.cos(chi) @ sea.amplitude, atol=1e-11)
+
+
+def test_straight_track_stationary_and_bad_input():
+    sea = Seaway.regular(1.0, 8.0, 10.0, 45.0)
+    k = sea.straight_track(0.0, 0.5, 64, 3.0, 4.0, 0.0, 0.0, 2.0)
+    t = 0.5 * np.arange(64)
+    np.testing.assert_allclose(k.velocity, sea.velocity(t, 3.0, 4.0, 2.0), atol=1e-6)
+    with pytest.raises(ValueError, match="dt"):
+        sea.straight_track(0.0, 0.0, 10, 0.0, 0.0, 0.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="n_samples"):
+        sea.straight_track(0.0, 0.1, 0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="depth"):
+        sea.straight_track(0.0, 0.1, 10, 0.0, 0.0, 0.0, 0.0, 11.0)
+    with pytest.raises(ValueError, match="velocity_east"):
+        sea.straight_track(0.0, 0.1, 10, 0.0, 0.0, 0.0, float("nan"), 1.0)
