@@ -281,7 +281,11 @@ class BatchSurgeEKF:
         self.x = d.f(self.x, n_cmd)
         self.P = Fj @ self.P @ np.swapaxes(Fj, -1, -2) + self.Q
         present = [c for c in CHANNELS if c in z]
-        if present:
+        if present and (mask is None or not any(c in mask for c in present)):
+            self._update(slice(None), present, z)  # lock-step schedule: one group
+            for c in present:
+                self.fused_counts[c] += 1
+        elif present:
             avail = np.ones((B, len(present)), bool)
             for j, c in enumerate(present):
                 if mask is not None and c in mask:
@@ -298,7 +302,9 @@ class BatchSurgeEKF:
                     self.fused_counts[c][idx] += 1
         return d.outputs(self.x)
 
-    def _update(self, idx: np.ndarray, chans: list[str], z: Mapping[str, np.ndarray]) -> None:
+    def _update(
+        self, idx: np.ndarray | slice, chans: list[str], z: Mapping[str, np.ndarray]
+    ) -> None:
         d = self.design
         H = np.stack([d.h_row(c) for c in chans])  # (m, n)
         off = np.array([d.h_offset(c) for c in chans])

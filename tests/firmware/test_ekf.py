@@ -178,7 +178,7 @@ def test_batch_filter_equals_filterpy_path():
     X0 = rng.normal(0.0, 0.5, B)
     batch = BatchSurgeEKF(d, B, X0=X0)
     singles = [SurgeEKF(d, X0=float(v)) for v in X0]
-    for _ in range(300):
+    for step in range(300):
         n = rng.normal(1.0, 3.0, B)
         z = {
             "x": rng.normal(0.0, 0.3, B),
@@ -186,7 +186,12 @@ def test_batch_filter_equals_filterpy_path():
             "u_g": rng.normal(0.0, 0.1, B),
         }
         mask = {c: rng.random(B) < p for c, p in zip(CHANNELS, (0.9, 0.6, 0.3), strict=True)}
-        out_b = batch.step(n, z, mask)
+        if step % 3 == 0:  # lock-step ticks: channels present for every run, no mask
+            z = {c: v for c, v in z.items() if mask[c][0]}
+            mask = {c: np.full(B, c in z) for c in CHANNELS}
+            out_b = batch.step(n, z)
+        else:
+            out_b = batch.step(n, z, mask)
         for i, f in enumerate(singles):
             zi = {c: float(z[c][i]) for c in CHANNELS if mask[c][i]}
             out_s = f.step(float(n[i]), zi)
