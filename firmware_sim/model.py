@@ -25,6 +25,7 @@ with leading batch dimensions; a state ``x`` has its three components on the LAS
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -64,7 +65,7 @@ class SurgeModelParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
+            if not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ValueError(f"SurgeModelParams.{f.name} must be a finite number, got {v!r}")
         if self.alpha >= 0:
             raise ValueError(f"SurgeModelParams.alpha must be < 0 (drag), got {self.alpha}")

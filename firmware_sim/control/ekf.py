@@ -43,6 +43,7 @@ test shows the two agree to 1e-9.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -85,7 +86,7 @@ class EKFDesign:
     def __post_init__(self) -> None:
         for name in ("r_x", "r_adv", "r_dvl", "q_x", "q_ur", "q_F", "p0_x", "p0_ur", "p0_F"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            if not isinstance(v, numbers.Real) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"EKF {name} must be a finite number > 0, got {v!r}")
         if not self.ar.is_stable():
             raise ValueError("EKF ar model must be stable (poles inside the unit circle)")

@@ -69,6 +69,7 @@ clipped command, not the unsaturated one, must be fed to the estimator (the EKF'
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from typing import Literal
 
@@ -103,7 +104,7 @@ class SMCParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.type in ("float",) and (not isinstance(v, (int, float)) or not math.isfinite(v)):
+            if f.type in ("float",) and (not isinstance(v, numbers.Real) or not math.isfinite(v)):
                 raise ValueError(f"SMCParams.{f.name} must be a finite number, got {v!r}")
         for name in ("eta", "phi", "lam", "n_max_rpm"):
             if getattr(self, name) <= 0:
