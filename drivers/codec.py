@@ -147,6 +147,7 @@ class BinaryFrameDecoder(StreamDecoder[R]):
             n = len(buf) - pos - keep
             return (SKIP, n, None) if n > 0 else (NEED, 0, None)
         if i > pos:
+            self._spec_rel = 1
             return SKIP, i - pos, None
         if len(buf) - pos < self.header_len:
             return NEED, 0, None
@@ -154,12 +155,46 @@ class BinaryFrameDecoder(StreamDecoder[R]):
         if length is None or length < self.header_len:
             return SKIP, 1, None
         if len(buf) - pos < length:
+            if self._valid_frame_inside(buf, pos):
+                return BAD, 1, None  # a corrupted length field: don't wait for it
             return NEED, 0, None
+        self._spec_rel = 1
         try:
             rec = self.parse(bytes(buf[pos:pos + length]))
         except (FrameError, ValueError, IndexError, KeyError):
             return BAD, 1, None
         return OK, length, rec
+
+    _spec_rel = 1  # bytes after the pending candidate's start already found inconclusive
+
+    def _valid_frame_inside(self, buf: bytearray, pos: int) -> bool:
+        """While a candidate at ``pos`` waits for its bytes: is there a complete frame that
+        passes :meth:`parse` after it? Then the candidate's length field is corrupt (a
+        valid checksummed frame inside a real one is vanishingly unlikely), so a bit flip
+        in a length field costs one frame, not every frame until the bogus length is
+        reached. Work already done for this candidate is remembered across feeds (the
+        buffer is compacted so a pending candidate is always at 0 on the next feed)."""
+        rel = self._spec_rel if pos == 0 else 1
+        i = buf.find(self.sync, pos + rel)
+        first_open = None
+        while 0 <= i and i + self.header_len <= len(buf):
+            length = self.frame_length(bytes(buf[i:i + self.header_len]))
+            if length is not None and length >= self.header_len:
+                if i + length <= len(buf):
+                    try:
+                        self.parse(bytes(buf[i:i + length]))
+                    except (FrameError, ValueError, IndexError, KeyError):
+                        pass
+                    else:
+                        self._spec_rel = 1
+                        return True
+                elif first_open is None:
+                    first_open = i
+            i = buf.find(self.sync, i + 1)
+        stop = first_open if first_open is not None else \
+            (i if i >= 0 else len(buf) - len(self.sync) + 1)
+        self._spec_rel = max(1, stop - pos)
+        return False
 
 
 class LineDecoder(StreamDecoder[R]):
