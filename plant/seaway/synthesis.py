@@ -57,6 +57,8 @@ _COLUMNS = {
     "aE": ("sin", 2, "c", "sin"),
     "aD": ("cos", 2, "s", None),
 }
+_COL_INDEX = {name: i for i, name in enumerate(_COLUMNS)}
+_FOLD_MIN_POINTS = 32  # at one depth, fold depth factors into the weights from this many points
 _VEL = ("uN", "uE", "uD")
 _ACC = ("aN", "aE", "aD")
 
@@ -91,6 +93,37 @@ def _direction_unit(direction_from: NDArray[np.float64]) -> tuple[NDArray, NDArr
 
 
 @dataclass(frozen=True, eq=False)
+class _Precomputed:
+    """Per-seaway constants of the kernel (derived once from the component arrays)."""
+
+    cb: NDArray[np.float64]  # cos / sin of the propagation bearing
+    sb: NDArray[np.float64]
+    kmat64: NDArray[np.float64]  # (3, C): kN, kE, -omega
+    kmat32: NDArray[np.float32]
+    kabs: NDArray[np.float64]  # (3,) max |row| of kmat64
+    base: NDArray[np.float64]  # (C, len(_COLUMNS)) weights without the depth factor
+    k_unique: NDArray[np.float64]
+    k_index: NDArray[np.intp]
+
+    @classmethod
+    def of(cls, arrays: dict[str, NDArray[np.float64]]) -> _Precomputed:
+        a, w, k = arrays["amplitude"], arrays["omega"], arrays["k"]
+        cb, sb = _direction_unit(arrays["direction_from"])
+        kmat64 = np.stack([k * cb, k * sb, -w])
+        cols = []
+        for _kind, power, factor, direction in _COLUMNS.values():
+            wt = a * w**power * (-1.0 if factor == "-s" else 1.0)
+            if direction == "cos":
+                wt = wt * cb
+            elif direction == "sin":
+                wt = wt * sb
+            cols.append(wt)
+        k_unique, k_index = np.unique(k, return_inverse=True)
+        return cls(cb, sb, kmat64, kmat64.astype(np.float32), np.max(np.abs(kmat64), axis=1),
+                   np.stack(cols, axis=1), k_unique, k_index)
+
+
+@dataclass(frozen=True, eq=False)
 class Seaway:
     """A frozen sum of linear wave components on water ``water_depth`` [m] deep.
 
@@ -106,8 +139,7 @@ class Seaway:
     direction_from: NDArray[np.float64]
     phase: NDArray[np.float64]
     water_depth: float
-    _cb: NDArray[np.float64] = field(init=False, repr=False)
-    _sb: NDArray[np.float64] = field(init=False, repr=False)
+    _pre: _Precomputed = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         h = float(positive("water_depth", self.water_depth))
@@ -126,9 +158,7 @@ class Seaway:
         for name, arr in arrays.items():
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "water_depth", h)
-        cb, sb = _direction_unit(arrays["direction_from"])
-        object.__setattr__(self, "_cb", cb)
-        object.__setattr__(self, "_sb", sb)
+        object.__setattr__(self, "_pre", _Precomputed.of(arrays))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -331,7 +361,7 @@ class Seaway:
         d = float(depth_in_column(depth, self.water_depth))
         names = ("eta",) + _VEL + _ACC
         base, kinds = self._column_weights(names, d)
-        kN, kE = self.k * self._cb, self.k * self._sb
+        kN, kE = self._pre.kmat64[0], self._pre.kmat64[1]
         step = (kN * vn + kE * ve - self.omega) * dt_  # phase advance per sample [rad]
         chi0 = kN * n0 + kE * e0 - self.omega * t0_ + self.phase
         M = int(np.ceil(np.sqrt(n_samples)))
@@ -350,33 +380,19 @@ class Seaway:
     def _column_weights(
         self, names: tuple[str, ...], depth: float | None
     ) -> tuple[NDArray[np.float64], tuple[str, ...]]:
-        """(C x q) real weights of each output column, and each column's trig type.
+        """(C x q) real weights of the output columns ``names`` and their trig types.
 
-        ``depth`` None: the depth factors are left out (applied per point by the caller;
-        the sign of "-s" columns stays in the weights).
+        With ``depth`` the depth factors Fc / Fs are folded in; with None they are left out
+        (the caller applies them per point; the sign of "-s" columns is in the weights).
         """
-        a, w = self.amplitude, self.omega
+        pre = self._pre
+        wts = pre.base[:, [_COL_INDEX[n] for n in names]]
         if depth is not None:
             fc, fs = depth_factors(self.k, self.water_depth, depth)
-        else:
-            fc = fs = np.ones_like(a)
-        cols, kinds = [], []
-        for name in names:
-            kind, power, factor, direction = _COLUMNS[name]
-            wt = a * w**power
-            if factor == "c":
-                wt = wt * fc
-            elif factor == "s":
-                wt = wt * fs
-            elif factor == "-s":
-                wt = -wt * fs
-            if direction == "cos":
-                wt = wt * self._cb
-            elif direction == "sin":
-                wt = wt * self._sb
-            cols.append(wt)
-            kinds.append(kind)
-        return np.stack(cols, axis=1), tuple(kinds)
+            facs = [_COLUMNS[n][2] for n in names]
+            mult = [np.ones_like(fc) if f is None else (fc if f == "c" else fs) for f in facs]
+            wts = wts * np.stack(mult, axis=1)
+        return wts, tuple(_COLUMNS[n][0] for n in names)
 
     def _evaluate(
         self,
@@ -389,9 +405,11 @@ class Seaway:
     ) -> list[NDArray[np.float64]]:
         """Columns ``names`` of :data:`_COLUMNS` at the broadcast points, one array each.
 
-        Per chunk of points the phase is chi = K @ [dN, dE, dt, 1] in float32, where the
-        last row of K is the chunk's reference phase reduced mod 2 pi in float64; then one
-        cos and/or one sin pass and a matrix product with the (C x q) weights.
+        Per chunk of points the phase is chi = [dN, dE, dt, 1] @ K in float32, where the
+        last row of K is the chunk's reference phase reduced to [-pi, pi] in float64; then one
+        cos and/or one sin pass and a matrix product with the (C x q) weights. Depth
+        factors are folded into the weights for many points at one depth, else applied to
+        the trig values per point (from the unique wavenumbers only).
         """
         t_ = finite("t", t)
         n_ = finite("north", north)
@@ -403,26 +421,22 @@ class Seaway:
         out = np.empty((len(names), npts))
         if npts == 0:
             return [o.reshape(shape) for o in out]
+        pre = self._pre
         C = self.n_components
-        kN = self.k * self._cb
-        kE = self.k * self._sb
-        kmat = np.empty((4, C), dtype=np.float32)
-        kmat[0], kmat[1], kmat[2] = kN, kE, -self.omega
-        kmat64 = np.stack([kN, kE, -self.omega])
-        kabs = np.max(np.abs(kmat64), axis=1)
         uses_depth = any(_COLUMNS[n][2] is not None for n in names)
-        const_depth = (not uses_depth) or bool(np.all(dd == dd[0]))
-        base, kinds = self._column_weights(
-            names, float(dd[0]) if (uses_depth and const_depth) else None
+        fold = (not uses_depth) or (npts >= _FOLD_MIN_POINTS and bool(np.all(dd == dd[0])))
+        wts_all, kinds = self._column_weights(
+            names, float(dd[0]) if (uses_depth and fold) else None
         )
         groups = []  # (trig function, output rows, float32 weights, depth factor per row)
         for trig, kind in ((np.cos, "cos"), (np.sin, "sin")):
             rows = [j for j, kd in enumerate(kinds) if kd == kind]
             if rows:
-                facs = [None if const_depth else _COLUMNS[names[j]][2] for j in rows]
-                groups.append((trig, rows, base[:, rows].astype(np.float32), facs))
-        if not const_depth:
-            k_unique, k_index = np.unique(self.k, return_inverse=True)
+                facs = [None if fold else _COLUMNS[names[j]][2] for j in rows]
+                groups.append((trig, rows, wts_all[:, rows].astype(np.float32), facs))
+        kmat = np.empty((4, C), dtype=np.float32)
+        kmat[:3] = pre.kmat32
+        kN, kE = pre.kmat64[0], pre.kmat64[1]
         step = max(1, min(npts, _CHUNK_ELEMENTS // C))
         ph = np.empty((step, C), dtype=np.float32)
         trig_buf = np.empty((step, C), dtype=np.float32)
@@ -431,28 +445,25 @@ class Seaway:
             m = min(step, npts - i0)
             sl = slice(i0, i0 + m)
             t0, n0, e0 = tt[i0], nn[i0], ee[i0]
-            kmat[3] = np.mod(kN * n0 + kE * e0 - self.omega * t0 + self.phase, 2.0 * np.pi)
+            ref = kN * n0 + kE * e0 - self.omega * t0 + self.phase
+            ref -= (2.0 * np.pi) * np.rint(ref * (0.5 / np.pi))  # to [-pi, pi] (np.mod is slow)
+            kmat[3] = ref
             dn, de, dt = nn[sl] - n0, ee[sl] - e0, tt[sl] - t0
-            span = kabs[0] * np.max(np.abs(dn)) + kabs[1] * np.max(np.abs(de))
-            span += kabs[2] * np.max(np.abs(dt))
+            span = pre.kabs[0] * np.max(np.abs(dn)) + pre.kabs[1] * np.max(np.abs(de))
+            span += pre.kabs[2] * np.max(np.abs(dt))
             if span <= _F32_PHASE_SPAN:  # float32 increments: error < ~1e-5 rad
                 rel[:m, 0], rel[:m, 1], rel[:m, 2] = dn, de, dt
                 np.matmul(rel[:m], kmat, out=ph[:m])
             else:  # scattered points: float64 phase, reduced mod 2 pi, then float32 trig
-                p64 = np.stack([dn, de, dt, np.ones(m)], axis=1) @ np.vstack(
-                    [kmat64, kmat[3].astype(float)]
-                )
+                p64 = np.stack([dn, de, dt], axis=1) @ pre.kmat64 + ref
                 p64 -= (2.0 * np.pi) * np.rint(p64 / (2.0 * np.pi))
                 ph[:m] = p64
-            if not const_depth:
-                fcu, fsu = depth_factors(k_unique[None, :], self.water_depth, dd[sl, None])
-                fc32 = fcu.astype(np.float32)[:, k_index]
-                fs32 = fsu.astype(np.float32)[:, k_index]
+            if not fold:
+                fcu, fsu = depth_factors(pre.k_unique[None, :], self.water_depth, dd[sl, None])
+                fc32 = fcu.astype(np.float32)[:, pre.k_index]
+                fs32 = fsu.astype(np.float32)[:, pre.k_index]
             for trig, rows, wts, facs in groups:
                 tb = trig(ph[:m], out=trig_buf[:m])
-                if const_depth:
-                    out[rows, sl] = (tb @ wts).T
-                    continue
                 for fac in dict.fromkeys(facs):  # each distinct depth factor once
                     cols = [c for c, fa in enumerate(facs) if fa == fac]
                     if fac is None:
