@@ -102,8 +102,8 @@ class _Precomputed:
     kmat32: NDArray[np.float32]
     kabs: NDArray[np.float64]  # (3,) max |row| of kmat64
     base: NDArray[np.float64]  # (C, len(_COLUMNS)) weights without the depth factor
-    k_unique: NDArray[np.float64]
-    k_index: NDArray[np.intp]
+    k_runs: NDArray[np.float64]  # k run-length encoded (from_spectrum: one run per frequency)
+    run_lengths: NDArray[np.intp]
 
     @classmethod
     def of(cls, arrays: dict[str, NDArray[np.float64]]) -> _Precomputed:
@@ -118,9 +118,10 @@ class _Precomputed:
             elif direction == "sin":
                 wt = wt * sb
             cols.append(wt)
-        k_unique, k_index = np.unique(k, return_inverse=True)
+        starts = np.flatnonzero(np.concatenate([[True], k[1:] != k[:-1]]))
+        run_lengths = np.diff(np.append(starts, k.size))
         return cls(cb, sb, kmat64, kmat64.astype(np.float32), np.max(np.abs(kmat64), axis=1),
-                   np.stack(cols, axis=1), k_unique, k_index)
+                   np.stack(cols, axis=1), k[starts], run_lengths)
 
 
 @dataclass(frozen=True, eq=False)
@@ -409,7 +410,7 @@ class Seaway:
         last row of K is the chunk's reference phase reduced to [-pi, pi] in float64; then one
         cos and/or one sin pass and a matrix product with the (C x q) weights. Depth
         factors are folded into the weights for many points at one depth, else applied to
-        the trig values per point (from the unique wavenumbers only).
+        the trig values per point (computed once per run of equal wavenumbers).
         """
         t_ = finite("t", t)
         n_ = finite("north", north)
@@ -440,6 +441,7 @@ class Seaway:
         step = max(1, min(npts, _CHUNK_ELEMENTS // C))
         ph = np.empty((step, C), dtype=np.float32)
         trig_buf = np.empty((step, C), dtype=np.float32)
+        scaled_buf = np.empty((step, C), dtype=np.float32) if not fold else None
         rel = np.ones((step, 4), dtype=np.float32)
         for i0 in range(0, npts, step):
             m = min(step, npts - i0)
@@ -459,9 +461,9 @@ class Seaway:
                 p64 -= (2.0 * np.pi) * np.rint(p64 / (2.0 * np.pi))
                 ph[:m] = p64
             if not fold:
-                fcu, fsu = depth_factors(pre.k_unique[None, :], self.water_depth, dd[sl, None])
-                fc32 = fcu.astype(np.float32)[:, pre.k_index]
-                fs32 = fsu.astype(np.float32)[:, pre.k_index]
+                fcr, fsr = depth_factors(pre.k_runs[None, :], self.water_depth, dd[sl, None])
+                fc32 = np.repeat(fcr.astype(np.float32), pre.run_lengths, axis=1)
+                fs32 = np.repeat(fsr.astype(np.float32), pre.run_lengths, axis=1)
             for trig, rows, wts, facs in groups:
                 tb = trig(ph[:m], out=trig_buf[:m])
                 for fac in dict.fromkeys(facs):  # each distinct depth factor once
@@ -469,7 +471,8 @@ class Seaway:
                     if fac is None:
                         scaled = tb
                     else:  # the sign of "-s" is in the weights
-                        scaled = tb * (fc32 if fac == "c" else fs32)
+                        scaled = np.multiply(tb, fc32 if fac == "c" else fs32,
+                                             out=scaled_buf[:m])
                     out[[rows[c] for c in cols], sl] = (scaled @ wts[:, cols]).T
         return [o.reshape(shape) for o in out]
 
