@@ -347,6 +347,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     est: dict[str, np.ndarray] = {}
     truth_prev = None
     diverged = np.zeros(batch, bool)
+    any_diverged = False
     for k in range(n_ticks):
         t = k * dt
         u_f = dist.u[:, 2 * r.plant_substeps * k]
@@ -354,14 +355,15 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
                  "u_g": state[:, 1] + u_f}
         meas = sensors.measure(k, truth_prev or truth, truth) if sensors is not None else {}
         n = ctrl.step(truth, meas)
-        live = ~diverged
+        live = slice(None) if not any_diverged else ~diverged
         for key in ("x", "u_r", "thrust", "u_f", "u_g"):
             rec[key][live, k] = truth[key][live]
         rec["n"][live, k] = n[live]
         if ctrl.estimates is not None:
             for key, val in ctrl.estimates.items():
                 est.setdefault(key, np.empty((batch, n_ticks)))[:, k] = val
-        truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
+        if sensors is not None:
+            truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
         shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
         with np.errstate(over="ignore", invalid="ignore"):
             state = surge.step(state, shafts, t, dt, dist, p, substeps=r.plant_substeps)
@@ -369,6 +371,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
         if bad.any():  # park the blown-up runs at rest; their records become NaN below
             new = bad & ~diverged
             diverged |= bad
+            any_diverged = True
             state[bad] = 0.0
             for key in rec:
                 rec[key][new, k + 1:] = np.nan
