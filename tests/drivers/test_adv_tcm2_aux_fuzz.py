@@ -8,7 +8,8 @@ exception, termination, the exact byte-conservation invariant of drivers.codec
 * checksummed decoders (ADV binary, TCM2, aux): exactly the intact frames, in order, and
   nothing else (TCM2 exception: a flip that turns a digit into ``$`` leaves a shorter word
   that passes the 8-bit XOR 1 time in 256; its fields are then the original's, checked);
-  frames_ok and bytes_ok exact, frames_bad exact where the damage is controlled;
+  frames_ok and bytes_ok exact, frames_bad exact where the damage is controlled (binary:
+  flipped frames plus the false ID/length pairs inside them, counted independently);
 * ADV ASCII (no start marker, no checksum): every intact line whose predecessor ends in LF
   comes back; a damaged line may be lost or misread (at most one record per damage).
 
@@ -242,8 +243,25 @@ def bit_flips_counted(kind: Kind, seed: int, n: int) -> None:
                 continue
         pieces.append((wire, rec))
     st = _check(kind, pieces, rng)
-    assert st.frames_bad == flipped
+    assert st.frames_bad == flipped + _false_headers_inside_bad(kind, pieces)
     assert st.frames_ok == n - flipped
+
+
+def _false_headers_inside_bad(kind: Kind, pieces: list[tuple[bytes, Any]]) -> int:
+    """Binary resync restarts one byte after a bad frame's start, so an ID + matching length
+    byte pair inside a bad frame is one more (bad) candidate; lines are dropped whole."""
+    if kind.name != "adv-binary":
+        return 0
+    stream = b"".join(p for p, _ in pieces)
+    count, a = 0, 0
+    for p, r in pieces:
+        if r is None:
+            for i in range(a + 1, a + len(p)):
+                n = adv.RECORD_LENGTHS.get(stream[i])
+                if n and i + 1 < len(stream) and stream[i + 1] == n and i + n <= len(stream):
+                    count += 1
+        a += len(p)
+    return count
 
 
 def duplicates(kind: Kind, seed: int, n: int) -> None:
