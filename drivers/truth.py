@@ -60,6 +60,8 @@ class InstrumentTruth:
             if not math.isfinite(v):
                 raise ValueError(f"InstrumentTruth.{f.name} must be finite, got {v}")
             object.__setattr__(self, f.name, v)
+        if self.altitude_m < 0.0:
+            raise ValueError(f"altitude_m must be >= 0 (above the bottom), got {self.altitude_m}")
         if not 0.0 <= self.heading_deg < 360.0:
             raise ValueError(f"heading_deg must be in [0, 360), got {self.heading_deg}")
         object.__setattr__(self, "leak", bool(self.leak))
