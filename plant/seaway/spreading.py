@@ -14,11 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import gammaln
+from scipy.special import betainc, gammaln
 
 from plant.seaway._checks import finite, nonnegative, positive, scalar
-
-_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(24)
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -60,15 +58,38 @@ def s_from_spread(sigma: ArrayLike) -> float | NDArray[np.float64]:
     return scalar(2.0 / sig**2 - 1.0)
 
 
+def cos2s_cdf(theta: ArrayLike, theta0: ArrayLike, s: ArrayLike) -> float | NDArray[np.float64]:
+    """Mass of D between theta0 - pi and theta (theta in [theta0 - pi, theta0 + pi]), exact.
+
+    With t = sin^2(x/2), x = theta - theta0: the integral of cos^(2s)(x/2) is a regularised
+    incomplete beta function, F = 1/2 + sign(x) I_t(1/2, s + 1/2) / 2 (scipy betainc).
+    """
+    th = finite("theta", theta)
+    th0 = finite("theta0", theta0)
+    s_ = nonnegative("s", s)
+    x = th - th0
+    if np.any(np.abs(x) > np.pi * (1 + 1e-12)):
+        raise ValueError("theta: must lie within pi of theta0")
+    return scalar(np.asarray(_cumulative(x, s_)))
+
+
+def _cumulative(x: NDArray[np.float64], s: float | NDArray[np.float64]) -> NDArray[np.float64]:
+    """Mass of D(. ; 0, s) from -pi to x for any real x (counting whole turns)."""
+    turns = np.floor((x + np.pi) / (2.0 * np.pi))
+    xr = x - 2.0 * np.pi * turns  # in [-pi, pi)
+    half = 0.5 * np.sign(xr) * betainc(0.5, s + 0.5, np.sin(0.5 * xr) ** 2)
+    return turns + 0.5 + half
+
+
 def direction_bins(
     n_dir: int, mean_from_deg: float, s: float | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Discretise cos-2s spreading into ``n_dir`` equal bins spanning the full circle.
 
     Returns (directions_from [rad, nautical "from", bin centres], weights); one bin is
-    centred on the mean, each weight is the exact (24-point Gauss-Legendre) integral of D over its
-    bin, so the weights sum to 1 up to quadrature error (no renormalisation). ``n_dir = 1``
-    is a long-crested sea (``s`` must then be None).
+    centred on the mean, each weight is the exact integral of D over its bin (incomplete
+    beta function, :func:`cos2s_cdf`), so the weights sum to 1 to rounding - no
+    renormalisation. ``n_dir = 1`` is a long-crested sea (``s`` must then be None).
     """
     if not isinstance(n_dir, int | np.integer) or n_dir < 1:
         raise ValueError(f"n_dir: need an integer >= 1 (got {n_dir!r})")
@@ -85,13 +106,7 @@ def direction_bins(
     # opposite the mean is shared by both sides): the discrete mean is exactly the mean
     offsets = (np.arange(n_dir) - n_dir // 2) * width
     lo, hi = offsets - 0.5 * width, offsets + 0.5 * width
-    weights = np.zeros(n_dir)
-    # D has a kink at +/- pi from the mean (non-integer s): integrate each side separately
-    for a, b in ((lo, np.minimum(hi, -np.pi)), (np.maximum(lo, -np.pi), np.minimum(hi, np.pi)),
-                 (np.maximum(lo, np.pi), hi)):
-        half = 0.5 * np.maximum(b - a, 0.0)
-        nodes = 0.5 * (a + b)[:, None] + half[:, None] * _GL_NODES[None, :]
-        weights += half * (cos2s(nodes, 0.0, s_) @ _GL_WEIGHTS)
+    weights = _cumulative(hi, s_) - _cumulative(lo, s_)
     return np.mod(mean + offsets, 2 * np.pi), weights
 
 

@@ -19,6 +19,14 @@ def test_integrates_to_one_over_the_circle(s, theta0):
     assert val == pytest.approx(1.0, abs=1e-6)
 
 
+@settings(max_examples=40, deadline=None)
+@given(s=st.floats(0.0, 200.0), x=st.floats(-math.pi, math.pi))
+def test_cdf_is_the_integral_of_the_density(s, x):
+    val, _ = quad(lambda th: spr.cos2s(th, 0.0, s), -math.pi, x, points=[0.0] if x > 0 else None,
+                  limit=200)
+    assert spr.cos2s_cdf(x + 1.0, 1.0, s) == pytest.approx(val, abs=1e-8)
+
+
 @pytest.mark.parametrize("s", [1.0, 5.0, 20.0])
 def test_moments_and_spread(s):
     th = np.linspace(-math.pi, math.pi, 200001)
@@ -36,7 +44,7 @@ def test_moments_and_spread(s):
 @given(n_dir=st.integers(2, 72), mean=st.floats(0.0, 359.99), s=st.floats(0.5, 60.0))
 def test_direction_bins_weights_and_mean_from(n_dir, mean, s):
     dirs, w = spr.direction_bins(n_dir, mean, s)
-    assert w.sum() == pytest.approx(1.0, abs=1e-9)
+    assert w.sum() == pytest.approx(1.0, abs=1e-12)
     assert np.all(w >= 0) and np.all((dirs >= 0) & (dirs < 2 * math.pi))
     got = spr.mean_direction_deg(dirs, w)
     assert (got - mean + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-6)
