@@ -42,13 +42,100 @@ from firmware_sim.bus import (
     STATE_STOPPING,
     Bus,
     leftovers,
+    pid_alive,
     unlink_all,
 )
 from firmware_sim.computers import ExecutiveConfig, Plan, bus_schema, load_class, plan
 from firmware_sim.task import TASK_FAULT, TASK_READY, TASK_STATE_NAMES, TASK_STOPPED
 
-# the child entry (not ``-m firmware_sim.task``, which would load that module twice)
-_CHILD = "import sys; from firmware_sim.task import main; sys.exit(main(sys.argv[1:]))"
+# the spawner entry (not ``-m firmware_sim.task``, which would load that module twice)
+_SPAWNER = ("import sys; from firmware_sim.task import spawner_main; "
+            "sys.exit(spawner_main(sys.argv[1]))")
+
+
+class _Spawner:
+    """Client of the spawner (fork server, see :func:`firmware_sim.task.spawner_main`)."""
+
+    def __init__(self, python: str, prefix: str) -> None:
+        self.proc = subprocess.Popen([python, "-c", _SPAWNER, prefix], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, process_group=0, bufsize=0)
+        self.exits: dict[int, int] = {}
+        self._pids: dict[str, int] = {}
+        self._buf = b""
+
+    def spawn(self, role: str, pgid: int, timeout: float) -> ForkedProc:
+        self.proc.stdin.write(f"spawn {role} {pgid}\n".encode())
+        end = time.monotonic() + timeout
+        while role not in self._pids:
+            left = end - time.monotonic()
+            if left <= 0 or self.proc.poll() is not None:
+                how = "exited" if self.proc.poll() is not None else "too slow"
+                raise ExecutiveFault(f"spawner did not start {role!r} (spawner {how})")
+            self.pump(left)
+        return ForkedProc(self, self._pids[role])
+
+    def pump(self, timeout: float = 0.0) -> None:
+        """Read whatever the spawner reported (waiting up to ``timeout`` s for something)."""
+        fd = self.proc.stdout.fileno()
+        r, _, _ = select.select([fd], [], [], max(0.0, timeout))
+        while r:
+            data = os.read(fd, 4096)
+            if not data:
+                break
+            self._buf += data
+            r, _, _ = select.select([fd], [], [], 0)
+        while b"\n" in self._buf:
+            line, self._buf = self._buf.split(b"\n", 1)
+            what, a, b = line.decode().split()
+            if what == "pid":
+                self._pids[a] = int(b)
+            elif what == "exit":
+                self.exits[int(a)] = int(b)
+
+    def close(self, timeout: float = 2.0) -> None:
+        if self.proc.stdin and not self.proc.stdin.closed:
+            self.proc.stdin.close()
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.pump(0)
+        self.proc.stdout.close()
+
+
+class ForkedProc:
+    """A child forked by the spawner, with the part of the Popen API the supervisor uses."""
+
+    def __init__(self, spawner: _Spawner, pid: int) -> None:
+        self.spawner, self.pid = spawner, pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            self.spawner.pump(0)
+            self.returncode = self.spawner.exits.get(self.pid)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if self.spawner.proc.poll() is not None:  # spawner gone: nobody will report
+                self.spawner.pump(0)
+                self.returncode = self.spawner.exits.get(self.pid)
+                if self.returncode is None and not _alive(self.pid):
+                    self.returncode = -signal.SIGKILL
+                if self.returncode is not None:
+                    break
+            left = 0.05 if end is None else min(0.05, end - time.monotonic())
+            if left <= 0:
+                raise subprocess.TimeoutExpired(str(self.pid), timeout)
+            self.spawner.pump(left)
+        return self.returncode
+
+
+def _alive(pid: int) -> bool:
+    return pid_alive(pid)
 
 
 class ExecutiveFault(RuntimeError):
@@ -60,11 +147,11 @@ class ExecutiveFault(RuntimeError):
 
 
 class _Child:
-    def __init__(self, role: str, computer: str, proc: subprocess.Popen) -> None:
+    def __init__(self, role: str, computer: str, proc: subprocess.Popen | ForkedProc) -> None:
         self.role, self.computer, self.proc = role, computer, proc
         try:
             self.pidfd: int | None = os.pidfd_open(proc.pid)
-        except (AttributeError, OSError):  # pragma: no cover - pre-5.3 kernels
+        except (AttributeError, OSError):  # gone already, or a pre-5.3 kernel: polled
             self.pidfd = None
 
     def close(self) -> None:
@@ -96,6 +183,7 @@ class Executive:
         self.prefix = prefix
         self.python = python
         self.bus: Bus | None = None
+        self.spawner: _Spawner | None = None
         self.children: list[_Child] = []
         self.groups: dict[str, int] = {}
         self.fault: str | None = None
@@ -133,6 +221,8 @@ class Executive:
             for t in self.plan.tasks:
                 bus.sem(f"rel.{t.name}")
                 bus.sem(f"done.{t.name}")
+            self.spawner = _Spawner(self.python, self.prefix)
+            self.children.append(_Child("spawner", "-", self.spawner.proc))
             for comp in self.plan.computers:
                 roles = [t.name for t in self.plan.tasks if t.computer == comp]
                 for r in roles:
@@ -149,8 +239,7 @@ class Executive:
 
     def _spawn(self, role: str, computer: str) -> None:
         pgid = self.groups.get(computer, 0)
-        proc = subprocess.Popen([self.python, "-c", _CHILD, self.prefix, role],
-                                process_group=pgid, stdin=subprocess.DEVNULL)
+        proc = self.spawner.spawn(role, pgid, self.plan.start_timeout)
         self.groups.setdefault(computer, proc.pid)
         self.children.append(_Child(role, computer, proc))
 
@@ -184,9 +273,15 @@ class Executive:
             cands = [self._fds[fd] for fd, _ in self._poller.poll(timeout * 1000)]
         else:  # pragma: no cover
             time.sleep(timeout)
-            cands = self.children
+            cands = []
+        cands += [c for c in self.children if c.pidfd is None]
         for c in cands:
             rc = c.proc.poll()
+            if rc is None and isinstance(c.proc, ForkedProc):  # its exit report is on the way
+                try:
+                    rc = c.proc.wait(0.2)
+                except subprocess.TimeoutExpired:
+                    rc = None
             if rc is not None:
                 msg = self.bus.stats(c.role).get("msg") if self.bus else ""
                 tail = f": {msg}" if msg and self.bus.stats(c.role).get("state") == TASK_FAULT \
@@ -385,17 +480,20 @@ class Executive:
         return report
 
     def _reap(self, grace: float = 2.0) -> None:
+        """Wait for the tasks to exit, then SIGTERM / SIGKILL their process groups; then
+        let the spawner exit (it reports every exit status before it goes)."""
+        tasks = [c for c in self.children if c.role != "spawner"]
         end = time.monotonic() + grace
-        for c in self.children:
+        for c in tasks:
             try:
                 c.proc.wait(max(0.0, end - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
         for sig, wait in ((signal.SIGTERM, 1.0), (signal.SIGKILL, 5.0)):
-            live = [c for c in self.children if c.proc.poll() is None]
+            live = [c for c in tasks if c.proc.poll() is None]
             if not live:
                 break
-            for pg in {g for c in live if (g := _pgid(c.proc.pid))}:
+            for pg in {self.groups[c.computer] for c in live}:
                 try:
                     os.killpg(pg, sig)
                 except ProcessLookupError:
@@ -405,6 +503,10 @@ class Executive:
                     c.proc.wait(wait)
                 except subprocess.TimeoutExpired:
                     pass
+        if self.spawner is not None:
+            self.spawner.close()
+            for c in tasks:
+                c.proc.poll()
 
 
 def _pgid(pid: int) -> int | None:

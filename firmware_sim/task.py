@@ -228,5 +228,93 @@ def main(argv: list[str] | None = None) -> int:
         bus.close()
 
 
+def spawner_main(prefix: str) -> int:
+    """The spawner (a fork server): a fresh, single-threaded interpreter started by the
+    supervisor with ``subprocess`` that imports the executive and every task class of the
+    plan once, then forks one child per request. Forking a process that has no threads is
+    safe, and a child then starts in milliseconds instead of re-importing numpy & co.
+
+    Protocol on stdin/stdout (lines): ``spawn ROLE PGID`` -> ``pid ROLE PID``; whenever a
+    child exits -> ``exit PID RC`` (RC as subprocess: -signal if killed). EOF on stdin:
+    exit once every child has exited. Children get SIGTERM if the spawner dies, and the
+    spawner if the supervisor dies.
+    """
+    import select
+
+    from firmware_sim import clock  # noqa: F401  (pre-import for the children)
+    from firmware_sim.computers import Plan, load_class
+
+    rt.reset_policy()
+    rt.die_with_parent(signal.SIGTERM)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    bus = Bus.attach(prefix)
+    plan = Plan.from_json(bus.schema.extra["plan"])
+    bus.close()
+    for t in plan.tasks:
+        load_class(t.cls)
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_w, False)
+    signal.signal(signal.SIGCHLD, lambda *_: None)
+    signal.set_wakeup_fd(wake_w)
+    children: dict[int, str] = {}
+    buf, eof = b"", False
+    while not (eof and not children):
+        while children:
+            try:
+                pid, status = os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                break
+            if pid == 0:
+                break
+            children.pop(pid, None)
+            os.write(1, f"exit {pid} {os.waitstatus_to_exitcode(status)}\n".encode())
+        try:
+            ready, _, _ = select.select([wake_r] + ([] if eof else [0]), [], [], 0.5)
+        except InterruptedError:
+            continue
+        if wake_r in ready:
+            os.read(wake_r, 512)
+        if 0 in ready:
+            data = os.read(0, 4096)
+            if not data:
+                eof = True
+            buf += data
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                cmd, role, pgid = line.decode().split()
+                pid = os.fork()
+                if pid == 0:
+                    _forked_child(prefix, role, int(pgid), (wake_r, wake_w))
+                try:
+                    os.setpgid(pid, int(pgid) or pid)
+                except OSError:  # the child did it first / already exec'd
+                    pass
+                children[pid] = role
+                os.write(1, f"pid {role} {pid}\n".encode())
+    return 0
+
+
+def _forked_child(prefix: str, role: str, pgid: int, fds: tuple[int, int]) -> None:
+    """In a freshly forked child of the spawner: detach from the protocol, run, exit."""
+    code = 1
+    try:
+        os.setpgid(0, pgid)
+        signal.set_wakeup_fd(-1)
+        signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+        for fd in fds:
+            os.close(fd)
+        devnull = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(devnull, 0)
+        os.dup2(2, 1)  # prints go to stderr, never into the protocol pipe
+        os.close(devnull)
+        code = main([prefix, role])
+    except BaseException:
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+
 if __name__ == "__main__":
     sys.exit(main())

@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from firmware_sim.bus import leftovers
+from firmware_sim.bus import leftovers, pid_alive
 
 
 def child_pids(pid: int | None = None) -> list[int]:
@@ -30,8 +30,9 @@ def assert_nothing_left(summary: dict, prefix: str) -> None:
     assert not any(e.startswith(prefix.lstrip("/")) or e.startswith("sem." + prefix.lstrip("/"))
                    for e in os.listdir("/dev/shm"))
     assert child_pids() == []
-    for c in summary["children"].values():
-        assert c["exit"] is not None  # reaped
+    for role, c in summary["children"].items():
+        assert c["exit"] is not None, role  # reaped, exit status known
+        assert not pid_alive(c["pid"]), role  # tasks are the spawner's children: gone too
 
 
 @pytest.fixture
