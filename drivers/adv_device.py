@@ -85,6 +85,8 @@ class AdvEmulator(DeviceEmulator):
 
     name = "adv"
     wake_sequences = (b"+++",)
+    FORMATS: Mapping[str, Mapping[str, Any]] = {
+        "bin": {"out_format": "BINARY"}, "ascii": {"out_format": "ASCII"}}
     DEFAULTS: Mapping[str, Any] = {
         **DeviceEmulator.DEFAULTS,
         "framing": "8N2",

@@ -39,6 +39,7 @@ class AuxEmulator(DeviceEmulator):
     """
 
     DEFAULTS: Mapping[str, Any] = {**DeviceEmulator.DEFAULTS, "rate_hz": 1.0}
+    FORMATS: Mapping[str, Mapping[str, Any]] = {"nmea": {}}
 
     def __init__(self, config: Mapping[str, Any] | None, rng: np.random.Generator) -> None:
         super().__init__(config, rng)

@@ -95,6 +95,7 @@ class Tcm2Emulator(DeviceEmulator):
     """PrecisionNav TCM2 on a serial line (sans-IO; see module docstring)."""
 
     name = "tcm2"
+    FORMATS: Mapping[str, Mapping[str, Any]] = {"tcm": {"output": "t"}, "nmea": {"output": "n"}}
     DEFAULTS: Mapping[str, Any] = {
         **DeviceEmulator.DEFAULTS,
         "rate_hz": 8.0,

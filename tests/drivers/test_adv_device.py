@@ -149,3 +149,22 @@ def test_compass_record_carries_attitude() -> None:
 def test_bad_config_names_the_setting(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=key if key != "velocity_range_cm_s" else "range"):
         AdvEmulator({key: value}, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("fmt", ["BINARY", "ASCII"])
+def test_emitted_truth_log_matches_the_wire(fmt: str) -> None:
+    """capture's truth.csv values (EmittedFrame.encoded) are what the bytes decode to."""
+    e = _emu(3, out_format=fmt, velocity_range_cm_s=20)
+    e.set_truth(InstrumentTruth(0.0, water_velocity_body=(0.15, -0.3, 0.0)))
+    wire = _run(e, 0.0, 3.0)
+    recs = adv.make_decoder(fmt, 20).feed(wire)
+    frames = e.pop_emitted()
+    assert len(recs) == len(frames) == 17
+    assert sum(f.nbytes for f in frames) == len(wire)
+    for r, f in zip(recs, frames, strict=True):
+        assert r.velocity_m_s == pytest.approx(
+            (f.encoded["velocity_x"], f.encoded["velocity_y"], f.encoded["velocity_z"]),
+            abs=1e-9)
+        assert r.clipped == (bool(f.encoded["clipped_x"]), bool(f.encoded["clipped_y"]),
+                             bool(f.encoded["clipped_z"]))
+        assert r.sample_number == f.encoded["sample_number"]

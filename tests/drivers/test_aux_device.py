@@ -63,3 +63,15 @@ def test_commands() -> None:
 def test_bad_config(cls: type, key: str, value: object) -> None:
     with pytest.raises(ValueError, match=key):
         cls({key: value}, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize(("cls", "key", "attr"), [
+    (DepthEmulator, "depth_m", "depth_m"), (LeakEmulator, "leak", "leak"),
+    (BatteryEmulator, "battery_v", "volts")])
+def test_emitted_truth_log_matches_the_wire(cls: type, key: str, attr: str) -> None:
+    e = cls({"rate_hz": 5.0}, np.random.default_rng(1))
+    e.set_truth(InstrumentTruth(0.0, depth_m=4.2, leak=True, battery_v=22.5))
+    recs = _poll(e, 0.0, 2.03)
+    frames = e.pop_emitted()
+    assert len(recs) == len(frames) == 10
+    assert [float(getattr(r, attr)) for r in recs] == [f.encoded[key] for f in frames]

@@ -119,3 +119,16 @@ def test_halt_stops_output_and_commands_work_while_streaming() -> None:
 def test_bad_config_names_the_setting(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=key.split("_")[0]):
         Tcm2Emulator({key: value}, np.random.default_rng(0))
+
+
+def test_emitted_truth_log_matches_the_wire() -> None:
+    e = _emu(5)
+    e.set_truth(InstrumentTruth(0.0, heading_deg=200.0, pitch_deg=3.0, roll_deg=-4.0))
+    wire = b"".join(e.poll(t / 100) for t in range(300))
+    words = tcm2.Tcm2Decoder().feed(wire)
+    frames = e.pop_emitted()
+    assert len(words) == len(frames) == 23 and sum(f.nbytes for f in frames) == len(wire)
+    for w, f in zip(words, frames, strict=True):
+        assert (w.heading_deg, w.pitch_deg, w.roll_deg, w.bx_ut, w.by_ut, w.bz_ut) == (
+            f.encoded["heading_deg"], f.encoded["pitch_deg"], f.encoded["roll_deg"],
+            f.encoded["bx_ut"], f.encoded["by_ut"], f.encoded["bz_ut"])
