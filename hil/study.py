@@ -7,7 +7,8 @@ together with numpy: every array carries the batch on its first axis. Per contro
 1. the truth at the tick (X, u_r, F from the plant state, u_f from the seaway) is recorded;
 2. the simulated sensors deliver the channels that updated (``dcc`` only);
 3. the controller computes the propeller command n (rev/s, one equivalent shaft);
-4. the plant (:func:`plant.surge.step`, RK4 with ``run.plant_substeps`` internal steps)
+4. the plant (:mod:`hil.study_plant`: :func:`plant.surge.step` or, with motors,
+   :func:`plant.vehicle.step`; RK4 with ``run.plant_substeps`` internal steps)
    advances one tick with both shafts held at n (zero-order hold).
 
 The disturbance (along-hull water velocity u_f and its time derivative) is synthesised by
@@ -204,15 +205,6 @@ def sensor_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
 # ---------------------------------------------------------------- controllers
 
 
-def surge_params(s: Scenario):
-    """Plant surge parameters for the scenario's hull."""
-    from plant.surge import SurgeParams
-
-    if s.vehicle.hull == "eq2.94":
-        return SurgeParams(net_buoyancy_n=0.0, astern_efficiency=1.0)
-    return SurgeParams()
-
-
 class _Controller:
     """Adapter: ``step(truth, meas) -> n`` (rev/s, (B,)) for one controller family."""
 
@@ -274,7 +266,8 @@ class StudyResult:
     diverged (B,) bool: the closed loop blew up (state non-finite or |X| > 1 km); such a
     run's series are NaN from then on and its statistics NaN - reported, never hidden.
     meas_noise: per channel the noise of the sample held at each tick (dcc only; the ADV
-    -> propeller transfer of :mod:`hil.freqresp` is estimated against it).
+    -> propeller transfer of :mod:`hil.freqresp` is estimated against it). shafts
+    (B, N, 2): actual [port, starboard] shaft speeds (rev/s; = n_cmd for ``ideal``).
     """
 
     scenario: Scenario
@@ -290,6 +283,7 @@ class StudyResult:
     est: dict[str, np.ndarray] = field(default_factory=dict)
     diverged: np.ndarray | None = None
     meas_noise: dict[str, np.ndarray] = field(default_factory=dict)
+    shafts: np.ndarray | None = None
 
     def stats(self) -> dict[str, np.ndarray]:
         """Per-run statistics after the settling time (arrays of shape (B,))."""
@@ -314,7 +308,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     with equal seeds share one sea and one noise draw). ``progress(n)`` is called with the number
     of ticks done since its last call (every 500 ticks and at the end) if given.
     """
-    from plant import surge
+    from hil.study_plant import make_plant
 
     seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
     batch = len(seeds)
@@ -329,7 +323,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     per_tick = 2 * r.plant_substeps  # the RK4 stage times
     uniq, inv = np.unique(seeds, return_inverse=True)  # runs sharing a seed share its sea
     dist = disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
-    p = surge_params(s)
+    plant = make_plant(s)
     ctrl = make_controller(s, batch, g, ekf=ekf)
     scale = {"u_r": g["adv_noise_scale"]} if "adv_noise_scale" in g else None
     sensors = SimulatedSensors(s.sensors, dt, n_ticks, sensor_rngs(seeds), scale) \
@@ -337,13 +331,11 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
 
     u_c = float(dist.u[0, 0]) if s.sea.kind == "none" else (
         current_along_hull(s) if s.current.speed_mps > 0 else 0.0)
-    state = np.zeros((batch, 3))
-    state[:, 0] = r.initial_position_m
-    if s.controller.name != "none":  # start holding station in the mean current
-        hp = surge.holding_point(u_c, p)
-        held = ~np.asarray(g.get("free", np.zeros(batch)), bool)
-        state[held, 1], state[held, 2] = hp.u_r, hp.thrust
+    # controlled runs start holding station in the mean current, free drift at rest
+    held = ~np.asarray(g.get("free", np.zeros(batch)), bool) & (s.controller.name != "none")
+    state = plant.initial(batch, r.initial_position_m, u_c, held)
     rec = {k: np.empty((batch, n_ticks)) for k in ("x", "u_r", "thrust", "u_f", "u_g", "n")}
+    shaft_rec = np.empty((batch, n_ticks, 2))
     est: dict[str, np.ndarray] = {}
     truth_prev = None
     diverged = np.zeros(batch, bool)
@@ -359,14 +351,14 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
         for key in ("x", "u_r", "thrust", "u_f", "u_g"):
             rec[key][live, k] = truth[key][live]
         rec["n"][live, k] = n[live]
+        shaft_rec[:, k] = plant.shaft_speeds(state, n)
         if ctrl.estimates is not None:
             for key, val in ctrl.estimates.items():
                 est.setdefault(key, np.empty((batch, n_ticks)))[:, k] = val
         if sensors is not None:
             truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
-        shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
         with np.errstate(over="ignore", invalid="ignore"):
-            state = surge.step(state, shafts, t, dt, dist, p, substeps=r.plant_substeps)
+            state = plant.step(state, n, t, dt, dist)
         bad = ~np.isfinite(state).all(axis=1) | (np.abs(state[:, 0]) > DIVERGED_M)
         if bad.any():  # park the blown-up runs at rest; their records become NaN below
             new = bad & ~diverged
@@ -375,6 +367,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
             state[bad] = 0.0
             for key in rec:
                 rec[key][new, k + 1:] = np.nan
+            shaft_rec[new, k + 1:] = np.nan
         if progress is not None and ((k + 1) % 500 == 0 or k + 1 == n_ticks):
             progress(500 if (k + 1) % 500 == 0 else (k + 1) % 500)
     t_arr = np.arange(n_ticks) * dt
@@ -382,7 +375,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     if sensors is not None:
         noise = {c: sensors.noise[c][:, sensors.sched.index[c]] for c in sensors.noise}
     return StudyResult(s, seeds, g, t_arr, rec["x"], rec["u_r"], rec["thrust"], rec["u_f"],
-                       rec["u_g"], rec["n"], est, diverged, noise)
+                       rec["u_g"], rec["n"], est, diverged, noise, shaft_rec)
 
 
 def run_summary(s: Scenario, result: StudyResult, index: int = 0) -> dict[str, Any]:
