@@ -5,6 +5,7 @@
 * lockstep: wall time of one ``Executive.step()`` (tick request -> every stage released,
   run, done -> tick done) with no-op tasks, for several wirings. Goal < 200 us per tick
   (the executive adds < 2 % to a 100x-real-time HIL budget of 12.5 ms per 8 Hz tick).
+  Lockstep runs every process SCHED_OTHER (see task.effective_priority).
 
 Run: python3 bench/bench_executive.py [--ticks N]. Prints measured values side by side.
 Machine load matters a lot (a wake-up behind other runnable processes costs ms): the load
@@ -63,9 +64,8 @@ def bench_lockstep(ticks: int) -> None:
         ("1 no-op task, SCHED_OTHER", noop_config(1)),
         ("4 independent no-op tasks, SCHED_OTHER", noop_config(4)),
         ("4 chained no-op tasks, SCHED_OTHER", noop_config(4, chain=True)),
-        ("demo wiring (8 tasks), FIFO clock+tasks", demo_config(mode="lockstep")),
-        ("demo wiring (8 tasks), SCHED_OTHER", demo_config(mode="lockstep", priority=None,
-                                                           task_priority=None)),
+        ("8 chained no-op tasks, SCHED_OTHER", noop_config(8, chain=True)),
+        ("demo wiring (8 tasks doing bus I/O)", demo_config(mode="lockstep")),
     ]
     for label, cfg in cases:
         ex = Executive(cfg)

@@ -26,7 +26,15 @@ from typing import Protocol
 from firmware_sim import rt
 from firmware_sim.bus import STATE_STOPPING, Bus
 from firmware_sim.computers import Plan
-from firmware_sim.task import TASK_READY, TASK_RUNNING, TASK_STOPPED, WAIT_SLICE, StopFlag, wait_sem
+from firmware_sim.task import (
+    TASK_READY,
+    TASK_RUNNING,
+    TASK_STOPPED,
+    WAIT_SLICE,
+    StopFlag,
+    effective_priority,
+    wait_sem,
+)
 
 
 class TimeSource(Protocol):
@@ -99,7 +107,7 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     import os
 
     stats.set(pid=os.getpid())
-    pol = rt.set_policy(plan.clock_priority)
+    pol = rt.set_policy(effective_priority(plan.clock_priority, plan.mode))
     stats.set(msg=pol.note, state=TASK_READY)
     period_ns = round(plan.period * 1e9)
     source: TimeSource

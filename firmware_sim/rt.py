@@ -91,7 +91,7 @@ def set_policy(priority: int | None) -> PolicyResult:
     """
     if priority is None:
         reset_policy()
-        return PolicyResult("other", 0, "SCHED_OTHER (not requested)")
+        return PolicyResult("other", 0, "SCHED_OTHER (FIFO not requested, or lockstep)")
     if not 1 <= priority <= 99:
         raise ValueError(f"priority: must be 1..99 for SCHED_FIFO, got {priority}")
     policy = getattr(os, "SCHED_FIFO", None)

@@ -302,7 +302,10 @@ class Executive:
             if self.plan.mode == "realtime":
                 period = round(self.plan.period * 1e9)
                 if now - self._last_progress > 2 * period + period // 2:
-                    reason = (f"clock not ticking: no tick completed for "
+                    stuck = self._stuck_tasks()
+                    what = (f"task {stuck[0]!r} not ticking (released, not done)" if stuck
+                            else "clock not ticking")
+                    reason = (f"{what}: no tick completed for "
                               f"{(now - self._last_progress) * 1e-9:.3f} s (last {done})")
                 else:
                     tick = self.bus.tick
@@ -316,6 +319,14 @@ class Executive:
             self.fault = reason
             self.noticed_ns = now
         return reason
+
+    def _stuck_tasks(self) -> list[str]:
+        """Tasks released in the current tick that have not completed it."""
+        bus = self.bus
+        h = bus.header()
+        return [t.name for t in self.plan.tasks
+                if bus.stats(t.name).release_ns() >= h["release_ns"]
+                and bus.stats(t.name).get("last_tick") < h["tick"]]
 
     # ------------------------------------------------------------------ running
     def step(self, n: int = 1) -> int:
@@ -496,6 +507,7 @@ class Executive:
             for pg in {self.groups[c.computer] for c in live}:
                 try:
                     os.killpg(pg, sig)
+                    os.killpg(pg, signal.SIGCONT)  # a stopped (hung) process must run to exit
                 except ProcessLookupError:
                     pass
             for c in live:

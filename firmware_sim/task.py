@@ -34,8 +34,7 @@ import signal
 import sys
 import traceback
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import posix_ipc
 
@@ -48,8 +47,7 @@ TASK_STATE_NAMES = {0: "new", 1: "ready", 2: "running", 3: "stopped", 4: "fault"
 WAIT_SLICE = 0.25  # s: how often a blocked task re-checks the stop flag and its parent
 
 
-@dataclass(frozen=True)
-class Tick:
+class Tick(NamedTuple):
     """The tick a run belongs to: number, executive time ``time`` (s since start; in
     lockstep the simulated time ``number * period``), the task's own period (s) and the
     CLOCK_MONOTONIC ns at which the clock released it."""
@@ -92,6 +90,12 @@ class Task:
         """Last, after ``on_stop`` (close drivers)."""
 
 
+def effective_priority(priority: int | None, mode: str) -> int | None:
+    """SCHED_FIFO only in realtime mode: lockstep has no wall-clock deadline, and FIFO
+    hand-overs measured slower here (tick ~0.8 ms vs ~0.35 ms for the demo wiring)."""
+    return priority if mode == "realtime" else None
+
+
 class StopFlag:
     """Set by SIGTERM (the handler only sets it: raising inside a handler could leave the
     bus lock taken). SIGINT is ignored in children: Ctrl-C is the supervisor's business."""
@@ -128,7 +132,7 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     spec = plan.task(role)
     stats = bus.stats(role)
     stats.set(pid=os.getpid())
-    pol = rt.set_policy(spec.priority)
+    pol = rt.set_policy(effective_priority(spec.priority, plan.mode))
     stats.set(msg=pol.note)
     rel, done = bus.sem(f"rel.{role}"), bus.sem(f"done.{role}")
     ppid = os.getppid()

@@ -95,7 +95,8 @@ def _run_and_kill(victim, tmp_path, duration=6.0):
     return ex, summary, sink.read_text().splitlines(), killed["ns"]
 
 
-@pytest.mark.parametrize("victim", ["navigation", "motor_output", "clock"])
+@pytest.mark.parametrize("victim", ["navigation", "motor_output",
+                                    pytest.param("clock", marks=pytest.mark.slow)])
 def test_killed_process_noticed_within_two_ticks_motors_zeroed(victim, tmp_path,
                                                                nothing_left):
     ex, s, sink, t_kill = _run_and_kill(victim, tmp_path)
@@ -158,3 +159,27 @@ def test_cli_fault_drill_exits_nonzero(tmp_path, children):
     assert "dcc" in s["reason"] and s["leftover_names"] == []
     assert s["safe_state"]["prop_voltage"]["by"] == "motor_output"
     assert children() == []
+
+
+@pytest.mark.parametrize("victim, what", [
+    ("navigation", "task 'navigation' not ticking"),
+    pytest.param("clock", "clock not ticking", marks=pytest.mark.slow)])
+def test_stopped_process_is_noticed_by_the_watchdog(victim, what, nothing_left):
+    """SIGSTOP (alive but hung): not a death, so the tick watchdog must catch it."""
+    ex = Executive(demo_config())
+    ex.start()
+    stopped = {}
+
+    def stop():
+        pid = next(c.proc.pid for c in ex.children if c.role == victim)
+        stopped["ns"] = rt.now_ns()
+        os.kill(pid, signal.SIGSTOP)
+
+    timer = threading.Timer(1.0, stop)
+    timer.start()
+    s = ex.run(duration=6.0)
+    assert s["fault"] and what in s["reason"], s["reason"]
+    noticed = (s["noticed_ns"] - stopped["ns"]) * 1e-9
+    assert noticed < 3.5 * PERIOD, f"noticed after {noticed:.3f} s"
+    assert s["safe_state"]["prop_voltage"]["value"] == 0.0
+    nothing_left(s, ex.prefix)
