@@ -34,13 +34,13 @@ Project choices where no manual was found
   scale (the host driver knows the range it configured).
 * Pressure: 1 count = 0.01 dbar gauge (no calibration header exists in real-time output).
 * Clipping flag: a velocity component saturated at the configured range is written as
-  exactly +/-range and its correlation byte as 0 % (:data:`CLIP_CORRELATION`); SonTek's own
-  screening rejects samples below 70 % correlation, so every reader discards such a sample.
+  exactly +/-range and its correlation byte as 0 % (:data:`CLIP_CORRELATION`); ADV data
+  screening customarily rejects samples below 70 % correlation, so readers drop them.
 * ASCII output: one line per sample, fields separated by one TAB, line ends CR LF::
 
       sample  Vx  Vy  Vz  A1  A2  A3  C1  C2  C3  [H  P  R]  [T  P]
 
-  velocities in cm/s with 2 decimals (0.01 cm/s, the binary quantum), amplitudes counts,
+  velocities in cm/s with 2 decimals (0.01 cm/s, the instrument's resolution), amplitudes,
   correlations %, heading/pitch/roll deg with 1 decimal, temperature deg C with 2 decimals,
   pressure counts.  The optional block matches the binary record ID and is told apart by the
   field count: 12 (0x85: temperature, pressure), 13 (0x83: compass), 15 (0x87: both).  ASCII
