@@ -443,8 +443,7 @@ class Seaway:
         trig_buf = np.empty((step, C), dtype=np.float32)
         scaled_buf = np.empty((step, C), dtype=np.float32) if not fold else None
         rel = np.ones((step, 4), dtype=np.float32)
-        for i0 in range(0, npts, step):
-            m = min(step, npts - i0)
+        for i0, m in _blocks(tt, nn, ee, pre.kabs, step):
             sl = slice(i0, i0 + m)
             t0, n0, e0 = tt[i0], nn[i0], ee[i0]
             ref = kN * n0 + kE * e0 - self.omega * t0 + self.phase
@@ -475,6 +474,36 @@ class Seaway:
                                              out=scaled_buf[:m])
                     out[[rows[c] for c in cols], sl] = (scaled @ wts[:, cols]).T
         return [o.reshape(shape) for o in out]
+
+
+def _blocks(
+    tt: NDArray[np.float64],
+    nn: NDArray[np.float64],
+    ee: NDArray[np.float64],
+    kabs: NDArray[np.float64],
+    step: int,
+):
+    """(start, length) of the kernel's chunks: at most ``step`` points each and, where the
+    points follow a path (a time series along a track), cut so that the phase increments
+    from a chunk's first point stay within _F32_PHASE_SPAN (by the triangle inequality on
+    the path's cumulative phase length). Scattered points fall back to plain ``step``
+    chunks (the kernel then takes their phase in float64).
+    """
+    npts = tt.size
+    if npts > 1:
+        dphi = kabs[0] * np.abs(np.diff(nn)) + kabs[1] * np.abs(np.diff(ee))
+        dphi += kabs[2] * np.abs(np.diff(tt))
+        bucket = np.floor(np.concatenate([[0.0], np.cumsum(dphi)]) / _F32_PHASE_SPAN)
+        cuts = np.flatnonzero(np.diff(bucket)) + 1
+        if cuts.size < npts / 8:  # a path: about 8 or more points per bucket
+            starts = np.concatenate([[0], cuts])
+            ends = np.append(cuts, npts)
+            for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+                for i0 in range(a, b, step):
+                    yield i0, min(step, b - i0)
+            return
+    for i0 in range(0, npts, step):
+        yield i0, min(step, npts - i0)
 
 
 def _phasor_powers(z: NDArray[np.complex128], n: int) -> NDArray[np.complex128]:
