@@ -8,7 +8,7 @@ from hil.cli import UsageError, add_json_argument, write_json
 from hil.commands.sim import add_override_arguments, scenario_from_args
 from hil.scenario import CONTROLLERS
 
-DEFAULT_SCENARIOS = ("chapter5-sine", "chapter5-pm", "harbor-buoy")
+DEFAULT_SCENARIOS = ("chapter5-sine", "chapter5-pm", "chapter5-pm-10m", "harbor-buoy")
 CASE_LABEL = {"lqr": "I lqr", "lqr-ar": "II lqr-ar", "smc": "III smc", "dcc": "dcc",
               "none": "none"}
 
@@ -50,6 +50,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--controllers: unknown {', '.join(bad)}; known: {known}")
     rows = compare(scenarios, controllers)
     print(format_table(rows))
+    print("sigma_x about each run's mean position; 'none' drifts with the current, so its "
+          "sigma_x is the drift, its DRR ~1 by definition. Settled statistics after "
+          "run.settle_s; each run uses the scenario's seed.")
     write_json({"rows": rows}, args.json)
     return 0
 

@@ -42,3 +42,43 @@ def test_bad_input_exit_2(argv, option, capsys, no_run):
         main(argv)
     assert exc.value.code == 2
     assert option in capsys.readouterr().err
+
+
+def test_sweep_writes_csv_png_json(tmp_path, capsys):
+    import csv
+    import json
+
+    out = {k: tmp_path / f"s.{k}" for k in ("csv", "png", "json")}
+    assert main(["sweep", "chapter5-pm-10m", "--controller", "smc", "--gains", "10,100",
+                 "--seeds", "2", "--duration", "60", "--settle", "10", "-q",
+                 "--csv", str(out["csv"]), "--png", str(out["png"]),
+                 "--json", str(out["json"])]) == 0
+    rows = list(csv.DictReader(out["csv"].open()))
+    assert [r["label"] for r in rows] == ["free drift", "eta=10", "eta=100"]
+    assert out["png"].read_bytes()[:4] == b"\x89PNG"
+    assert len(json.loads(out["json"].read_text())["points"]) == 3
+    assert "free drift" in capsys.readouterr().out
+
+
+def test_compare_table(tmp_path, capsys):
+    import json
+
+    f = tmp_path / "c.json"
+    assert main(["compare", "chapter5-pm-10m", "--controllers", "lqr,smc,none",
+                 "--duration", "60", "--settle", "10", "--json", str(f)]) == 0
+    text = capsys.readouterr().out
+    for label in ("I lqr", "III smc", "none", "sigma_x cm", "DRR", "% sat"):
+        assert label in text
+    rows = json.loads(f.read_text())["rows"]
+    assert [r["controller"] for r in rows] == ["lqr", "smc", "none"]
+
+
+def test_freqresp_runs(tmp_path):
+    import json
+
+    f = tmp_path / "f.json"
+    assert main(["freqresp", "--seeds", "1", "--duration", "120", "--settle", "10",
+                 "--gains", "100", "--json", str(f), "--png", str(tmp_path / "f.png")]) == 0
+    d = json.loads(f.read_text())
+    assert [a["label"] for a in d["adv_to_propeller"]] == ["R_ADV=10", "R_ADV=100"]
+    assert (tmp_path / "f.png").is_file()
