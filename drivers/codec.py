@@ -78,7 +78,6 @@ class StreamDecoder(ABC, Generic[R]):
         buf = self._buf
         pos = 0
         st = self.stats
-        view = memoryview(buf)
         try:
             while pos < len(buf):
                 action, n, rec = self._scan(buf, pos)
@@ -97,9 +96,8 @@ class StreamDecoder(ABC, Generic[R]):
                     st.bytes_skipped += n
                 pos += n
         finally:
-            view.release()
-        if pos:
-            del buf[:pos]
+            if pos:
+                del buf[:pos]
         return out
 
     def flush(self) -> None:
@@ -127,7 +125,7 @@ class BinaryFrameDecoder(StreamDecoder[R]):
     header_len: int = 0
 
     @abstractmethod
-    def frame_length(self, header: bytes) -> int | None:
+    def frame_length(self, header: bytes | bytearray) -> int | None:
         """Total length of the frame whose first ``header_len`` bytes are ``header``."""
 
     @abstractmethod
@@ -151,7 +149,7 @@ class BinaryFrameDecoder(StreamDecoder[R]):
             return SKIP, i - pos, None
         if len(buf) - pos < self.header_len:
             return NEED, 0, None
-        length = self.frame_length(bytes(buf[pos:pos + self.header_len]))
+        length = self.frame_length(buf[pos:pos + self.header_len])
         if length is None or length < self.header_len:
             return SKIP, 1, None
         if len(buf) - pos < length:
@@ -160,7 +158,7 @@ class BinaryFrameDecoder(StreamDecoder[R]):
             return NEED, 0, None
         self._spec_rel = 1
         try:
-            rec = self.parse(bytes(buf[pos:pos + length]))
+            rec = self.parse(bytes(memoryview(buf)[pos:pos + length]))
         except (FrameError, ValueError, IndexError, KeyError):
             return BAD, 1, None
         return OK, length, rec
@@ -178,11 +176,11 @@ class BinaryFrameDecoder(StreamDecoder[R]):
         i = buf.find(self.sync, pos + rel)
         first_open = None
         while 0 <= i and i + self.header_len <= len(buf):
-            length = self.frame_length(bytes(buf[i:i + self.header_len]))
+            length = self.frame_length(buf[i:i + self.header_len])
             if length is not None and length >= self.header_len:
                 if i + length <= len(buf):
                     try:
-                        self.parse(bytes(buf[i:i + length]))
+                        self.parse(bytes(memoryview(buf)[i:i + length]))
                     except (FrameError, ValueError, IndexError, KeyError):
                         pass
                     else:

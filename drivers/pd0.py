@@ -18,7 +18,10 @@ ensembles with other data types (velocity profile, correlation ...), whose IDs i
 :attr:`Pd0Ensemble.other_types`, and the 46-byte variable leader of older firmware.
 
 Records carry measured quantities in SI units (m/s, m, deg, deg C, Pa) and configuration
-fields as the instrument's integers. Bad values: velocity NaN <-> -32768, range NaN <-> 0.
+fields as the instrument's integers. :class:`FixedLeader` is frozen (the decoder shares one
+instance between ensembles with the same configuration bytes); the per-ensemble records are
+plain dataclasses because building a frozen one costs ~10x more (bench/bench_pd0.py).
+Bad values: velocity NaN <-> -32768, range NaN <-> 0.
 Velocities are those of the BOTTOM relative to the instrument (PD0 convention; PD4/5/6 use
 the opposite sign), in the frame given by the EX byte (``FixedLeader.coord_transform``).
 """
@@ -96,7 +99,7 @@ class FixedLeader:
         return (self.coord_transform >> 3) & 0b11
 
 
-@dataclass(frozen=True)
+@dataclass
 class VariableLeader:
     """PD0 variable leader: per-ensemble sensor data (SI units).
 
@@ -126,7 +129,7 @@ class VariableLeader:
     y2k_rtc: tuple[int, ...] | None = None
 
 
-@dataclass(frozen=True)
+@dataclass
 class BottomTrack:
     """PD0 bottom-track data type (Navigator 85-byte layout), SI units.
 
@@ -157,7 +160,7 @@ class BottomTrack:
     gain: int = 1
 
 
-@dataclass(frozen=True)
+@dataclass
 class Pd0Ensemble:
     """One PD0 ensemble. other_types: IDs of data types present but not decoded."""
 
@@ -270,8 +273,17 @@ def encode(ens: Pd0Ensemble) -> bytes:
 
 # -- decode ---------------------------------------------------------------------------------
 
+_ALL_BAD = (BAD_VELOCITY,) * 4
+_NAN4 = (math.nan,) * 4
+
+
 def _vel(raw: tuple[int, ...]) -> tuple[float, ...]:
-    return tuple(math.nan if r == BAD_VELOCITY else r * 1e-3 for r in raw)
+    if raw == _ALL_BAD:
+        return _NAN4
+    if BAD_VELOCITY in raw:
+        return tuple(math.nan if r == BAD_VELOCITY else r * 1e-3 for r in raw)
+    a, b, c, d = raw
+    return (a * 1e-3, b * 1e-3, c * 1e-3, d * 1e-3)
 
 
 def decode_fixed(buf: bytes, off: int) -> FixedLeader:
@@ -282,32 +294,43 @@ def decode_fixed(buf: bytes, off: int) -> FixedLeader:
         u[24], u[25], (u[26], u[27]), u[28], u[30], u[31], u[32], u[33], u[35], u[36])
 
 
+_FIXED_CACHE: dict[bytes, FixedLeader] = {}
+
+
+def _fixed_cached(buf: bytes, off: int) -> FixedLeader:
+    """decode_fixed, memoised on the 59 raw bytes (they change only with the setup)."""
+    key = buf[off:off + FIXED_LEN]
+    f = _FIXED_CACHE.get(key)
+    if f is None:
+        if len(_FIXED_CACHE) > 256:
+            _FIXED_CACHE.clear()
+        f = _FIXED_CACHE[key] = decode_fixed(buf, off)
+    return f
+
+
 def decode_variable(buf: bytes, off: int, length: int) -> VariableLeader:
-    u = (_VARIABLE if length >= VARIABLE_LEN else _VARIABLE_OLD).unpack_from(buf, off)
+    if length >= VARIABLE_LEN:
+        u = _VARIABLE.unpack_from(buf, off)
+        p, pv, y2k = u[34] * 10.0, u[35] * 10.0, u[37:45]
+    else:
+        u = _VARIABLE_OLD.unpack_from(buf, off)
+        p, pv, y2k = 0.0, 0.0, None
     return VariableLeader(
-        ensemble_number=u[1] | (u[9] << 16), rtc=tuple(u[2:9]), heading_deg=u[13] * 0.01,
-        pitch_deg=u[14] * 0.01, roll_deg=u[15] * 0.01, temperature_c=u[17] * 0.01,
-        transducer_depth_m=u[12] * 0.1, salinity_ppt=float(u[16]),
-        sound_speed_m_s=float(u[11]), bit_result=u[10], pre_ping_wait=tuple(u[18:21]),
-        attitude_std=tuple(u[21:24]), adc=tuple(u[24:32]), error_status=u[32],
-        pressure_pa=u[34] * 10.0 if length >= VARIABLE_LEN else 0.0,
-        pressure_variance_pa=u[35] * 10.0 if length >= VARIABLE_LEN else 0.0,
-        y2k_rtc=tuple(u[37:45]) if length >= VARIABLE_LEN else None)
+        u[1] | (u[9] << 16), u[2:9], u[13] * 0.01, u[14] * 0.01, u[15] * 0.01, u[17] * 0.01,
+        u[12] * 0.1, float(u[16]), float(u[11]), u[10], u[18:21], u[21:24], u[24:32], u[32],
+        p, pv, y2k)
 
 
 def decode_bottom(buf: bytes, off: int) -> BottomTrack:
     u = _BOTTOM.unpack_from(buf, off)
-    msb = u[54:58]
-    ranges = tuple(math.nan if (r | (m << 16)) == 0 else (r | (m << 16)) * 0.01
-                   for r, m in zip(u[9:13], msb, strict=True))
+    r = (u[9] | (u[54] << 16), u[10] | (u[55] << 16), u[11] | (u[56] << 16),
+         u[12] | (u[57] << 16))
+    ranges = tuple(math.nan if x == 0 else x * 0.01 for x in r) if 0 in r else \
+        (r[0] * 0.01, r[1] * 0.01, r[2] * 0.01, r[3] * 0.01)
     return BottomTrack(
-        velocity_m_s=_vel(u[13:17]), range_m=ranges, correlation=tuple(u[17:21]),
-        amplitude=tuple(u[21:25]), percent_good=tuple(u[25:29]), pings_per_ensemble=u[1],
-        reacquire_delay=u[2], corr_min=u[3], amp_min=u[4], pg_min=u[5], mode=u[6],
-        error_velocity_max_m_s=u[7] * 1e-3, ref_layer_dm=tuple(u[29:32]),
-        ref_velocity_m_s=_vel(u[32:36]), ref_correlation=tuple(u[36:40]),
-        ref_intensity=tuple(u[40:44]), ref_percent_good=tuple(u[44:48]),
-        max_depth_m=u[48] * 0.1, rssi=tuple(u[49:53]), gain=u[53])
+        _vel(u[13:17]), ranges, u[17:21], u[21:25], u[25:29], u[1], u[2], u[3], u[4], u[5],
+        u[6], u[7] * 1e-3, u[29:32], _vel(u[32:36]), u[36:40], u[40:44], u[44:48],
+        u[48] * 0.1, u[49:53], u[53])
 
 
 #: largest plausible ensemble (255 cells x 4 beams with every profile type is ~ 6 KB)
@@ -327,6 +350,10 @@ def frame_length(header: bytes) -> int | None:
     return nbytes + 2
 
 
+#: header + offsets table of the Navigator's own ensembles (fixed, variable, bottom track)
+_NAVIGATOR_HEAD = bytes.fromhex("7f7f df00 0003 0c00 4700 8800")
+
+
 def decode(frame: bytes) -> Pd0Ensemble:
     """Decode one whole ensemble (checksum included); FrameError if anything is wrong."""
     if len(frame) < 8 or frame[0] != 0x7F or frame[1] != 0x7F:
@@ -334,17 +361,27 @@ def decode(frame: bytes) -> Pd0Ensemble:
     length = frame_length(frame[:8])
     if length is None or length != len(frame):
         raise FrameError(f"PD0: length field says {length}, frame has {len(frame)} bytes")
-    nbytes = length - 2
-    if checksum(memoryview(frame)[:nbytes]) != (frame[nbytes] | (frame[nbytes + 1] << 8)):
+    return _decode_sized(frame)
+
+
+def _decode_sized(frame: bytes) -> Pd0Ensemble:
+    """decode() for a frame whose header and length are already checked."""
+    nbytes = len(frame) - 2
+    if (sum(frame) - frame[nbytes] - frame[nbytes + 1]) & 0xFFFF != \
+            (frame[nbytes] | (frame[nbytes + 1] << 8)):
         raise FrameError("PD0: checksum mismatch")
+    if frame.startswith(_NAVIGATOR_HEAD) and frame[12:14] == b"\x00\x00" \
+            and frame[71:73] == b"\x80\x00" and frame[136:138] == b"\x00\x06":
+        # fast path, the emulator's (and a Navigator's bottom-track-only) layout
+        return Pd0Ensemble(_fixed_cached(frame, 12), decode_variable(frame, 71, VARIABLE_LEN),
+                           decode_bottom(frame, 136), ())
     n = frame[5]
     offsets = struct.unpack_from(f"<{n}H", frame, 6)
-    ends = sorted(offsets)[1:] + [nbytes - 2]
-    ends_by_off = dict(zip(sorted(offsets), ends, strict=True))
+    order = sorted(offsets)
     fixed = variable = bottom = None
     other = []
-    for off in offsets:
-        end = ends_by_off[off]
+    for k, off in enumerate(order):
+        end = order[k + 1] if k + 1 < n else nbytes - 2
         if off < 6 + 2 * n or end > nbytes - 2 or end - off < 2:
             raise FrameError(f"PD0: data type offset {off} outside the ensemble")
         tid = frame[off] | (frame[off + 1] << 8)
@@ -352,7 +389,7 @@ def decode(frame: bytes) -> Pd0Ensemble:
         if tid == FIXED_ID:
             if size < FIXED_LEN:
                 raise FrameError(f"PD0: fixed leader {size} bytes < {FIXED_LEN}")
-            fixed = decode_fixed(frame, off)
+            fixed = _fixed_cached(frame, off)
         elif tid == VARIABLE_ID:
             if size < VARIABLE_LEN_OLD:
                 raise FrameError(f"PD0: variable leader {size} bytes < {VARIABLE_LEN_OLD}")
@@ -378,4 +415,4 @@ class Pd0Decoder(BinaryFrameDecoder[Pd0Ensemble]):
         return frame_length(header)
 
     def parse(self, frame: bytes) -> Pd0Ensemble:
-        return decode(frame)
+        return _decode_sized(frame)  # _scan checked the header and the length
