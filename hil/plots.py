@@ -61,14 +61,27 @@ def plot_run(result, path: Path, index: int = 0, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def plot_sweep(points: Sequence[dict], path: Path, title: str = "") -> Path:
+TABLE_8_1 = (  # published experiment (DRR, sigma_n/n_max, gain) - Table 8.1, for comparison
+    (0.4312, 0.265, "high"), (0.5090, 0.285, "high"), (0.5508, 0.108, "high, one shaft"),
+    (0.3620, 0.192, "medium-high"), (0.3978, 0.126, "medium-low"), (0.4957, 0.083, "low"),
+    (0.3587, 0.202, "medium-high"), (0.4276, 0.144, "medium-low"),
+)
+"""Table 8.1 rows with a sigma_n/n_max in the stated unit (the 2.96 and 3.08 entries of the
+4/2/99 runs 4-5 are not normalised and are left out)."""
+
+
+def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
+               published: bool = True) -> Path:
     """DRR vs sigma_n/n_max, one marker per gain (mean with the seed spread as error bars),
-    the free-drift point at zero input. ``points``: dicts with label, input, drr, input_sd,
-    drr_sd."""
+    the free-drift point at zero input; ``published`` adds Table 8.1's experimental points
+    as in Fig. 8.9. ``points``: dicts with label, input, drr, input_sd, drr_sd."""
     fig, ax = plt.subplots(figsize=(7, 5))
+    if published:
+        ax.plot([p[1] for p in TABLE_8_1], [p[0] for p in TABLE_8_1], "x", color="0.45",
+                label="Table 8.1 (Monterey Harbor 1999)")
     xs = [p["input"] for p in points]
     ys = [p["drr"] for p in points]
-    ax.plot(xs, ys, "k-", lw=0.8)
+    ax.plot(xs, ys, "k-", lw=0.8, label="simulation (this study)")
     for p in points:
         ax.errorbar(p["input"], p["drr"], xerr=p.get("input_sd", 0), yerr=p.get("drr_sd", 0),
                     fmt="o", color="k", ms=4, capsize=2)
@@ -80,6 +93,7 @@ def plot_sweep(points: Sequence[dict], path: Path, title: str = "") -> Path:
     ax.set_xlim(left=0)
     ax.set_ylim(bottom=0)
     ax.grid(True, lw=0.3)
+    ax.legend(loc="lower right", fontsize=8)
     if title:
         ax.set_title(title)
     return _save(fig, path)

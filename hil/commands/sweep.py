@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"{opt}: expected a {ext} file name, got {str(path)!r}")
     seeds = [s.run.seed + i for i in range(args.seeds)]
     n_ticks = int(round(s.run.duration_s * s.run.control_rate_hz))
-    with tqdm(total=2 * n_ticks, desc=f"sweep {len(gains)}x{len(seeds)}", unit="tick",
+    with tqdm(total=n_ticks, desc=f"sweep {len(gains)}x{len(seeds)}", unit="tick",
               disable=args.quiet) as bar:
         points = study.drr_sweep(s, gains, seeds, progress=bar.update)
     print(f"{'label':>10s} {'eta':>6s} {'runs':>4s} {'DRR':>7s} {'+/-':>6s} "
