@@ -4,8 +4,10 @@
 (registered through the ``can.interface`` entry point in pyproject.toml) or
 :class:`ZenohBus` directly.  Every frame sent is put on the zenoh key expression
 ``channel``; every bus on the same key expression in *another* zenoh session receives it
-(``allowed_origin=REMOTE``: a node does not hear itself, as on a real bus where a
-controller does not receive its own transmissions unless ``receive_own_messages=True``).
+(subscriber ``allowed_origin=REMOTE``, publisher ``allowed_destination=REMOTE``: a node
+does not hear itself, as on a real bus where a controller does not receive its own
+transmissions unless ``receive_own_messages=True``).  :meth:`ZenohBus.wait_for_peers`
+waits (event-driven) until a remote bus subscribes, before the first frames matter.
 The publisher is reliable with congestion control ``BLOCK`` and ``express`` (no batching):
 frames are delivered in order and never dropped while the link is up.  The session is
 loopback-only unless endpoints say otherwise (:mod:`hil.zenoh_config`).
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import queue
 import struct
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -153,6 +156,7 @@ class ZenohBus(can.BusABC):
                 reliability=zenoh.Reliability.RELIABLE,
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 express=True,
+                allowed_destination=zenoh.Locality.REMOTE,
             )
             self._sub = session.declare_subscriber(
                 key, self._on_sample, allowed_origin=zenoh.Locality.REMOTE
@@ -188,6 +192,20 @@ class ZenohBus(can.BusABC):
         self.frames_sent += 1
         if self._receive_own:
             self._queue.put(payload)
+
+    def wait_for_peers(self, timeout: float) -> bool:
+        """Wait until another session's bus subscribes to this channel; True if one does.
+
+        Zenoh drops a frame put before any remote subscriber is known, so a node that must
+        not lose its first frames waits here (event-driven, no polling) before sending.
+        """
+        matched = threading.Event()
+        listener = self._pub.declare_matching_listener(
+            lambda status: matched.set() if status.matching else None)
+        try:
+            return self._pub.matching_status.matching or matched.wait(timeout)
+        finally:
+            listener.undeclare()
 
     def counters(self) -> dict[str, int]:
         """Frames sent, received and rejected (malformed or another version) so far."""

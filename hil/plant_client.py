@@ -3,7 +3,7 @@
 ``PlantClient(endpoint)`` opens a loopback-only peer session that connects to the plant's
 endpoint, waits for the plant's liveliness token (``phoenix/<vehicle>/alive``) and reads
 its ``hello``; an endpoint where no plant answers raises :class:`PlantUnreachable` after
-``timeout_s`` (default 4 s), naming the endpoint and the key it waited for.  A plant
+``timeout_s`` (default 3 s), naming the endpoint and the key it waited for.  A plant
 speaking another payload version raises :class:`hil.wire.WireVersionError` naming both.
 
 Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
@@ -101,7 +101,7 @@ class PlantClient:
     """
 
     def __init__(self, endpoint: str | Sequence[str] = LOOPBACK_ENDPOINT,
-                 vehicle: str = "phoenix", *, timeout_s: float = 4.0,
+                 vehicle: str = "phoenix", *, timeout_s: float = 3.0,
                  step_timeout_s: float = 10.0, session_mode: str = "peer",
                  wire_version: int = wire.WIRE_VERSION) -> None:
         self.endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)

@@ -306,7 +306,7 @@ class PlantServer:
                 congestion_control=zenoh.CongestionControl.BLOCK, express=True)
             self._entities.append(self._truth_pub)
             self._entities.append(s.declare_queryable(k.info, self._on_info))
-            self._entities.append(s.declare_queryable(k.step, self._queries.put))
+            self._entities.append(s.declare_queryable(k.step, self._on_step))
             self._entities.append(s.declare_subscriber(k.voltage, self._on_voltage))
             self.bus = ZenohBus(k.can_motor, session=s)
             self.motor = MotorNode(self.bus, self.core.world.params.shafts)
@@ -352,6 +352,12 @@ class PlantServer:
 
     def _on_info(self, query: zenoh.Query) -> None:
         query.reply(self.keys.info, wire.encode("hello", self.hello()))
+
+    def _on_step(self, query: zenoh.Query) -> None:
+        if self.mode == "lockstep":
+            self._queries.put(query)  # served in order by the main loop
+        else:  # refused at once (nothing in the reply depends on the plant's state)
+            self.handle_step(query, threading.Event())
 
     def _on_voltage(self, sample: zenoh.Sample) -> None:
         try:
@@ -447,13 +453,6 @@ class PlantServer:
             self.handle_step(query, stop)
 
     # ------------------------------------------------------------------ realtime
-    def _refuse_queued(self) -> None:
-        while True:
-            try:
-                self.handle_step(self._queries.get_nowait(), threading.Event())
-            except queue.Empty:
-                return
-
     def serve_realtime(self, stop: threading.Event, duration_s: float | None = None) -> None:
         period = self.core.period
         t0 = time.monotonic()
@@ -466,7 +465,6 @@ class PlantServer:
                 break
             woke = time.monotonic()
             self.timing.lateness_ms.append(1e3 * (woke - deadline))
-            self._refuse_queued()
             self.period_step()
             if time.monotonic() > deadline + period:
                 self.timing.deadline_misses += 1

@@ -1,0 +1,192 @@
+"""Plant process over Zenoh: lockstep numbering, refusals, versions, motor link, truth."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from drivers.can_zenoh import ZenohBus
+from drivers.motor_can import MotorCommander
+from hil import wire
+from hil.plant_client import PlantClient, PlantUnreachable, StepError, instrument_truth
+from hil.zenoh_config import loopback_endpoint, open_session
+from plant import propulsion, vehicle
+from plant.server import PlantCore, PlantServer, World, plant_keys, still_water_field
+
+CURRENT = (-0.1, 0.0, 0.0)  # 0.1 m/s setting south, vehicle heading north
+
+
+@pytest.fixture
+def plant():
+    """A lockstep plant served from a thread of this process; yields (server, endpoint)."""
+    ep = loopback_endpoint()
+    core = PlantCore(World(water=still_water_field(CURRENT)), 0.125, substeps=4)
+    stop = threading.Event()
+    server = PlantServer(core, mode="lockstep", listen=(ep,), barrier_timeout_s=1.0)
+    with server:
+        th = threading.Thread(target=server.serve, args=(stop,), daemon=True)
+        th.start()
+        try:
+            yield server, ep
+        finally:
+            stop.set()
+            th.join(10.0)
+    assert not th.is_alive()
+
+
+def test_lockstep_steps_are_numbered_and_match_the_model(plant):
+    server, ep = plant
+    with PlantClient(ep) as c:
+        assert c.hello["mode"] == "lockstep" and c.hello["step"] == 0
+        assert c.hello["control_period_s"] == 0.125 and c.hello["internal_dt_s"] == 0.03125
+        feed = c.subscribe_truth()
+        c.send_voltages([12.0, 12.0])
+        deadline = time.monotonic() + 5
+        while server._direct_voltage is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        for k in range(1, 9):
+            r = c.step()
+            assert (r["step"], r["t"]) == (k, pytest.approx(0.125 * k))
+        msgs = [feed.get(5.0) for _ in range(8)]
+    assert [m["step"] for m in msgs] == list(range(1, 9))
+    # the same 8 periods integrated directly with plant.vehicle
+    ref = np.zeros(5)
+    for k in range(8):
+        ref = vehicle.step(ref, [12.0, 12.0], 0.125 * k, 0.125,
+                           lambda t: (CURRENT[0], 0.0), substeps=4)
+    np.testing.assert_allclose(msgs[-1]["state"], ref, rtol=1e-12, atol=1e-12)
+    last = msgs[-1]
+    u_g = ref[vehicle.U_R] + CURRENT[0]
+    assert last["u_f"] == pytest.approx(CURRENT[0])
+    np.testing.assert_allclose(last["ground_velocity_body"], [u_g, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(last["water_velocity_body"], [-ref[vehicle.U_R], 0, 0],
+                               atol=1e-12)
+    it = instrument_truth(last)
+    assert it.t == pytest.approx(1.0) and it.altitude_m == pytest.approx(35.0)
+
+
+def test_duplicate_and_skipped_steps_are_refused(plant):
+    server, ep = plant
+    with PlantClient(ep) as c:
+        c.step()
+        c.step()
+        with pytest.raises(StepError, match="duplicate step 2.*expects step 3") as e:
+            c.step(2)
+        assert (e.value.code, e.value.expected, e.value.got) == ("step", 3, 2)
+        with pytest.raises(StepError, match=r"step 6 skips ahead.*expects step 3 \(steps 3..5"):
+            c.step(6)
+        assert c.info()["step"] == 2, "a refused step moved the plant"
+        assert c.step()["step"] == 3
+    assert [(x["expected"], x["got"]) for x in server.step_errors] == [(3, 2), (3, 6)]
+
+
+def test_client_with_other_payload_version_is_refused_naming_versions(plant):
+    _, ep = plant
+    with PlantClient(ep, wire_version=2) as c:
+        with pytest.raises(StepError, match=r"version 2, this side speaks version 1") as e:
+            c.step()
+        assert e.value.code == "version"
+
+
+def test_plant_with_other_payload_version_is_refused_naming_versions():
+    """A fake 'plant' of version 99 (token + info queryable): the client refuses it."""
+    ep = loopback_endpoint()
+    keys = plant_keys("phoenix")
+    hello = {"vehicle": "phoenix", "mode": "lockstep", "pid": 1, "control_period_s": 0.125,
+             "internal_dt_s": 0.0625, "step": 0, "t": 0.0, "can_channel": keys.can_motor}
+    with open_session(listen=[ep]) as s:
+        q = s.declare_queryable(keys.info, lambda query: query.reply(
+            keys.info, wire.encode("hello", hello, version=99)))
+        tok = s.liveliness().declare_token(keys.alive)
+        try:
+            with pytest.raises(wire.WireVersionError, match="version 99.*version 1"):
+                PlantClient(ep).open()
+        finally:
+            tok.undeclare()
+            q.undeclare()
+
+
+def test_unreachable_endpoint_fails_clearly_within_5s():
+    ep = loopback_endpoint()  # nothing listens there
+    t0 = time.monotonic()
+    with pytest.raises(PlantUnreachable, match=f"no plant at {ep}.*phoenix/phoenix/alive"):
+        PlantClient(ep).open()
+    assert time.monotonic() - t0 < 5.0
+
+
+def test_motor_can_barrier_and_steady_speed(plant):
+    """Voltage commands over CAN reach the propulsion model; the reported shaft speed
+    settles at plant.propulsion's steady speed for each shaft."""
+    server, ep = plant
+    volts = [20.0, 20.0]
+    with PlantClient(ep) as c, ZenohBus(server.keys.can_motor, connect=[ep]) as bus:
+        cmd = MotorCommander(bus)
+        # frames put before the plant's subscriber is known would be dropped: wait for it
+        assert bus.wait_for_peers(5.0)
+        status = []
+        for _ in range(40):  # 5 s = 25 motor time constants
+            seq = cmd.send(volts)
+            r = c.step(command_seq=seq)
+            assert r["command_seq"] == seq
+        deadline = time.monotonic() + 5
+        while len(status) < 2 and time.monotonic() < deadline:
+            m = bus.recv(0.5)
+            if m is None:
+                continue
+            st = cmd.on_message(m)
+            if st is not None and st.counter == 39:
+                status.append(st)
+        # a command that never comes: the barrier times out with a clear error
+        with pytest.raises(StepError, match="motor command 77 did not arrive") as e:
+            c.step(command_seq=77)
+        assert e.value.code == "timeout"
+    assert {s.shaft for s in status} == {"port", "stbd"}
+    for st in status:
+        shaft = propulsion.PORT if st.shaft == "port" else propulsion.STARBOARD
+        n_ss = float(propulsion.steady_shaft_speed(20.0, shaft))
+        assert st.speed_rps == pytest.approx(n_ss, abs=2e-3)
+        assert st.cmd_counter == seq
+    assert server.motor.cmd_seq["port"].lost == 0
+
+
+def test_plant_death_is_seen_by_the_client():
+    ep = loopback_endpoint()
+    core = PlantCore(World(), 0.125, 2)
+    server = PlantServer(core, listen=(ep,))
+    server.open()
+    try:
+        c = PlantClient(ep).open()
+    except BaseException:
+        server.close()
+        raise
+    try:
+        server.close()
+        assert c.wait_lost(2.0)
+    finally:
+        c.close()
+
+
+def test_realtime_paces_to_the_wall_clock():
+    ep = loopback_endpoint()
+    core = PlantCore(World(), 0.125, 2)
+    got = []
+    with PlantServer(core, mode="realtime", listen=(ep,)) as server, \
+            open_session(connect=[ep]) as s:
+        sub = s.declare_subscriber(server.keys.truth,
+                                   lambda smp: got.append((time.monotonic(), smp)))
+        t0 = time.monotonic()
+        server.serve(threading.Event(), duration_s=1.0)
+        wall = time.monotonic() - t0
+        sub.undeclare()
+        with PlantClient(ep) as c:
+            with pytest.raises(StepError, match="realtime"):
+                c.step()
+    assert core.step_count == 8
+    assert 0.95 < wall < 1.5
+    summary = server.summary()
+    assert summary["ticks"] == 8 and summary["lateness_p99_ms"] < 100
+    assert all(isinstance(x[1], zenoh.Sample) for x in got)
