@@ -14,13 +14,15 @@ with Fc = cosh(k(h - d))/sinh(kh), Fs = sinh(k(h - d))/sinh(kh), d = depth below
 components (kh in the hundreds) cannot overflow. Velocities and accelerations are (..., 3)
 arrays in NED [m/s, m/s^2]; the last axis is (N, E, D).
 
-Speed: points are processed in chunks of ~2^18 point-components. In a chunk the phase is
+Speed: points are processed in chunks of <= 2^18 point-components. In a chunk the phase is
 taken relative to the chunk's first point: the reference phase is computed in float64 and
-reduced mod 2 pi, the increments (k . dx - omega dt) in float32, then one float32 cos and/or
-sin pass and a matrix product with the amplitude weights sum the components. A chunk whose
-phase increments could exceed 64 rad (points scattered in time or space) takes its phase in
-float64, reduced mod 2 pi, before the float32 trig. Phase error < ~1e-5 rad either way;
-results are accurate to ~1e-5 of the amplitude sum. :meth:`Seaway.straight_track`
+reduced to [-pi, pi], the increments (k . dx - omega dt) in float32, then one float32 cos
+and/or sin pass and a matrix product with the amplitude weights sum the components. Points
+that follow a path (a time series along a track, any sample rate) are cut into chunks whose
+phase increments stay within 16 rad; scattered points whose increments could exceed that
+take their phase in float64 before the float32 trig. Phase error ~1e-6 rad either way;
+results are accurate to ~1e-5 of the amplitude sum (float32 trig and accumulation).
+:meth:`Seaway.straight_track`
 evaluates a constant-velocity track in float64 with complex matrix products and no
 per-sample trig (each component is a tone at its encounter frequency there).
 """
@@ -40,7 +42,7 @@ from plant.seaway.dispersion import wavenumber
 from plant.seaway.spreading import direction_bins
 
 _CHUNK_ELEMENTS = 1 << 18  # points x components per kernel pass (1 MB float32: stays in cache)
-_F32_PHASE_SPAN = 64.0  # rad: largest phase increment in a chunk done in float32
+_F32_PHASE_SPAN = 16.0  # rad: largest phase increment in a chunk done in float32
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
 _FINE_GRID = np.geomspace(1e-3, 60.0, 20000)
 ENERGY_QUANTILES = (1e-3, 1.0 - 1e-3)
@@ -452,7 +454,7 @@ class Seaway:
             dn, de, dt = nn[sl] - n0, ee[sl] - e0, tt[sl] - t0
             span = pre.kabs[0] * np.max(np.abs(dn)) + pre.kabs[1] * np.max(np.abs(de))
             span += pre.kabs[2] * np.max(np.abs(dt))
-            if span <= _F32_PHASE_SPAN:  # float32 increments: error < ~1e-5 rad
+            if span <= _F32_PHASE_SPAN:  # float32 increments: error ~1e-6 rad
                 rel[:m, 0], rel[:m, 1], rel[:m, 2] = dn, de, dt
                 np.matmul(rel[:m], kmat, out=ph[:m])
             else:  # scattered points: float64 phase, reduced mod 2 pi, then float32 trig
