@@ -1,0 +1,132 @@
+"""The Phoenix's executive configuration: the QNX mission side and the OS-9 execution side.
+
+Mission computer (PC-104, QNX; dissertation VIII.Z, Fig. 8.1): the sensor processes
+(``dvl``, ``adv``, ``compass``, ``aux``), the navigation filter (``navigation``), the DCC
+(``dcc``) and the logger. Execution computer (GESPAC, OS-9): its clock drives the 8 Hz loop;
+``motor`` turns the commanded propeller speed into shaft voltages and sends them to the motor
+controllers (CAN here). Stages follow from the data flow (firmware_sim.computers): sensors
+(parallel) -> navigation -> dcc -> motor -> logger.
+
+Every bus field below has a unit, a writer and a doc string; :func:`phoenix_config` builds
+the :class:`~firmware_sim.computers.ExecutiveConfig` from plain parameters (the HIL runner
+computes them from a scenario; the firmware never imports the plant).
+
+``link_expect`` is the one field no firmware task writes: the HIL runner writes it before it
+releases a lockstep tick (the number of bytes the device bridge put on each serial line for
+that tick, order :data:`firmware_sim.tasks.serial_sensor.LINK_NAMES`); in realtime it stays
+invalid and the sensor tasks read whatever arrived.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
+from firmware_sim.schema import Field
+from firmware_sim.tasks.sensors import CAPACITY
+from firmware_sim.tasks.serial_sensor import LINK_EXPECT, LINK_NAMES
+
+_WRITER = {"dvl": "dvl", "adv": "adv", "tcm2": "compass", "depth": "aux", "leak": "aux",
+           "battery": "aux"}
+
+
+def _link_fields(name: str) -> tuple[Field, ...]:
+    w = _WRITER[name]
+    return (
+        Field(f"{name}_raw", "u1", (CAPACITY[name],), "byte", w,
+              f"raw bytes read from the {name} serial line this tick (zero-padded)"),
+        Field(f"{name}_raw_n", "i4", (), "byte", w, f"number of valid bytes in {name}_raw"),
+        Field(f"{name}_frames_ok", "i8", (), "frame", w, f"{name} frames decoded (cumulative)"),
+        Field(f"{name}_frames_bad", "i8", (), "frame", w,
+              f"{name} frames rejected (checksum/length; cumulative)"),
+        Field(f"{name}_bytes", "i8", (), "byte", w, f"{name} bytes read (cumulative)"),
+    )
+
+
+PHOENIX_FIELDS: tuple[Field, ...] = (
+    Field(LINK_EXPECT, "i4", (len(LINK_NAMES),), "byte", "hil",
+          "lockstep only: bytes the device bridge wrote this tick per line "
+          f"({', '.join(LINK_NAMES)}); written by the HIL runner, not a firmware task"),
+    *_link_fields("dvl"),
+    Field("dvl_vel_body", "f8", (3,), "m/s", "dvl",
+          "DVL bottom track: vehicle over ground, body (fwd, stbd, down); NaN without lock"),
+    Field("dvl_valid", "b1", (), "", "dvl", "DVL bottom lock"),
+    Field("dvl_altitude_m", "f8", (), "m", "dvl", "DVL altitude above the seabed"),
+    *_link_fields("adv"),
+    Field("adv_vel_body", "f8", (3,), "m/s", "adv",
+          "ADV: water relative to the probe, body (fwd, stbd, down); u_r = -x"),
+    *_link_fields("tcm2"),
+    Field("compass_heading_deg", "f8", (), "deg", "compass", "TCM2 heading (magnetic)"),
+    Field("compass_pitch_deg", "f8", (), "deg", "compass", "TCM2 pitch, bow up positive"),
+    Field("compass_roll_deg", "f8", (), "deg", "compass", "TCM2 roll, starboard down positive"),
+    *_link_fields("depth"), *_link_fields("leak"), *_link_fields("battery"),
+    Field("depth_m", "f8", (), "m", "aux", "depth cell, positive down (NaN over range)"),
+    Field("leak", "b1", (), "", "aux", "leak detector wet"),
+    Field("battery_v", "f8", (), "V", "aux", "battery bus voltage"),
+    Field("nav_x", "f8", (), "m", "navigation",
+          "dead-reckoned position along the station axis (DVL x compass), 8 Hz"),
+    Field("nav_u_g", "f8", (), "m/s", "navigation", "held DVL velocity along the station axis"),
+    Field("nav_dvl_ok", "b1", (), "", "navigation", "last DVL sample had bottom lock"),
+    Field("n_cmd", "f8", (), "rev/s", "dcc", "commanded propeller speed (both shafts)"),
+    Field("est_x", "f8", (), "m", "dcc", "EKF position X"),
+    Field("est_u_r", "f8", (), "m/s", "dcc", "EKF relative velocity u_r"),
+    Field("est_F", "f8", (), "m/s^2", "dcc", "EKF propulsion force per unit mass F"),
+    Field("est_u_f", "f8", (), "m/s", "dcc", "EKF water-particle velocity u_f"),
+    Field("dcc_fused", "i4", (), "", "dcc", "channels fused: bit0 nav, bit1 ADV, bit2 DVL"),
+    Field("prop_voltage", "f8", (2,), "V", "motor", "shaft voltages sent [port, stbd]",
+          safe=0.0),
+    Field("volt_saturated", "b1", (2,), "", "motor", "voltage map hit the 24 V limit"),
+    Field("motor_cmd_seq", "i4", (), "", "motor", "CAN command counter sent this tick"),
+    Field("shaft_speed_rps", "f8", (2,), "rev/s", "motor", "motor status: shaft speed"),
+    Field("shaft_current_a", "f8", (2,), "A", "motor", "motor status: armature current"),
+    Field("can_sent", "i8", (), "frame", "motor", "CAN command frames sent (cumulative)"),
+    Field("can_status_rx", "i8", (), "frame", "motor", "CAN status frames received"),
+    Field("can_status_lost", "i8", (), "frame", "motor", "CAN status frames lost (gaps)"),
+)
+
+
+def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any],
+                   motor: Mapping[str, Any], sensors: Mapping[str, Any] | None = None,
+                   nav: Mapping[str, Any] | None = None, log: str | None = None,
+                   configure: bool = True, period: float = 0.125,
+                   clock_priority: int | None = None, task_priority: int | None = None,
+                   lockstep_timeout: float = 10.0, start_timeout: float = 30.0
+                   ) -> ExecutiveConfig:
+    """The Phoenix wiring.
+
+    ``ports``: pyserial URL per line name (:data:`LINK_NAMES`). ``sensors``: optional
+    ``{"dvl": {...}, "adv": {...}, "compass": {...}, "aux": {...}}`` extra task params (rates,
+    ranges). ``nav``: NavigationTask params; ``dcc``: DccTask params; ``motor``:
+    MotorOutputTask params (``maps``, ``can``). ``log``: MCAP path (adds the logger).
+    ``configure``: set the instruments up through their command mode (False for replay).
+    """
+    missing = [n for n in LINK_NAMES if n not in ports]
+    if missing:
+        raise ValueError(f"ports: no serial URL for {missing}")
+    sensors = dict(sensors or {})
+    common = {"mode": mode, "configure": configure}
+    mission = [
+        TaskSpec("dvl", "firmware_sim.tasks.sensors:DvlTask",
+                 {"url": ports["dvl"], **common, **sensors.get("dvl", {})}),
+        TaskSpec("adv", "firmware_sim.tasks.sensors:AdvTask",
+                 {"url": ports["adv"], **common, **sensors.get("adv", {})}),
+        TaskSpec("compass", "firmware_sim.tasks.sensors:CompassTask",
+                 {"url": ports["tcm2"], **common, **sensors.get("compass", {})}),
+        TaskSpec("aux", "firmware_sim.tasks.sensors:AuxTask",
+                 {"urls": {n: ports[n] for n in ("depth", "leak", "battery")}, **common,
+                  **sensors.get("aux", {})}),
+        TaskSpec("navigation", "firmware_sim.tasks.navigation:NavigationTask", dict(nav or {})),
+        TaskSpec("dcc", "firmware_sim.tasks.dcc:DccTask", dict(dcc)),
+    ]
+    if log:
+        mission.append(TaskSpec("logger", "firmware_sim.logger:McapLogger", {"path": log}))
+    execution = [TaskSpec("motor", "firmware_sim.tasks.motor:MotorOutputTask",
+                          {"mode": mode, **dict(motor)})]
+    return ExecutiveConfig(
+        fields=PHOENIX_FIELDS,
+        computers=(Computer("mission", tuple(mission)), Computer("execution", tuple(execution))),
+        clock=ClockSpec(period=period, computer="execution", priority=clock_priority),
+        mode=mode, task_priority=task_priority, lockstep_timeout=lockstep_timeout,
+        start_timeout=start_timeout,
+    )

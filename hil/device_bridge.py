@@ -1,0 +1,268 @@
+"""The device bridge process: the plant's truth over Zenoh -> instrument emulators on ptys.
+
+It runs on the firmware's host (the ptys must be local to the sensor tasks; the plant may be
+elsewhere). It opens a Zenoh session connecting to the plant's endpoint, subscribes to
+``phoenix/<vehicle>/truth``, turns each message into :class:`drivers.truth.InstrumentTruth`
+(:func:`hil.plant_client.instrument_truth`) and runs the six emulators of
+:mod:`drivers.catalog` (``dvl``, ``adv``, ``tcm2``, ``depth``, ``leak``, ``battery``), each on
+its own :class:`drivers.pty.PtyPort`. Emulator noise: one generator per device, from
+``SeedSequence(seed)`` child 2 (children 0 and 1 are the sea and the study's sensor noise),
+spawned per device in :data:`DEVICES` order.
+
+Control protocol (text lines; the runner starts this process with pipes)::
+
+    bridge -> runner   ready {"dvl": "/dev/pts/7", ...}      ptys up, truth subscribed
+    runner -> bridge   tick K                               (lockstep only)
+    bridge -> runner   bytes K n_dvl n_adv n_tcm2 n_depth n_leak n_battery
+    runner -> bridge   stats           bridge -> runner  stats {json counters}
+    runner -> bridge   stop (or EOF, or SIGTERM): close ptys and session, exit 0
+    bridge -> runner   error MESSAGE   (then exit 1)
+
+Time modes:
+
+* ``lockstep``: sim time is frozen at the last tick's t_K = K * period (0 before the
+  first). Command-mode dialogue from the sensor tasks (their set-up) is answered at once at
+  that time, unpaced. ``tick K``: wait for the truth of plant step K (K >= 1; the runner
+  sends the tick after the plant acknowledged the step), give it to every emulator, poll
+  each at t_K, write all its output to the pty (unpaced) and report the byte counts. The
+  emulators' first frames fall one ping period after their start command at t = 0, so tick
+  0 needs no truth.
+* ``realtime``: one :class:`drivers.pty.DeviceRunner` thread per device paces bytes at the
+  device's baud rate on the wall clock, fed the newest truth received.
+
+Run: ``python -m hil.device_bridge --connect tcp/127.0.0.1:7447 --mode lockstep``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import select
+import signal
+import sys
+import threading
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+DEVICES = ("dvl", "adv", "tcm2", "depth", "leak", "battery")
+TRUTH_TIMEOUT_S = 5.0
+WRITE_TIMEOUT_S = 5.0
+
+
+class BridgeError(RuntimeError):
+    """A broken contract (truth missing, pty stuck)."""
+
+
+def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int) -> dict[str, Any]:
+    """The emulators, in :data:`DEVICES` order, with their seeded generators."""
+    from drivers.catalog import emulator_class
+
+    unknown = sorted(set(settings) - set(DEVICES))
+    if unknown:
+        raise ValueError(f"devices: unknown device(s) {unknown}; known: {', '.join(DEVICES)}")
+    children = np.random.SeedSequence(int(seed)).spawn(3)[2].spawn(len(DEVICES))
+    return {n: emulator_class(n)(dict(settings.get(n, {})), np.random.default_rng(ss))
+            for n, ss in zip(DEVICES, children, strict=True)}
+
+
+def write_all(port: Any, data: bytes, timeout: float = WRITE_TIMEOUT_S) -> None:
+    """Write every byte to the pty master (waiting while the client's buffer is full)."""
+    view = memoryview(data)
+    end = time.monotonic() + timeout
+    while view:
+        n = port.write(bytes(view))
+        view = view[n:]
+        if view:
+            if time.monotonic() > end:
+                raise BridgeError(f"pty {port.path}: {len(view)} bytes not taken within "
+                                  f"{timeout} s (client not reading)")
+            select.select([], [port.master], [], 0.01)
+
+
+class LockstepPump:
+    """Single-threaded lockstep service of the emulators (see module docstring)."""
+
+    def __init__(self, devices: Mapping[str, Any], ports: Mapping[str, Any], period: float,
+                 truths: queue.SimpleQueue) -> None:
+        self.devices, self.ports, self.period = dict(devices), dict(ports), period
+        self.truths = truths
+        self.t = 0.0
+        self.bytes_out = {n: 0 for n in devices}
+        self.bytes_in = {n: 0 for n in devices}
+
+    def serve_input(self, name: str) -> None:
+        """Answer what the client typed (command dialogue), at the frozen sim time."""
+        port, dev = self.ports[name], self.devices[name]
+        data = port.read()
+        if data:
+            self.bytes_in[name] += len(data)
+            out = dev.receive(data, self.t) + dev.poll(self.t)
+            if out:
+                write_all(port, out)
+                self.bytes_out[name] += len(out)
+
+    def truth_for(self, k: int):
+        from hil.plant_client import instrument_truth
+
+        end = time.monotonic() + TRUTH_TIMEOUT_S
+        while True:
+            try:
+                msg = self.truths.get(timeout=max(0.0, end - time.monotonic()))
+            except queue.Empty:
+                raise BridgeError(f"truth of plant step {k} not received within "
+                                  f"{TRUTH_TIMEOUT_S} s") from None
+            if msg["step"] == k:
+                return instrument_truth(msg)
+            if msg["step"] > k:
+                raise BridgeError(f"truth of step {msg['step']} arrived while waiting for "
+                                  f"step {k} (tick/step mismatch)")
+
+    def tick(self, k: int) -> list[int]:
+        self.t = k * self.period
+        truth = self.truth_for(k) if k >= 1 else None
+        counts = []
+        for name in self.devices:
+            self.serve_input(name)
+            dev = self.devices[name]
+            if truth is not None:
+                dev.set_truth(truth)
+            out = dev.poll(self.t)
+            if out:
+                write_all(self.ports[name], out)
+            self.bytes_out[name] += len(out)
+            counts.append(len(out))
+        return counts
+
+    def stats(self) -> dict[str, Any]:
+        return {n: {"bytes_out": self.bytes_out[n], "bytes_in": self.bytes_in[n],
+                    "frames": self.devices[n].frames} for n in self.devices}
+
+
+def _say(text: str) -> None:
+    sys.stdout.write(text + "\n")
+    sys.stdout.flush()
+
+
+def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
+        settings: Mapping[str, Mapping[str, Any]]) -> int:
+    from drivers.pty import DeviceRunner, PtyPort
+    from hil import wire
+    from hil.zenoh_config import open_session
+    from plant.server import plant_keys
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the runner's business
+    keys = plant_keys(vehicle)
+    devices = make_devices(settings, seed)
+    ports = {n: PtyPort() for n in devices}
+    truths: queue.SimpleQueue = queue.SimpleQueue()
+    latest: dict[str, Any] = {}
+    session = sub = None
+    runners: list[DeviceRunner] = []
+    code = 0
+    try:
+        session = open_session(connect=endpoint)
+
+        def on_truth(sample) -> None:
+            try:
+                msg = wire.decode(sample.payload.to_bytes(), "truth")
+            except wire.WireError as exc:
+                print(f"device bridge: refused truth: {exc}", file=sys.stderr, flush=True)
+                return
+            truths.put(msg)
+            latest["msg"] = msg
+
+        sub = session.declare_subscriber(keys.truth, on_truth)
+        if mode == "realtime":
+            from hil.plant_client import instrument_truth
+
+            def truth_now(t: float):
+                m = latest.get("msg")
+                return instrument_truth(m) if m is not None else None
+
+            runners = [DeviceRunner(devices[n], ports[n], truth=truth_now).start()
+                       for n in devices]
+        _say("ready " + json.dumps({n: p.path for n, p in ports.items()}))
+        pump = LockstepPump(devices, ports, period, truths)
+        masters = {p.master: n for n, p in ports.items()} if mode == "lockstep" else {}
+        buf = b""
+        while not stop.is_set():
+            try:
+                ready, _, _ = select.select([0, *masters], [], [], 0.25)
+            except InterruptedError:
+                continue
+            for fd in ready:
+                if fd in masters:
+                    pump.serve_input(masters[fd])
+            if 0 not in ready:
+                for r in runners:
+                    if r.error is not None:
+                        raise BridgeError(f"{r.device.name} runner failed: {r.error!r}")
+                continue
+            data = os.read(0, 4096)
+            if not data:
+                break
+            buf += data
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                cmd = line.decode().split()
+                if not cmd:
+                    continue
+                if cmd[0] == "tick" and mode == "lockstep":
+                    k = int(cmd[1])
+                    _say(f"bytes {k} " + " ".join(map(str, pump.tick(k))))
+                elif cmd[0] == "stats":
+                    st = pump.stats() if mode == "lockstep" else {
+                        r.device.name: {"bytes_out": r.stats.bytes_out,
+                                        "bytes_in": r.stats.bytes_in,
+                                        "bytes_dropped": r.stats.bytes_dropped,
+                                        "frames": r.device.frames} for r in runners}
+                    _say("stats " + json.dumps(st, sort_keys=True))
+                elif cmd[0] == "stop":
+                    stop.set()
+                    break
+                else:
+                    raise BridgeError(f"unknown command {line!r} in {mode} mode")
+    except BaseException as exc:  # reported to the runner, then clean up
+        if not isinstance(exc, KeyboardInterrupt | SystemExit):
+            _say(f"error {type(exc).__name__}: {exc}")
+            code = 1
+    finally:
+        for r in runners:
+            try:
+                r.stop()
+            except Exception:
+                pass
+        for p in ports.values():
+            p.close()
+        if sub is not None:
+            sub.undeclare()
+        if session is not None:
+            session.close()
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hil.device_bridge", description=__doc__.split(
+        "\n")[0])
+    p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT")
+    p.add_argument("--vehicle", default="phoenix")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--period", type=float, default=0.125)
+    p.add_argument("--devices", default="{}", help="JSON {device: {setting: value}}")
+    a = p.parse_args(argv)
+    from firmware_sim import rt
+
+    rt.die_with_parent(signal.SIGTERM)
+    return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,651 @@
+"""The full HIL stack: plant process, device bridge, executive - started, run, stopped.
+
+Processes and links (all on loopback unless ``plant`` names another host)::
+
+    plant (phoenix-hil plant)  --truth-->  device bridge (hil.device_bridge) --ptys-->
+        ^       Zenoh tcp/127.0.0.1:P                                      sensor tasks
+        |                                                                   (executive,
+        +------ CAN over Zenoh (MOTOR_CMD_*, MOTOR_STATUS_*) <-- motor task  mission side)
+    runner (this module, the executive's supervisor) <-> plant: steps (lockstep), truth
+
+Start order: plant (``phoenix-hil plant --lockstep|--realtime --listen tcp/127.0.0.1:P``,
+waited for by its liveliness token; or an external ``--plant ENDPOINT``, refused within
+3 s if nobody answers), device bridge (prints its pty paths), executive (every task
+reports ready: the sensor tasks have configured their instruments through the ptys), then
+the clock. Stop order (end, Ctrl-C, SIGTERM, any fault): executive (the motor task commands
+0 V on CAN first), device bridge, Zenoh sessions, plant (SIGINT; it prints its summary).
+Every child is reaped; ptys close with the bridge; shared memory with the executive.
+
+LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k = k T):
+
+1. ``k >= 1``: the runner asks the plant for step k (:meth:`PlantClient.step`, wire
+   ``step_request`` with ``command_seq`` = the CAN counter the motor task sent at tick
+   k-1). The plant waits until its motor node has applied that command on both shafts
+   (so a frame still in flight is never skipped), integrates [t_{k-1}, t_k] with it,
+   publishes truth (step k), sends MOTOR_STATUS frames, and replies. A lost, duplicated
+   or late step is refused by number (StepError), never absorbed.
+2. The runner sends ``tick k`` to the bridge (pipe); the bridge takes the truth of step k,
+   polls every emulator at t_k, writes the bytes to the ptys unpaced and answers
+   ``bytes k n_dvl n_adv n_tcm2 n_depth n_leak n_battery``.
+3. The runner writes those counts to the bus field ``link_expect`` (stamped tick k) and
+   releases executive tick k (:meth:`Executive.step`). The sensor tasks read exactly
+   those counts (blocking, timeout), decode, write; navigation and the DCC run; the motor
+   task waits for the status frames echoing command k-1, maps rpm -> volts and sends the
+   CAN pair with counter k mod 256 (bus ``motor_cmd_seq``); the logger writes the tick.
+4. The runner reads ``motor_cmd_seq`` and the commanded rpm for tick k, and the truth of
+   step k for the metrics. Nothing depends on the wall clock: one seed -> the same bytes,
+   commands and summary every run.
+
+REALTIME: the plant paces itself to the wall clock (absolute deadlines), the emulators pace
+their bytes at the baud rate (DeviceRunner threads), the sensor tasks read non-blocking
+whatever arrived, the executive's clock ticks at wall 8 Hz (SCHED_FIFO where permitted),
+the motor task sends each tick and the plant applies the newest command. Statistics are
+taken from the first executive tick on (the plant is stepping from its own start).
+
+Agreement with the in-process study (``phoenix-hil sim``, same scenario and seed: same sea,
+other noise draws) - the differences that remain, by design:
+
+* navigation: dead reckoning of the DVL (firmware_sim.tasks.navigation) instead of truth
+  plus 1 cm white noise: a random-walk navigation error (~1.5 mm per DVL ping);
+* propulsion: the flown voltage chain (cubic map -> 24 V drive -> motor lag, tau 0.2 s,
+  per-shaft friction) instead of shafts that follow the command instantly;
+* quantisation: PD0 velocity 1 mm/s, ADV velocity by range (0.1 mm/s at +/-50 cm/s),
+  CAN voltage 1 mV, TCM2 heading 0.1 deg;
+* timing: a sensor sample carries the truth of the tick at which it is delivered (the study
+  interpolates to the sample instant between ticks); the ADV/DVL/TCM2 emulators draw their
+  own noise (the study's noise model is the same formula, another generator);
+* the plant evaluates the waves exactly at the RK4 stages at the hull's position (the study
+  interpolates a Hermite grid at the fixed scenario point).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from firmware_sim.tasks.serial_sensor import LINK_NAMES
+from hil.scenario import Scenario
+
+_PLANT_CHILD = ("import signal, sys; from firmware_sim import rt; "
+                "rt.die_with_parent(signal.SIGTERM); import hil.runner as r; r.compat(); "
+                "from hil.cli import main; sys.exit(main(sys.argv[1:]))")
+MODES = ("lockstep", "realtime")
+STARTUP_TIMEOUT_S = 60.0
+
+
+def compat() -> None:
+    """Work around hil.plant_world calling ``hil.study.surge_params`` after that function
+    moved to :mod:`hil.study_plant` (reported to its owner; a no-op once fixed)."""
+    from hil import study
+
+    if not hasattr(study, "surge_params"):
+        from hil.study_plant import surge_params
+
+        study.surge_params = surge_params
+
+
+def _surge_params(s):
+    try:
+        from hil.study_plant import surge_params
+    except ImportError:  # pragma: no cover - older tree
+        from hil.study import surge_params
+    return surge_params(s)
+
+
+class HilError(RuntimeError):
+    """The stack could not start or broke down; the message names the part."""
+
+
+@dataclass
+class RunConfig:
+    """What ``phoenix-hil run`` was asked for.
+
+    ``scenario``: name or path (None: default); ``overrides``: dotted scenario keys (as
+    ``--set``); ``mode``; ``out_dir``: where the MCAP log, plot and JSON go (None: no
+    files); ``plant``: external plant endpoint (None: start one on a free loopback port);
+    ``status``: live status line on stderr; ``python``: interpreter for the children.
+    """
+
+    scenario: str | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    mode: str = "lockstep"
+    out_dir: Path | None = None
+    plant: str | None = None
+    vehicle: str = "phoenix"
+    status: bool = False
+    plot: bool = True
+    python: str = sys.executable
+    plant_timeout_s: float = 3.0
+
+
+def load_scenario(cfg: RunConfig) -> Scenario:
+    from hil.scenario import load
+
+    return load(cfg.scenario).with_overrides(dict(cfg.overrides))
+
+
+# ------------------------------------------------------------------ firmware parameters
+
+
+def motor_maps(s: Scenario, step_v: float = 0.5) -> dict[str, dict[str, list[float]]]:
+    """(voltage, steady shaft speed) pairs per shaft, "measured" on the plant's propulsion
+    model (plant.propulsion.steady_shaft_speed) every ``step_v`` volts up to 24 V outside
+    the breakaway band - the bench data the firmware fits its cubic maps to (the same
+    grid as the study's motor plant, hil.study_plant)."""
+    from plant import propulsion, vehicle
+
+    params = vehicle.VehicleParams(surge=_surge_params(s))
+    out = {}
+    volts = np.arange(step_v, 24.0 + 1e-9, step_v)
+    for name, shaft in zip(("port", "stbd"), params.shafts, strict=True):
+        speeds = np.asarray(propulsion.steady_shaft_speed(volts, shaft))
+        turning = speeds > 0
+        out[name] = {"voltages": volts[turning].tolist(), "speeds": speeds[turning].tolist()}
+    return out
+
+
+def dcc_params(s: Scenario) -> dict[str, Any]:
+    """DccTask parameters of the scenario: the AR model fitted to the design record (as the
+    study does), the EKF noise settings and the SMC gains."""
+    from hil.study_controllers import fit_disturbance_ar, smc_params
+
+    if s.controller.name != "dcc":
+        raise HilError(f"controller.name: the HIL firmware flies the DCC; scenario "
+                       f"{s.name!r} asks for {s.controller.name!r}")
+    e = s.controller.ekf
+    ar = fit_disturbance_ar(s, e.ar_order)
+    return {"ar": {"coeffs": np.asarray(ar.coeffs).tolist(),
+                   "innovation_var": float(ar.innovation_var), "mean": float(ar.mean)},
+            "smc": asdict(smc_params(s)), "r_nav": e.r_nav, "r_adv": e.r_adv,
+            "r_dvl": e.r_dvl, "x0_m": s.run.initial_position_m, "setpoint_m": s.run.setpoint_m}
+
+
+def sensor_params(s: Scenario) -> dict[str, dict[str, Any]]:
+    """Sensor task parameters (rates, ADV range) from the scenario's sensor spec."""
+    sp = s.sensors
+    return {"dvl": {"rate_hz": sp.dvl_rate_hz},
+            "adv": {"rate_hz": sp.adv_rate_hz, "velocity_range_cm_s": int(sp.adv_range_cm_s)},
+            "compass": {"rate_hz": s.run.control_rate_hz}, "aux": {}}
+
+
+def device_settings(s: Scenario) -> dict[str, dict[str, Any]]:
+    """Emulator settings that are properties of the units (not commands): the ADV's excess
+    noise, the DVL's single-ping noise (the scenario's figure where given)."""
+    sp = s.sensors
+    out: dict[str, dict[str, Any]] = {"adv": {"excess_noise": float(sp.excess_noise)}}
+    if sp.dvl_noise_mps >= 0:
+        out["dvl"] = {"noise_std_m_s": float(sp.dvl_noise_mps)}
+    if sp.adv_noise_mps >= 0:
+        raise HilError("sensors.adv_noise_mps: the ADV emulator derives its noise from range "
+                       "and rate (vendor formula x excess_noise); an explicit figure is not "
+                       "supported in HIL runs")
+    return out
+
+
+# ------------------------------------------------------------------ child processes
+
+
+class Child:
+    """A child process with line-based stdout (read with a timeout) and stdin."""
+
+    def __init__(self, name: str, argv: list[str], stdin: bool = False) -> None:
+        self.name = name
+        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
+                                     stdout=subprocess.PIPE, stderr=None, start_new_session=True)
+        self._buf = b""
+        self.lines: list[str] = []
+
+    def readline(self, timeout: float) -> str | None:
+        """Next stdout line (stripped) or None at timeout; HilError if the child ended."""
+        end = time.monotonic() + timeout
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self._buf:
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            r, _, _ = select.select([fd], [], [], left)
+            if r:
+                data = os.read(fd, 65536)
+                if not data:
+                    rc = self.proc.wait(5)
+                    raise HilError(f"{self.name} (pid {self.proc.pid}) exited with code {rc}")
+                self._buf += data
+        line, self._buf = self._buf.split(b"\n", 1)
+        text = line.decode(errors="replace").strip()
+        self.lines.append(text)
+        return text
+
+    def expect(self, prefix: str, timeout: float) -> str:
+        """Read lines until one starts with ``prefix``; returns its remainder."""
+        end = time.monotonic() + timeout
+        while True:
+            line = self.readline(max(0.0, end - time.monotonic()))
+            if line is None:
+                raise HilError(f"{self.name}: no {prefix!r} line within {timeout:g} s")
+            if line.startswith("error"):
+                raise HilError(f"{self.name}: {line[6:]}")
+            if line.startswith(prefix):
+                return line[len(prefix):].strip()
+
+    def send(self, text: str) -> None:
+        self.proc.stdin.write((text + "\n").encode())
+        self.proc.stdin.flush()
+
+    def stop(self, sig: int = signal.SIGTERM, grace: float = 5.0) -> int | None:
+        """Signal, wait, then SIGKILL the child's session; returns its exit code."""
+        p = self.proc
+        if p.poll() is None:
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                p.wait(grace)
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait(5)
+        for f in (p.stdin, p.stdout):
+            if f is not None:
+                try:
+                    f.close()
+                except OSError:
+                    pass
+        return p.returncode
+
+
+def plant_argv(cfg: RunConfig, s: Scenario, listen: str, json_path: Path) -> list[str]:
+    """``phoenix-hil plant`` for the scenario (same name/path and overrides)."""
+    argv = [cfg.python, "-c", _PLANT_CHILD, "plant"]
+    if cfg.scenario:
+        argv.append(cfg.scenario)
+    argv += ["--lockstep" if cfg.mode == "lockstep" else "--realtime", "--listen", listen,
+             "--vehicle", cfg.vehicle, "--json", str(json_path)]
+    for k, v in cfg.overrides.items():
+        argv += ["--set", f"{k}={_toml(v)}"]
+    return argv
+
+
+def _toml(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    return json.dumps(str(v))
+
+
+# ------------------------------------------------------------------ the run
+
+
+@dataclass
+class Series:
+    """Per-tick records: truth (t, X, u_r, F, u_f, u_g) by plant step, commands by tick."""
+
+    truth: dict[int, tuple[float, ...]] = field(default_factory=dict)
+    cmd: dict[int, float] = field(default_factory=dict)
+    volts: dict[int, tuple[float, float]] = field(default_factory=dict)
+    est: dict[int, tuple[float, ...]] = field(default_factory=dict)
+
+    def add_truth(self, msg: dict[str, Any]) -> None:
+        st = msg["state"]
+        self.truth[msg["step"]] = (msg["t"], st[0], st[1], st[2], msg["u_f"],
+                                   msg["ground_velocity_body"][0])
+
+
+class HilRun:
+    """One run of the stack (see module docstring). ``run()`` returns the summary dict."""
+
+    def __init__(self, cfg: RunConfig) -> None:
+        if cfg.mode not in MODES:
+            raise ValueError(f"mode: {cfg.mode!r} is not one of {MODES}")
+        self.cfg = cfg
+        self.s = load_scenario(cfg)
+        self.period = 1.0 / self.s.run.control_rate_hz
+        self.plant: Child | None = None
+        self.bridge: Child | None = None
+        self.client = None
+        self.feed = None
+        self.exe = None
+        self.endpoint = cfg.plant
+        self.series = Series()
+        self.phase_ns = {"plant_step": 0, "bridge": 0, "executive": 0, "runner": 0}
+        self.exit_reason = "end of run"
+        self.fault = False
+        self._signal: str | None = None
+        self.t_start = self.t_ticking = self.t_end = 0.0
+        self.ticks = 0
+        self.bridge_stats: dict[str, Any] = {}
+        self.plant_summary: dict[str, Any] = {}
+        self.exe_summary: dict[str, Any] = {}
+        out = cfg.out_dir
+        self.log_path = (Path(out) / "run.mcap") if out else None
+        self._plant_json = None
+        self._last_fields: dict[str, int] = {}
+
+    # -------------------------------------------------------------- start
+    def start(self) -> None:
+        from firmware_sim.phoenix import phoenix_config
+        from firmware_sim.supervisor import Executive
+        from hil.plant_client import PlantClient
+        from hil.zenoh_config import loopback_endpoint
+
+        cfg, s = self.cfg, self.s
+        self.t_start = time.monotonic()
+        dcc = dcc_params(s)  # before any process: a bad controller is refused at once
+        dev = device_settings(s)
+        if self.endpoint is None:
+            self.endpoint = loopback_endpoint()
+            tmp = Path(cfg.out_dir) if cfg.out_dir else Path("/tmp")
+            tmp.mkdir(parents=True, exist_ok=True)
+            self._plant_json = tmp / f".plant-{os.getpid()}-{id(self)}.json"
+            self.plant = Child("plant", plant_argv(cfg, s, self.endpoint, self._plant_json))
+            self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
+        self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s)
+        self.client.open()
+        if self.client.hello["mode"] != cfg.mode:
+            raise HilError(f"--plant: the plant at {self.endpoint} runs in "
+                           f"{self.client.hello['mode']} mode, this run is {cfg.mode}")
+        if abs(self.client.hello["control_period_s"] - self.period) > 1e-12:
+            raise HilError(f"--plant: plant period {self.client.hello['control_period_s']} s "
+                           f"differs from the scenario's {self.period} s")
+        self.feed = self.client.subscribe_truth()
+        self.bridge = Child("device bridge", [
+            cfg.python, "-m", "hil.device_bridge", "--connect", self.endpoint, "--vehicle",
+            cfg.vehicle, "--mode", cfg.mode, "--seed", str(s.run.seed), "--period",
+            repr(self.period), "--devices", json.dumps(dev)], stdin=True)
+        ports = json.loads(self.bridge.expect("ready", STARTUP_TIMEOUT_S))
+        rt = cfg.mode == "realtime"
+        keys = self.client.keys
+        config = phoenix_config(
+            mode=cfg.mode, ports=ports, dcc=dcc,
+            motor={"maps": motor_maps(s), "can": {"interface": "zenoh",
+                                                  "channel": keys.can_motor,
+                                                  "connect": [self.endpoint]}},
+            sensors=sensor_params(s),
+            nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
+            log=str(self.log_path) if self.log_path else None, period=self.period,
+            clock_priority=80 if rt else None, task_priority=60 if rt else None)
+        self.exe = Executive(config)
+        self.exe.start()
+        self.t_ticking = time.monotonic()
+
+    # -------------------------------------------------------------- running
+    def _on_signal(self, signum: int, frame: object) -> None:
+        self._signal = signal.Signals(signum).name
+
+    def n_ticks(self) -> int:
+        return int(round(self.s.run.duration_s / self.period))
+
+    def _record_bus(self, k: int) -> int:
+        b = self.exe.bus.read(("n_cmd", "prop_voltage", "motor_cmd_seq", "est_x", "est_u_f"))
+        if b["n_cmd"].valid:
+            self.series.cmd[b["n_cmd"].tick] = float(b["n_cmd"].value)
+            self.series.volts[b["n_cmd"].tick] = tuple(map(float, b["prop_voltage"].value))
+            self.series.est[b["n_cmd"].tick] = (float(b["est_x"].value),
+                                                float(b["est_u_f"].value))
+        return int(b["motor_cmd_seq"].value)
+
+    def run_lockstep(self) -> None:
+        n = self.n_ticks()
+        seq = None
+        clock = time.perf_counter_ns
+        for k in range(n):
+            if self._signal:
+                self.exit_reason = self._signal
+                return
+            t0 = clock()
+            if k >= 1:
+                self.client.step(k, command_seq=seq)
+            t1 = clock()
+            self.bridge.send(f"tick {k}")
+            got = self.bridge.expect(f"bytes {k}", 10.0).split()
+            counts = [int(x) for x in got]
+            if len(counts) != len(LINK_NAMES):
+                raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
+            t2 = clock()
+            self.exe.bus.write({"link_expect": counts}, k, k * self.period)
+            self.exe.step()
+            t3 = clock()
+            seq = self._record_bus(k)
+            if k >= 1:
+                self._truth_until(k)
+            self.ticks = k + 1
+            t4 = clock()
+            for key, dt in (("plant_step", t1 - t0), ("bridge", t2 - t1),
+                            ("executive", t3 - t2), ("runner", t4 - t3)):
+                self.phase_ns[key] += dt
+            self._status(k)
+
+    def _truth_until(self, k: int) -> None:
+        while k not in self.series.truth:
+            msg = self.feed.get(timeout=5.0)
+            if msg is None:
+                raise HilError(f"plant truth of step {k} not received within 5 s")
+            self.series.add_truth(msg)
+
+    def run_realtime(self) -> None:
+        end = time.monotonic() + self.s.run.duration_s
+        step0 = None
+        while True:
+            if self._signal:
+                self.exit_reason = self._signal
+                return
+            if time.monotonic() >= end:
+                return
+            reason = self.exe.check(0.02)
+            if reason:
+                raise HilError(f"executive: {reason}")
+            if not self.client.plant_alive:
+                raise HilError(f"plant at {self.endpoint} lost (liveliness token gone)")
+            while (msg := self.feed.get(timeout=0)) is not None:
+                if step0 is None:
+                    step0 = msg["step"]
+                self.series.add_truth(msg)
+            self._record_bus(0)
+            self.ticks = max(0, self.exe.bus.ticks_done + 1)
+            self._status(self.ticks)
+
+    def _status(self, k: int) -> None:
+        if not self.cfg.status or (k % 8 and self.cfg.mode == "lockstep"):
+            return
+        last = max(self.series.truth) if self.series.truth else None
+        x = self.series.truth[last][1] - self.s.run.setpoint_m if last is not None else math.nan
+        n = self.series.cmd[max(self.series.cmd)] * 60.0 if self.series.cmd else math.nan
+        misses = self.exe.bus.stats("clock").get("missed")
+        sys.stderr.write(f"\rt={k * self.period:8.2f} s  X err={x:+.3f} m  n={n:+6.0f} rpm  "
+                         f"deadline misses={misses}   ")
+        sys.stderr.flush()
+
+    def run(self) -> dict[str, Any]:
+        old = {sg: signal.signal(sg, self._on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            try:
+                self.start()
+                if self.cfg.mode == "lockstep":
+                    self.run_lockstep()
+                else:
+                    self.run_realtime()
+            except Exception as exc:
+                self.fault = True
+                self.exit_reason = f"{type(exc).__name__}: {exc}"
+            finally:
+                self.t_end = time.monotonic()
+                self.stop()
+        finally:
+            for sg, h in old.items():
+                signal.signal(sg, h)
+            if self.cfg.status:
+                sys.stderr.write("\n")
+        return self.summary()
+
+    # -------------------------------------------------------------- stopping
+    def stop(self) -> None:
+        """Executive (motors to 0 first), bridge, Zenoh, plant; each step guarded."""
+        if self.exe is not None:
+            self._capture_last()
+            try:
+                self.exe_summary = self.exe.stop(self.exit_reason, fault=self.fault)
+            except Exception as exc:
+                self.exe_summary = {"error": repr(exc)}
+        if self.bridge is not None:
+            try:
+                if self.bridge.proc.poll() is None:
+                    self.bridge.send("stats")
+                    self.bridge_stats = json.loads(self.bridge.expect("stats", 5.0))
+                    self.bridge.send("stop")
+                    self.bridge.proc.wait(5)
+            except Exception:
+                pass
+            self.bridge.stop()
+        if self.client is not None:
+            self.client.close()
+        if self.plant is not None:
+            self.plant.stop(signal.SIGINT, grace=10.0)
+            if self._plant_json is not None and self._plant_json.exists():
+                try:
+                    self.plant_summary = json.loads(self._plant_json.read_text())
+                finally:
+                    self._plant_json.unlink()
+
+    def _capture_last(self) -> None:
+        """The cumulative link and CAN counters as the executive stops."""
+        names = [f"{n}_{k}" for n in LINK_NAMES for k in ("frames_ok", "frames_bad", "bytes")]
+        names += ["can_sent", "can_status_rx", "can_status_lost"]
+        try:
+            if self.exe.bus is not None and self.exe.summary is None:
+                self._last_fields = {k: (int(v.value) if v.valid else 0)
+                                     for k, v in self.exe.bus.read(names).items()}
+        except Exception:
+            self._last_fields = {}
+
+    # -------------------------------------------------------------- summary
+    def result(self):
+        """A :class:`hil.study.StudyResult` (one run) on the ticks with truth and command."""
+        from hil.study import StudyResult
+
+        ser = self.series
+        steps = sorted(ser.truth)
+        if not steps or not ser.cmd:
+            return None
+        tr = np.array([ser.truth[j] for j in steps])
+        t = tr[:, 0]
+        if self.cfg.mode == "lockstep":
+            n = np.array([ser.cmd.get(j, np.nan) for j in steps])
+            est_x = np.array([ser.est.get(j, (np.nan, np.nan))[0] for j in steps])
+            est_uf = np.array([ser.est.get(j, (np.nan, np.nan))[1] for j in steps])
+        else:  # executive ticks on their own clock: hold the newest command at each step
+            ticks = np.array(sorted(ser.cmd))
+            tk = (ticks - ticks[0]) * self.period + t[0]
+            idx = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(ticks) - 1)
+            n = np.array([ser.cmd[ticks[i]] for i in idx])
+            est_x = np.array([ser.est[ticks[i]][0] for i in idx])
+            est_uf = np.array([ser.est[ticks[i]][1] for i in idx])
+            t = t - t[0]
+        def row(a):
+            return np.asarray(a, float)[None, :]
+
+        return StudyResult(self.s, np.array([self.s.run.seed]), {}, t, row(tr[:, 1]),
+                           row(tr[:, 2]), row(tr[:, 3]), row(tr[:, 4]), row(tr[:, 5]),
+                           row(n), {"x": row(est_x), "u_f": row(est_uf)},
+                           np.zeros(1, bool), {})
+
+    def _serial(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.exe is None or not self.exe_summary:
+            return out
+        last = self._last_fields
+        for n in LINK_NAMES:
+            d = {k: last.get(f"{n}_{k}") for k in ("frames_ok", "frames_bad", "bytes")}
+            d["bytes_written"] = self.bridge_stats.get(n, {}).get("bytes_out")
+            out[n] = d
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        s = self.s
+        res = self.result()
+        sim = {}
+        if res is not None and res.t.size >= 2:
+            with np.errstate(invalid="ignore"):
+                sim = {k: float(v[0]) for k, v in res.stats().items()}
+        timing = self.exe_summary.get("timing", {}) if self.exe_summary else {}
+        clock = timing.get("clock", {})
+        wall = max(self.t_end - self.t_ticking, 1e-9) if self.t_ticking else 0.0
+        sim_s = self.ticks * self.period
+        plant_can = self.plant_summary.get("can", {})
+        motor = self._last_fields
+        out: dict[str, Any] = {
+            **sim,
+            "scenario": s.name, "controller": s.controller.name, "seed": s.run.seed,
+            "duration_s": float(s.run.duration_s), "settle_s": float(s.run.settle_s),
+            "mode": self.cfg.mode, "plant_endpoint": self.endpoint,
+            "wall_s": wall, "startup_s": (self.t_ticking - self.t_start) if self.t_ticking
+            else None, "sim_s": sim_s, "speedup": sim_s / wall if wall else 0.0,
+            "ticks": self.ticks,
+            "deadline_misses": int(clock.get("missed", 0) or 0) + int(
+                self.plant_summary.get("deadline_misses", 0) or 0),
+            "lateness_p50_ms": clock.get("late_p50_ms"),
+            "lateness_p99_ms": clock.get("late_p99_ms"),
+            "lateness_max_ms": clock.get("late_max_ms"),
+            "plant_timing": {k: self.plant_summary.get(k) for k in (
+                "deadline_misses", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms")}
+            if self.cfg.mode == "realtime" else {},
+            "serial": self._serial(),
+            "can": {"frames_sent": motor.get("can_sent"),
+                    "status_received": motor.get("can_status_rx"),
+                    "status_lost": motor.get("can_status_lost"),
+                    "plant": plant_can},
+            "commands_digest": self.commands_digest(),
+            "faults": [],
+            "safety_events": [],
+            "exit_reason": self.exit_reason,
+            "exit_code": 1 if self.fault else 0,
+            "phases_ms_per_tick": {k: v / 1e6 / max(self.ticks, 1)
+                                   for k, v in self.phase_ns.items()}
+            if self.cfg.mode == "lockstep" else {},
+            "task_timing": {r: {k: t.get(k) for k in ("runs", "missed", "late_p99_ms",
+                                                      "exec_p50_ms", "exec_p99_ms")}
+                            for r, t in timing.items()},
+            "leftover_names": self.exe_summary.get("leftover_names", []),
+            "log": str(self.log_path) if self.log_path else None,
+        }
+        return out
+
+    def commands_digest(self) -> str:
+        """sha256 of the per-tick commanded rpm and voltages (determinism checks)."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for k in sorted(self.series.cmd):
+            h.update(np.array([k, self.series.cmd[k], *self.series.volts[k]]).tobytes())
+        return h.hexdigest()[:16]
+
+
+def run(cfg: RunConfig) -> dict[str, Any]:
+    """Run the stack once; write the JSON summary, plot and log into ``cfg.out_dir``."""
+    r = HilRun(cfg)
+    summary = r.run()
+    if cfg.out_dir:
+        out = Path(cfg.out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        res = r.result()
+        if cfg.plot and res is not None and res.t.size >= 2:
+            from hil import plots
+
+            plots.plot_run(res, out / "run.png", title=f"HIL {cfg.mode}: {r.s.name}")
+            summary["plot"] = str(out / "run.png")
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True,
+                                                     default=str))
+    return summary
