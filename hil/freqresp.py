@@ -18,7 +18,11 @@ unbiased by output noise that is uncorrelated with the input.
   R_ADV. Paired runs: each seed is run twice, with and without the ADV noise (same sea,
   same draws of every other noise), and the output is the difference of the two propeller
   commands - the part of n the ADV noise caused. Without the pairing the sea-driven
-  propeller motion swamps the coherence in the 0.1-0.3 Hz wave band.
+  propeller motion swamps the coherence in the 0.1-0.3 Hz wave band. Cross-check: the
+  firmware's linearised loop (:func:`firmware_sim.control.linear_dcc.adv_to_propeller`,
+  every channel fused each tick with rate-scaled variance - the dissertation's "linear
+  design techniques") is returned beside it as ``linear``; the simulated held 6 Hz ADV
+  transmits somewhat less (about 0.6-1x of the linear gain).
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ class Response:
     mag: np.ndarray
     coherence: np.ndarray
     stats: dict
+    linear: np.ndarray | None = None
 
 
 def h1(x: np.ndarray, y: np.ndarray, fs: float, nperseg: int):
@@ -114,5 +119,21 @@ def adv_to_propeller(s: Scenario, r_advs: Sequence[float], seeds: Sequence[int],
         clean = slice((2 * i + 1) * ns, (2 * i + 2) * ns)
         f, mag, coh = h1(e[noisy], n[noisy] - n[clean], s.run.control_rate_hz, nperseg)
         out.append(Response(f"R_ADV={ra:g}", f, mag, coh,
-                            {k: float(np.mean(v[noisy])) for k, v in st.items()}))
+                            {k: float(np.mean(v[noisy])) for k, v in st.items()},
+                            linear_adv_to_propeller(s, ra, f)))
+    return out
+
+
+def linear_adv_to_propeller(s: Scenario, r_adv: float, f: np.ndarray) -> np.ndarray:
+    """|n/u_ADV| of the firmware's linearised DCC loop at ``f`` (NaN at 0 and Nyquist)."""
+    from firmware_sim.control import linear_dcc
+    from firmware_sim.control.smc import SlidingModeController
+    from hil.study_controllers import ekf_design, smc_params
+
+    out = np.full(f.shape, np.nan)
+    inside = (f > 0) & (f < 0.5 * s.run.control_rate_hz)
+    ctrl = SlidingModeController(smc_params(s))
+    u_c = study.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
+    out[inside] = np.abs(linear_dcc.adv_to_propeller(ekf_design(s, r_adv), ctrl, u_c,
+                                                     f[inside]))
     return out

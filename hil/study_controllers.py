@@ -145,15 +145,22 @@ class _FilterpyBank:
         return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
 
 
-def make_ekf(s: Scenario, batch: int, r_adv: float | None, kind: str = "filterpy"):
-    """An EKF stepping ``batch`` runs: ``step(n_cmd (b,), z) -> (X, u_r, F, u_f)``.
-    ``kind``: ``filterpy`` (SurgeEKF per run) or ``batch`` (BatchSurgeEKF)."""
-    from firmware_sim.control.ekf import BatchSurgeEKF, EKFDesign
+def ekf_design(s: Scenario, r_adv: float | None = None):
+    """The firmware EKFDesign of the scenario (AR fitted to the design record)."""
+    from firmware_sim.control.ekf import EKFDesign
     from firmware_sim.model import SurgeModel
 
     e = s.controller.ekf
-    design = EKFDesign(model=SurgeModel(), ar=fit_disturbance_ar(s, e.ar_order),
-                       r_x=e.r_nav, r_adv=e.r_adv if r_adv is None else r_adv, r_dvl=e.r_dvl)
+    return EKFDesign(model=SurgeModel(), ar=fit_disturbance_ar(s, e.ar_order),
+                     r_x=e.r_nav, r_adv=e.r_adv if r_adv is None else r_adv, r_dvl=e.r_dvl)
+
+
+def make_ekf(s: Scenario, batch: int, r_adv: float | None, kind: str = "filterpy"):
+    """An EKF stepping ``batch`` runs: ``step(n_cmd (b,), z) -> (X, u_r, F, u_f)``.
+    ``kind``: ``filterpy`` (SurgeEKF per run) or ``batch`` (BatchSurgeEKF)."""
+    from firmware_sim.control.ekf import BatchSurgeEKF
+
+    design = ekf_design(s, r_adv)
     if kind == "batch":
         return BatchSurgeEKF(design, batch, X0=s.run.initial_position_m)
     if kind == "filterpy":

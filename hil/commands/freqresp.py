@@ -40,9 +40,11 @@ def run(args: argparse.Namespace) -> int:
     if adv:
         f = adv[0].f
         print(f"ADV -> propeller |n/u_ADV| ((rev/s)/(m/s)), dcc, paired runs, {len(seeds)} seeds")
-        print(f"{'f Hz':>7s} " + " ".join(f"{a.label:>12s}" for a in adv))
-        for i in range(1, len(f), max(1, len(f) // 12)):
-            print(f"{f[i]:7.3f} " + " ".join(f"{a.mag[i]:12.2f}" for a in adv))
+        print(f"{'f Hz':>7s} " + " ".join(f"{a.label + ' sim':>14s} {'linear':>8s}"
+                                          for a in adv))
+        for i in range(1, len(f) - 1, max(1, len(f) // 12)):
+            print(f"{f[i]:7.3f} " + " ".join(f"{a.mag[i]:14.2f} {a.linear[i]:8.2f}"
+                                             for a in adv))
         for a in adv:
             print(f"  {a.label}: sigma_x {100 * a.stats['position_std_m']:.2f} cm, "
                   f"sigma_n/n_max {a.stats['rpm_std_norm']:.3f}")
@@ -51,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
 
         plots.plot_freqresp(f_sea[band], p_sea[band],
                             {c.label: (c.f[band], c.mag[band]) for c in curves},
-                            {a.label: (a.f[1:], a.mag[1:]) for a in adv}, args.png)
+                            {a.label: (a.f[1:-1], a.mag[1:-1]) for a in adv}
+                            | {f"{a.label} linear": (a.f[1:-1], a.linear[1:-1]) for a in adv},
+                            args.png)
     write_json({
         "scenario": s.name, "seeds": seeds, "method": "H1 cross-spectral estimate over seeds",
         "sea": {"f_hz": f_sea, "psd": p_sea, "band": band},
@@ -59,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
                                      "coherence": c.coherence, "stats": c.stats}
                                     for c in curves],
         "adv_to_propeller": [{"label": a.label, "f_hz": a.f, "mag": a.mag,
-                              "coherence": a.coherence, "stats": a.stats} for a in adv],
+                              "linear_mag": a.linear, "coherence": a.coherence,
+                              "stats": a.stats} for a in adv],
     }, args.json)
     return 0
 

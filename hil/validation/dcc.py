@@ -46,8 +46,11 @@ def measurements() -> dict[str, dict]:
     res = freqresp.adv_to_propeller(s, [10.0, 100.0], [1, 2, 3])
     f = res[0].f
     above = f > 0.1
+    mid = (f > 0.2) & (f < 3.5)
     m["adv"] = {
         "frac_below": float(np.mean(res[1].mag[above] < res[0].mag[above])),
+        "linear_frac_below": float(np.mean(res[1].linear[mid] < res[0].linear[mid])),
+        "sim_over_linear": [float(np.median(r.mag[mid] / r.linear[mid])) for r in res],
         "min_ratio_db": float(20 * np.log10(np.max(res[1].mag[above] / res[0].mag[above]))),
         "pos10": res[0].stats["position_std_m"], "pos100": res[1].stats["position_std_m"],
     }

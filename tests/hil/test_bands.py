@@ -57,6 +57,10 @@ def test_adv_to_propeller_attenuated_with_position_kept(m):
     adv = m["adv"]
     assert adv["frac_below"] == 1.0
     assert abs(adv["pos100"] / adv["pos10"] - 1.0) < 0.3
+    # the simulated estimate agrees in size with the firmware's linearised loop
+    assert adv["linear_frac_below"] == 1.0
+    for ratio in adv["sim_over_linear"]:
+        assert 0.4 < ratio < 1.6
 
 
 @pytest.mark.xfail(strict=True, reason="eta = 100 with lambda = 0.5 in the firmware's "
