@@ -111,6 +111,35 @@ class StreamDecoder(ABC, Generic[R]):
         (OK, n, record). Must not raise; must make progress (n > 0) unless NEED."""
 
 
+class MappedDecoder(StreamDecoder[R]):
+    """Wraps another decoder and maps each of its records through ``fn`` (None drops it),
+    e.g. to normalise or group records. ``stats`` and ``buffered`` are the inner decoder's."""
+
+    def __init__(self, inner: StreamDecoder, fn) -> None:
+        super().__init__()
+        self.inner = inner
+        self.fn = fn
+        self.stats = inner.stats
+
+    @property
+    def buffered(self) -> int:
+        return self.inner.buffered
+
+    def feed(self, data: bytes) -> list[R]:
+        out = []
+        for rec in self.inner.feed(data):
+            mapped = self.fn(rec)
+            if mapped is not None:
+                out.append(mapped)
+        return out
+
+    def flush(self) -> None:
+        self.inner.flush()
+
+    def _scan(self, buf: bytearray, pos: int) -> tuple[int, int, R | None]:
+        raise NotImplementedError("MappedDecoder.feed delegates to the inner decoder")
+
+
 class BinaryFrameDecoder(StreamDecoder[R]):
     """Frames that start with ``sync`` and carry their own length in a fixed header.
 

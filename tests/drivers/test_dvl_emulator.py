@@ -10,7 +10,7 @@ import pytest
 
 from drivers import pd0, pd4, pd6
 from drivers.dvl import BANNER, WorkhorseNavigator
-from drivers.dvl_host import DvlHost
+from drivers.dvl_host import DvlDecoder, DvlHost
 from drivers.truth import InstrumentTruth
 
 PD0_BT = 136  # bottom track offset in the emulator's ensembles (12 + 59 + 65)
@@ -210,28 +210,30 @@ def test_bad_config_is_refused_naming_the_key():
         make(ex="0101")
 
 
-class _NullPort:
-    def close(self):
-        pass
-
-
 @pytest.mark.parametrize("fmt", ["PD0", "PD4", "PD5", "PD6"])
 @pytest.mark.parametrize("ex", ["00011", "01011", "10011", "11111"])
-def test_host_driver_recovers_body_velocity_in_every_frame(fmt, ex):
-    """Emulator -> bytes -> DvlHost.feed: the body-axis velocity comes back whatever the
-    format, frame (beam, instrument, ship, earth) and heading alignment EA."""
-    if fmt == "PD4" and ex == "11111":
-        pytest.skip("PD4 carries no attitude to undo the earth frame")  # documented limit
+def test_host_decoder_recovers_body_velocity_in_every_frame(fmt, ex):
+    """Emulator -> bytes -> DvlDecoder (the host driver's sans-IO part): the body-axis
+    velocity comes back whatever the format, frame (beam, instrument, ship, earth) and
+    heading alignment EA. PD4 + earth frame cannot (no attitude): NaN, refused by DvlHost."""
     ea = 30.0
     dev = make(output_format=fmt, ex=ex, ea_deg=ea, noise_std_m_s=0.0)
-    host = DvlHost(port=_NullPort(), output_format=fmt, ea_deg=ea)
+    dec = DvlDecoder(fmt, ea_deg=ea)
     tr = truth(ground_velocity_body=(0.8, -0.3, 0.05), heading_deg=200.0, pitch_deg=3.0,
                roll_deg=-4.0, altitude_m=6.0)
     samples = []
-    for t, b in run(dev, 0, 1.0, tr):
-        samples += host.feed(b, t)
-    assert len(samples) == 2
+    for _, b in run(dev, 0, 1.0, tr):
+        samples += dec.feed(b)
+    assert len(samples) == 2 and dec.stats.frames_bad == 0
     s = samples[-1]
+    if fmt == "PD4" and ex == "11111":
+        assert not s.valid
+        return
     tol = 2e-3 if ex[:2] != "00" else 3e-3
     assert s.valid and s.velocity_body == pytest.approx([0.8, -0.3, 0.05], abs=tol)
     assert s.altitude_m == pytest.approx(6.0, rel=0.03)
+
+
+def test_host_refuses_pd4_with_earth_frame():
+    with pytest.raises(ValueError, match="PD4"):
+        DvlHost("loop://", output_format="PD4", commands=["EX11111"])

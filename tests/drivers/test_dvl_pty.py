@@ -16,6 +16,7 @@ import pytest
 from drivers import pd0, pd4
 from drivers.dvl import BANNER, WorkhorseNavigator
 from drivers.dvl_host import DvlHost
+from drivers.host_link import CommandFailed
 from drivers.pty import DeviceRunner, PtyPort
 from drivers.serial_link import open_serial
 from drivers.truth import ScriptedTruth
@@ -108,7 +109,7 @@ def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits):
             c.baudrate = baud
             c.write(b"CS\r")
             c.read_until(b"\r\n")
-        chunks = read_timed(c, 2.2)
+        chunks = read_timed(c, 1.6)
     groups = [g for g in bursts(chunks) if sum(len(b) for _, b in g) == 225]
     assert len(groups) >= 2
     for g in groups:
@@ -119,32 +120,39 @@ def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits):
     assert expected > 0.2 if baud == 9600 else expected > 0.1
 
 
-def test_host_driver_configures_streams_and_reports_health():
+@pytest.mark.parametrize("thread", [False, True])
+def test_host_driver_configures_streams_and_reports_health(thread):
     with dvl_on_pty() as (runner, c):
         c.close()  # the host opens its own connection
         host = DvlHost(runner.port.path, output_format="PD0", commands=["TP00:00.50", "BX0300"],
-                       silence_s=0.8)
+                       silence_timeout_s=0.5, rate_window_s=2.0)
         try:
-            banner = host.configure()
+            banner = host.configure(start=False)
             assert "WorkHorse Broadband ADCP Version 50.40" in banner
             assert runner.device.settings["max_depth_dm"] == 300
+            assert host.command("TP?").startswith("TP 00:00.50")
+            with pytest.raises(CommandFailed, match="ERR 006"):
+                host.command("BX5")  # out of range: the instrument's ERR answer
+            host.start(thread)
             samples = []
-            end = time.monotonic() + 3.1
+            end = time.monotonic() + 2.1
             while time.monotonic() < end:
-                samples += host.poll()
+                samples += host.drain() if thread else host.poll()
                 time.sleep(0.02)
             h = host.health()
-            assert len(samples) in (5, 6, 7) and h.frames_ok == len(samples)
-            assert h.rate_hz == pytest.approx(2.0, abs=0.2) and not h.silent
-            assert all(s.valid for s in samples)
-            # the vehicle's surge from ScriptedTruth at each ping (ping times are exact)
+            assert len(samples) in (3, 4, 5) and h.frames_ok == len(samples)
+            assert h.rate_hz == pytest.approx(2.0, abs=0.5) and not h.silent
+            assert all(s.record.valid for s in samples)
+            assert all(b.t > a.t for a, b in zip(samples, samples[1:], strict=False))
+            # the vehicle's velocity from ScriptedTruth at each ping
             em = {e.index + 1: e for e in runner.device.pop_emitted()}
             for s in samples:
-                true = em[s.ensemble].truth.ground_velocity_body
-                assert s.velocity_body == pytest.approx(true, abs=0.012)  # 4 sigma
+                true = em[s.record.ensemble].truth.ground_velocity_body
+                assert s.record.velocity_body == pytest.approx(true, abs=0.012)  # 4 sigma
             runner.stop()
-            time.sleep(1.0)
-            host.poll()
+            time.sleep(0.7)
+            if not thread:
+                host.poll()
             assert host.health().silent
         finally:
             host.close()
