@@ -61,7 +61,7 @@ def add_override_arguments(p: argparse.ArgumentParser, duration: bool = True) ->
     p.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                    help="override any scenario field, e.g. --set sea.hs_m=0.5 (repeatable)")
     for flag, (key, typ, text) in _FLAGS.items():
-        p.add_argument(flag, type=typ, dest="ovr_" + key.replace(".", "__"),
+        p.add_argument(flag, type=typ, dest="ovr_" + key.replace(".", "__"), metavar="VALUE",
                        help=f"{text} (= --set {key}=...)")
 
 
@@ -95,8 +95,10 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None) -> Sce
         return base.with_overrides(ovr)
     except ValueError as exc:
         key = str(exc).split(":")[0]
-        flag = next((f for f, (k, _, _) in _FLAGS.items() if k == key), None)
-        if key == "run.duration_s":
+        flag = next((f for f, (k, _, _) in _FLAGS.items() if k == key
+                     and getattr(args, "ovr_" + k.replace(".", "__"), None) is not None), None)
+        if key in ("run.duration_s", "run.settle_s") and flag is None \
+                and getattr(args, "duration", None) is not None:
             flag = "--duration"
         raise UsageError(f"{flag or '--set'}: {exc}") from None
 
