@@ -10,7 +10,7 @@ Processes and links (all on loopback unless ``plant`` names another host)::
 
 Start order: plant (``phoenix-hil plant --lockstep|--realtime --listen tcp/127.0.0.1:P``,
 waited for by its liveliness token; or an external ``--plant ENDPOINT``, refused within
-3 s if nobody answers), device bridge (prints its pty paths), executive (every task
+2 s if nobody answers), device bridge (prints its pty paths), executive (every task
 reports ready: the sensor tasks have configured their instruments through the ptys), then
 the clock. Stop order (end, Ctrl-C, SIGTERM, any fault): executive (the motor task commands
 0 V on CAN first), device bridge, Zenoh sessions, plant (SIGINT; it prints its summary).
@@ -126,7 +126,7 @@ class RunConfig:
     status: bool = False
     plot: bool = True
     python: str = sys.executable
-    plant_timeout_s: float = 3.0
+    plant_timeout_s: float = 2.0
 
 
 def load_scenario(cfg: RunConfig) -> Scenario:
@@ -344,7 +344,8 @@ class HilRun:
 
         cfg, s = self.cfg, self.s
         self.t_start = time.monotonic()
-        dcc = dcc_params(s)  # before any process: a bad controller is refused at once
+        if s.controller.name != "dcc":  # refused before any process starts
+            dcc_params(s)
         dev = device_settings(s)
         if self.endpoint is None:
             self.endpoint = loopback_endpoint()
@@ -362,6 +363,7 @@ class HilRun:
             raise HilError(f"--plant: plant period {self.client.hello['control_period_s']} s "
                            f"differs from the scenario's {self.period} s")
         self.feed = self.client.subscribe_truth()
+        dcc = dcc_params(s)
         self.bridge = Child("device bridge", [
             cfg.python, "-m", "hil.device_bridge", "--connect", self.endpoint, "--vehicle",
             cfg.vehicle, "--mode", cfg.mode, "--seed", str(s.run.seed), "--period",

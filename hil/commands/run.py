@@ -1,0 +1,84 @@
+"""``phoenix-hil run``: the full hardware-in-the-loop stack (plant, devices, executive).
+
+Starts the plant process (unless ``--plant ENDPOINT`` names a running one), the device
+bridge (emulators on ptys) and the executive (the Phoenix's tasks), waits until every part
+reports ready, runs ``--duration`` seconds of vehicle time in lockstep (as fast as it goes,
+deterministic) or realtime (wall clock, 8 Hz), then stops everything (also on Ctrl-C) and
+writes DIR/run.mcap (every bus field every tick), DIR/run.png and DIR/summary.json (or
+``--json FILE``). Protocol and processes: :mod:`hil.runner`.
+
+Exit codes: 0 run completed (or stopped by Ctrl-C), 1 a part failed (the reason is printed
+and in ``exit_reason``), 2 bad usage (names the option).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hil.cli import UsageError, add_json_argument, add_scenario_argument, write_json
+from hil.scenario import DEFAULT_SCENARIO
+
+PRINTED = ("position_std_m", "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr",
+           "rpm_std_norm", "rpm_max_abs", "mode", "ticks", "wall_s", "speedup",
+           "deadline_misses", "lateness_p99_ms", "exit_reason")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.commands.sim import overrides_from_args, scenario_from_args
+    from hil.runner import RunConfig
+    from hil.runner import run as run_hil
+    from hil.scenario import DEFAULT_SCENARIO as default
+    from hil.zenoh_config import parse_endpoint
+
+    scenario_from_args(args)  # unknown scenario / bad override -> exit 2 naming it
+    from hil.cli import scenario_argument
+
+    name = scenario_argument(args) or default
+    if args.plant is not None:
+        try:
+            parse_endpoint(args.plant, "--plant")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    cfg = RunConfig(scenario=name, overrides=overrides_from_args(args),
+                    mode="realtime" if args.realtime else "lockstep",
+                    out_dir=args.out, plant=args.plant, vehicle=args.vehicle,
+                    status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot)
+    summary = run_hil(cfg)
+    for key in PRINTED:
+        v = summary.get(key)
+        print(f"{key:26s} {v:.5g}" if isinstance(v, float) else f"{key:26s} {v}")
+    write_json(summary, args.json)
+    if summary["exit_code"]:
+        print(f"phoenix-hil run: error: {summary['exit_reason']}", file=sys.stderr)
+    return int(summary["exit_code"])
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from hil.commands.sim import add_override_arguments
+
+    p = sub.add_parser(
+        "run",
+        help="hardware in the loop: plant + serial devices + executive, every link real",
+        description="Run SCENARIO with the firmware emulator (executive, DCC) holding station "
+        "against the plant process over Zenoh, sensor bytes on ptys and motor commands as CAN "
+        "frames; writes the MCAP log, a plot and a JSON summary.",
+    )
+    add_scenario_argument(p, default=DEFAULT_SCENARIO)
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--realtime", action="store_true", help="wall-clock 8 Hz")
+    group.add_argument("--lockstep", action="store_true",
+                       help="step by step, as fast as possible, deterministic (default)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="directory for run.mcap, run.png and summary.json")
+    p.add_argument("--plant", metavar="ENDPOINT",
+                   help="use the plant already running at this zenoh endpoint, e.g. "
+                   "tcp/HOST:7447 (default: start one on a free loopback port)")
+    p.add_argument("--vehicle", default="phoenix", metavar="NAME",
+                   help="vehicle name of the plant's keys (default phoenix)")
+    p.add_argument("--no-plot", action="store_true", help="skip run.png")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+    add_override_arguments(p)
+    add_json_argument(p)
+    p.set_defaults(handler=run)
