@@ -339,7 +339,6 @@ class HilRun:
     def start(self) -> None:
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
-        from hil.plant_client import PlantClient
         from hil.zenoh_config import loopback_endpoint
 
         cfg, s = self.cfg, self.s
@@ -347,27 +346,25 @@ class HilRun:
         if s.controller.name != "dcc":  # refused before any process starts
             dcc_params(s)
         dev = device_settings(s)
-        if self.endpoint is None:
+        own = self.endpoint is None
+        if not own:  # an external plant: fail fast (< 5 s) before starting anything
+            self._connect()
+        else:
             self.endpoint = loopback_endpoint()
             tmp = Path(cfg.out_dir) if cfg.out_dir else Path("/tmp")
             tmp.mkdir(parents=True, exist_ok=True)
             self._plant_json = tmp / f".plant-{os.getpid()}-{id(self)}.json"
             self.plant = Child("plant", plant_argv(cfg, s, self.endpoint, self._plant_json))
-            self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
-        self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s)
-        self.client.open()
-        if self.client.hello["mode"] != cfg.mode:
-            raise HilError(f"--plant: the plant at {self.endpoint} runs in "
-                           f"{self.client.hello['mode']} mode, this run is {cfg.mode}")
-        if abs(self.client.hello["control_period_s"] - self.period) > 1e-12:
-            raise HilError(f"--plant: plant period {self.client.hello['control_period_s']} s "
-                           f"differs from the scenario's {self.period} s")
-        self.feed = self.client.subscribe_truth()
-        dcc = dcc_params(s)
+        # the bridge and the AR fit start while the plant builds its sea (zenoh peers that
+        # dial before the listener exists link as soon as it appears)
         self.bridge = Child("device bridge", [
             cfg.python, "-m", "hil.device_bridge", "--connect", self.endpoint, "--vehicle",
             cfg.vehicle, "--mode", cfg.mode, "--seed", str(s.run.seed), "--period",
             repr(self.period), "--devices", json.dumps(dev)], stdin=True)
+        dcc = dcc_params(s)
+        if own:
+            self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
+            self._connect()
         ports = json.loads(self.bridge.expect("ready", STARTUP_TIMEOUT_S))
         rt = cfg.mode == "realtime"
         keys = self.client.keys
@@ -383,6 +380,22 @@ class HilRun:
         self.exe = Executive(config)
         self.exe.start()
         self.t_ticking = time.monotonic()
+
+    def _connect(self) -> None:
+        """Open the plant client (liveliness + hello), check mode and period, subscribe."""
+        from hil.plant_client import PlantClient
+
+        cfg = self.cfg
+        self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s)
+        self.client.open()
+        hello = self.client.hello
+        if hello["mode"] != cfg.mode:
+            raise HilError(f"--plant: the plant at {self.endpoint} runs in {hello['mode']} "
+                           f"mode, this run is {cfg.mode}")
+        if abs(hello["control_period_s"] - self.period) > 1e-12:
+            raise HilError(f"--plant: plant period {hello['control_period_s']} s differs "
+                           f"from the scenario's {self.period} s")
+        self.feed = self.client.subscribe_truth()
 
     # -------------------------------------------------------------- running
     def _on_signal(self, signum: int, frame: object) -> None:
