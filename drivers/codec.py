@@ -24,11 +24,24 @@ Two helpers cover the protocol families of this project with a few lines each:
 
 from __future__ import annotations
 
+import zlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 R = TypeVar("R")
+
+
+def byte_sum(data: bytes | bytearray | memoryview) -> int:
+    """Exact sum of the bytes (as Python's ``sum(data)``), ~5x faster for frame-sized data.
+
+    zlib's Adler-32 keeps A = (1 + sum of bytes) mod 65521 in its low 16 bits; a chunk of at
+    most 256 bytes sums to at most 65280 < 65520, so A - 1 is that chunk's exact sum."""
+    n = len(data)
+    if n <= 256:
+        return (zlib.adler32(data) & 0xFFFF) - 1
+    mv = memoryview(data)
+    return sum((zlib.adler32(mv[i:i + 256]) & 0xFFFF) - 1 for i in range(0, n, 256))
 
 
 class FrameError(ValueError):

@@ -367,8 +367,7 @@ def decode(frame: bytes) -> Pd0Ensemble:
 def _decode_sized(frame: bytes) -> Pd0Ensemble:
     """decode() for a frame whose header and length are already checked."""
     nbytes = len(frame) - 2
-    if (sum(frame) - frame[nbytes] - frame[nbytes + 1]) & 0xFFFF != \
-            (frame[nbytes] | (frame[nbytes + 1] << 8)):
+    if checksum(memoryview(frame)[:nbytes]) != (frame[nbytes] | (frame[nbytes + 1] << 8)):
         raise FrameError("PD0: checksum mismatch")
     if frame.startswith(_NAVIGATOR_HEAD) and frame[12:14] == b"\x00\x00" \
             and frame[71:73] == b"\x80\x00" and frame[136:138] == b"\x00\x06":

@@ -25,6 +25,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from drivers.codec import byte_sum
+
 BAD_VELOCITY = -32768  #: int16 marker of a bad velocity (mm/s fields)
 
 #: EX coordinate-transform codes (bits 4-3 of the EX byte)
@@ -37,7 +39,7 @@ BEAM_ANGLE_DEG = 30.0  #: WHN-1200 Janus beam angle from vertical
 
 def checksum(data: bytes | bytearray | memoryview) -> int:
     """RDI checksum: sum of the bytes mod 65536."""
-    return sum(data) & 0xFFFF
+    return byte_sum(data) & 0xFFFF
 
 
 def quantise(value: float, quantum: float, lo: int, hi: int, name: str) -> int:

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers import pd0
-from drivers.codec import BinaryFrameDecoder, FrameError, LineDecoder
+from drivers.codec import BinaryFrameDecoder, FrameError, LineDecoder, byte_sum
 from drivers.device import CommandError, CommandShell, DeviceEmulator, Reply, bits_per_byte
 from drivers.pty import PacedWriter
 from drivers.truth import InstrumentTruth, ScriptedTruth
@@ -176,3 +178,10 @@ def test_truth_validation_and_scripted_source():
         a.ground_velocity_body[0] = 1.0  # read-only
     us = [tr(t).ground_velocity_body[0] for t in np.arange(0, 20, 0.1)]
     assert max(us) == pytest.approx(0.2, abs=1e-3) and min(us) == pytest.approx(-0.2, abs=1e-3)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=3000) | st.integers(0, 3000).map(lambda n: b"\xff" * n))
+def test_byte_sum_is_the_exact_sum(data):
+    assert byte_sum(data) == sum(data)
+    assert byte_sum(memoryview(data)) == sum(data)
