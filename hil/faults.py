@@ -36,7 +36,7 @@ wrong                 dvl adv compass depth                       bias=0, scale=
                                                                   (value -> sign*scale*v + bias;
                                                                   one must differ)
 slow                  dvl adv compass depth can plant_link,       factor=2 (devices/links: keep 1
-                      every task                                  frame in factor); tasks:
+                      task.<name>                                 frame in factor); tasks:
                                                                   delay_s=0.2 added per run
 delayed               dvl adv compass depth can plant_link        latency_s=0.5
 intermittent          dvl adv compass depth can plant_link        p=0.5 (dropout probability per
@@ -52,17 +52,19 @@ buoyancy_change       hull                                        delta_n=-8.9 (
 leak                  hull                                        -  (leak detector wet)
 low_battery           battery                                     voltage_v=20.0 (V, in (0, 24])
 lost_comms            comms                                       -  (operator link down)
-task_hang             every task                                  -  (stops answering the clock)
-task_crash            every task                                  -  (raises, process exits 1)
+task_hang             task.<name>                                 -  (stops answering the clock)
+task_crash            task.<name>                                 -  (raises, process exits 1)
 ====================  ==========================================  ==================================
 
 ``wrong`` acts on the target's primary value in its own unit: dvl ground velocity and adv
 water velocity (m/s, every body component), compass heading (deg; result wrapped to
-[0, 360)), depth (m). The physical kinds have one natural target each; it may be omitted
-(``current_step`` -> ``sea`` etc.). Executive task names are :data:`DEFAULT_TASKS` unless
-the caller passes the plan's own names (``tasks=``). Randomness of a fault (which bytes,
-which dropouts) comes from :meth:`FaultSpec.rng`, a generator derived from the run seed
-and the fault's position only: faults are deterministic per seed.
+[0, 360)), depth (m). Executive tasks are named ``task.<name>`` (``task.dcc``; the sensor
+tasks share their instruments' names), names from :data:`DEFAULT_TASKS` unless the caller
+passes the plan's own (``tasks=``). The physical kinds have one natural target each; it
+may be omitted (``current_step`` -> ``sea`` etc.). Randomness of a fault (which bytes,
+which dropouts) comes from :meth:`FaultSpec.rng` / :meth:`FaultPlan.rng_for`, generators
+derived from the run seed and the fault's position or target only: faults are
+deterministic per seed.
 """
 
 from __future__ import annotations
@@ -84,9 +86,11 @@ LINKS = ("can", "plant_link")
 WORLD = ("sea", "hull", "battery", "comms")
 """Targets of the vehicle-wide physical faults."""
 
-DEFAULT_TASKS = ("sensors", "navigation", "dcc", "mission", "safety", "logger",
-                 "voltage_map", "motor_output")
-"""Executive task names accepted as targets unless the plan's names are given."""
+DEFAULT_TASKS = ("dvl", "adv", "compass", "aux", "navigation", "dcc", "motor", "logger",
+                 "safety")
+"""Executive task names (firmware_sim.phoenix + the safety task) accepted as targets
+``task.<name>`` unless the plan's own names are given."""
+TASK_PREFIX = "task."
 
 TASKS = "<task>"  # placeholder in the table: any executive task name
 
@@ -205,7 +209,7 @@ class FaultSpec:
 def _targets_of(kind: str, tasks: Sequence[str]) -> tuple[str, ...]:
     out: list[str] = []
     for t in KINDS[kind][0]:
-        out.extend(tasks if t == TASKS else (t,))
+        out.extend([TASK_PREFIX + n for n in tasks] if t == TASKS else [t])
     return tuple(out)
 
 
@@ -234,7 +238,7 @@ def make(data: Mapping[str, Any], index: int = 0, where: str = "",
                          f"{', '.join(targets)}")
     defaults = KINDS[kind][1]
     if kind == "slow":  # one parameter per target family
-        defaults = {"delay_s": defaults["delay_s"]} if target in tasks else \
+        defaults = {"delay_s": defaults["delay_s"]} if target.startswith(TASK_PREFIX) else \
             {"factor": defaults["factor"]}
     unknown = sorted(set(data) - set(COMMON_KEYS) - set(defaults))
     if unknown:

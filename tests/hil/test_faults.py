@@ -38,12 +38,13 @@ def test_defaults_permanent_and_implied_target() -> None:
     ("intermittent:target=dvl,p=0", "p must lie in (0, 1]"),
     ("wrong:target=compass", "changes nothing"),
     ("slow:target=adv,factor=1.5", "factor must be an integer >= 2"),
-    ("slow:target=dcc,factor=3", "unknown key(s) factor"),
+    ("slow:target=task.dcc,factor=3", "unknown key(s) factor"),
     ("shaft_stopped", "no target given"),
     ("thrust_loss:target=shaft_port,fraction=abc", "fraction must be a number"),
     ("off:target=adv,start_s", "expected key=value"),
     ("off:target=adv,target=dvl", "given twice"),
-    ("task_crash:target=nonexistent", "unknown target 'nonexistent'"),
+    ("task_crash:target=task.nonexistent", "unknown target 'task.nonexistent'"),
+    ("task_crash:target=dcc", "unknown target 'dcc'"),
 ])
 def test_bad_specs_name_the_culprit(text: str, culprit: str) -> None:
     with pytest.raises(ValueError) as exc:
@@ -53,18 +54,18 @@ def test_bad_specs_name_the_culprit(text: str, culprit: str) -> None:
 
 
 def test_task_targets_follow_the_plan_names() -> None:
-    assert parse_cli("task_hang:target=dcc").target == "dcc"
-    f = parse_cli("task_crash:target=ekf_task", tasks=("ekf_task",))
-    assert f.target == "ekf_task"
-    with pytest.raises(ValueError, match="unknown target 'dcc'"):
-        parse_cli("task_crash:target=dcc", tasks=("ekf_task",))
-    assert parse_cli("slow:target=dcc").params == {"delay_s": 0.2}
-    assert parse_cli("slow:target=adv").params == {"factor": 2}
+    assert parse_cli("task_hang:target=task.dcc").target == "task.dcc"
+    f = parse_cli("task_crash:target=task.ekf", tasks=("ekf",))
+    assert f.target == "task.ekf"
+    with pytest.raises(ValueError, match="unknown target 'task.dcc'"):
+        parse_cli("task_crash:target=task.dcc", tasks=("ekf",))
+    assert parse_cli("slow:target=task.dvl").params == {"delay_s": 0.2}  # the task
+    assert parse_cli("slow:target=dvl").params == {"factor": 2}  # the instrument
 
 
 def test_every_kind_has_targets_and_parses_with_defaults() -> None:
     for kind, (targets, _) in faults.KINDS.items():
-        target = faults.DEFAULT_TASKS[0] if targets[0] == faults.TASKS else targets[0]
+        target = "task.dcc" if targets[0] == faults.TASKS else targets[0]
         extra = ",bias=1" if kind == "wrong" else ""
         f = parse_cli(f"{kind}:target={target}{extra}")
         assert f.kind == kind and f.target == target
