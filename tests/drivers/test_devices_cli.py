@@ -164,3 +164,39 @@ def test_serve_prints_each_slave_path_and_stops(capsys):
     name, path, baud, framing = out[0].split()
     assert (name, baud, framing) == ("dvl", "9600", "8N1") and path.startswith("/dev/pts/")
     assert any(line.startswith("dvl") and "frames 2" in line for line in out[1:])
+
+
+def test_serve_applies_config_and_stops_on_ctrl_c(tmp_path):
+    """A real process: [dvl] settings from the config, the printed path is a working DVL
+    port (a pyserial client gets PD0 at the configured rate), SIGINT stops it cleanly."""
+    import signal
+    import time
+
+    from drivers.pd0 import Pd0Decoder
+    from drivers.serial_link import open_serial
+
+    cfg = tmp_path / "serve.toml"
+    cfg.write_text("seed = 3\n[dvl]\nbaud = 19200\ntp_s = 0.25\n")
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "devices", "serve", "--only",
+                             "dvl", "--config", str(cfg)], stdout=subprocess.PIPE, text=True)
+    try:
+        name, path, baud, framing = proc.stdout.readline().split()
+        assert (name, baud, framing) == ("dvl", "19200", "8N1")
+        assert proc.stdout.readline().startswith("serving")
+        client = open_serial(path, 19200, timeout=0.1)
+        try:
+            t_end = time.monotonic() + 1.3
+            dec = Pd0Decoder()
+            while time.monotonic() < t_end:
+                dec.feed(client.read(4096))
+        finally:
+            client.close()
+        assert dec.stats.frames_ok in (4, 5, 6) and dec.stats.frames_bad == 0
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0
+    assert out.startswith("dvl") and "frames" in out
