@@ -42,6 +42,8 @@ def measurements() -> dict[str, dict]:
         m[f"{c}_pm"] = _stats(PM, c)
     m["smc_pm_low"] = _stats(PM, "smc", **{"controller.smc.eta": 10.0})
     m["dcc_harbor"] = _stats("harbor-buoy", "dcc", seeds=(1, 2, 3))
+    m["dcc_harbor_fast"] = _stats("harbor-buoy", "dcc", seeds=(1,), **{
+        "controller.smc.eta": 1000.0, "controller.smc.lam": 1.0})
     s = load(PM)
     res = freqresp.adv_to_propeller(s, [10.0, 100.0], [1, 2, 3])
     f = res[0].f
@@ -115,8 +117,11 @@ def rows() -> list[Row]:
                    f"sigma_n/n_max {h['rpm_std_norm']:.3f}. With the published lambda = 0.5 and "
                    "the firmware's eta scaling the SMC's surface rate beta*eta/(tau*phi) = "
                    "1.2 1/s is too slow for the 8.5 s swell: the loop amplifies (DRR > 1). "
-                   "Study: DRR < 0.85 needs ~10x the switching gain (eta ~ 1000 in these "
-                   "units), DRR ~ 0.55 needs lambda = 1 as well (phoenix-hil sweep)."))
+                   "A faster design (eta = 1000, lambda = 1, i.e. the literal sigma' = "
+                   "-eta sat reading at eta ~ 12) gives DRR "
+                   f"{m['dcc_harbor_fast']['drr']:.2f} at sigma_n/n_max "
+                   f"{m['dcc_harbor_fast']['rpm_std_norm']:.3f} (seed 1): rejection is "
+                   "physically available, the published gain labels do not map onto it."))
     low = m["smc_pm_low"]
     out.append(Row("low gain (eta=10) excites the vehicle on the PM sea: DRR >= 1", None,
                    low["drr"], (1.0, INF), "-", "dissertation V.J.4, Figs 5.30-5.31",
