@@ -402,6 +402,8 @@ def to_pd0(m: DvlMeasurement, settings: Mapping[str, Any]) -> pd0.Pd0Ensemble:
         coord_transform=int(settings["ex"], 2), heading_alignment_deg=float(settings["ea_deg"]),
         heading_bias_deg=float(settings["eb_deg"]), serial_number=int(settings["serial_number"]))
     y2k = (20 if m.rtc[0] < 80 else 19, *m.rtc)
+    # transducer depth and pressure are unsigned on the wire: a transducer out of the water
+    # (waves) reads 0, as the pressure sensor would
     variable = pd0.VariableLeader(
         ensemble_number=m.ensemble & 0xFFFFFF, rtc=m.rtc, heading_deg=round(m.heading_deg, 2)
         % 360.0, pitch_deg=m.pitch_deg, roll_deg=m.roll_deg, temperature_c=m.temperature_c,

@@ -125,7 +125,12 @@ def test_capture_is_deterministic_for_a_seed(tmp_path):
 
 
 def test_realtime_capture_through_the_pty(tmp_path):
+    import os
+    import threading
+
+    fds, threads = len(os.listdir("/proc/self/fd")), threading.active_count()
     wire = capture(tmp_path, "pd0", 1.6, "--realtime")
+    assert len(os.listdir("/proc/self/fd")) == fds and threading.active_count() == threads
     truth = read_truth(tmp_path / "truth.csv")
     data = wire.read_bytes()
     assert len(truth) == 3 and len(data) == 3 * 225
