@@ -114,7 +114,9 @@ class ZenohBus(can.BusABC):
     ``channel``: zenoh key expression of the bus (default ``phoenix/can/can0``).
     ``session``: an open :class:`zenoh.Session` to use (not closed by :meth:`shutdown`);
     otherwise the bus opens its own with ``connect``/``listen`` endpoints (lists or
-    comma-separated strings) and closes it on shutdown.
+    comma-separated strings) and closes it on shutdown; ``mode`` is the zenoh session mode
+    (default ``client`` with only ``connect`` endpoints - reaching a peer or a router
+    alike; a client fails at once if nothing listens - else ``peer``).
     ``receive_own_messages``: also deliver this bus's own frames to itself.
     """
 
@@ -128,6 +130,7 @@ class ZenohBus(can.BusABC):
         listen: str | Sequence[str] | None = None,
         receive_own_messages: bool = False,
         fd: bool = False,
+        mode: str | None = None,
         **kwargs: Any,
     ) -> None:
         key = str(channel or DEFAULT_CHANNEL)
@@ -140,7 +143,9 @@ class ZenohBus(can.BusABC):
         self._own_session = session is None
         if session is None:
             try:
-                session = open_session(listen=_endpoints(listen), connect=_endpoints(connect))
+                lst, con = _endpoints(listen), _endpoints(connect)
+                mode = mode or ("client" if con and not lst else "peer")
+                session = open_session(listen=lst, connect=con, mode=mode)
             except (OSError, ValueError) as exc:
                 raise can.CanInitializationError(f"ZenohBus {key}: {exc}") from exc
         self._session = session

@@ -97,12 +97,15 @@ class PlantClient:
     ``vehicle``: the plant's vehicle name (key prefix ``phoenix/<vehicle>/``).
     ``timeout_s``: how long to wait for the plant's liveliness token on open.
     ``step_timeout_s``: how long one step may take before :class:`StepError`.
+    ``session_mode``: ``client`` (default: works both directly against the plant's peer
+    and through a zenoh router) or ``peer`` (direct links only; peers behind a router
+    do not see each other without gossip).
     ``wire_version``: the payload version to speak (tests of the version refusal only).
     """
 
     def __init__(self, endpoint: str | Sequence[str] = LOOPBACK_ENDPOINT,
                  vehicle: str = "phoenix", *, timeout_s: float = 3.0,
-                 step_timeout_s: float = 10.0, session_mode: str = "peer",
+                 step_timeout_s: float = 10.0, session_mode: str = "client",
                  wire_version: int = wire.WIRE_VERSION) -> None:
         self.endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self.keys = plant_keys(vehicle)
@@ -119,12 +122,25 @@ class PlantClient:
         self._feeds: list[TruthFeed] = []
 
     # ------------------------------------------------------------------ lifecycle
+    def _open_session(self, deadline: float) -> zenoh.Session:
+        """Open the session; a client retries (every 0.2 s) while nothing listens yet."""
+        while True:
+            try:
+                return open_session(connect=self.endpoints, mode=self.session_mode)
+            except OSError as exc:
+                if self.session_mode != "client" or time.monotonic() + 0.2 > deadline:
+                    raise PlantUnreachable(
+                        f"no plant at {', '.join(self.endpoints)} within {self.timeout_s:g} s: "
+                        f"{exc}") from None
+                time.sleep(0.2)
+
     def open(self) -> PlantClient:
-        self.session = open_session(connect=self.endpoints, mode=self.session_mode)
+        deadline = time.monotonic() + self.timeout_s
+        self.session = self._open_session(deadline)
         try:
             self._live_sub = self.session.liveliness().declare_subscriber(
                 self.keys.alive, self._on_liveliness, history=True)
-            if not self._alive.wait(self.timeout_s):
+            if not self._alive.wait(max(0.0, deadline - time.monotonic())):
                 raise PlantUnreachable(
                     f"no plant at {', '.join(self.endpoints)}: liveliness token "
                     f"{self.keys.alive!r} not seen within {self.timeout_s:g} s (is "

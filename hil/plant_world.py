@@ -4,10 +4,10 @@ The sea is the same object the in-process study builds for the same seed
 (:func:`hil.study.build_seaway` with SeedSequence(seed) child 0), so a lockstep HIL run and
 ``phoenix-hil sim`` see the same waves.  Differences from the study, by design:
 
-* the plant evaluates the wave kinematics exactly at each RK4 stage time at the vehicle's
-  position at the start of the period (the study evaluates at the fixed scenario point
-  and interpolates a Hermite grid: differences are of order 1e-5 of the wave amplitude
-  plus the few centimetres the hull moves);
+* the plant evaluates the wave kinematics exactly at every RK4 stage time (the study
+  interpolates a Hermite grid between the ticks: differences of order 1e-5 of the wave
+  amplitude); both evaluate at the fixed scenario point, not following the hull's
+  centimetres of surge;
 * the propulsion is always the flown voltage chain (plant.vehicle: voltage -> motor lag
   -> shaft speed -> thrust), since the HIL link carries motor voltages;
 * recorded seas (``sea.kind = "record"``) are not served yet (ValueError).
@@ -23,7 +23,7 @@ import numpy as np
 
 from hil.scenario import Scenario
 from plant import vehicle
-from plant.server import WaterField, World, still_water_field
+from plant.server import World, still_water_field
 
 
 def current_ned(s: Scenario) -> np.ndarray:
@@ -32,29 +32,47 @@ def current_ned(s: Scenario) -> np.ndarray:
     return np.array([s.current.speed_mps * math.cos(d), s.current.speed_mps * math.sin(d), 0.0])
 
 
-def seaway_field(seaway, current: np.ndarray) -> WaterField:
-    """Water field of a :class:`plant.seaway.synthesis.Seaway` plus a steady current.
+class GridWater:
+    """Water field of a :class:`plant.seaway.synthesis.Seaway` plus a steady current,
+    evaluated exactly at the fixed scenario point (``north``, ``east``, ``depth``), as the
+    in-process study does, on the grid of RK4 stage times t_j = j * ``grid_s``.
 
-    The last evaluation is memoised (RK4 asks twice for the mid-step time)."""
-    last: dict[tuple[float, float, float, float], tuple[np.ndarray, np.ndarray]] = {}
+    The kinematics are computed ``chunk`` grid points at a time in one vectorised call
+    (per-call evaluation costs ~0.7 ms for 256 components, a chunk of 4096 about as much
+    per point as 1/100 of that); a time off the grid is evaluated directly.
+    """
 
-    def water(t: float, north: float, east: float, depth: float):
-        key = (t, north, east, depth)
-        hit = last.get(key)
-        if hit is None:
-            kin = seaway.kinematics(t, north, east, depth)
-            hit = (np.asarray(kin.velocity, float).reshape(3) + current,
-                   np.asarray(kin.acceleration, float).reshape(3))
-            last.clear()
-            last[key] = hit
-        return hit[0].copy(), hit[1].copy()
+    def __init__(self, seaway, current: np.ndarray, point: tuple[float, float, float],
+                 grid_s: float, chunk: int = 4096) -> None:
+        self.seaway, self.current = seaway, np.asarray(current, float)
+        self.point, self.h, self.chunk = point, float(grid_s), int(chunk)
+        self._j0 = -1
+        self._vel = self._acc = np.zeros((0, 3))
 
-    return water
+    def _exact(self, t) -> tuple[np.ndarray, np.ndarray]:
+        kin = self.seaway.kinematics(t, *self.point)
+        vel = np.asarray(kin.velocity, float).reshape(-1, 3) + self.current
+        return vel, np.asarray(kin.acceleration, float).reshape(-1, 3)
+
+    def __call__(self, t: float, north: float, east: float, depth: float):
+        s = t / self.h
+        j = int(round(s))
+        if abs(s - j) > 1e-6 or j < 0:
+            vel, acc = self._exact(t)
+            return vel[0], acc[0]
+        if not self._j0 <= j < self._j0 + len(self._vel):
+            self._j0 = j
+            self._vel, self._acc = self._exact((j + np.arange(self.chunk)) * self.h)
+        i = j - self._j0
+        return self._vel[i].copy(), self._acc[i].copy()
 
 
-def world_from_scenario(s: Scenario, seed: int | None = None) -> World:
-    """The plant's world for scenario ``s`` (seed default ``s.run.seed``)."""
+def world_from_scenario(s: Scenario, seed: int | None = None,
+                        substeps: int | None = None) -> World:
+    """The plant's world for scenario ``s`` (seed default ``s.run.seed``; ``substeps``:
+    RK4 steps per control period the plant will use, default ``run.plant_substeps``)."""
     from hil import study
+    from hil.study_plant import surge_params
 
     seed = s.run.seed if seed is None else int(seed)
     cur = current_ned(s)
@@ -62,11 +80,13 @@ def world_from_scenario(s: Scenario, seed: int | None = None) -> World:
         water = still_water_field(cur)
     elif s.sea.kind in ("regular", "spectrum"):
         rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0])
-        water = seaway_field(study.build_seaway(s, rng), cur)
+        grid = 1.0 / (s.run.control_rate_hz * 2 * (substeps or s.run.plant_substeps))
+        water = GridWater(study.build_seaway(s, rng), cur,
+                          (s.vehicle.north_m, s.vehicle.east_m, s.vehicle.depth_m), grid)
     else:
         raise ValueError(f"sea.kind: {s.sea.kind!r} is not served by the plant process yet "
                          f"(supported: none, regular, spectrum)")
-    params = vehicle.VehicleParams(surge=study.surge_params(s))
+    params = vehicle.VehicleParams(surge=surge_params(s))
     v = s.vehicle
     x0 = s.run.initial_position_m
     if s.controller.name != "none":  # start holding station in the mean current, as sim does

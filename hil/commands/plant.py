@@ -19,7 +19,13 @@ import signal
 import sys
 import threading
 
-from hil.cli import UsageError, add_json_argument, add_scenario_argument, write_json
+from hil.cli import (
+    UsageError,
+    add_json_argument,
+    add_scenario_argument,
+    positive_float,
+    write_json,
+)
 from hil.scenario import DEFAULT_SCENARIO
 from hil.zenoh_config import DEFAULT_LEASE_MS, LOOPBACK_ENDPOINT, MODES, parse_endpoint
 
@@ -55,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(f"--vehicle: {exc}") from None
     try:
-        world = world_from_scenario(scenario)
+        world = world_from_scenario(scenario, substeps=args.substeps)
     except ValueError as exc:
         raise UsageError(f"--scenario: {exc}") from None
     substeps = args.substeps or scenario.run.plant_substeps
@@ -79,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
                               [f"connect {e}" for e in args.connect or ()])
             print(f"phoenix-hil plant: ready vehicle={args.vehicle} mode={mode} {where} "
                   f"scenario={scenario.name} seed={scenario.run.seed}", flush=True)
-            duration = args.duration if args.realtime else None
+            duration = args.plant_duration if args.realtime else None
             server.serve(stop, duration)
         finally:
             server.close()
@@ -123,6 +129,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="RK4 steps per control period (default: the scenario's run.plant_substeps)")
     p.add_argument("--lease-ms", type=int, default=DEFAULT_LEASE_MS, metavar="MS",
                    help=f"zenoh link lease (default {DEFAULT_LEASE_MS} ms)")
-    add_override_arguments(p)
+    p.add_argument("--duration", dest="plant_duration", type=positive_float("--duration"),
+                   metavar="S",
+                   help="realtime: stop after S simulated seconds (default: run until stopped)")
+    add_override_arguments(p, duration=False)
     add_json_argument(p)
     p.set_defaults(handler=run)

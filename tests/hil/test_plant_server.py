@@ -113,7 +113,7 @@ def test_plant_with_other_payload_version_is_refused_naming_versions():
 def test_unreachable_endpoint_fails_clearly_within_5s():
     ep = loopback_endpoint()  # nothing listens there
     t0 = time.monotonic()
-    with pytest.raises(PlantUnreachable, match=f"no plant at {ep}.*phoenix/phoenix/alive"):
+    with pytest.raises(PlantUnreachable, match=f"no plant at {ep} within 3 s.*Unable to connect"):
         PlantClient(ep).open()
     assert time.monotonic() - t0 < 5.0
 

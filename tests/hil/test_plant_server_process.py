@@ -1,0 +1,151 @@
+"""The plant as a separate process: `phoenix-hil plant`, stopped by PID, nothing left behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from hil.plant_client import PlantClient, PlantLost, StepError
+from hil.zenoh_config import loopback_endpoint, open_session
+
+CLI = "import sys; from hil.cli import main; sys.exit(main())"
+START_TIMEOUT = 30.0  # a cold interpreter importing numpy/scipy on a loaded 2-core machine
+
+
+def _listening(port: int) -> bool:
+    """True if any socket LISTENs on ``port`` (from /proc/net/tcp{,6}; state 0A)."""
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = open(name).read().splitlines()[1:]
+        except FileNotFoundError:
+            continue
+        for line in lines:
+            fields = line.split()
+            if fields[3] == "0A" and int(fields[1].rsplit(":", 1)[1], 16) == port:
+                return True
+    return False
+
+
+def _start(*args: str) -> subprocess.Popen:
+    # (not ``-m hil.cli``: run as __main__, hil.cli's UsageError would be a second class)
+    return subprocess.Popen([sys.executable, "-c", CLI, "plant", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _reap(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    proc.communicate(timeout=30)
+
+
+def _port(ep: str) -> int:
+    return int(ep.rsplit(":", 1)[1])
+
+
+def test_plant_process_lockstep_then_sigterm_leaves_nothing():
+    ep = loopback_endpoint()
+    proc = _start("station-keep", "--lockstep", "--listen", ep)
+    try:
+        with PlantClient(ep, timeout_s=START_TIMEOUT) as c:
+            assert c.hello["pid"] == proc.pid and c.hello["mode"] == "lockstep"
+            feed = c.subscribe_truth()
+            rtt = []
+            for k in range(1, 41):
+                t0 = time.perf_counter()
+                assert c.step()["step"] == k
+                rtt.append(time.perf_counter() - t0)
+            with pytest.raises(StepError, match="duplicate step 40"):
+                c.step(40)
+            last = None
+            for _ in range(40):
+                last = feed.get(10.0)
+            assert last["step"] == 40 and last["t"] == pytest.approx(5.0)
+            assert _listening(_port(ep))
+            os.kill(proc.pid, signal.SIGTERM)
+            assert c.wait_lost(5.0), "plant's liveliness token outlived SIGTERM"
+        out, err = proc.communicate(timeout=30)
+    finally:
+        _reap(proc)
+    assert proc.returncode == 0, err
+    summary = json.loads(out.strip().splitlines()[-1])["plant_summary"]
+    assert summary["steps"] == 40 and summary["step_errors"] == 1
+    assert not os.path.exists(f"/proc/{proc.pid}")
+    assert not _listening(_port(ep)), "the plant's port is still listening after exit"
+    rtt.sort()
+    print(f"lockstep step RTT (plant process): median {1e3 * rtt[20]:.2f} ms, "
+          f"max {1e3 * rtt[-1]:.2f} ms")
+
+
+def test_killed_plant_is_detected_and_frees_its_port():
+    ep = loopback_endpoint()
+    proc = _start("--lockstep", "--listen", ep)
+    try:
+        with PlantClient(ep, timeout_s=START_TIMEOUT, step_timeout_s=5.0) as c:
+            c.step()
+            t0 = time.monotonic()
+            proc.kill()
+            assert c.wait_lost(5.0)
+            detect = time.monotonic() - t0
+            with pytest.raises((PlantLost, StepError)):
+                c.step()
+        proc.wait(10)
+    finally:
+        _reap(proc)
+    assert not _listening(_port(ep))
+    print(f"SIGKILLed plant seen dead after {1e3 * detect:.1f} ms")
+
+
+def test_realtime_process_runs_its_duration_and_reports_lateness(tmp_path):
+    ep = loopback_endpoint()
+    out_json = tmp_path / "plant.json"
+    proc = _start("--realtime", "--duration", "2", "--listen", ep, "--json", str(out_json))
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        _reap(proc)
+    assert proc.returncode == 0, err
+    s = json.loads(out_json.read_text())
+    assert s["mode"] == "realtime" and s["ticks"] == 16 and s["t"] == pytest.approx(2.0)
+    for key in ("deadline_misses", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
+        assert key in s
+    assert not _listening(_port(ep))
+
+
+def test_port_in_use_and_bad_options_fail_clearly(capsys):
+    """In-process through hil.cli.main (same code path as the console script)."""
+    from hil.cli import main
+
+    ep = loopback_endpoint()
+    with open_session(listen=[ep]):
+        assert main(["plant", "--lockstep", "--listen", ep]) == 1
+    err = capsys.readouterr().err
+    assert "Address already in use" in err and ep in err
+    for argv, culprit in ((["--listen", "127.0.0.1:7447"], "--listen"),
+                          (["no-such-scenario"], "no-such-scenario"),
+                          (["--vehicle", "a/b"], "--vehicle"),
+                          (["--realtime", "--lockstep"], "--lockstep")):
+        with pytest.raises(SystemExit) as e:
+            main(["plant", *argv])
+        assert e.value.code == 2
+        assert culprit in capsys.readouterr().err
+
+
+def test_plant_through_a_router():
+    """Plant and client both connect to a zenoh router (here a router-mode session)."""
+    router_ep = loopback_endpoint()
+    with open_session(listen=[router_ep], mode="router"):
+        proc = _start("--lockstep", "--connect", router_ep, "--vehicle", "routed")
+        try:
+            with PlantClient(router_ep, vehicle="routed", timeout_s=START_TIMEOUT) as c:
+                assert [c.step()["step"] for _ in range(3)] == [1, 2, 3]
+            proc.send_signal(signal.SIGINT)
+            proc.communicate(timeout=30)
+        finally:
+            _reap(proc)
+    assert proc.returncode == 0
