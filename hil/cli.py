@@ -127,4 +127,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run through the imported module so that handlers raising ``hil.cli.UsageError``
+    # raise the class this ``main`` catches (``__main__`` would hold a second copy).
+    from hil import cli as _cli
+
+    sys.exit(_cli.main())

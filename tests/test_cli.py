@@ -32,3 +32,11 @@ def test_console_script_installed():
     out = subprocess.run([sys.executable, "-m", "hil.cli", "--help"], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0 and "phoenix-hil" in out.stdout
+
+
+def test_module_entry_maps_usage_error_to_exit_2():
+    """``python -m hil.cli`` must behave as the installed ``phoenix-hil`` on usage errors."""
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "sim", "--duration", "-1"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert "--duration" in out.stderr
