@@ -380,6 +380,20 @@ class HilRun:
         self.exe = Executive(config)
         self.exe.start()
         self.t_ticking = time.monotonic()
+        self._write_pids(ports)
+
+    def _write_pids(self, ports: dict[str, str]) -> None:
+        """DIR/pids.json: every process, pty, bus prefix and the Zenoh endpoint of this run
+        (for an operator, and for the tests that check nothing is left behind)."""
+        if not self.cfg.out_dir:
+            return
+        info = {"runner": os.getpid(), "plant": self.plant.proc.pid if self.plant else None,
+                "bridge": self.bridge.proc.pid, "endpoint": self.endpoint, "ptys": ports,
+                "bus_prefix": self.exe.prefix,
+                "executive": {c.role: c.proc.pid for c in self.exe.children}}
+        out = Path(self.cfg.out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "pids.json").write_text(json.dumps(info, indent=1))
 
     def _connect(self) -> None:
         """Open the plant client (liveliness + hello), check mode and period, subscribe."""
