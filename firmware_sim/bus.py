@@ -293,10 +293,15 @@ class Bus:
 
     # ---------------------------------------------------------------- the lock
     def _acquire(self) -> None:
-        try:
-            self._lock.acquire(self.lock_timeout)
-        except posix_ipc.BusyError:
-            self._take_over()
+        while True:
+            try:
+                self._lock.acquire(self.lock_timeout)
+                break
+            except posix_ipc.SignalError:  # a signal handler ran (SIGTERM flag): retry
+                continue
+            except posix_ipc.BusyError:
+                self._take_over()
+                break
         self._h["lock_holder"][0] = self._pid
 
     def _release(self) -> None:

@@ -183,3 +183,43 @@ def test_stopped_process_is_noticed_by_the_watchdog(victim, what, nothing_left):
     assert noticed < 3.5 * PERIOD, f"noticed after {noticed:.3f} s"
     assert s["safe_state"]["prop_voltage"]["value"] == 0.0
     nothing_left(s, ex.prefix)
+
+
+def _descendants(root: int) -> set[int]:
+    kids: dict[int, list[int]] = {}
+    for e in os.listdir("/proc"):
+        if e.isdigit():
+            try:
+                with open(f"/proc/{e}/stat") as f:
+                    kids.setdefault(int(f.read().rsplit(")", 1)[1].split()[1]), []).append(int(e))
+            except (FileNotFoundError, ProcessLookupError):
+                pass
+    out, todo = set(), [root]
+    while todo:
+        for k in kids.get(todo.pop(), []):
+            out.add(k)
+            todo.append(k)
+    return out
+
+
+def test_sigkilled_supervisor_leaves_no_orphans_and_names_are_cleaned_next_run():
+    from firmware_sim.bus import clean_leftovers, leftovers, pid_alive
+
+    p = subprocess.Popen([*CLI, "bus", "demo", "--duration", "30"], stdout=subprocess.PIPE,
+                         text=True)
+    line = p.stdout.readline()
+    assert line.startswith("executive running: bus "), line
+    prefix = line.split()[3]
+    time.sleep(0.5)
+    family = _descendants(p.pid)
+    p.kill()
+    p.wait()
+    p.stdout.close()
+    end = time.monotonic() + 5
+    while any(pid_alive(q) for q in family) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert len(family) == 9  # spawner + 7 tasks + clock
+    assert not any(pid_alive(q) for q in family)  # parent-death signals took them all down
+    assert leftovers(prefix)  # a SIGKILLed supervisor cannot unlink...
+    clean_leftovers()  # ...so the next run's start-up removes the dead run's names
+    assert leftovers(prefix) == []
