@@ -68,9 +68,10 @@ class GridWater:
 
 
 def world_from_scenario(s: Scenario, seed: int | None = None,
-                        substeps: int | None = None) -> World:
+                        substeps: int | None = None, faults: tuple = ()) -> World:
     """The plant's world for scenario ``s`` (seed default ``s.run.seed``; ``substeps``:
-    RK4 steps per control period the plant will use, default ``run.plant_substeps``)."""
+    RK4 steps per control period the plant will use, default ``run.plant_substeps``;
+    ``faults``: scheduled physical faults, see :class:`plant.server.World`)."""
     from hil import study
     from hil.study_plant import surge_params
 
@@ -97,4 +98,5 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
         state = vehicle.initial_state(x=x0)
     return World(water=water, params=params, initial_state=tuple(map(float, state)),
                  heading_deg=v.heading_deg, north_m=v.north_m, east_m=v.east_m,
-                 depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m)
+                 depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m,
+                 faults=tuple(faults))

@@ -101,16 +101,19 @@ class MotorNode:
         """Commanded voltages [port, stbd] (V) for the propulsion model."""
         return self.voltage_v.copy()
 
-    def currents(self, shaft_speeds_rps) -> np.ndarray:
-        """Armature currents [port, stbd] (A) at the given shaft speeds."""
+    def currents(self, shaft_speeds_rps,
+                 shafts: Sequence[ShaftParams] | None = None) -> np.ndarray:
+        """Armature currents [port, stbd] (A) at the given shaft speeds (``shafts``: the
+        shaft parameters in force, e.g. a low battery's voltage limit; default the node's)."""
         n = np.asarray(shaft_speeds_rps, dtype=float)
         return np.array([float(armature_current(self.voltage_v[i], n[i], s))
-                         for i, s in enumerate(self.shafts)])
+                         for i, s in enumerate(shafts or self.shafts)])
 
-    def report(self, shaft_speeds_rps, failures=("none", "none")) -> np.ndarray:
+    def report(self, shaft_speeds_rps, failures=("none", "none"),
+               shafts: Sequence[ShaftParams] | None = None) -> np.ndarray:
         """Send one status frame per shaft; return the currents reported (A)."""
         n = np.asarray(shaft_speeds_rps, dtype=float)
-        amps = self.currents(n)
+        amps = self.currents(n, shafts)
         self.status_counter = (self.status_counter + 1) % 256
         self.status_sent += 1
         for i, shaft in enumerate(SHAFTS):

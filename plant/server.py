@@ -59,10 +59,10 @@ import zenoh
 from drivers.can_zenoh import ZenohBus
 from hil import wire
 from hil.zenoh_config import DEFAULT_LEASE_MS, open_session
+from plant import faults as plant_faults
 from plant import vehicle
 from plant.motor_node import MotorNode
-from plant.propulsion import ShaftFailure
-from plant.vehicle import NO_FAILURES, VehicleParams
+from plant.vehicle import VehicleParams
 
 KEY_PREFIX = "phoenix"
 MODES = ("realtime", "lockstep")
@@ -131,8 +131,12 @@ class World:
     """What the plant integrates: vehicle parameters, placement and the water field.
 
     heading_deg: surge axis (deg true); north_m/east_m: position of X = 0; depth_m: below
-    the still-water level; water_depth_m: to the seabed; failures: per shaft [port, stbd].
-    temperature_c, salinity_ppt, battery_v: the constant instrument environment.
+    the still-water level; water_depth_m: to the seabed.  temperature_c, salinity_ppt,
+    battery_v: the nominal instrument environment.  faults: scheduled physical faults
+    (objects with ``kind``, ``target``, ``params``, ``active(t)``, e.g.
+    :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
+    every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
+    buoyancy_change, low_battery, leak; other kinds are not the plant's and are ignored.
     """
 
     water: WaterField = field(default_factory=still_water_field)
@@ -143,7 +147,7 @@ class World:
     east_m: float = 0.0
     depth_m: float = 10.0
     water_depth_m: float = 45.0
-    failures: tuple[ShaftFailure, ShaftFailure] = NO_FAILURES
+    faults: tuple[Any, ...] = ()
     temperature_c: float = 14.0
     salinity_ppt: float = 33.5
     battery_v: float = 24.0
@@ -187,6 +191,14 @@ class PlantCore:
     def _along_hull(self, v_ned: np.ndarray) -> float:
         return float(v_ned[0] * self._cos + v_ned[1] * self._sin)
 
+    def faults_at(self, t: float) -> plant_faults.PlantFaults:
+        """The physical faults in force at ``t`` (s)."""
+        return plant_faults.at(t, self.world.faults)
+
+    def params_at(self, t: float) -> VehicleParams:
+        """Vehicle parameters with the faults at ``t`` applied (buoyancy, battery limit)."""
+        return self.faults_at(t).vehicle_params(self.world.params)
+
     def advance(self, voltages_v) -> np.ndarray:
         """Integrate one control period with ``voltages_v`` [port, stbd] (V) held."""
         v = np.asarray(voltages_v, dtype=float)
@@ -197,9 +209,10 @@ class PlantCore:
             vel, acc = water(tt, pos[0], pos[1], pos[2])
             return self._along_hull(vel), self._along_hull(acc)
 
-        self.state = vehicle.step(self.state, v, self.t, self.period, disturbance,
-                                  self.world.params, self.world.failures,
-                                  substeps=self.substeps)
+        kwargs = self.faults_at(self.t).step_kwargs(self.world.params)
+        self.state = vehicle.step(self.state, v, self.t, self.period,
+                                  plant_faults.disturbance(disturbance, self.world.faults),
+                                  substeps=self.substeps, **kwargs)
         self.voltage = v.copy()
         self.step_count += 1
         return self.state
@@ -209,7 +222,9 @@ class PlantCore:
         w = self.world
         pos = self.position_ned()
         vel, _ = w.water(self.t, pos[0], pos[1], pos[2])
-        vel = np.asarray(vel, dtype=float)
+        pf = self.faults_at(self.t)
+        vel = np.asarray(vel, dtype=float) + pf.current_offset_mps * np.array(
+            [self._cos, self._sin, 0.0])
         u_f = self._along_hull(vel)
         u_g = float(vehicle.ground_velocity(self.state, u_f))
         particle_body = np.array([u_f, -vel[0] * self._sin + vel[1] * self._cos, vel[2]])
@@ -220,7 +235,7 @@ class PlantCore:
             "state": self.state.tolist(),
             "voltage_v": self.voltage.tolist(),
             "shaft_current_a": list(map(float, shaft_current_a)),
-            "shaft_failure": [f.value for f in w.failures],
+            "shaft_failure": [f.value for f in pf.failures],
             "position_ned": pos.tolist(),
             "heading_deg": w.heading_deg % 360.0,
             "pitch_deg": 0.0,
@@ -233,8 +248,8 @@ class PlantCore:
             "altitude_m": w.water_depth_m - w.depth_m,
             "temperature_c": w.temperature_c,
             "salinity_ppt": w.salinity_ppt,
-            "battery_v": w.battery_v,
-            "leak": False,
+            "battery_v": w.battery_v if pf.battery_v is None else pf.battery_v,
+            "leak": pf.leak,
         }
 
 
@@ -388,7 +403,10 @@ class PlantServer:
         volts = self._voltages()
         self.core.advance(volts)
         n = self.core.state[vehicle.N_PORT:]
-        currents = self.motor.report(n, [f.value for f in self.core.world.failures])
+        t_prev = self.core.t - self.core.period  # the faults that acted during the period
+        pf = self.core.faults_at(t_prev)
+        currents = self.motor.report(n, [f.value for f in pf.failures],
+                                     self.core.params_at(t_prev).shafts)
         self._publish_truth(currents)
 
     # ------------------------------------------------------------------ lockstep

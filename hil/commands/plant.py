@@ -24,6 +24,7 @@ from hil.cli import (
     add_json_argument,
     add_scenario_argument,
     positive_float,
+    scenario_argument,
     write_json,
 )
 from hil.scenario import DEFAULT_SCENARIO
@@ -51,17 +52,32 @@ def _substeps(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.commands.sim import scenario_from_args
+    from hil import faults as hil_faults
+    from hil.commands.sim import overrides_from_args, scenario_from_args
     from hil.plant_world import world_from_scenario
+    from plant.faults import KINDS as PLANT_FAULT_KINDS
     from plant.server import PlantCore, PlantServer, plant_keys
 
-    scenario = scenario_from_args(args)
+    name = scenario_argument(args)
+    try:  # the scenario may carry [[faults]]; --fault strings follow them
+        scenario, plan = hil_faults.load_scenario(name, None, cli=args.fault or ())
+    except ValueError as exc:
+        raise UsageError(str(exc) if str(exc).startswith("--fault") else
+                         f"--scenario: {exc}") from None
+    if not plan:  # plain scenario: the shared override flags with their error attribution
+        scenario = scenario_from_args(args)
+    else:
+        try:
+            scenario = scenario.with_overrides(overrides_from_args(args))
+        except ValueError as exc:
+            raise UsageError(f"--set: {exc}") from None
+    plant_side = tuple(f for f in plan if f.kind in PLANT_FAULT_KINDS)
     try:
         plant_keys(args.vehicle)
     except ValueError as exc:
         raise UsageError(f"--vehicle: {exc}") from None
     try:
-        world = world_from_scenario(scenario, substeps=args.substeps)
+        world = world_from_scenario(scenario, substeps=args.substeps, faults=plant_side)
     except ValueError as exc:
         raise UsageError(f"--scenario: {exc}") from None
     substeps = args.substeps or scenario.run.plant_substeps
@@ -92,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    summary = {"scenario": scenario.name, "seed": scenario.run.seed, **server.summary()}
+    summary = {"scenario": scenario.name, "seed": scenario.run.seed,
+               "faults": [f.as_dict() for f in plant_side], **server.summary()}
     print(json.dumps({"plant_summary": summary}, sort_keys=True), flush=True)
     write_json(summary, args.json)
     return 0
@@ -127,6 +144,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="vehicle name: keys live under phoenix/NAME/ (default phoenix)")
     p.add_argument("--substeps", type=_substeps, metavar="N",
                    help="RK4 steps per control period (default: the scenario's run.plant_substeps)")
+    p.add_argument("--fault", action="append", metavar="KIND:key=value,...",
+                   help="schedule a fault (hil.faults syntax, repeatable), e.g. "
+                   "shaft_stopped:target=shaft_stbd,start_s=50; the plant applies the physical "
+                   "kinds (shaft_*, thrust_loss, current_step, buoyancy_change, low_battery, "
+                   "leak) and ignores the others")
     p.add_argument("--lease-ms", type=int, default=DEFAULT_LEASE_MS, metavar="MS",
                    help=f"zenoh link lease (default {DEFAULT_LEASE_MS} ms)")
     p.add_argument("--duration", dest="plant_duration", type=positive_float("--duration"),

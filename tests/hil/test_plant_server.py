@@ -190,3 +190,52 @@ def test_realtime_paces_to_the_wall_clock():
     summary = server.summary()
     assert summary["ticks"] == 8 and summary["lateness_p99_ms"] < 100
     assert all(isinstance(x[1], zenoh.Sample) for x in got)
+
+
+def test_physical_faults_act_on_schedule_and_show_in_truth_and_status():
+    from hil.faults import parse_cli
+    from plant.propulsion import ShaftFailure
+
+    faults = (parse_cli("shaft_stopped:target=shaft_stbd,start_s=0.5", 0),
+              parse_cli("leak:target=hull,start_s=0.25,duration_s=0.25", 1),
+              parse_cli("adv_noise:target=adv", 2))  # not the plant's: ignored
+    held = (0.0, 0.0, 0.0, 8.0, 8.0)
+    core = PlantCore(World(faults=faults, initial_state=held), 0.125, substeps=4)
+    ref = np.array(held)
+    leaks, failed = [], []
+    for k in range(16):
+        core.advance([12.0, 12.0])
+        stopped = 0.125 * k >= 0.5
+        ref = vehicle.step(ref, [12.0, 12.0], 0.125 * k, 0.125,
+                           failures=(ShaftFailure.NONE,
+                                     ShaftFailure.STOPPED if stopped else ShaftFailure.NONE),
+                           substeps=4)
+        tr = core.truth()
+        leaks.append(tr["leak"])
+        failed.append(tr["shaft_failure"][1])
+    np.testing.assert_allclose(core.state, ref, rtol=1e-12)
+    assert core.state[vehicle.N_STBD] < 0.01 < core.state[vehicle.N_PORT]
+    # truth k is at t = 0.125 (k + 1): the leak is on for 0.25 <= t < 0.5
+    assert leaks[:4] == [False, True, True, False] and not any(leaks[4:])
+    assert failed[:3] == ["none"] * 3 and set(failed[3:]) == {"stopped"}
+
+
+def test_stopped_shaft_reported_on_can(plant):
+    server, ep = plant
+    from hil.faults import parse_cli
+
+    server.core.world = World(water=still_water_field(CURRENT),
+                              faults=(parse_cli("shaft_stopped:target=shaft_port", 0),))
+    with PlantClient(ep) as c, ZenohBus(server.keys.can_motor, connect=[ep]) as bus:
+        cmd = MotorCommander(bus)
+        assert bus.wait_for_peers(5.0)
+        c.step(command_seq=cmd.send([10.0, 10.0]))
+        got = {}
+        deadline = time.monotonic() + 5
+        while len(got) < 2 and time.monotonic() < deadline:
+            m = bus.recv(0.5)
+            st = cmd.on_message(m) if m is not None else None
+            if st is not None:
+                got[st.shaft] = st
+    assert got["port"].fault == "stopped" and got["stbd"].fault == "none"
+    assert got["port"].current_a == pytest.approx(10.0, abs=0.01)  # stall: V / R_a
