@@ -1,0 +1,551 @@
+"""Fault drills: rehearse at the desk what went wrong at sea (phoenix-facts secs. 4, 8).
+
+Each :class:`Drill` runs a scenario with scheduled faults (:mod:`hil.faults`) and turns
+the run into :class:`Check` s - expectation, measured number, pass - one of which always
+shows that the fault took effect (a fault with no effect fails its drill). ``phoenix-hil
+drills`` prints them; the tests assert them.
+
+Where the drills run (``mode`` in every result):
+
+* ``in-process (fallback)`` - :func:`simulate_faulted`: the study's closed loop
+  (:mod:`hil.study`: seaway, simulated asynchronous sensors, the DCC's EKF + SMC, the
+  plant adapters of :mod:`hil.study_plant`) with the physical faults applied through
+  :mod:`plant.faults`, the sensor-channel faults on the simulated measurements and the
+  safety monitor (:class:`firmware_sim.safety.SafetyMonitor`) in the loop: it drops
+  degraded channels from the EKF and zeroes the thrust on an abort. It has no bytes, no
+  compass and no processes, so it serves the plant + controller drills only.
+* ``lockstep`` (full stack, :mod:`hil.runner`): the drills that need processes
+  (plant-link-loss, task-crash) drive a :class:`hil.runner.HilRun` and inject the fault
+  through :meth:`HilRun._status`, called once per tick.
+* ``device`` - real emulator bytes through :class:`drivers.fault_injection.FaultyDevice`,
+  the real decoder and the safety monitor, without the closed loop (adv-garbage,
+  compass-stuck: the in-process plant has no compass and no bytes).
+
+The full-stack wiring of the remaining fault kinds (plant faults in the plant process,
+FaultyDevice in the device bridge, the safety task in the Phoenix plan) is listed in the
+report to the lead; until then those drills run in the fallback and say so.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from hil.faults import FaultPlan, plan
+from hil.scenario import Scenario
+
+FALLBACK = "in-process (fallback)"
+CHANNEL_OF_TARGET = {"dvl": "u_g", "adv": "u_r"}
+"""Simulated-sensor channel of each instrument target (hil.sensors_sim)."""
+INPROCESS_SENSOR_KINDS = ("off", "intermittent", "slow", "stuck", "wrong", "adv_noise",
+                          "dvl_bottom_lock_lost")
+INPROCESS_PLANT_KINDS = ("shaft_stopped", "shaft_freewheel", "thrust_loss", "current_step",
+                         "buoyancy_change", "leak", "low_battery")
+
+
+# ================================================================ in-process loop
+
+
+@dataclass
+class FaultRun:
+    """Series of an in-process faulted batch: t (N,) s; x, u_g, u_f (B, N) m, m/s truth;
+    n (B, N) rev/s applied; shafts (B, N, 2) rev/s; fused[c] (B, N): channel c reached
+    the EKF at tick k; mode (B, N) safety mode; events per run (SafetyEvent lists)."""
+
+    scenario: Scenario
+    faults: FaultPlan
+    seeds: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    u_g: np.ndarray
+    u_f: np.ndarray
+    n: np.ndarray
+    shafts: np.ndarray
+    fused: dict[str, np.ndarray]
+    mode: np.ndarray
+    events: list[list[Any]] = field(default_factory=list)
+    diverged: np.ndarray | None = None
+
+    def stats(self, t0: float | None = None, t1: float = math.inf) -> dict[str, np.ndarray]:
+        """:func:`hil.metrics.summary` over t0 <= t < t1 (default: after run.settle_s)."""
+        from hil import metrics
+
+        s = self.scenario
+        t0 = s.run.settle_s if t0 is None else t0
+        m = (self.t >= t0) & (self.t < t1)
+        with np.errstate(invalid="ignore"):
+            out = metrics.summary(self.t[m] - self.t[m][0], self.x[:, m], self.u_g[:, m],
+                                  self.u_f[:, m], self.n[:, m], 0.0, s.run.setpoint_m,
+                                  s.controller.smc.n_max_rpm)
+        return {k: np.atleast_1d(v).astype(float) for k, v in out.items()}
+
+    def excursion(self, t0: float = 0.0, t1: float = math.inf) -> np.ndarray:
+        """max |X - setpoint| (m) over t0 <= t < t1, per run."""
+        m = (self.t >= t0) & (self.t < t1)
+        return np.max(np.abs(self.x[:, m] - self.scenario.run.setpoint_m), axis=1)
+
+
+class _SensorFaults:
+    """The sensor-channel faults of one batch applied to SimulatedSensors output."""
+
+    def __init__(self, faults: FaultPlan, seeds: Sequence[int], sensors) -> None:
+        self.by_channel = {c: [f for f in faults.for_target(tgt)
+                               if f.kind in INPROCESS_SENSOR_KINDS]
+                           for tgt, c in CHANNEL_OF_TARGET.items()}
+        self.rng = {tgt: [faults.rng_for(tgt, sd) for sd in seeds] for tgt in CHANNEL_OF_TARGET}
+        self.count = {c: 0 for c in self.by_channel}
+        self.frozen: dict[int, np.ndarray] = {}
+        rates = {"u_r": sensors.spec.adv_rate_hz, "u_g": sensors.spec.dvl_rate_hz}
+        for c, fs in self.by_channel.items():  # excess noise: scale the drawn samples
+            tj = np.arange(sensors.noise[c].shape[1]) / rates[c]
+            for f in fs:
+                if f.kind == "adv_noise":
+                    on = (tj >= f.start_s) & (tj < f.end_s)
+                    sensors.noise[c][:, on] *= float(f["factor"])
+
+    def apply(self, t: float, meas: dict[str, np.ndarray]) -> tuple[dict, dict[str, np.ndarray]]:
+        """(measurements after the faults, per-channel validity flags (B,))."""
+        out = dict(meas)
+        valid = {}
+        for c, fs in self.by_channel.items():
+            if c not in out:
+                continue
+            v = out[c].copy()
+            keep = np.ones(v.shape, bool)
+            ok = np.ones(v.shape, bool)
+            self.count[c] += 1
+            tgt = next(k for k, cc in CHANNEL_OF_TARGET.items() if cc == c)
+            for f in fs:
+                if not f.active(t):
+                    self.frozen.pop(id(f), None)
+                    continue
+                if f.kind == "off":
+                    keep[:] = False
+                elif f.kind == "intermittent":
+                    keep &= np.array([g.random() >= f["p"] for g in self.rng[tgt]])
+                elif f.kind == "slow":
+                    keep &= self.count[c] % int(f["factor"]) == 0
+                elif f.kind == "stuck":
+                    v = self.frozen.setdefault(id(f), v.copy()).copy()
+                elif f.kind == "wrong":
+                    v = (-1.0 if f["sign"] else 1.0) * f["scale"] * v + f["bias"]
+                elif f.kind == "dvl_bottom_lock_lost":
+                    ok[:] = False
+            if not keep.any():
+                out.pop(c)
+                continue
+            v[~keep] = np.nan  # per-run drop inside a batch: NaN, removed below per run
+            out[c] = v
+            valid[c] = ok & keep
+        return out, valid
+
+
+def _policy(s: Scenario):
+    """The safety policy of the in-process loop: the Phoenix thresholds on the channels the
+    study simulates (DVL, ADV, battery); no compass, depth cell or motor status there."""
+    from firmware_sim.safety import PHOENIX_CHANNELS, SafetyPolicy
+
+    keep = ("dvl", "adv", "battery_sensor")
+    return SafetyPolicy(channels=tuple(c for c in PHOENIX_CHANNELS if c.name in keep),
+                        motor_counter=None)
+
+
+def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None = None,
+                     gains: dict[str, Sequence[float]] | None = None,
+                     override_at: float | None = None, ekf: str = "batch") -> FaultRun:
+    """The in-process DCC loop of :func:`hil.study.simulate` (same sea, sensors, controller
+    and plant adapters per seed) with ``faults`` and the safety monitor in it.
+
+    Per tick: truth -> simulated measurements -> sensor faults -> safety monitor (one per
+    run; degraded channels are withheld from the EKF) -> DCC -> thrust zeroed while the
+    monitor says abort (the EKF is told the applied command) -> plant step with the
+    physical faults of :func:`plant.faults.at` and the faulted disturbance.
+    ``override_at``: time (s) of the operator's drive-home override. Fault kinds this loop
+    cannot represent (bytes, links, tasks) raise ValueError naming them.
+    """
+    from firmware_sim.bus import Sample
+    from firmware_sim.safety import ABORT, SafetyMonitor
+    from hil import study
+    from hil.sensors_sim import SimulatedSensors
+    from hil.study_plant import MotorPlant, make_plant
+    from plant import faults as pf
+    from plant import surge, vehicle
+
+    if s.controller.name != "dcc":
+        raise ValueError(f"controller.name: drills fly the DCC, got {s.controller.name!r}")
+    unsupported = [f.label() for f in faults if not (
+        f.kind in INPROCESS_PLANT_KINDS or (f.kind in INPROCESS_SENSOR_KINDS
+                                            and f.target in CHANNEL_OF_TARGET))]
+    if unsupported:
+        raise ValueError(f"faults: {', '.join(unsupported)} cannot run in the in-process "
+                         f"loop (it has no bytes, links, compass, depth cell or tasks)")
+    seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
+    batch = len(seeds)
+    g = {k: np.broadcast_to(np.asarray(v, float), (batch,)).copy()
+         for k, v in (gains or {}).items()}
+    r = s.run
+    dt = 1.0 / r.control_rate_hz
+    n_ticks = int(round(r.duration_s / dt))
+    per_tick = 2 * r.plant_substeps
+    uniq, inv = np.unique(seeds, return_inverse=True)
+    grid = study.disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
+    dist = pf.disturbance(grid, faults)
+    plant = make_plant(s)
+    ctrl = study.make_controller(s, batch, g, ekf=ekf)
+    sensors = SimulatedSensors(s.sensors, dt, n_ticks, study.sensor_rngs(seeds))
+    sf = _SensorFaults(faults, seeds, sensors)
+    u_c = study.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
+    state = plant.initial(batch, r.initial_position_m, u_c, np.ones(batch, bool))
+    monitors = [SafetyMonitor(_policy(s)) for _ in range(batch)]
+    seq = {"dvl_vel_body": np.zeros(batch, int), "adv_vel_body": np.zeros(batch, int)}
+    last: list[dict[str, Sample]] = [{} for _ in range(batch)]
+    rec = {k: np.full((batch, n_ticks), np.nan) for k in ("x", "u_g", "u_f", "n")}
+    shafts = np.full((batch, n_ticks, 2), np.nan)
+    fused = {c: np.zeros((batch, n_ticks), bool) for c in ("u_g", "u_r")}
+    mode = np.zeros((batch, n_ticks), int)
+    diverged = np.zeros(batch, bool)
+    truth_prev = None
+    base_vp = plant.vp if isinstance(plant, MotorPlant) else None
+    for k in range(n_ticks):
+        t = k * dt
+        u_f = np.asarray(dist(t)[0], float) * np.ones(batch)
+        truth = {"x": state[:, 0], "u_r": state[:, 1], "thrust": state[:, 2], "u_f": u_f,
+                 "u_g": state[:, 1] + u_f}
+        meas = sensors.measure(k, truth_prev or truth, truth)
+        truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
+        meas, valid = sf.apply(t, meas)
+        mods = pf.at(t, faults)
+        use = np.ones((batch, 2), bool)
+        abort = np.zeros(batch, bool)
+        for b, mon in enumerate(monitors):
+            smp = last[b]
+            for c, name in (("u_g", "dvl_vel_body"), ("u_r", "adv_vel_body")):
+                if c in meas and np.isfinite(meas[c][b]):
+                    seq[name][b] += 1
+                    smp[name] = Sample(np.array([meas[c][b], 0.0, 0.0]), int(seq[name][b]),
+                                       k, t, True)
+                    if c == "u_g":
+                        smp["dvl_valid"] = Sample(bool(valid[c][b]), int(seq[name][b]), k, t,
+                                                  True)
+            smp["battery_v"] = Sample(24.0 if mods.battery_v is None else mods.battery_v,
+                                      k + 1, k, t, True)
+            smp["leak"] = Sample(mods.leak, k + 1, k, t, True)
+            if override_at is not None and t >= override_at:
+                mon.set_override(t, True)
+            out = mon.update(t, smp, k)
+            use[b] = (out.use["dvl"], out.use["adv"])
+            abort[b] = out.mode == ABORT
+            mode[b, k] = out.mode
+        for i, c in enumerate(("u_g", "u_r")):
+            if c in meas:
+                v = meas[c].copy()
+                v[~use[:, i]] = np.nan
+                if np.all(np.isnan(v)):
+                    meas.pop(c)
+                elif np.any(np.isnan(v)):
+                    raise ValueError("a channel withheld for some runs of a batch only: "
+                                     "run such drills one seed at a time")
+                else:
+                    meas[c] = v
+        for c in fused:
+            fused[c][:, k] = c in meas
+        n = np.array(ctrl.step(truth, meas), float)
+        if abort.any():
+            n[abort] = 0.0
+            ctrl.out[abort] = 0.0  # the EKF predicts with the command actually applied
+        for key in ("x", "u_g", "u_f"):
+            rec[key][:, k] = truth[key]
+        rec["n"][:, k] = n
+        shafts[:, k] = plant.shaft_speeds(state, n)
+        with np.errstate(over="ignore", invalid="ignore"):
+            if base_vp is not None:
+                state = vehicle.step(state, plant.voltages(n), t, dt, dist,
+                                     substeps=plant.substeps, **mods.step_kwargs(base_vp))
+            else:
+                sh = np.repeat(n[:, None], 2, axis=1)
+                limit = mods.max_shaft_speeds()
+                if mods.battery_v is not None:
+                    sh = np.clip(sh, -limit, limit)
+                state = surge.step(state, sh, t, dt, dist, mods.surge_params(plant.p),
+                                   substeps=plant.substeps, thrust_factor=mods.thrust_factors())
+        bad = ~np.isfinite(state).all(axis=1) | (np.abs(state[:, 0]) > study.DIVERGED_M)
+        if bad.any():
+            diverged |= bad
+            state[bad] = 0.0
+    return FaultRun(s, faults, seeds, np.arange(n_ticks) * dt, rec["x"], rec["u_g"],
+                    rec["u_f"], rec["n"], shafts, fused, mode,
+                    [m.events for m in monitors], diverged)
+
+
+# ================================================================ drills
+
+
+@dataclass(frozen=True)
+class Check:
+    """One expectation of a drill: text, measured value (unit), pass."""
+
+    expectation: str
+    measured: float
+    passed: bool
+    unit: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"expectation": self.expectation, "measured": self.measured,
+                "passed": self.passed, "unit": self.unit}
+
+
+@dataclass
+class DrillResult:
+    """A drill's outcome: where it ran (``mode``), its checks, faults and safety events."""
+
+    drill: str
+    mode: str
+    checks: list[Check]
+    faults: list[dict[str, Any]] = field(default_factory=list)
+    safety_events: list[dict[str, Any]] = field(default_factory=list)
+    note: str = ""
+    measured: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.checks) and all(c.passed for c in self.checks)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"drill": self.drill, "mode": self.mode, "passed": self.passed,
+                "checks": [c.as_dict() for c in self.checks], "faults": self.faults,
+                "safety_events": self.safety_events, "note": self.note,
+                "measured": self.measured}
+
+
+def _lt(text: str, value: float, limit: float, unit: str = "") -> Check:
+    return Check(f"{text} < {limit:g}{(' ' + unit) if unit else ''}", float(value),
+                 bool(value < limit), unit)
+
+
+def _gt(text: str, value: float, limit: float, unit: str = "") -> Check:
+    return Check(f"{text} > {limit:g}{(' ' + unit) if unit else ''}", float(value),
+                 bool(value > limit), unit)
+
+
+def _events(run: FaultRun, b: int = 0) -> list[dict[str, Any]]:
+    return [e.as_dict() for e in run.events[b]]
+
+
+def _scenario(seed: int, **overrides: Any) -> Scenario:
+    from hil.scenario import load
+
+    s = load("station-keep")
+    s = replace(s, run=replace(s.run, seed=int(seed)))
+    return s.with_overrides(overrides) if overrides else s
+
+
+FAILED_SHAFT_AT_S = 50.0
+
+
+def failed_shaft(seed: int = 1, duration_s: float = 600.0) -> DrillResult:
+    """22 Apr 1999 run 3: the starboard shaft stops 50 s into a 10 min station keep."""
+    s = _scenario(seed, **{"run.duration_s": duration_s})
+    fp = plan(cli=[f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}"])
+    both = simulate_faulted(s, FaultPlan(), [seed])
+    one = simulate_faulted(s, fp, [seed])
+    st, st0 = one.stats(), both.stats()
+    after = one.t >= FAILED_SHAFT_AT_S + 2.0  # 10 motor time constants
+    stbd = float(np.max(np.abs(one.shafts[0, after, 1])))
+    stbd0 = float(np.max(np.abs(both.shafts[0, after, 1])))
+    work = float(np.mean(one.n[0, after]) / np.mean(both.n[0, after]))
+    m = {"position_std_m": float(st["position_std_m"][0]),
+         "ground_velocity_std_mps": float(st["ground_velocity_std_mps"][0]),
+         "drr": float(st["drr"][0]), "rpm_std_norm": float(st["rpm_std_norm"][0]),
+         "excursion_m": float(one.excursion(FAILED_SHAFT_AT_S)[0]),
+         "healthy_position_std_m": float(st0["position_std_m"][0]),
+         "healthy_drr": float(st0["drr"][0]), "stbd_rps_after": stbd,
+         "healthy_stbd_rps": stbd0, "command_ratio": work}
+    checks = [
+        _lt("position std (after settle)", 100 * m["position_std_m"], 15.0, "cm"),
+        _lt("max |X| after the failure", m["excursion_m"], 1.0, "m"),
+        _lt("DRR", m["drr"], 0.8),
+        Check("stable (no divergence, finite statistics)", float(one.diverged[0]),
+              bool(not one.diverged[0] and np.isfinite(m["drr"]))),
+        _lt("fault took effect: max |n_stbd| from 52 s / healthy run's", stbd / stbd0, 0.01),
+        _gt("controller compensates: mean n (trim vs current) one shaft / both", work, 1.3),
+    ]
+    return DrillResult("failed-shaft", FALLBACK, checks, fp.as_list(), _events(one),
+                       "sea-trial 22 Apr 1999 run 3: position std 9.6 cm, DRR 0.5508", m)
+
+
+def _dn_std(run: FaultRun) -> np.ndarray:
+    """std of the tick-to-tick propeller command change (rev/s) after settling, per run:
+    the high-frequency activity white sensor noise puts on the shafts (waves move n
+    slowly)."""
+    m = run.t >= run.scenario.run.settle_s
+    return np.std(np.diff(run.n[:, m], axis=1), axis=1)
+
+
+def adv_noise(seed: int = 1, duration_s: float = 600.0) -> DrillResult:
+    """ADV noise 10x its specification, EKF R_ADV = 10 (first flown) vs 100 (final)."""
+    s = _scenario(seed, **{"run.duration_s": duration_s})
+    fp = plan(cli=["adv_noise:factor=10"])
+    gains = {"r_adv": [10.0, 100.0]}
+    noisy = simulate_faulted(s, fp, [seed, seed], gains=gains)
+    clean = simulate_faulted(s, FaultPlan(), [seed, seed], gains=gains)
+    st = noisy.stats()
+    rpm10, rpm100 = st["rpm_std_norm"]
+    p10, p100 = st["position_std_m"]
+    dn10, dn100 = _dn_std(noisy)
+    dn_clean = _dn_std(clean)
+    m = {"rpm_std_norm_r10": float(rpm10), "rpm_std_norm_r100": float(rpm100),
+         "position_std_m_r10": float(p10), "position_std_m_r100": float(p100),
+         "dn_std_rps_r10": float(dn10), "dn_std_rps_r100": float(dn100),
+         "dn_std_rps_r10_vendor_noise": float(dn_clean[0]),
+         "rpm_std_norm_r10_vendor_noise": float(clean.stats()["rpm_std_norm"][0])}
+    rel = abs(p10 - p100) / p100
+    checks = [
+        _lt("sigma_n/n_max R_ADV=100 / R_ADV=10", rpm100 / rpm10, 1.0),
+        _lt("tick-to-tick std(dn) R_ADV=100 / R_ADV=10", dn100 / dn10, 1.0),
+        _lt("|pos std R10 - R100| / pos std R100", 100 * rel, 30.0, "%"),
+        _gt("fault took effect: std(dn) at R_ADV=10, 10x noise / vendor noise",
+            dn10 / dn_clean[0], 1.2),
+    ]
+    return DrillResult("adv-noise", FALLBACK, checks, fp.as_list(), _events(noisy),
+                       "sigma_n is dominated by the wave-following command; the noise shows "
+                       "in the tick-to-tick activity std(dn)", m)
+
+
+def dvl_dropout(seed: int = 1, start_s: float = 200.0, duration_s: float = 30.0,
+                run_s: float = 400.0) -> DrillResult:
+    """The DVL goes silent for 30 s: the monitor degrades (EKF without the DVL) and
+    recovers; station is held."""
+    s = _scenario(seed, **{"run.duration_s": run_s})
+    fp = plan(cli=[f"off:target=dvl,start_s={start_s:g},duration_s={duration_s:g}"])
+    run = simulate_faulted(s, fp, [seed])
+    ref = simulate_faulted(s, FaultPlan(), [seed])
+    end = start_s + duration_s
+    win = (run.t >= start_s) & (run.t < end)
+    ev = run.events[0]
+    deg = [e for e in ev if e.cause == "dvl" and e.action == "degrade"]
+    rec = [e for e in ev if e.cause == "dvl" and e.action == "recovered"]
+    m = {"dvl_fused_in_window": int(run.fused["u_g"][0, win].sum()),
+         "dvl_fused_in_window_ref": int(ref.fused["u_g"][0, win].sum()),
+         "position_std_m_window": float(run.stats(start_s, end)["position_std_m"][0]),
+         "position_std_m_window_ref": float(ref.stats(start_s, end)["position_std_m"][0]),
+         "excursion_m": float(run.excursion(start_s, end + 30.0)[0]),
+         "degrade_after_s": (deg[0].t - start_s) if deg else math.nan,
+         "recovered_after_s": (rec[0].t - end) if rec else math.nan}
+    checks = [
+        Check("monitor degrades within 2.5 s (stale DVL)", m["degrade_after_s"],
+              bool(deg) and 0 <= m["degrade_after_s"] <= 2.5, "s"),
+        Check("monitor recovers within 1 s of the DVL's return", m["recovered_after_s"],
+              bool(rec) and 0 <= m["recovered_after_s"] <= 1.0, "s"),
+        _lt("position std during the dropout", 100 * m["position_std_m_window"], 15.0, "cm"),
+        _lt("max |X| during and after", m["excursion_m"], 1.0, "m"),
+        Check("fault took effect: DVL samples fused in the window (60 without the fault)",
+              m["dvl_fused_in_window"], m["dvl_fused_in_window"] == 0
+              and m["dvl_fused_in_window_ref"] >= 55),
+    ]
+    return DrillResult("dvl-dropout", FALLBACK, checks, fp.as_list(), _events(run), "", m)
+
+
+def current_step(seed: int = 1, at_s: float = 200.0, delta: float = -0.1,
+                 run_s: float = 500.0) -> DrillResult:
+    """A 0.1 m/s current step from ahead: the DCC re-trims and holds station."""
+    s = _scenario(seed, **{"run.duration_s": run_s})
+    fp = plan(cli=[f"current_step:start_s={at_s:g},delta_mps={delta:g}"])
+    run = simulate_faulted(s, fp, [seed])
+    ref = simulate_faulted(s, FaultPlan(), [seed])
+    late = run.t >= at_s + 100.0
+    trim = float(np.mean(run.n[0, late]) - np.mean(ref.n[0, late]))
+    m = {"excursion_m": float(run.excursion(at_s)[0]),
+         "mean_offset_m_late": float(np.mean(run.x[0, late]) - s.run.setpoint_m),
+         "position_std_m_late": float(run.stats(at_s + 100.0)["position_std_m"][0]),
+         "trim_change_rps": trim}
+    checks = [
+        _lt("max |X| after the step", m["excursion_m"], 1.0, "m"),
+        Check("stable (no divergence)", float(run.diverged[0]), not bool(run.diverged[0])),
+        _gt("fault took effect: mean n change (more thrust ahead)", trim, 0.2, "rev/s"),
+    ]
+    return DrillResult("current-step", FALLBACK, checks, fp.as_list(), _events(run),
+                       f"no integral action in the DCC (AR mean fixed at design): steady "
+                       f"offset {100 * m['mean_offset_m_late']:+.1f} cm after the step", m)
+
+
+def leak(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
+         run_s: float = 450.0) -> DrillResult:
+    """Leak alarm: abort (zero thrust); the operator's override drives the vehicle home."""
+    s = _scenario(seed, **{"run.duration_s": run_s})
+    fp = plan(cli=[f"leak:start_s={at_s:g}"])
+    run = simulate_faulted(s, fp, [seed], override_at=override_s)
+    ev = run.events[0]
+    ab = [e for e in ev if e.cause == "leak" and e.action == "abort"]
+    home = [e for e in ev if e.action == "drive_home"]
+    during = (run.t >= at_s + 0.2) & (run.t < override_s)
+    m = {"abort_after_s": (ab[0].t - at_s) if ab else math.nan,
+         "max_abs_n_during_abort": float(np.max(np.abs(run.n[0, during]))),
+         "drift_during_abort_m": float(run.excursion(at_s, override_s)[0]),
+         "final_error_m": float(np.mean(np.abs(run.x[0, run.t >= run_s - 30.0]
+                                               - s.run.setpoint_m))),
+         "drive_home_at_s": home[0].t if home else math.nan}
+    checks = [
+        Check("abort within one tick of the leak", m["abort_after_s"],
+              bool(ab) and m["abort_after_s"] <= 0.125 + 1e-9, "s"),
+        _lt("thrust during the abort: max |n|", m["max_abs_n_during_abort"], 1e-9, "rev/s"),
+        _gt("fault took effect: drift while aborted", m["drift_during_abort_m"], 0.5, "m"),
+        Check("override -> drive home", m["drive_home_at_s"],
+              bool(home) and home[0].t == override_s, "s"),
+        _lt("drive home works: mean |X| over the last 30 s", 100 * m["final_error_m"],
+            20.0, "cm"),
+    ]
+    return DrillResult("leak", FALLBACK, checks, fp.as_list(), _events(run), "", m)
+
+
+def low_battery(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
+                run_s: float = 250.0) -> DrillResult:
+    """A battery not recharged: below the abort threshold the monitor aborts."""
+    from firmware_sim.safety import SafetyPolicy
+
+    s = _scenario(seed, **{"run.duration_s": run_s})
+    fp = plan(cli=[f"low_battery:start_s={at_s:g},voltage_v={volts:g}"])
+    run = simulate_faulted(s, fp, [seed])
+    ev = run.events[0]
+    ab = [e for e in ev if e.cause == "low_battery" and e.action == "abort"]
+    warn = [e for e in ev if e.cause == "low_battery" and e.action == "warn"]
+    deb = SafetyPolicy().battery_debounce_s
+    after = run.t >= at_s + deb + 0.2
+    m = {"abort_after_s": (ab[0].t - at_s) if ab else math.nan,
+         "warned": float(bool(warn)),
+         "max_abs_n_after_abort": float(np.max(np.abs(run.n[0, after]))),
+         "drift_after_abort_m": float(run.excursion(at_s)[0])}
+    checks = [
+        Check(f"abort {deb:g} s (debounce) after the drop", m["abort_after_s"],
+              bool(ab) and abs(m["abort_after_s"] - deb) <= 0.125 + 1e-9, "s"),
+        Check("warning logged first", m["warned"], bool(warn) and (not ab or
+                                                                 warn[0].t <= ab[0].t)),
+        _lt("thrust after the abort: max |n|", m["max_abs_n_after_abort"], 1e-9, "rev/s"),
+        _gt("fault took effect: drift after the abort", m["drift_after_abort_m"], 0.5, "m"),
+    ]
+    return DrillResult("low-battery", FALLBACK, checks, fp.as_list(), _events(run), "", m)
+
+
+DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
+    "failed-shaft": ("starboard shaft stops at 50 s of a 600 s station keep", failed_shaft),
+    "adv-noise": ("ADV noise 10x spec, R_ADV = 10 vs 100", adv_noise),
+    "dvl-dropout": ("DVL silent for 30 s", dvl_dropout),
+    "current-step": ("0.1 m/s current step", current_step),
+    "leak": ("leak alarm: abort, then the drive-home override", leak),
+    "low-battery": ("battery below the abort threshold", low_battery),
+}
+"""name -> (description, function(seed=...) -> DrillResult)."""
+
+
+def names() -> list[str]:
+    return list(DRILLS)
+
+
+def run_drill(name: str, seed: int = 1, **kw: Any) -> DrillResult:
+    """Run one drill by name; ValueError naming it if unknown."""
+    if name not in DRILLS:
+        raise ValueError(f"unknown drill {name!r}; known: {', '.join(DRILLS)}")
+    return DRILLS[name][1](seed=seed, **kw)
