@@ -11,7 +11,8 @@ spawned per device in :data:`DEVICES` order.
 
 Control protocol (text lines; the runner starts this process with pipes)::
 
-    bridge -> runner   ready {"dvl": "/dev/pts/7", ...}      ptys up, truth subscribed
+    bridge -> runner   ready {"dvl": "/dev/pts/7", ...}      ptys up, truth subscribed,
+                                                            plant's liveliness token seen
     runner -> bridge   tick K                               (lockstep only)
     bridge -> runner   bytes K n_dvl n_adv n_tcm2 n_depth n_leak n_battery
     runner -> bridge   stats           bridge -> runner  stats {json counters}
@@ -149,7 +150,9 @@ def _say(text: str) -> None:
 
 
 def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
-        settings: Mapping[str, Mapping[str, Any]]) -> int:
+        settings: Mapping[str, Mapping[str, Any]], wait_s: float = 60.0) -> int:
+    import zenoh
+
     from drivers.pty import DeviceRunner, PtyPort
     from hil import wire
     from hil.zenoh_config import open_session
@@ -179,6 +182,16 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
             latest["msg"] = msg
 
         sub = session.declare_subscriber(keys.truth, on_truth)
+        linked = threading.Event()
+        token_sub = session.liveliness().declare_subscriber(
+            keys.alive, lambda smp: linked.set() if smp.kind == zenoh.SampleKind.PUT else None,
+            history=True)
+        try:  # linked to the plant (a dial made before its listener existed may back off)
+            if not linked.wait(wait_s):
+                raise BridgeError(f"no plant at {', '.join(endpoint)}: liveliness token "
+                                  f"{keys.alive!r} not seen within {wait_s:g} s")
+        finally:
+            token_sub.undeclare()
         if mode == "realtime":
             from hil.plant_client import instrument_truth
 
@@ -257,11 +270,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--period", type=float, default=0.125)
     p.add_argument("--devices", default="{}", help="JSON {device: {setting: value}}")
+    p.add_argument("--wait", type=float, default=60.0, metavar="S",
+                   help="how long to wait for the plant's liveliness token (s)")
     a = p.parse_args(argv)
     from firmware_sim import rt
 
     rt.die_with_parent(signal.SIGTERM)
-    return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices))
+    return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices), a.wait)
 
 
 if __name__ == "__main__":

@@ -73,6 +73,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import posix_ipc
 
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.scenario import Scenario
@@ -81,6 +82,9 @@ _PLANT_CHILD = ("import signal, sys; from firmware_sim import rt; "
                 "rt.die_with_parent(signal.SIGTERM); import hil.runner as r; r.compat(); "
                 "from hil.cli import main; sys.exit(main(sys.argv[1:]))")
 MODES = ("lockstep", "realtime")
+SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
+            "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr", "rpm_std_norm",
+            "rpm_max_abs", "pct_time_saturated")
 STARTUP_TIMEOUT_S = 60.0
 
 
@@ -101,6 +105,18 @@ def _surge_params(s):
     except ImportError:  # pragma: no cover - older tree
         from hil.study import surge_params
     return surge_params(s)
+
+
+def boost(pid: int, priority: int, what: str) -> str:
+    """SCHED_FIFO ``priority`` for every thread of process ``pid`` (realtime runs); returns
+    a note (what was set, or why not: not root / no CAP_SYS_NICE)."""
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as exc:
+        return f"{what}: SCHED_FIFO not set ({exc}); SCHED_OTHER"
+    return f"{what}: SCHED_FIFO {priority} on {len(tids)} threads"
 
 
 class HilError(RuntimeError):
@@ -334,6 +350,7 @@ class HilRun:
         self.log_path = (Path(out) / "run.mcap") if out else None
         self._plant_json = None
         self._last_fields: dict[str, int] = {}
+        self.rt_notes: list[str] = []
 
     # -------------------------------------------------------------- start
     def start(self) -> None:
@@ -367,6 +384,10 @@ class HilRun:
             self._connect()
         ports = json.loads(self.bridge.expect("ready", STARTUP_TIMEOUT_S))
         rt = cfg.mode == "realtime"
+        if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)
+            if self.plant is not None:
+                self.rt_notes.append(boost(self.plant.proc.pid, 70, "plant"))
+            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge"))
         keys = self.client.keys
         config = phoenix_config(
             mode=cfg.mode, ports=ports, dcc=dcc,
@@ -446,7 +467,13 @@ class HilRun:
                 raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
             t2 = clock()
             self.exe.bus.write({"link_expect": counts}, k, k * self.period)
-            self.exe.step()
+            try:
+                self.exe.step()
+            except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop here
+                if not self._signal:
+                    raise
+                self.exit_reason = self._signal
+                return
             t3 = clock()
             seq = self._record_bus(k)
             if k >= 1:
@@ -605,10 +632,14 @@ class HilRun:
     def summary(self) -> dict[str, Any]:
         s = self.s
         res = self.result()
-        sim = {}
-        if res is not None and res.t.size >= 2:
-            with np.errstate(invalid="ignore"):
-                sim = {k: float(v[0]) for k, v in res.stats().items()}
+        sim: dict[str, Any] = dict.fromkeys(SIM_KEYS)
+        stats_note = "no ticks with truth" if res is None else None
+        if res is not None:
+            try:
+                with np.errstate(invalid="ignore"):
+                    sim = {k: float(v[0]) for k, v in res.stats().items()}
+            except ValueError as exc:  # a run stopped before the settling time
+                stats_note = str(exc)
         timing = self.exe_summary.get("timing", {}) if self.exe_summary else {}
         clock = timing.get("clock", {})
         wall = max(self.t_end - self.t_ticking, 1e-9) if self.t_ticking else 0.0
@@ -617,20 +648,22 @@ class HilRun:
         motor = self._last_fields
         out: dict[str, Any] = {
             **sim,
+            "stats_note": stats_note,
             "scenario": s.name, "controller": s.controller.name, "seed": s.run.seed,
             "duration_s": float(s.run.duration_s), "settle_s": float(s.run.settle_s),
             "mode": self.cfg.mode, "plant_endpoint": self.endpoint,
             "wall_s": wall, "startup_s": (self.t_ticking - self.t_start) if self.t_ticking
             else None, "sim_s": sim_s, "speedup": sim_s / wall if wall else 0.0,
             "ticks": self.ticks,
-            "deadline_misses": int(clock.get("missed", 0) or 0) + int(
-                self.plant_summary.get("deadline_misses", 0) or 0),
+            "deadline_misses": int(clock.get("missed", 0) or 0) + sum(
+                int(t.get("missed", 0) or 0) for r, t in timing.items() if r != "clock"),
             "lateness_p50_ms": clock.get("late_p50_ms"),
             "lateness_p99_ms": clock.get("late_p99_ms"),
             "lateness_max_ms": clock.get("late_max_ms"),
             "plant_timing": {k: self.plant_summary.get(k) for k in (
                 "deadline_misses", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms")}
             if self.cfg.mode == "realtime" else {},
+            "realtime_notes": self.rt_notes,
             "serial": self._serial(),
             "can": {"frames_sent": motor.get("can_sent"),
                     "status_received": motor.get("can_status_rx"),

@@ -1,0 +1,68 @@
+"""Clean shutdown of `phoenix-hil run`: Ctrl-C (SIGINT to the runner process) and a crash
+(the plant killed) leave no process, pty, shared-memory segment or Zenoh port behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _hil_stack import alive, leftovers  # noqa: E402
+
+pytestmark = pytest.mark.timeout(300)
+
+
+def _start(out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hil.cli", "run", "--duration", "3600",
+                             "--out", str(out), "--quiet", "--no-plot", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_ticking(proc: subprocess.Popen, out: Path, timeout: float = 90.0) -> dict:
+    end = time.monotonic() + timeout
+    while not (out / "pids.json").exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "the stack did not start"
+        time.sleep(0.2)
+    time.sleep(2.0)  # some ticks
+    assert proc.poll() is None, proc.communicate()
+    return json.loads((out / "pids.json").read_text())
+
+
+def test_ctrl_c_stops_everything_cleanly(tmp_path):
+    proc = _start(tmp_path)
+    try:
+        _wait_ticking(proc, tmp_path)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["exit_reason"] == "SIGINT"
+    assert summary["ticks"] > 8
+    assert leftovers(tmp_path) == []
+
+
+def test_plant_crash_stops_everything(tmp_path):
+    proc = _start(tmp_path)
+    try:
+        info = _wait_ticking(proc, tmp_path)
+        os.kill(info["plant"], signal.SIGKILL)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert "plant" in summary["exit_reason"].lower(), summary["exit_reason"]
+    assert not alive(info["plant"])
+    assert leftovers(tmp_path) == []
