@@ -6,12 +6,13 @@ the wrapped emulator's), so a transport or the HIL device bridge uses it unchang
 fault kinds of :mod:`hil.faults` act at two levels:
 
 * truth level (the instrument measures a wrong world, so its own encoder produces valid
-  frames): ``stuck`` (the truth frozen at the first sample inside the fault, time still
-  advancing), ``wrong`` (primary value -> sign * scale * value + bias: dvl ground velocity,
+  frames): ``wrong`` (primary value -> sign * scale * value + bias: dvl ground velocity,
   adv water velocity (m/s, body), compass heading (deg, wrapped to [0, 360)), depth (m)),
   ``dvl_bottom_lock_lost`` (altitude beyond any bottom-track range), ``adv_noise`` (the
   ADV's ``excess_noise`` setting multiplied by ``factor`` while active);
-* byte level (what the host reads): ``off`` (nothing is sent and typed bytes are not
+* byte level (what the host reads): ``stuck`` (the first frame inside the fault is sent
+  again in place of every later one: a hung instrument repeating its output buffer - valid
+  frames, frozen values and counters), ``off`` (nothing is sent and typed bytes are not
   answered), ``slow`` (only every ``factor``-th frame goes out), ``intermittent`` (each
   frame dropped with probability ``p``), ``garbage`` (each byte has one random bit
   flipped with probability ``rate``), ``delayed`` (output held back ``latency_s``).
@@ -47,8 +48,8 @@ from drivers.truth import InstrumentTruth
 
 TARGET_OF_DEVICE = {"dvl": "dvl", "adv": "adv", "tcm2": "compass", "depth": "depth"}
 """Emulator name -> fault target."""
-BYTE_KINDS = ("off", "slow", "intermittent", "garbage", "delayed")
-TRUTH_KINDS = ("stuck", "wrong", "dvl_bottom_lock_lost", "adv_noise")
+BYTE_KINDS = ("stuck", "off", "slow", "intermittent", "garbage", "delayed")
+TRUTH_KINDS = ("wrong", "dvl_bottom_lock_lost", "adv_noise")
 LOST_LOCK_ALTITUDE_M = 1.0e4
 """Altitude (m) reported to the DVL while bottom lock is lost: beyond every range."""
 
@@ -136,7 +137,7 @@ class FaultyDevice:
             target = TARGET_OF_DEVICE[inner.name]
         self.inner = inner
         self._s = _Schedule(faults, target, rng)
-        self._frozen: dict[int, InstrumentTruth] = {}
+        self._frozen: dict[int, bytes] = {}
         self._base_noise = inner.settings.get("excess_noise")
 
     def __getattr__(self, name: str) -> Any:
@@ -158,12 +159,6 @@ class FaultyDevice:
     def faulted_truth(self, truth: InstrumentTruth) -> InstrumentTruth:
         """The world this instrument measures under the faults active at ``truth.t``."""
         t = truth.t
-        for f in self.faults:
-            if f.kind == "stuck" and not f.active(t):
-                self._frozen.pop(id(f), None)
-        for f in self._s.active(t, "stuck"):
-            frozen = self._frozen.setdefault(id(f), truth)
-            truth = dataclasses.replace(frozen, t=t)
         for f in self._s.active(t, "wrong"):
             truth = _wrong(truth, self.target, f.params)
         if self._s.active(t, "dvl_bottom_lock_lost"):
@@ -185,6 +180,12 @@ class FaultyDevice:
     def _out(self, data: bytes, t: float, framed: bool) -> bytes:
         if data and (self._s.keep_frame(t) is False if framed else self._s.active(t, "off")):
             data = b""  # dropped; earlier delayed output still comes out when due
+        for f in self.faults:
+            if f.kind == "stuck" and not f.active(t):
+                self._frozen.pop(id(f), None)
+        if data and framed:
+            for f in self._s.active(t, "stuck"):
+                data = self._frozen.setdefault(id(f), data)
         rate = self._s.garbage_rate(t)
         if data and rate > 0.0:
             data, n = flip_bits(data, rate, self._s.rng)

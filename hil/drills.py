@@ -529,6 +529,225 @@ def low_battery(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
     return DrillResult("low-battery", FALLBACK, checks, fp.as_list(), _events(run), "", m)
 
 
+# ---------------------------------------------------------------- device level
+
+
+def _device_stream(dev, truth_at, t1: float, dt: float = 0.01):
+    """(t, bytes) of the non-empty polls of ``dev`` from 0 to t1 s with truth_at(t)."""
+    out = []
+    for k in range(int(round(t1 / dt)) + 1):
+        t = k * dt
+        dev.set_truth(truth_at(t))
+        b = dev.poll(t)
+        if b:
+            out.append((t, b))
+    return out
+
+
+def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
+                rate: float = 0.01) -> DrillResult:
+    """1 % of the ADV's bytes corrupted: the checksum rejects the bad frames, no corrupt
+    value reaches the bus, and the channel stays fresh for the safety monitor."""
+    from drivers import adv
+    from drivers.adv_device import AdvEmulator
+    from drivers.fault_injection import FaultyDevice
+    from drivers.truth import InstrumentTruth
+    from firmware_sim.bus import Sample
+    from firmware_sim.safety import PHOENIX_CHANNELS, SafetyMonitor, SafetyPolicy
+
+    fp = plan(cli=[f"garbage:target=adv,start_s={start_s:g},duration_s={duration_s:g},"
+                   f"rate={rate:g}"])
+    emu = AdvEmulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    dev = FaultyDevice(emu, fp, fp.rng_for("adv", seed))
+
+    def water(t: float) -> tuple[float, float, float]:
+        return (0.2 + 0.15 * math.sin(2 * math.pi * t / 8.0), 0.0, 0.0)
+
+    stream = _device_stream(dev, lambda t: InstrumentTruth(t, water_velocity_body=water(t)),
+                            start_s + duration_s + 10.0)
+    dec = adv.AdvDecoder(emu.velocity_scale)
+    mon = SafetyMonitor(SafetyPolicy(channels=tuple(c for c in PHOENIX_CHANNELS
+                                                    if c.name == "adv"), motor_counter=None))
+    errs, seq, last = [], 0, {}
+    frames_in_window = 0
+    tick = 0.0
+    for t, b in stream:
+        for rec in dec.feed(b):
+            seq += 1
+            last["adv_vel_body"] = Sample(np.array(rec.velocity_m_s), seq, 0, t, True)
+            errs.append(abs(rec.velocity_m_s[0] - water(t)[0]))
+            frames_in_window += start_s <= t < start_s + duration_s
+        while tick <= t:
+            mon.update(tick, last)
+            tick += 0.125
+    sigma = emu.noise_std_m_s()
+    expected = 6.0 * duration_s
+    m = {"frames_bad": dec.stats.frames_bad, "frames_ok": dec.stats.frames_ok,
+         "bits_flipped": dev.counters["bits_flipped"],
+         "good_frames_in_window_pct": 100.0 * frames_in_window / expected,
+         "max_error_sigma": float(max(errs) / sigma) if errs else math.nan}
+    checks = [
+        _gt("fault took effect: frames rejected by the checksum", m["frames_bad"], 0),
+        _lt("max |decoded - truth| of accepted frames (noise sigmas; truth sampled at the "
+            "poll)", m["max_error_sigma"], 8.0),
+        _gt("good frames inside the fault window", m["good_frames_in_window_pct"], 50.0, "%"),
+        Check("safety monitor: ADV never stale", float(len(mon.events)),
+              not any(e.cause == "adv" for e in mon.events)),
+    ]
+    return DrillResult("adv-garbage", "device", checks, fp.as_list(),
+                       [e.as_dict() for e in mon.events],
+                       "ADV emulator bytes -> FaultyDevice -> AdvDecoder -> SafetyMonitor", m)
+
+
+def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
+                  ) -> DrillResult:
+    """The TCM2 keeps sending but its heading froze: the monitor's stuck detector degrades
+    the compass channel and clears it when the heading moves again."""
+    from drivers import tcm2
+    from drivers.fault_injection import FaultyDevice
+    from drivers.tcm2_device import Tcm2Emulator
+    from drivers.truth import InstrumentTruth
+    from firmware_sim.bus import Sample
+    from firmware_sim.safety import PHOENIX_CHANNELS, SafetyMonitor, SafetyPolicy
+
+    fp = plan(cli=[f"stuck:target=compass,start_s={start_s:g},duration_s={duration_s:g}"])
+    emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
+    stream = _device_stream(dev, lambda t: InstrumentTruth(t, heading_deg=0.5), start_s +
+                            duration_s + 20.0)
+    ch = next(c for c in PHOENIX_CHANNELS if c.name == "compass")
+    mon = SafetyMonitor(SafetyPolicy(channels=(ch,), motor_counter=None))
+    dec = tcm2.Tcm2Decoder()
+    seq, last, tick = 0, {}, 0.0
+    for t, b in stream:
+        for w in dec.feed(b):
+            seq += 1
+            last["compass_heading_deg"] = Sample(float(w.heading_deg), seq, 0, t, True)
+        while tick <= t:
+            mon.update(tick, last)
+            tick += 0.125
+    ev = [e for e in mon.events if e.cause == "compass"]
+    deg = [e for e in ev if e.action == "degrade"]
+    rec = [e for e in ev if e.action == "recovered"]
+    m = {"detect_after_s": (deg[0].t - start_s) if deg else math.nan,
+         "recover_after_s": (rec[0].t - start_s - duration_s) if rec else math.nan,
+         "false_alarms_before": float(sum(e.t < start_s for e in deg))}
+    checks = [
+        Check(f"stuck detected within {ch.stuck_s + 0.5:g} s after it froze (stuck_s "
+              f"{ch.stuck_s:g} s counts from the last change)", m["detect_after_s"],
+              bool(deg) and 0 < m["detect_after_s"] <= ch.stuck_s + 0.5, "s"),
+        Check("recovered within 1 s after", m["recover_after_s"],
+              bool(rec) and 0 <= m["recover_after_s"] <= 1.0, "s"),
+        Check("no false alarm on the live compass (constant true heading)",
+              m["false_alarms_before"], m["false_alarms_before"] == 0),
+    ]
+    return DrillResult("compass-stuck", "device", checks, fp.as_list(),
+                       [e.as_dict() for e in mon.events],
+                       "TCM2 emulator bytes -> FaultyDevice -> Tcm2Decoder -> SafetyMonitor",
+                       m)
+
+
+# ---------------------------------------------------------------- full stack
+
+
+def _hil(seed: int, duration_s: float, at_tick: int, inject: Callable[[Any], None],
+         out_dir, mode: str = "lockstep") -> tuple[dict[str, Any], Any, int]:
+    """One full-stack run (hil.runner) calling ``inject(run)`` once, at tick ``at_tick``
+    (from the runner's per-tick status hook). Returns (summary, run, inject time ns)."""
+    from firmware_sim import rt
+    from hil.runner import HilRun, RunConfig
+
+    stamp = {"ns": 0}
+
+    class DrillRun(HilRun):
+        def _status(self, k: int) -> None:
+            super()._status(k)
+            if k == at_tick and not stamp["ns"]:
+                stamp["ns"] = rt.now_ns()
+                inject(self)
+
+    cfg = RunConfig(overrides={"run.duration_s": duration_s, "run.settle_s": 2.0,
+                               "run.seed": seed}, mode=mode, out_dir=out_dir, plot=False)
+    run = DrillRun(cfg)
+    summary = run.run()
+    return summary, run, stamp["ns"]
+
+
+def _stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str
+                  ) -> tuple[list[Check], dict[str, float]]:
+    """Checks shared by the process drills: detected, motors to zero, clean non-zero exit,
+    log intact, nothing left running."""
+    import os
+
+    from firmware_sim.logger import read_log
+
+    exe = run.exe_summary or {}
+    stop_ns = exe.get("stop_ns") or 0
+    react = (stop_ns - t_inject_ns) / 1e9 if stop_ns and t_inject_ns else math.nan
+    safe = exe.get("safe_state", {}).get("prop_voltage", {})
+    log = read_log(run.log_path) if run.log_path and os.path.exists(run.log_path) else None
+    children = [c.get("exit") for c in exe.get("children", {}).values()]
+    m = {"stop_after_s": react, "exit_code": float(summary.get("exit_code", 0)),
+         "log_ticks": float(len(log.ticks)) if log else 0.0,
+         "ticks_before": float(summary.get("ticks", 0))}
+    checks = [
+        _lt(f"{what}: motors to 0 V within (s of the fault)", react, 0.5, "s"),
+        Check("motor voltage commanded 0 V at shutdown", float(safe.get("value", math.nan)),
+              safe.get("value") == 0.0),
+        Check("clean non-zero exit naming the cause", m["exit_code"],
+              summary.get("exit_code") == 1 and bool(summary.get("exit_reason"))),
+        Check("log intact (MCAP complete, every tick until the fault)", m["log_ticks"],
+              bool(log and log.complete and len(log.ticks) >= m["ticks_before"] - 1)),
+        Check("every executive child reaped", float(sum(c is None for c in children)),
+              bool(children) and all(c is not None for c in children)),
+    ]
+    return checks, m
+
+
+def plant_link_loss(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0,
+                    out_dir=None) -> DrillResult:
+    """The plant process dies (SIGKILL) mid-run: the stack stops with the motors at 0 V."""
+    import os
+    import signal
+    import tempfile
+
+    fp = plan(cli=[f"off:target=plant_link,start_s={at_s:g}"])
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, ns = _hil(seed, duration_s, int(round(at_s * 8)),
+                                lambda r: os.kill(r.plant.proc.pid, signal.SIGKILL),
+                                out_dir or tmp)
+        checks, m = _stack_checks(summary, run, ns, "plant killed")
+    checks.insert(0, Check("fault took effect: run ended early (ticks)", m["ticks_before"],
+                           m["ticks_before"] < duration_s * 8))
+    return DrillResult("plant-link-loss", "lockstep", checks, fp.as_list(), [],
+                       f"exit_reason: {summary.get('exit_reason')}", m)
+
+
+def task_crash(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0, task: str = "dcc",
+               out_dir=None) -> DrillResult:
+    """An executive task process dies (SIGKILL: a crash from outside) mid-run: the
+    supervisor notices, commands the safe state and stops the run."""
+    import os
+    import signal
+    import tempfile
+
+    fp = plan(cli=[f"task_crash:target=task.{task},start_s={at_s:g}"])
+
+    def crash(r) -> None:
+        pid = next(c.proc.pid for c in r.exe.children if c.role == task)
+        os.kill(pid, signal.SIGKILL)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, ns = _hil(seed, duration_s, int(round(at_s * 8)), crash, out_dir or tmp)
+        checks, m = _stack_checks(summary, run, ns, f"task {task} crashed")
+    checks.insert(0, Check("fault took effect: run ended early (ticks)", m["ticks_before"],
+                           m["ticks_before"] < duration_s * 8))
+    checks.append(Check(f"exit reason names the task {task!r}", 0.0,
+                        task in str(summary.get("exit_reason", ""))))
+    return DrillResult("task-crash", "lockstep", checks, fp.as_list(), [],
+                       f"exit_reason: {summary.get('exit_reason')}", m)
+
+
 DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
     "failed-shaft": ("starboard shaft stops at 50 s of a 600 s station keep", failed_shaft),
     "adv-noise": ("ADV noise 10x spec, R_ADV = 10 vs 100", adv_noise),
@@ -536,6 +755,10 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
     "current-step": ("0.1 m/s current step", current_step),
     "leak": ("leak alarm: abort, then the drive-home override", leak),
     "low-battery": ("battery below the abort threshold", low_battery),
+    "adv-garbage": ("1 % of the ADV's bytes corrupted", adv_garbage),
+    "compass-stuck": ("TCM2 heading frozen while it keeps sending", compass_stuck),
+    "plant-link-loss": ("plant process killed mid-run", plant_link_loss),
+    "task-crash": ("the dcc task process dies mid-run", task_crash),
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
 

@@ -104,7 +104,7 @@ def test_compass_stuck_freezes_heading_while_truth_turns() -> None:
     inside = [w.heading_deg for w in tcm2.Tcm2Decoder().feed(_bytes(s, 3.2, 7.0))]
     before = [w.heading_deg for w in tcm2.Tcm2Decoder().feed(_bytes(s, 0.0, 3.0))]
     after = [w.heading_deg for w in tcm2.Tcm2Decoder().feed(_bytes(s, 7.2))]
-    assert len(inside) >= 25 and np.ptp(inside) < 1.0  # truth turns 80 deg meanwhile
+    assert len(inside) >= 25 and np.ptp(inside) == 0.0  # truth turns 80 deg meanwhile
     assert np.ptp(before) > 30 and np.ptp(after) > 30
     assert inside[0] == pytest.approx(60.0, abs=3.0)  # frozen at its value at t = 3 s
 
