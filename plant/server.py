@@ -302,6 +302,8 @@ class PlantServer:
         self.session: zenoh.Session | None = None
         self._entities: list[Any] = []
         self._queries: queue.SimpleQueue = queue.SimpleQueue()
+        self._step_lock = threading.Lock()
+        self._no_stop = threading.Event()
         self._direct_voltage: tuple[int, np.ndarray] | None = None
         self._voltage_lock = threading.Lock()
         self.bus: ZenohBus | None = None
@@ -369,10 +371,30 @@ class PlantServer:
         query.reply(self.keys.info, wire.encode("hello", self.hello()))
 
     def _on_step(self, query: zenoh.Query) -> None:
-        if self.mode == "lockstep":
-            self._queries.put(query)  # served in order by the main loop
-        else:  # refused at once (nothing in the reply depends on the plant's state)
+        """Fast path: serve the step in zenoh's callback thread (half the round trip of a
+        hand-over); a step whose motor command has not arrived yet, or any step while
+        others wait, goes to the main loop, so the callback never blocks a zenoh thread."""
+        if self.mode != "lockstep":  # refused at once (the reply depends on no state)
             self.handle_step(query, threading.Event())
+            return
+        with self._step_lock:
+            if self._queries.empty() and self._command_ready(query):
+                self.handle_step(query, self._no_stop)
+                return
+            self._queries.put(query)
+
+    def _command_ready(self, query: zenoh.Query) -> bool:
+        """True unless the request names a motor command the node has not applied yet."""
+        try:
+            req = wire.decode(query.payload.to_bytes(), "step_request")
+        except (AttributeError, wire.WireError):
+            return True  # handle_step refuses it with the reason
+        seq = req["command_seq"]
+        if seq is None:
+            return True
+        assert self.motor is not None
+        self.motor.poll(0.0)
+        return self.motor.has_applied(seq)
 
     def _on_voltage(self, sample: zenoh.Sample) -> None:
         try:
@@ -468,7 +490,8 @@ class PlantServer:
                 query = self._queries.get(timeout=0.1)
             except queue.Empty:
                 continue
-            self.handle_step(query, stop)
+            with self._step_lock:
+                self.handle_step(query, stop)
 
     # ------------------------------------------------------------------ realtime
     def serve_realtime(self, stop: threading.Event, duration_s: float | None = None) -> None:
