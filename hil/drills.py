@@ -588,8 +588,8 @@ def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
          "max_error_sigma": float(max(errs) / sigma) if errs else math.nan}
     checks = [
         _gt("fault took effect: frames rejected by the checksum", m["frames_bad"], 0),
-        _lt("max |decoded - truth| of accepted frames (noise sigmas; truth sampled at the "
-            "poll)", m["max_error_sigma"], 8.0),
+        _lt("accepted frames: max |decoded - truth| in noise sigmas", m["max_error_sigma"],
+            8.0),
         _gt("good frames inside the fault window", m["good_frames_in_window_pct"], 50.0, "%"),
         Check("safety monitor: ADV never stale", float(len(mon.events)),
               not any(e.cause == "adv" for e in mon.events)),
@@ -633,8 +633,7 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
          "recover_after_s": (rec[0].t - start_s - duration_s) if rec else math.nan,
          "false_alarms_before": float(sum(e.t < start_s for e in deg))}
     checks = [
-        Check(f"stuck detected within {ch.stuck_s + 0.5:g} s after it froze (stuck_s "
-              f"{ch.stuck_s:g} s counts from the last change)", m["detect_after_s"],
+        Check(f"stuck detected within {ch.stuck_s + 0.5:g} s of freezing", m["detect_after_s"],
               bool(deg) and 0 < m["detect_after_s"] <= ch.stuck_s + 0.5, "s"),
         Check("recovered within 1 s after", m["recover_after_s"],
               bool(rec) and 0 <= m["recover_after_s"] <= 1.0, "s"),
@@ -705,7 +704,7 @@ def _stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str
 
 
 def plant_link_loss(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0,
-                    out_dir=None) -> DrillResult:
+                    out_dir=None, mode: str = "lockstep") -> DrillResult:
     """The plant process dies (SIGKILL) mid-run: the stack stops with the motors at 0 V."""
     import os
     import signal
@@ -715,16 +714,16 @@ def plant_link_loss(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0,
     with tempfile.TemporaryDirectory() as tmp:
         summary, run, ns = _hil(seed, duration_s, int(round(at_s * 8)),
                                 lambda r: os.kill(r.plant.proc.pid, signal.SIGKILL),
-                                out_dir or tmp)
+                                out_dir or tmp, mode)
         checks, m = _stack_checks(summary, run, ns, "plant killed")
     checks.insert(0, Check("fault took effect: run ended early (ticks)", m["ticks_before"],
                            m["ticks_before"] < duration_s * 8))
-    return DrillResult("plant-link-loss", "lockstep", checks, fp.as_list(), [],
+    return DrillResult("plant-link-loss", mode, checks, fp.as_list(), [],
                        f"exit_reason: {summary.get('exit_reason')}", m)
 
 
 def task_crash(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0, task: str = "dcc",
-               out_dir=None) -> DrillResult:
+               out_dir=None, mode: str = "lockstep") -> DrillResult:
     """An executive task process dies (SIGKILL: a crash from outside) mid-run: the
     supervisor notices, commands the safe state and stops the run."""
     import os
@@ -738,13 +737,14 @@ def task_crash(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0, task
         os.kill(pid, signal.SIGKILL)
 
     with tempfile.TemporaryDirectory() as tmp:
-        summary, run, ns = _hil(seed, duration_s, int(round(at_s * 8)), crash, out_dir or tmp)
+        summary, run, ns = _hil(seed, duration_s, int(round(at_s * 8)), crash, out_dir or tmp,
+                                mode)
         checks, m = _stack_checks(summary, run, ns, f"task {task} crashed")
     checks.insert(0, Check("fault took effect: run ended early (ticks)", m["ticks_before"],
                            m["ticks_before"] < duration_s * 8))
     checks.append(Check(f"exit reason names the task {task!r}", 0.0,
                         task in str(summary.get("exit_reason", ""))))
-    return DrillResult("task-crash", "lockstep", checks, fp.as_list(), [],
+    return DrillResult("task-crash", mode, checks, fp.as_list(), [],
                        f"exit_reason: {summary.get('exit_reason')}", m)
 
 
@@ -761,6 +761,11 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
     "task-crash": ("the dcc task process dies mid-run", task_crash),
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
+STACK_DRILLS = ("plant-link-loss", "task-crash")
+"""Drills that run the full stack (they take ``mode``: lockstep or realtime)."""
+MISSING = {"heading-shortest-turn": "needs a heading controller and a yaw model; the plant "
+                                    "and firmware here are surge only"}
+"""Drills of the issue not implemented, with the reason (printed by the CLI)."""
 
 
 def names() -> list[str]:

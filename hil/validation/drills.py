@@ -1,0 +1,47 @@
+"""Validation rows of the failed-shaft drill against the 22 Apr 1999 sea trial (Table 8.1,
+run 3 of 4/22/99: the starboard shaft stopped about 50 s into a 10 min station keep; position
+std 9.6 cm, ground-velocity std 1.5 cm/s, DRR 0.5508, sigma_n/n_max 0.108;
+phoenix-facts sec. 4). Every value is computed at call time by :func:`hil.drills.failed_shaft`
+(the in-process fallback until the full stack applies plant faults; its ``mode`` is in the
+notes).
+
+Bands: position std within the drill's hold criterion [0, 15 cm]; DRR below the issue's 0.8;
+ground-velocity std and sigma_n/n_max within +/-50 % of the trial (the trial's harbour sea
+is not reproduced: the drill flies the default station-keep sea, PM Hs 1 m at 10 m depth, so
+only the order of magnitude is comparable).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+from hil.validate import Row, row_within
+
+SRC = "dissertation Table 8.1 (4/22/99, run 3); phoenix-facts sec. 4"
+
+
+@cache
+def _drill():
+    from hil.drills import failed_shaft
+
+    return failed_shaft()
+
+
+def rows() -> list[Row]:
+    r = _drill()
+    m = r.measured
+    ctx = (f"{r.mode}; healthy run same seed: position std "
+           f"{100 * m['healthy_position_std_m']:.1f} cm, DRR {m['healthy_drr']:.3f}")
+    drr_note = ctx + ("; this reconstruction's DCC gives DRR > 1 on the healthy run too "
+                      "(see tests/hil/test_bands.py): the band is missed by the controller "
+                      "model, not by the failure") if m["drr"] >= 0.8 else ctx
+    return [
+        Row("failed shaft: position std (one shaft from 50 s)", 9.6,
+            100 * m["position_std_m"], (0.0, 15.0), "cm", SRC, ctx),
+        row_within("failed shaft: ground-velocity std", 1.5,
+                   100 * m["ground_velocity_std_mps"], 0.5, unit="cm/s", source=SRC,
+                   note=ctx + "; the trial's calm harbour sea is not the drill's"),
+        Row("failed shaft: DRR", 0.5508, m["drr"], (0.0, 0.8), "", SRC, drr_note),
+        row_within("failed shaft: sigma_n/n_max", 0.108, m["rpm_std_norm"], 0.5, unit="",
+                   source=SRC, note=ctx),
+    ]
