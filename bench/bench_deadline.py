@@ -7,11 +7,13 @@ Goals: 0 missed; clock lateness p99 <= 0.2 ms with SCHED_FIFO, <= 5 ms without.
 
 Run: python3 bench/bench_deadline.py [--duration S] [--hogs N] [--no-fifo] [--spin-us US]
      [--both]   (--both: FIFO run, then a SCHED_OTHER run, printed side by side)
+     [--watchdog PERIODS] (default 40: a stall is measured, not turned into a fault)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import subprocess
 import sys
@@ -24,11 +26,14 @@ from firmware_sim.supervisor import Executive
 HOG = "while True: pass"
 
 
-def one_run(duration: float, hogs: int, fifo: bool, spin_us: float) -> dict:
+def one_run(duration: float, hogs: int, fifo: bool, spin_us: float,
+            watchdog: float) -> dict:
     with tempfile.TemporaryDirectory() as d:
         cfg = demo_config(mode="realtime", log=str(Path(d) / "bench.mcap"),
                           priority=80 if fifo else None, task_priority=60 if fifo else None,
                           spin_us=spin_us)
+        # measure lateness, do not stop at the first stall (the default watchdog would)
+        cfg = dataclasses.replace(cfg, watchdog_periods=watchdog)
         procs = [subprocess.Popen([sys.executable, "-c", HOG]) for _ in range(hogs)]
         try:
             ex = Executive(cfg)
@@ -65,13 +70,15 @@ def main() -> int:
     ap.add_argument("--no-fifo", action="store_true")
     ap.add_argument("--spin-us", type=float, default=0.0)
     ap.add_argument("--both", action="store_true")
+    ap.add_argument("--watchdog", type=float, default=40.0,
+                    help="watchdog_periods for the run (default 40: 5 s of stall)")
     a = ap.parse_args()
     print(f"load average before start {os.getloadavg()[0]:.2f}; {a.hogs} CPU hogs; "
           f"{a.duration:g} s at 8 Hz")
     runs = [True, False] if a.both else [not a.no_fifo]
     ok = True
     for fifo in runs:
-        s = one_run(a.duration, a.hogs, fifo, a.spin_us)
+        s = one_run(a.duration, a.hogs, fifo, a.spin_us, a.watchdog)
         ok &= report("SCHED_FIFO" if fifo else "SCHED_OTHER", s, fifo)
     return 0 if ok else 1
 

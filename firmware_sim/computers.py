@@ -74,7 +74,9 @@ class ExecutiveConfig:
     ``safe_hook``: optional ``"module:function"`` the supervisor calls with
     ``(bus, {field: safe value})`` at shutdown if an actuator task could not command its
     safe values itself (e.g. it was killed). ``task_priority``: SCHED_FIFO priority of
-    every task that does not set its own (None: SCHED_OTHER); keep it below the clock's."""
+    every task that does not set its own (None: SCHED_OTHER); keep it below the clock's.
+    ``watchdog_periods``: realtime, a fault if no tick completes for this many periods
+    (a dead process is noticed at once, through its pidfd, whatever this is)."""
 
     fields: tuple[Field, ...]
     computers: tuple[Computer, ...]
@@ -84,6 +86,7 @@ class ExecutiveConfig:
     task_priority: int | None = None
     start_timeout: float = 20.0
     lockstep_timeout: float = 5.0
+    watchdog_periods: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,7 @@ class Plan:
     safe_hook: str | None
     start_timeout: float
     lockstep_timeout: float
+    watchdog_periods: float = 2.5
     notes: tuple[str, ...] = ()
 
     @property
@@ -173,6 +177,13 @@ def plan(config: ExecutiveConfig) -> Plan:
     period = config.clock.period
     if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
         raise ConfigError(f"clock period: must be > 0 s, got {period!r}")
+    for opt in ("start_timeout", "lockstep_timeout", "watchdog_periods"):
+        v = getattr(config, opt)
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{opt}: must be > 0, got {v!r}")
+    if config.watchdog_periods < 1.5:
+        raise ConfigError(f"watchdog_periods: must be >= 1.5 (a tick takes up to one period "
+                          f"to complete), got {config.watchdog_periods}")
     if config.mode not in MODES:
         raise ConfigError(f"mode: must be one of {MODES}, got {config.mode!r}")
     if config.clock.spin_us < 0 or config.clock.spin_us * 1e-6 >= period:
@@ -289,7 +300,8 @@ def plan(config: ExecutiveConfig) -> Plan:
                 clock_priority=config.clock.priority, spin_us=float(config.clock.spin_us),
                 computers=tuple(comp_names), tasks=tasks, safe_hook=config.safe_hook,
                 start_timeout=float(config.start_timeout),
-                lockstep_timeout=float(config.lockstep_timeout), notes=tuple(notes))
+                lockstep_timeout=float(config.lockstep_timeout),
+                watchdog_periods=float(config.watchdog_periods), notes=tuple(notes))
 
 
 def bus_schema(config: ExecutiveConfig, p: Plan) -> Schema:

@@ -301,7 +301,7 @@ class Executive:
                 self._last_done, self._last_progress = done, now
             if self.plan.mode == "realtime":
                 period = round(self.plan.period * 1e9)
-                if now - self._last_progress > 2 * period + period // 2:
+                if now - self._last_progress > self.plan.watchdog_periods * period:
                     stuck = self._stuck_tasks()
                     what = (f"task {stuck[0]!r} not ticking (released, not done)" if stuck
                             else "clock not ticking")
@@ -311,7 +311,8 @@ class Executive:
                     tick = self.bus.tick
                     for t in self.plan.tasks:
                         last = self.bus.stats(t.name).get("last_tick")
-                        if tick - last > 2 * t.divisor and tick >= 2 * t.divisor:
+                        lag = self.plan.watchdog_periods * t.divisor
+                        if tick - last > lag and tick >= lag:
                             reason = (f"task {t.name!r} not ticking: last run tick {last}, "
                                       f"clock at {tick}")
                             break
