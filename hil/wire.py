@@ -21,7 +21,9 @@ y starboard, z down; angles in degrees, heading true, nautical "to" direction of
 ``hello`` (plant -> anyone, reply of the ``info`` queryable)
     vehicle (str), mode (str: "realtime"|"lockstep"), pid (int), control_period_s (float,
     one lockstep step), internal_dt_s (float, integration step), step (int, steps done),
-    t (float, s of simulated time), can_channel (str, key of the CAN-over-Zenoh channel).
+    t (float, s of simulated time), can_channel (str, key of the CAN-over-Zenoh channel),
+    scenario (str, name of the scenario served), seed (int, its seed): a runner can refuse
+    a plant that serves another scenario or seed.
 ``step_request`` (runner -> plant, payload of a get on ``step``)
     step (int, the number this request asks for: plant's last step + 1),
     command_seq (int | null: the 8-bit counter of the last motor command the execution side
@@ -73,6 +75,8 @@ KINDS: dict[str, dict[str, str]] = {
         "step": "int",
         "t": "float",
         "can_channel": "str",
+        "scenario": "str",
+        "seed": "int",
     },
     "step_request": {"step": "int", "command_seq": "int?"},
     "step_reply": {"step": "int", "t": "float", "command_seq": "int?"},

@@ -38,8 +38,9 @@ Time modes:
   carrying ``command_seq`` waits (up to ``barrier_timeout_s``) until the motor node has
   applied that command on both shafts, so a CAN frame in flight is never skipped.
 
-Water during a period: the seaway is sampled at the vehicle's position at the start of
-the period (the hull moves centimetres per period) and at every RK4 stage time.
+Water during a period: the world's water field is asked at every RK4 stage time for the
+hull's position at the start of the period (the scenario seas of :mod:`hil.plant_world`
+answer for the fixed scenario point, as the in-process study does).
 """
 
 from __future__ import annotations
@@ -288,7 +289,7 @@ class PlantServer:
     def __init__(self, core: PlantCore, *, mode: str = "lockstep", vehicle_name: str = "phoenix",
                  listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
                  session_mode: str = "peer", lease_ms: int = DEFAULT_LEASE_MS,
-                 barrier_timeout_s: float = 2.0) -> None:
+                 barrier_timeout_s: float = 2.0, scenario: str = "", seed: int = 0) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: {mode!r} is not one of {', '.join(MODES)}")
         self.core = core
@@ -297,6 +298,7 @@ class PlantServer:
         self.listen, self.connect = tuple(listen), tuple(connect)
         self.session_mode, self.lease_ms = session_mode, lease_ms
         self.barrier_timeout_s = barrier_timeout_s
+        self.scenario, self.seed = scenario, int(seed)
         self.timing = TimingStats()
         self.step_errors: list[dict[str, Any]] = []
         self.session: zenoh.Session | None = None
@@ -365,7 +367,8 @@ class PlantServer:
                 "control_period_s": self.core.period,
                 "internal_dt_s": self.core.period / self.core.substeps,
                 "step": self.core.step_count, "t": self.core.t,
-                "can_channel": self.keys.can_motor}
+                "can_channel": self.keys.can_motor, "scenario": self.scenario,
+                "seed": self.seed}
 
     def _on_info(self, query: zenoh.Query) -> None:
         query.reply(self.keys.info, wire.encode("hello", self.hello()))

@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         server = PlantServer(core, mode=mode, vehicle_name=args.vehicle, listen=listen,
                              connect=tuple(args.connect or ()), session_mode=args.session_mode,
-                             lease_ms=args.lease_ms)
+                             lease_ms=args.lease_ms, scenario=scenario.name,
+                             seed=scenario.run.seed)
         try:
             server.open()
         except OSError as exc:

@@ -54,6 +54,7 @@ def test_plant_process_lockstep_then_sigterm_leaves_nothing():
     try:
         with PlantClient(ep, timeout_s=START_TIMEOUT) as c:
             assert c.hello["pid"] == proc.pid and c.hello["mode"] == "lockstep"
+            assert (c.hello["scenario"], c.hello["seed"]) == ("station-keep", 1)
             feed = c.subscribe_truth()
             rtt = []
             for k in range(1, 41):

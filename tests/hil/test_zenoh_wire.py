@@ -30,7 +30,8 @@ def test_round_trip_every_kind_is_json_with_envelope():
         "voltage": {"voltage_v": [1.0, -2.0], "seq": 4},
         "error": {"code": "step", "message": "x", "expected": 4, "got": 6},
         "hello": {"vehicle": "phoenix", "mode": "lockstep", "pid": 1, "control_period_s": 0.125,
-                  "internal_dt_s": 0.0625, "step": 0, "t": 0.0, "can_channel": "a/b"},
+                  "internal_dt_s": 0.0625, "step": 0, "t": 0.0, "can_channel": "a/b",
+                  "scenario": "x", "seed": 1},
     }
     assert set(samples) == set(wire.KINDS)
     for kind, fields in samples.items():
