@@ -71,7 +71,7 @@ class ClockSpec:
 @dataclass(frozen=True)
 class ExecutiveConfig:
     """Everything the supervisor needs. ``mode``: "realtime" or "lockstep".
-    ``safe_hook``: optional ``"module:function"`` the supervisor calls with
+    ``safe_hook``: optional callable (or ``"module:function"``) the supervisor calls with
     ``(bus, {field: safe value})`` at shutdown if an actuator task could not command its
     safe values itself (e.g. it was killed). ``task_priority``: SCHED_FIFO priority of
     every task that does not set its own (None: SCHED_OTHER); keep it below the clock's.
@@ -82,7 +82,7 @@ class ExecutiveConfig:
     computers: tuple[Computer, ...]
     clock: ClockSpec = ClockSpec()
     mode: str = "realtime"
-    safe_hook: str | None = None
+    safe_hook: Any = None
     task_priority: int | None = None
     start_timeout: float = 20.0
     lockstep_timeout: float = 5.0
@@ -147,6 +147,7 @@ class Plan:
 
 
 def class_path(cls: Any) -> str:
+    """``"module:Qualified.Name"`` of a class or function (strings pass through)."""
     return cls if isinstance(cls, str) else f"{cls.__module__}:{cls.__qualname__}"
 
 
@@ -298,7 +299,8 @@ def plan(config: ExecutiveConfig) -> Plan:
     tasks = tuple(PlannedTask(stage=stage[t["name"]], **t) for t in ordered)
     return Plan(period=float(period), mode=config.mode, clock_computer=config.clock.computer,
                 clock_priority=config.clock.priority, spin_us=float(config.clock.spin_us),
-                computers=tuple(comp_names), tasks=tasks, safe_hook=config.safe_hook,
+                computers=tuple(comp_names), tasks=tasks,
+                safe_hook=None if config.safe_hook is None else class_path(config.safe_hook),
                 start_timeout=float(config.start_timeout),
                 lockstep_timeout=float(config.lockstep_timeout),
                 watchdog_periods=float(config.watchdog_periods), notes=tuple(notes))

@@ -481,9 +481,12 @@ class Executive:
                 report[n] = {"value": f.safe, "by": "supervisor"}
         if override:
             bus.write(override, max(tick, 0), t)
-            if self.plan.safe_hook:
+            hook = self.config.safe_hook
+            if hook is not None:
                 try:
-                    load_class(self.plan.safe_hook)(bus, {n: safe[n].safe for n in override})
+                    if isinstance(hook, str):
+                        hook = load_class(hook)
+                    hook(bus, {n: safe[n].safe for n in override})
                     for n in override:
                         report[n]["hook"] = self.plan.safe_hook
                 except Exception as exc:  # recorded, shutdown goes on

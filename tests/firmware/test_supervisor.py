@@ -1,5 +1,6 @@
 """Supervisor: start-up refusals, faults (killed / raising task), signals, clean shutdown."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -223,3 +224,29 @@ def test_sigkilled_supervisor_leaves_no_orphans_and_names_are_cleaned_next_run()
     assert leftovers(prefix)  # a SIGKILLed supervisor cannot unlink...
     clean_leftovers()  # ...so the next run's start-up removes the dead run's names
     assert leftovers(prefix) == []
+
+
+def test_safe_hook_called_when_the_actuator_task_is_dead(nothing_left):
+    calls = []
+
+    def hook(bus, values):  # e.g. send zero volts on the CAN bus straight from "main"
+        calls.append((values, bus.read_one("prop_voltage").value.tolist()))
+
+    cfg = dataclasses.replace(demo_config(mode="lockstep"), safe_hook=hook)
+    ex = Executive(cfg)
+    ex.start()
+    ex.step(5)
+    os.kill(next(c.proc.pid for c in ex.children if c.role == "motor_output"), signal.SIGKILL)
+    with pytest.raises(ExecutiveFault, match="motor_output"):
+        ex.step(5)
+    s = ex.summary
+    assert calls == [({"prop_voltage": 0.0}, [0.0, 0.0])]  # bus already zeroed, then hook
+    assert s["safe_state"]["prop_voltage"]["by"] == "supervisor"
+    assert "hook" in s["safe_state"]["prop_voltage"]
+    nothing_left(s, ex.prefix)
+
+
+def test_watchdog_setting_checked_at_start_up():
+    cfg = dataclasses.replace(demo_config(), watchdog_periods=1.0)
+    with pytest.raises(ConfigError, match="watchdog_periods"):
+        Executive(cfg)
