@@ -365,7 +365,12 @@ class Executive:
             on_poll: Callable[[Executive], None] | None = None) -> dict:
         """Run until ``duration`` s (realtime) / ``ticks`` ticks, a signal, or a fault;
         then stop and return the summary. SIGINT/SIGTERM stop cleanly (exit code 0)."""
-        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                old[sig] = signal.signal(sig, self._on_signal)
+            except ValueError:  # not the main thread: the caller handles signals
+                pass
         try:
             if self.plan.mode == "lockstep":
                 while self._signal is None and (ticks is None or self.bus.ticks_done + 1 < ticks):

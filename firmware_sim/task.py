@@ -15,7 +15,8 @@ Write a task by subclassing :class:`Task`::
             self.z = mail["depth_raw"].value
 
         def iterate(self, tick, inputs):   # every run; inputs = all consumed fields
-            return {"depth": self.z}        # written atomically, stamped with tick.time
+            if self.z is not None:          # (a Sample has .value .seq .tick .stamp .valid)
+                return {"depth": self.z}    # written atomically, stamped with tick.time
 
 The framework does all bus I/O: it waits for the clock's release, reads ``consumes`` in
 one consistent snapshot, calls the hooks, writes what ``iterate`` returned (only fields in
