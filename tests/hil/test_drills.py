@@ -1,0 +1,141 @@
+"""The fault drills: each drill's expectations asserted on measured numbers, the rule that a
+fault without effect fails its drill, per-seed determinism, and the CLI's exit codes.
+
+Long drills (600 s in-process runs, full-stack runs) are marked slow."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hil import drills
+from hil.faults import FaultPlan, plan
+
+CLI = [sys.executable, "-c", "import sys; from hil.cli import main; sys.exit(main())"]
+
+
+def _checks(r: drills.DrillResult) -> dict[str, drills.Check]:
+    return {c.expectation: c for c in r.checks}
+
+
+def _assert_passed(r: drills.DrillResult) -> None:
+    bad = [f"{c.expectation}: {c.measured}" for c in r.checks if not c.passed]
+    assert r.passed, f"{r.drill} ({r.mode}) failed: {bad}; measured {r.measured}"
+
+
+# ---------------------------------------------------------------- fast
+
+
+def test_device_drills_pass() -> None:
+    for r in (drills.adv_garbage(), drills.compass_stuck()):
+        assert r.mode == "device"
+        _assert_passed(r)
+    r = drills.adv_garbage()
+    assert r.measured["frames_bad"] > 10 and r.measured["bits_flipped"] > 50
+
+
+def test_device_drill_fails_when_its_fault_does_nothing() -> None:
+    r = drills.adv_garbage(rate=1e-9)
+    assert not _checks(r)["fault took effect: frames rejected by the checksum > 0"].passed
+
+
+def test_inprocess_drill_fails_when_its_fault_barely_acts() -> None:
+    r = drills.dvl_dropout(start_s=100.0, duration_s=30.0, run_s=101.0)  # 1 s of dropout
+    assert not r.passed
+    assert not _checks(r)["monitor degrades within 2.5 s (stale DVL)"].passed
+
+
+def test_inprocess_loop_deterministic_per_seed_and_faults_change_it() -> None:
+    s = drills._scenario(3, **{"run.duration_s": 90.0, "run.settle_s": 10.0})
+    fp = plan(cli=["intermittent:target=adv,p=0.5,start_s=20",
+                   "thrust_loss:target=shaft_port,fraction=0.5,start_s=30"])
+    a = drills.simulate_faulted(s, fp, [3])
+    b = drills.simulate_faulted(s, fp, [3])
+    c = drills.simulate_faulted(s, fp, [4])
+    clean = drills.simulate_faulted(s, FaultPlan(), [3])
+    assert np.array_equal(a.n, b.n) and np.array_equal(a.x, b.x)
+    assert not np.array_equal(a.n, c.n)
+    early = a.t < 20.0
+    assert np.array_equal(a.n[:, early], clean.n[:, early])  # nothing before the first fault
+    assert not np.array_equal(a.n, clean.n)
+    fused = a.fused["u_r"][0, a.t >= 20.0].mean() / clean.fused["u_r"][0, a.t >= 20.0].mean()
+    assert 0.35 < fused < 0.65  # half the ADV samples dropped
+
+
+def test_inprocess_loop_refuses_faults_it_cannot_represent() -> None:
+    s = drills._scenario(1, **{"run.duration_s": 70.0})
+    for spec, name in (("garbage:target=adv", "garbage@adv"),
+                       ("off:target=compass", "off@compass"),
+                       ("task_crash:target=task.dcc", "task_crash@task.dcc")):
+        with pytest.raises(ValueError, match=name):
+            drills.simulate_faulted(s, plan(cli=[spec]), [1])
+
+
+def test_leak_abort_and_drive_home_short() -> None:
+    r = drills.leak(at_s=80.0, override_s=110.0, run_s=250.0)
+    _assert_passed(r)
+    assert [e["action"] for e in r.safety_events] == ["abort", "override", "drive_home"]
+
+
+def test_cli_unknown_drill_exits_2_naming_it() -> None:
+    p = subprocess.run([*CLI, "drills", "no-such-drill"], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 2 and "no-such-drill" in p.stderr
+
+
+def test_cli_table_json_and_missing_drill(tmp_path) -> None:
+    out = tmp_path / "d.json"
+    p = subprocess.run([*CLI, "drills", "compass-stuck", "heading-shortest-turn", "--json",
+                        str(out)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1, p.stderr  # the missing drill fails, named
+    assert "compass-stuck" in p.stdout and "heading-shortest-turn" in p.stdout
+    d = json.loads(out.read_text())
+    assert d["failed"] == ["heading-shortest-turn"]
+    cs = d["drills"][0]
+    assert cs["passed"] and cs["mode"] == "device" and cs["faults"][0]["kind"] == "stuck"
+
+
+# ---------------------------------------------------------------- slow (600 s runs, stack)
+
+
+@pytest.mark.slow
+def test_failed_shaft_holds_station() -> None:
+    r = drills.failed_shaft()
+    c = _checks(r)
+    for key in ("position std (after settle) < 15 cm", "max |X| after the failure < 1 m",
+                "stable (no divergence, finite statistics)"):
+        assert c[key].passed, (key, c[key].measured)
+    assert [k for k in c if k.startswith("fault took effect")] and all(
+        v.passed for k, v in c.items() if k.startswith(("fault took", "controller comp")))
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="this reconstruction's DCC gives DRR > 1 in the "
+                   "station-keep sea on the healthy run too (1.36; failed shaft 1.19): the "
+                   "sea trial's DRR 0.55 < 0.8 is not reproduced (tests/hil/test_bands.py)")
+def test_failed_shaft_drr_below_0_8() -> None:
+    assert _checks(drills.failed_shaft())["DRR < 0.8"].passed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["adv-noise", "dvl-dropout", "current-step", "leak",
+                                  "low-battery"])
+def test_inprocess_drill(name: str) -> None:
+    r = drills.run_drill(name)
+    assert r.mode == drills.FALLBACK
+    _assert_passed(r)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", drills.STACK_DRILLS)
+def test_full_stack_drill(name: str, tmp_path) -> None:
+    r = drills.run_drill(name, out_dir=tmp_path)
+    assert r.mode == "lockstep"
+    _assert_passed(r)
+    left = subprocess.run(["pgrep", "-f", "hil.device_bridge|phoenix-hil plant"],
+                          capture_output=True, text=True)
+    assert left.stdout.strip() == "", "processes left behind"
