@@ -24,8 +24,10 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    (so a frame still in flight is never skipped), integrates [t_{k-1}, t_k] with it,
    publishes truth (step k), sends MOTOR_STATUS frames, and replies. A lost, duplicated
    or late step is refused by number (StepError), never absorbed.
-2. The runner sends ``tick k`` to the bridge (pipe); the bridge takes the truth of step k,
-   polls every emulator at t_k, writes the bytes to the ptys unpaced and answers
+2. The runner sends ``tick k`` to the bridge (pipe; sent just before the step request of
+   1., so the bridge is already waiting when the truth arrives); the bridge takes the
+   truth of step k (published by the plant before its reply), polls every emulator at
+   t_k, writes the bytes to the ptys unpaced and answers
    ``bytes k n_dvl n_adv n_tcm2 n_depth n_leak n_battery``.
 3. The runner writes those counts to the bus field ``link_expect`` (stamped tick k) and
    releases executive tick k (:meth:`Executive.step`). The sensor tasks read exactly
@@ -457,10 +459,10 @@ class HilRun:
                 self.exit_reason = self._signal
                 return
             t0 = clock()
+            self.bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
             if k >= 1:
                 self.client.step(k, command_seq=seq)
             t1 = clock()
-            self.bridge.send(f"tick {k}")
             got = self.bridge.expect(f"bytes {k}", 10.0).split()
             counts = [int(x) for x in got]
             if len(counts) != len(LINK_NAMES):

@@ -1,0 +1,130 @@
+"""Lockstep full HIL stack vs the in-process study, same scenario, same run; where the time
+per tick goes.
+
+    python bench/bench_hil.py [--duration S] [--scenario NAME]
+
+Runs ``phoenix-hil run --lockstep`` (plant process, device bridge on ptys, executive with
+every Phoenix task and the MCAP logger, CAN over Zenoh) for S seconds of vehicle time
+(default 300 s = 2400 ticks; the 1 h figure is extrapolated linearly from the ticking
+phase, start-up excluded and reported apart), then the in-process ``sim`` of the same
+scenario and duration (ideal and motor propulsion), and prints the ratios and the
+breakdown per tick:
+
+* runner phases (measured in the runner around each call): plant step request -> reply
+  (Zenoh query + the plant's step + its CAN barrier), device bridge (pipe + emulators +
+  pty writes), executive tick (all stages), runner bookkeeping;
+* inside those: the plant's own compute (PlantCore.advance + truth + wire encoding, timed
+  here in process), hence the Zenoh/transport share of the step; per task the execution
+  time p50 from the executive's stats (serial = the sensor tasks, EKF = the dcc task,
+  CAN = the motor task, logger), and one SurgeEKF step timed in process.
+Goal (issue 6): >= 100x real time (1 h in <= 36 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+
+def plant_compute_ms(s, n: int = 400) -> float:
+    import hil.runner as runner
+
+    runner.compat()
+    from hil import wire
+    from hil.plant_world import world_from_scenario
+    from plant.server import PlantCore
+
+    core = PlantCore(world_from_scenario(s), 1.0 / s.run.control_rate_hz, s.run.plant_substeps)
+    t = time.perf_counter()
+    for _ in range(n):
+        core.advance([5.0, 5.0])
+        wire.encode("truth", core.truth())
+    return (time.perf_counter() - t) / n * 1e3
+
+
+def ekf_step_ms(s, n: int = 400) -> float:
+    from firmware_sim.tasks.dcc import DccTask
+    from hil.runner import dcc_params
+
+    task = DccTask(**dcc_params(s))
+    t = time.perf_counter()
+    for k in range(n):
+        task.ekf.step(0.0, {"x": 0.0, "u_r": -0.1} if k % 4 else {"x": 0.0, "u_g": 0.0})
+    return (time.perf_counter() - t) / n * 1e3
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--duration", type=float, default=300.0, help="vehicle seconds (300)")
+    p.add_argument("--scenario", default="station-keep")
+    a = p.parse_args()
+    from hil import study
+    from hil.runner import RunConfig, load_scenario, run
+
+    ovr = {"run.duration_s": a.duration, "run.settle_s": min(60.0, a.duration / 4)}
+    cfg = RunConfig(scenario=a.scenario, overrides=ovr)
+    s = load_scenario(cfg)
+    with tempfile.TemporaryDirectory() as out:
+        cfg.out_dir, cfg.plot = Path(out), False
+        t0 = time.perf_counter()
+        hil = run(cfg)
+        hil_total = time.perf_counter() - t0
+        log_mb = (Path(out) / "run.mcap").stat().st_size / 1e6
+    if hil["exit_code"]:
+        print(f"HIL run failed: {hil['exit_reason']}")
+        return 1
+    sims = {}
+    for prop in ("ideal", "motor"):
+        sp = replace(s, vehicle=replace(s.vehicle, propulsion=prop))
+        t = time.perf_counter()
+        res = study.run_summary(sp, study.simulate(sp))
+        sims[prop] = (time.perf_counter() - t, res)
+    ticks = hil["ticks"]
+    wall = hil["wall_s"]
+    per_tick = wall / ticks * 1e3
+    hour = 3600.0 * s.run.control_rate_hz * per_tick / 1e3
+    print(f"scenario {s.name}, {a.duration:g} s of vehicle time = {ticks} ticks at "
+          f"{s.run.control_rate_hz:g} Hz")
+    print(f"HIL lockstep: ticking {wall:.2f} s ({per_tick:.2f} ms/tick, "
+          f"{hil['speedup']:.1f}x real time), start-up {hil['startup_s']:.1f} s, "
+          f"total {hil_total:.1f} s, log {log_mb:.1f} MB")
+    print(f"  extrapolated 1 h of vehicle time: {hour:.0f} s ticking "
+          f"({3600 / hour:.1f}x real time; goal >= 100x, i.e. <= 36 s)")
+    for prop, (t, res) in sims.items():
+        print(f"in-process sim ({prop} propulsion): {t:.2f} s ({a.duration / t:.0f}x real "
+              f"time); HIL / sim wall = {wall / t:.1f}")
+        print(f"  position std: HIL {hil['position_std_m']:.4f} m, sim {res['position_std_m']:.4f}"
+              f" m ({100 * (hil['position_std_m'] / res['position_std_m'] - 1):+.1f} %)")
+    ph = hil["phases_ms_per_tick"]
+    pc = plant_compute_ms(s)
+    print("time per tick (ms):")
+    print(f"  plant step request->reply {ph['plant_step']:.3f}  (plant compute {pc:.3f}, "
+          f"Zenoh query + plant loop + CAN barrier {ph['plant_step'] - pc:.3f})")
+    print(f"  device bridge (pipe, emulators, pty writes) {ph['bridge']:.3f}")
+    print(f"  executive tick, all stages {ph['executive']:.3f}")
+    print(f"  runner bookkeeping (bus reads, truth feed) {ph['runner']:.3f}")
+    tt = hil["task_timing"]
+    serial = sum(tt[r]["exec_p50_ms"] for r in ("dvl", "adv", "compass", "aux"))
+    print("  inside the executive (exec p50 per task, ms; stages run in sequence, the 4 "
+          "sensor tasks in parallel):")
+    print(f"    serial tasks (sum of 4) {serial:.3f}: " + ", ".join(
+        f"{r} {tt[r]['exec_p50_ms']:.3f}" for r in ("dvl", "adv", "compass", "aux")))
+    print(f"    navigation {tt['navigation']['exec_p50_ms']:.3f}, dcc (EKF + SMC + bus) "
+          f"{tt['dcc']['exec_p50_ms']:.3f} (one SurgeEKF step in process "
+          f"{ekf_step_ms(s):.3f}), motor (map + CAN send + status wait) "
+          f"{tt['motor']['exec_p50_ms']:.3f}, logger {tt['logger']['exec_p50_ms']:.3f}")
+    clock = tt["clock"]["exec_p50_ms"]
+    work = max(tt[r]["exec_p50_ms"] for r in ("dvl", "adv", "compass", "aux")) + sum(
+        tt[r]["exec_p50_ms"] for r in ("navigation", "dcc", "motor", "logger"))
+    print(f"    clock's tick (release -> all done) p50 {clock:.3f}; hand-over overhead "
+          f"(semaphores, wake-ups, 2 cores) ~{clock - work:.3f}")
+    print("  (bus reads/writes are inside each task's exec time; see bench_executive.py)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
