@@ -144,6 +144,16 @@ class _SensorFaults:
         return out, valid
 
 
+def check_inprocess(faults: FaultPlan, where: str = "faults") -> None:
+    """ValueError naming every fault the in-process loop cannot represent."""
+    unsupported = [f.label() for f in faults if not (
+        f.kind in INPROCESS_PLANT_KINDS or (f.kind in INPROCESS_SENSOR_KINDS
+                                            and f.target in CHANNEL_OF_TARGET))]
+    if unsupported:
+        raise ValueError(f"{where}: {', '.join(unsupported)} cannot run in the in-process "
+                         f"loop (it has no bytes, links, compass, depth cell or tasks)")
+
+
 def _policy(s: Scenario):
     """The safety policy of the in-process loop: the Phoenix thresholds on the channels the
     study simulates (DVL, ADV, battery); no compass, depth cell or motor status there."""
@@ -177,12 +187,7 @@ def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None
 
     if s.controller.name != "dcc":
         raise ValueError(f"controller.name: drills fly the DCC, got {s.controller.name!r}")
-    unsupported = [f.label() for f in faults if not (
-        f.kind in INPROCESS_PLANT_KINDS or (f.kind in INPROCESS_SENSOR_KINDS
-                                            and f.target in CHANNEL_OF_TARGET))]
-    if unsupported:
-        raise ValueError(f"faults: {', '.join(unsupported)} cannot run in the in-process "
-                         f"loop (it has no bytes, links, compass, depth cell or tasks)")
+    check_inprocess(faults)
     seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
     batch = len(seeds)
     g = {k: np.broadcast_to(np.asarray(v, float), (batch,)).copy()
@@ -346,11 +351,12 @@ def _scenario(seed: int, **overrides: Any) -> Scenario:
 FAILED_SHAFT_AT_S = 50.0
 
 
-def failed_shaft(seed: int = 1, duration_s: float = 600.0) -> DrillResult:
+def failed_shaft(seed: int = 1, duration_s: float = 600.0,
+                 extra: Sequence[str] = ()) -> DrillResult:
     """22 Apr 1999 run 3: the starboard shaft stops 50 s into a 10 min station keep."""
     s = _scenario(seed, **{"run.duration_s": duration_s})
-    fp = plan(cli=[f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}"])
-    both = simulate_faulted(s, FaultPlan(), [seed])
+    fp = plan(cli=[f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}", *extra])
+    both = simulate_faulted(s, plan(cli=extra), [seed])
     one = simulate_faulted(s, fp, [seed])
     st, st0 = one.stats(), both.stats()
     after = one.t >= FAILED_SHAFT_AT_S + 2.0  # 10 motor time constants
@@ -385,13 +391,14 @@ def _dn_std(run: FaultRun) -> np.ndarray:
     return np.std(np.diff(run.n[:, m], axis=1), axis=1)
 
 
-def adv_noise(seed: int = 1, duration_s: float = 600.0) -> DrillResult:
+def adv_noise(seed: int = 1, duration_s: float = 600.0,
+              extra: Sequence[str] = ()) -> DrillResult:
     """ADV noise 10x its specification, EKF R_ADV = 10 (first flown) vs 100 (final)."""
     s = _scenario(seed, **{"run.duration_s": duration_s})
-    fp = plan(cli=["adv_noise:factor=10"])
+    fp = plan(cli=["adv_noise:factor=10", *extra])
     gains = {"r_adv": [10.0, 100.0]}
     noisy = simulate_faulted(s, fp, [seed, seed], gains=gains)
-    clean = simulate_faulted(s, FaultPlan(), [seed, seed], gains=gains)
+    clean = simulate_faulted(s, plan(cli=extra), [seed, seed], gains=gains)
     st = noisy.stats()
     rpm10, rpm100 = st["rpm_std_norm"]
     p10, p100 = st["position_std_m"]
@@ -416,13 +423,13 @@ def adv_noise(seed: int = 1, duration_s: float = 600.0) -> DrillResult:
 
 
 def dvl_dropout(seed: int = 1, start_s: float = 200.0, duration_s: float = 30.0,
-                run_s: float = 400.0) -> DrillResult:
+                run_s: float = 400.0, extra: Sequence[str] = ()) -> DrillResult:
     """The DVL goes silent for 30 s: the monitor degrades (EKF without the DVL) and
     recovers; station is held."""
     s = _scenario(seed, **{"run.duration_s": run_s})
-    fp = plan(cli=[f"off:target=dvl,start_s={start_s:g},duration_s={duration_s:g}"])
+    fp = plan(cli=[f"off:target=dvl,start_s={start_s:g},duration_s={duration_s:g}", *extra])
     run = simulate_faulted(s, fp, [seed])
-    ref = simulate_faulted(s, FaultPlan(), [seed])
+    ref = simulate_faulted(s, plan(cli=extra), [seed])
     end = start_s + duration_s
     win = (run.t >= start_s) & (run.t < end)
     ev = run.events[0]
@@ -450,12 +457,12 @@ def dvl_dropout(seed: int = 1, start_s: float = 200.0, duration_s: float = 30.0,
 
 
 def current_step(seed: int = 1, at_s: float = 200.0, delta: float = -0.1,
-                 run_s: float = 500.0) -> DrillResult:
+                 run_s: float = 500.0, extra: Sequence[str] = ()) -> DrillResult:
     """A 0.1 m/s current step from ahead: the DCC re-trims and holds station."""
     s = _scenario(seed, **{"run.duration_s": run_s})
-    fp = plan(cli=[f"current_step:start_s={at_s:g},delta_mps={delta:g}"])
+    fp = plan(cli=[f"current_step:start_s={at_s:g},delta_mps={delta:g}", *extra])
     run = simulate_faulted(s, fp, [seed])
-    ref = simulate_faulted(s, FaultPlan(), [seed])
+    ref = simulate_faulted(s, plan(cli=extra), [seed])
     late = run.t >= at_s + 100.0
     trim = float(np.mean(run.n[0, late]) - np.mean(ref.n[0, late]))
     m = {"excursion_m": float(run.excursion(at_s)[0]),
@@ -473,10 +480,10 @@ def current_step(seed: int = 1, at_s: float = 200.0, delta: float = -0.1,
 
 
 def leak(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
-         run_s: float = 450.0) -> DrillResult:
+         run_s: float = 450.0, extra: Sequence[str] = ()) -> DrillResult:
     """Leak alarm: abort (zero thrust); the operator's override drives the vehicle home."""
     s = _scenario(seed, **{"run.duration_s": run_s})
-    fp = plan(cli=[f"leak:start_s={at_s:g}"])
+    fp = plan(cli=[f"leak:start_s={at_s:g}", *extra])
     run = simulate_faulted(s, fp, [seed], override_at=override_s)
     ev = run.events[0]
     ab = [e for e in ev if e.cause == "leak" and e.action == "abort"]
@@ -502,12 +509,12 @@ def leak(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
 
 
 def low_battery(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
-                run_s: float = 250.0) -> DrillResult:
+                run_s: float = 250.0, extra: Sequence[str] = ()) -> DrillResult:
     """A battery not recharged: below the abort threshold the monitor aborts."""
     from firmware_sim.safety import SafetyPolicy
 
     s = _scenario(seed, **{"run.duration_s": run_s})
-    fp = plan(cli=[f"low_battery:start_s={at_s:g},voltage_v={volts:g}"])
+    fp = plan(cli=[f"low_battery:start_s={at_s:g},voltage_v={volts:g}", *extra])
     run = simulate_faulted(s, fp, [seed])
     ev = run.events[0]
     ab = [e for e in ev if e.cause == "low_battery" and e.action == "abort"]
@@ -762,6 +769,9 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
 STACK_DRILLS = ("plant-link-loss", "task-crash")
+INPROCESS_DRILLS = ("failed-shaft", "adv-noise", "dvl-dropout", "current-step", "leak",
+                    "low-battery")
+"""Drills that take ``extra`` faults."""
 """Drills that run the full stack (they take ``mode``: lockstep or realtime)."""
 MISSING = {"heading-shortest-turn": "needs a heading controller and a yaw model; the plant "
                                     "and firmware here are surge only"}
@@ -773,7 +783,8 @@ def names() -> list[str]:
 
 
 def run_drill(name: str, seed: int = 1, **kw: Any) -> DrillResult:
-    """Run one drill by name; ValueError naming it if unknown."""
+    """Run one drill by name; ValueError naming it if unknown. ``extra`` (in-process drills
+    only): more ``--fault`` strings, added to the drill's run and to its reference runs."""
     if name not in DRILLS:
         raise ValueError(f"unknown drill {name!r}; known: {', '.join(DRILLS)}")
     return DRILLS[name][1](seed=seed, **kw)

@@ -364,3 +364,23 @@ def load_scenario(name_or_path: str | None, overrides: Mapping[str, Any] | None 
     if overrides:
         s = s.with_overrides(dict(overrides))
     return s, plan(tables, cli, tasks, source=f"{Path(path).name}: faults")
+
+
+def add_fault_argument(parser) -> None:
+    """Add the repeatable ``--fault KIND:key=value,...`` option to an argparse parser."""
+    parser.add_argument(
+        "--fault", action="append", default=[], metavar="KIND:key=value,...",
+        help="schedule a fault (repeatable), e.g. shaft_stopped:target=shaft_stbd,start_s=50;"
+        " kinds and targets: hil/faults.py")
+
+
+def plan_from_args(args, tables: Sequence[Mapping[str, Any]] = (),
+                   tasks: Sequence[str] = DEFAULT_TASKS) -> FaultPlan:
+    """The FaultPlan of a scenario's tables plus ``args.fault``; a bad specification is a
+    :class:`hil.cli.UsageError` (exit 2) naming it."""
+    from hil.cli import UsageError
+
+    try:
+        return plan(tables, getattr(args, "fault", []) or [], tasks)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None

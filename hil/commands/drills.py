@@ -8,6 +8,7 @@ import math
 import sys
 
 from hil.cli import UsageError, add_json_argument, write_json
+from hil.faults import add_fault_argument, plan_from_args
 
 
 def _fmt(v: float) -> str:
@@ -25,6 +26,16 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise UsageError(f"NAME: unknown drill(s) {', '.join(unknown)}; known: "
                          f"{', '.join(known)}")
+    extra = plan_from_args(args)  # a bad --fault exits 2 before anything runs
+    try:
+        drills.check_inprocess(extra, "--fault")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.fault:
+        stack = [n for n in wanted if n not in drills.INPROCESS_DRILLS]
+        if stack:
+            raise UsageError(f"--fault: extra faults apply to the in-process drills only "
+                             f"({', '.join(drills.INPROCESS_DRILLS)}), not {', '.join(stack)}")
     if args.list:
         for n in known:
             text = drills.DRILLS[n][0] if n in drills.DRILLS else \
@@ -36,7 +47,9 @@ def run(args: argparse.Namespace) -> int:
     print(header)
     print("-" * len(header))
     for name in wanted:
-        kw = {"mode": "realtime"} if args.realtime and name in drills.STACK_DRILLS else {}
+        kw: dict = {"mode": "realtime"} if args.realtime and name in drills.STACK_DRILLS else {}
+        if args.fault:
+            kw["extra"] = list(args.fault)
         try:
             if name in drills.MISSING:
                 raise NotImplementedError(drills.MISSING[name])
@@ -75,5 +88,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="full-stack drills at wall-clock 8 Hz instead of lockstep")
     p.add_argument("--seed", type=int, default=1, help="run seed (default 1)")
     p.add_argument("--list", action="store_true", help="list the drills and exit")
+    add_fault_argument(p)
     add_json_argument(p)
     p.set_defaults(handler=run)

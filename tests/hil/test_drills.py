@@ -139,3 +139,16 @@ def test_full_stack_drill(name: str, tmp_path) -> None:
     left = subprocess.run(["pgrep", "-f", "hil.device_bridge|phoenix-hil plant"],
                           capture_output=True, text=True)
     assert left.stdout.strip() == "", "processes left behind"
+
+
+@pytest.mark.parametrize("spec, culprit", [
+    ("explode:x=1", "unknown fault kind 'explode'"),
+    ("off:target=nowhere", "unknown target 'nowhere'"),
+    ("leak:volume=3", "unknown key(s) volume"),
+    ("leak:start_s=-5", "start_s must be >= 0"),
+    ("garbage:target=adv", "cannot run in the in-process loop"),
+])
+def test_cli_bad_fault_exits_2_naming_it(spec: str, culprit: str) -> None:
+    p = subprocess.run([*CLI, "drills", "leak", "--fault", spec], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2 and culprit in p.stderr and "--fault" in p.stderr, p.stderr
