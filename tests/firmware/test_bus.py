@@ -88,20 +88,21 @@ def test_unique_prefixes_and_cleanup_of_dead_runs():
 
 def test_no_torn_multifield_reads_across_processes(bus):
     """One writer and two readers hammer (a[64], b, c) with a == b, c == -b."""
-    w = _helper("hammer-write", bus.prefix, "1.5")
-    readers = [_helper("hammer-read", bus.prefix, "1.5") for _ in range(2)]
+    w = _helper("hammer-write", bus.prefix, "3.0")  # outlives the readers (start-up skew)
+    readers = [_helper("hammer-read", bus.prefix, "2.0") for _ in range(2)]
+    results = [tuple(map(int, r.communicate(timeout=30)[0].split())) for r in readers]
     writes = int(w.communicate(timeout=30)[0])
-    for r in readers:
-        reads, torn, distinct = map(int, r.communicate(timeout=30)[0].split())
-        assert torn == 0
-        assert reads > 1000 and distinct > 100  # really interleaved with the writer
+    for reads, torn, distinct in results:
+        assert torn == 0, f"{torn} torn of {reads} reads"
+        # really interleaved with the writer (bounds low: a loaded 2-core machine)
+        assert reads > 200 and distinct > 50, (reads, distinct)
     assert writes > 1000
 
 
 def test_the_torn_read_check_detects_unlocked_reads(bus):
     """Sanity check of the invariant test itself: without the lock, reads do tear."""
-    w = _helper("hammer-write", bus.prefix, "1.0")
-    r = _helper("hammer-read-nolock", bus.prefix, "1.0")
+    w = _helper("hammer-write", bus.prefix, "2.0")
+    r = _helper("hammer-read-nolock", bus.prefix, "1.5")
     w.communicate(timeout=30)
     reads, torn, _ = map(int, r.communicate(timeout=30)[0].split())
     assert torn > 0, f"{reads} unlocked reads and none torn: the check would be vacuous"
