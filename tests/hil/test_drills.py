@@ -136,9 +136,11 @@ def test_full_stack_drill(name: str, tmp_path) -> None:
     r = drills.run_drill(name, out_dir=tmp_path)
     assert r.mode == "lockstep"
     _assert_passed(r)
-    left = subprocess.run(["pgrep", "-f", "hil.device_bridge|phoenix-hil plant"],
-                          capture_output=True, text=True)
-    assert left.stdout.strip() == "", "processes left behind"
+    from firmware_sim.bus import pid_alive
+
+    pids = json.loads((tmp_path / "pids.json").read_text())
+    mine = [pids["plant"], pids["bridge"], *pids["executive"].values()]
+    assert [p for p in mine if p and pid_alive(p)] == [], "processes left behind"
 
 
 @pytest.mark.parametrize("spec, culprit", [
