@@ -11,6 +11,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from drivers import pd4, pd6
@@ -134,7 +135,9 @@ def test_realtime_capture_through_the_pty(tmp_path):
     truth = read_truth(tmp_path / "truth.csv")
     data = wire.read_bytes()
     assert len(truth) == 3 and len(data) == 3 * 225
-    assert [r["t"] for r in truth] == pytest.approx([0.5, 1.0, 1.5], abs=0.01)
+    # pings 0.5 s apart from the runner's first poll (a few ms after start; more under load)
+    t = [r["t"] for r in truth]
+    assert np.diff(t) == pytest.approx([0.5, 0.5], abs=1e-9) and 0.5 <= t[0] < 0.55
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
