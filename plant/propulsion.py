@@ -45,7 +45,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from plant.checks import finite_array, finite_float
+from plant.checks import finite, finite_float
 from plant.surge import N_SHAFTS, SurgeParams, shaft_thrust
 
 MAX_PROPELLER_RPM = 800.0
@@ -119,13 +119,13 @@ def as_failure(name: str, failure) -> ShaftFailure:
 def applied_voltage(voltage, params: ShaftParams) -> np.ndarray:
     """The voltage the drive delivers: ``voltage`` limited to +/- voltage_limit (V).
     NaN/inf raises ValueError naming ``voltage``."""
-    v = finite_array("voltage", voltage)
+    v = finite("voltage", voltage)
     return np.clip(v, -params.voltage_limit, params.voltage_limit)
 
 
 def is_saturated(voltage, params: ShaftParams) -> np.ndarray:
     """True where the commanded ``voltage`` exceeds the drive's limit."""
-    return np.abs(finite_array("voltage", voltage)) > params.voltage_limit
+    return np.abs(finite("voltage", voltage)) > params.voltage_limit
 
 
 def steady_shaft_speed(voltage, params: ShaftParams,
@@ -150,7 +150,7 @@ def steady_shaft_speed(voltage, params: ShaftParams,
 def voltage_for_speed(speed, params: ShaftParams) -> np.ndarray:
     """Inverse of :func:`steady_shaft_speed` for a healthy shaft: the voltage (V) that
     holds ``speed`` (rev/s). ValueError if the speed needs more than voltage_limit."""
-    n = finite_array("speed", speed)
+    n = finite("speed", speed)
     v = (n + params.load_coeff * n * np.abs(n) + params.friction_rps * np.sign(n)) \
         / params.gain_rps_per_volt
     if np.any(np.abs(v) > params.voltage_limit * (1 + 1e-12)):
@@ -171,7 +171,7 @@ def shaft_step(speed, voltage, dt: float, params: ShaftParams,
                failure: ShaftFailure | str = ShaftFailure.NONE) -> np.ndarray:
     """Shaft speed (rev/s) after ``dt`` (s) with ``voltage`` held: the exact solution of the
     lag, n_ss + (n - n_ss) * exp(-dt/tau_m)."""
-    n = finite_array("speed", speed)
+    n = finite("speed", speed)
     dt = finite_float("dt", dt, positive=True)
     n_ss = steady_shaft_speed(voltage, params, failure)
     return n_ss + (n - n_ss) * math.exp(-dt / params.time_constant_s)
@@ -201,5 +201,5 @@ def shaft_thrusts(shaft_speeds, u_r, surge_params: SurgeParams,
                   thrust_loss=(0.0, 0.0)) -> np.ndarray:
     """Thrust drive of each shaft (m/s^2), shape (..., 2): beta/2 n|n| + gamma/2 |n| u_r,
     times the astern efficiency when n < 0 and the shaft's thrust factor."""
-    n = finite_array("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
+    n = finite("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
     return shaft_thrust(n, u_r, surge_params, thrust_factors(failures, thrust_loss))

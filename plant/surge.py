@@ -48,7 +48,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from plant.checks import finite_array, finite_float
+from plant.checks import finite, finite_float
 from plant.integrate import integrate_fixed
 
 G = 9.80665
@@ -206,11 +206,11 @@ def step(state, shaft_speeds, t: float, dt: float, disturbance: Disturbance | No
     """
     p = SurgeParams() if p is None else p
     disturbance = still_water if disturbance is None else disturbance
-    y0 = finite_array("state", state, last_dim=3)
-    n = finite_array("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
+    y0 = finite("state", state, last_dim=3)
+    n = finite("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
     t = finite_float("t", t)
     finite_float("dt", dt, positive=True)
-    factor = finite_array("thrust_factor", thrust_factor)
+    factor = finite("thrust_factor", thrust_factor)
     if np.any((factor < 0.0) | (factor > 1.0)):
         raise ValueError(f"thrust_factor must lie in [0, 1], got {thrust_factor!r}")
 
@@ -231,7 +231,7 @@ def steady_state_speed(shaft_speeds, p: SurgeParams | None = None,
     u = (-b - sqrt(b^2 - 4 alpha a)) / (2 alpha), and u(-a) = -u(a).
     """
     p = SurgeParams() if p is None else p
-    n = finite_array("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
+    n = finite("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)
     eta = np.where(n < 0.0, p.astern_efficiency, 1.0) * (0.5 * np.asarray(thrust_factor))
     a = (eta * p.beta * n * np.abs(n)).sum(axis=-1)
     b = (eta * p.gamma * np.abs(n)).sum(axis=-1)

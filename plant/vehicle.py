@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant import propulsion, surge
-from plant.checks import finite_array, finite_float
+from plant.checks import finite, finite_float
 from plant.integrate import integrate_fixed
 from plant.propulsion import PORT, STARBOARD, ShaftFailure, ShaftParams
 from plant.surge import Disturbance, SurgeParams
@@ -43,7 +43,7 @@ class VehicleParams:
 def initial_state(x: float = 0.0, u_r: float = 0.0, thrust: float = 0.0,
                   shaft_speeds=(0.0, 0.0)) -> np.ndarray:
     """A state vector [X, u_r, F, n_port, n_stbd] (defaults: at rest in still water)."""
-    n = finite_array("shaft_speeds", shaft_speeds, last_dim=2)
+    n = finite("shaft_speeds", shaft_speeds, last_dim=2)
     return np.array([finite_float("x", x), finite_float("u_r", u_r),
                      finite_float("thrust", thrust), n[0], n[1]])
 
@@ -98,8 +98,8 @@ def step(state, voltages, t: float, dt: float, disturbance: Disturbance | None =
     NaN/inf anywhere, a wrong shape or dt <= 0 raise ValueError naming the argument."""
     params = VehicleParams() if params is None else params
     disturbance = surge.still_water if disturbance is None else disturbance
-    y0 = finite_array("state", state, last_dim=STATE_SIZE)
-    v = finite_array("voltages", voltages, last_dim=2)
+    y0 = finite("state", state, last_dim=STATE_SIZE)
+    v = finite("voltages", voltages, last_dim=2)
     t = finite_float("t", t)
     finite_float("dt", dt, positive=True)
     failures = tuple(propulsion.as_failure("failures", f) for f in failures)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from plant.seaway._checks import finite, nonnegative
+from plant.checks import finite, nonnegative
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from plant.seaway._checks import positive, scalar
+from plant.checks import positive, scalar
 
 G = 9.81
 """Gravitational acceleration [m/s^2] used by the whole seaway package."""

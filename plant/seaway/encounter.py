@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from plant.seaway._checks import finite, nonnegative, positive, scalar
+from plant.checks import finite, nonnegative, positive, scalar
 
 
 def encounter_frequency(

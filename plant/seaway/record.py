@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
-from plant.seaway._checks import depth_in_column, finite, nonnegative, positive
+from plant.checks import depth_in_column, finite, nonnegative, positive
 from plant.seaway.dispersion import wavenumber
 from plant.seaway.synthesis import depth_factors
 

@@ -30,7 +30,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from plant.seaway._checks import finite, nonnegative, positive, scalar
+from plant.checks import finite, nonnegative, positive, scalar
 from plant.seaway.dispersion import G
 
 Spectrum = Callable[..., NDArray[np.float64]]

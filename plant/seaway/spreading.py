@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import betainc, gammaln
 
-from plant.seaway._checks import finite, nonnegative, positive, scalar
+from plant.checks import finite, nonnegative, positive, scalar
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -36,8 +36,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from plant.checks import depth_in_column, finite, positive
 from plant.seaway import spectra as _spectra
-from plant.seaway._checks import depth_in_column, finite, positive
 from plant.seaway.dispersion import wavenumber
 from plant.seaway.spreading import direction_bins
 
