@@ -57,6 +57,7 @@ import struct
 from dataclasses import dataclass
 
 from drivers.codec import BinaryFrameDecoder, LineDecoder, StreamDecoder
+from drivers.fields import number_field
 
 ID_COMPASS = 0x83
 ID_TEMP_PRESSURE = 0x85
@@ -233,13 +234,7 @@ def _int_field(text: str, lo: int, hi: int) -> int:
 
 
 def _float_field(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise ValueError(f"ADV ASCII field {text!r} is not a number") from None
-    if v != v or abs(v) > 1e5:
-        raise ValueError(f"ADV ASCII field {text!r} out of range")
-    return v
+    return number_field(text, "ADV ASCII", 1e5)
 
 
 def decode_ascii(line: bytes) -> AdvSample:

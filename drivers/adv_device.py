@@ -115,7 +115,6 @@ class AdvEmulator(DeviceEmulator):
                 raise ValueError(f"adv: {key} {s[key]!r} must be in [3, 252]")
         self.saved = {k: s[k] for k in _USER_SETTINGS}
         self.sample_number = 0
-        self._now = 0.0
         self.shell = CommandShell(
             {
                 "Start": self._cmd_start, "Run": self._cmd_start, "Go": self._cmd_start,
@@ -165,10 +164,6 @@ class AdvEmulator(DeviceEmulator):
         return int(arg)
 
     # -- commands ---------------------------------------------------------------------------
-    def receive(self, data: bytes, t: float) -> bytes:
-        self._now = t
-        return super().receive(data, t)
-
     def banner(self) -> bytes:
         return b"\r\nSonTek ADVOcean (emulated)\r\nCommand Mode\r\n>"
 
@@ -201,7 +196,7 @@ class AdvEmulator(DeviceEmulator):
             raise CommandError(f"SampleRate {self.settings['sample_rate_hz']:g} Hz exceeds "
                                f"{cap:.1f} Hz, the line capacity in {self.settings['out_format']}"
                                f" at {self.baud} baud")
-        self.start(self._now)
+        self.start()  # at the time of the command (t_last)
         return Reply("OK", prompt=False)
 
     def _cmd_deploy(self, arg: str) -> str:

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from drivers.codec import LineDecoder
+from drivers.fields import number_field
 from drivers.nmea import frame_sentence, parse_sentence
 
 
@@ -54,16 +55,6 @@ class BatteryReading:
 AuxReading = DepthReading | LeakReading | BatteryReading
 
 
-def _number(text: str, name: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"{name} field {text!r} is not a number") from None
-    if value != value or abs(value) > 1e6:
-        raise ValueError(f"{name} field {text!r} out of range")
-    return value
-
-
 def encode(reading: AuxReading) -> bytes:
     """Wire bytes of one reading (see the module table)."""
     if isinstance(reading, DepthReading):
@@ -84,12 +75,12 @@ def decode(sentence: bytes) -> AuxReading:
     fields = parse_sentence(sentence).decode("ascii").split(",")
     tag = fields[0]
     if tag == "PDEP" and len(fields) == 3 and fields[2] in ("A", "V"):
-        return DepthReading(_number(fields[1], "depth"), fields[2] == "A")
+        return DepthReading(number_field(fields[1], "depth", 1e6), fields[2] == "A")
     if tag == "PLEAK" and len(fields) == 3 and fields[1] in ("0", "1") and fields[2] in \
             tuple("0123456789"):
         return LeakReading(fields[1] == "1", int(fields[2]))
     if tag == "PBAT" and len(fields) == 2:
-        volts = _number(fields[1], "battery")
+        volts = number_field(fields[1], "battery", 1e6)
         if volts < 0:
             raise ValueError(f"battery field {fields[1]!r} is negative")
         return BatteryReading(volts)

@@ -55,7 +55,6 @@ class AuxEmulator(DeviceEmulator):
                              "must be in [1, 9]")
         if not float(self.settings.get("full_scale_m", 1.0)) > 0.0:
             raise ValueError(f"{self.name}: full_scale_m must be > 0")
-        self._now = 0.0
         self.shell = CommandShell(
             {"RATE?": lambda a: f"RATE {self.settings['rate_hz']:g}", "RATE": self._cmd_rate,
              "STOP": self._cmd_stop, "GO": self._cmd_go, "S?": self._cmd_one,
@@ -73,10 +72,6 @@ class AuxEmulator(DeviceEmulator):
             raise CommandError(f"{arg!r} outside [{lo:g}, {hi:g}] Hz")
         return rate
 
-    def receive(self, data: bytes, t: float) -> bytes:
-        self._now = t
-        return super().receive(data, t)
-
     def on_data_while_pinging(self, data: bytes, t: float) -> bytes:
         assert self.shell is not None
         return self.shell.feed(data)
@@ -84,7 +79,7 @@ class AuxEmulator(DeviceEmulator):
     def _cmd_rate(self, arg: str) -> str:
         self.settings["rate_hz"] = self._rate(arg)
         if self.pinging:
-            self._next_ping = self._now + self.ping_period_s()
+            self._next_ping = self.t_last + self.ping_period_s()
         return "OK"
 
     def _cmd_stop(self, arg: str) -> str:
@@ -93,7 +88,7 @@ class AuxEmulator(DeviceEmulator):
         return "OK"
 
     def _cmd_go(self, arg: str) -> str:
-        self.start(self._now)
+        self.start()  # at the time of the command (t_last)
         return "OK"
 
     def _cmd_one(self, arg: str) -> str:

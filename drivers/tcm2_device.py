@@ -130,7 +130,6 @@ class Tcm2Emulator(DeviceEmulator):
             if not float(s[key]) >= 0:
                 raise ValueError(f"tcm2: {key} {s[key]!r} must be >= 0")
         self.enabled = {k: True for k in _FIELD_FLAGS.values()}
-        self._now = 0.0
         commands: dict[str, Any] = {
             "h": self._cmd_halt, "go": self._cmd_go, "s?": self._cmd_one,
             "c?": self._cmd_compass, "sp=": self._cmd_rate, "sp?": self._cmd_rate_query,
@@ -142,10 +141,6 @@ class Tcm2Emulator(DeviceEmulator):
                                   error=lambda msg: f":E{msg}" if msg.isdigit() else ":E001")
 
     # -- commands (always listening) --------------------------------------------------------
-    def receive(self, data: bytes, t: float) -> bytes:
-        self._now = t
-        return super().receive(data, t)
-
     def on_data_while_pinging(self, data: bytes, t: float) -> bytes:
         assert self.shell is not None
         return self.shell.feed(data)
@@ -156,7 +151,7 @@ class Tcm2Emulator(DeviceEmulator):
         return ":"
 
     def _cmd_go(self, arg: str) -> str:
-        self.start(self._now)
+        self.start()  # at the time of the command (t_last)
         return ":"
 
     def _cmd_one(self, arg: str) -> str:
