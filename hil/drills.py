@@ -679,8 +679,8 @@ def _hil(seed: int, duration_s: float, at_tick: int, inject: Callable[[Any], Non
     return summary, run, stamp["ns"]
 
 
-def _stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str
-                  ) -> tuple[list[Check], dict[str, float]]:
+def _stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str,
+                  limit_s: float = 0.5) -> tuple[list[Check], dict[str, float]]:
     """Checks shared by the process drills: detected, motors to zero, clean non-zero exit,
     log intact, nothing left running."""
     import os
@@ -697,7 +697,7 @@ def _stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str
          "log_ticks": float(len(log.ticks)) if log else 0.0,
          "ticks_before": float(summary.get("ticks", 0))}
     checks = [
-        _lt(f"{what}: motors to 0 V within (s of the fault)", react, 0.5, "s"),
+        _lt(f"{what}: motors to 0 V within (s of the fault)", react, limit_s, "s"),
         Check("motor voltage commanded 0 V at shutdown", float(safe.get("value", math.nan)),
               safe.get("value") == 0.0),
         Check("clean non-zero exit naming the cause", m["exit_code"],
@@ -755,6 +755,36 @@ def task_crash(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0, task
                        f"exit_reason: {summary.get('exit_reason')}", m)
 
 
+def task_hang(seed: int = 1, at_s: float = 10.0, duration_s: float = 40.0, task: str = "dcc",
+              out_dir=None, mode: str = "lockstep") -> DrillResult:
+    """An executive task stops answering (SIGSTOP: hung, alive): the supervisor's lockstep
+    timeout finds the stuck task, commands the safe state and stops the run."""
+    import os
+    import signal
+    import tempfile
+
+    fp = plan(cli=[f"task_hang:target=task.{task},start_s={at_s:g}"])
+    box: dict[str, float] = {}
+
+    def hang(r) -> None:
+        box["timeout"] = float(r.exe.config.lockstep_timeout)
+        pid = next(c.proc.pid for c in r.exe.children if c.role == task)
+        os.kill(pid, signal.SIGSTOP)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, ns = _hil(seed, duration_s, int(round(at_s * 8)), hang, out_dir or tmp,
+                                mode)
+        limit = box.get("timeout", math.nan) + 1.0
+        checks, m = _stack_checks(summary, run, ns, f"task {task} hung", limit)
+    checks.insert(0, Check("fault took effect: run ended early (ticks)", m["ticks_before"],
+                           m["ticks_before"] < duration_s * 8))
+    checks.append(Check(f"exit reason names the task {task!r}", 0.0,
+                        task in str(summary.get("exit_reason", ""))))
+    return DrillResult("task-hang", mode, checks, fp.as_list(), [],
+                       f"exit_reason: {summary.get('exit_reason')}; limit = the executive's "
+                       f"lockstep timeout + 1 s (sim time stands still meanwhile)", m)
+
+
 DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
     "failed-shaft": ("starboard shaft stops at 50 s of a 600 s station keep", failed_shaft),
     "adv-noise": ("ADV noise 10x spec, R_ADV = 10 vs 100", adv_noise),
@@ -766,9 +796,10 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
     "compass-stuck": ("TCM2 heading frozen while it keeps sending", compass_stuck),
     "plant-link-loss": ("plant process killed mid-run", plant_link_loss),
     "task-crash": ("the dcc task process dies mid-run", task_crash),
+    "task-hang": ("the dcc task stops answering mid-run", task_hang),
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
-STACK_DRILLS = ("plant-link-loss", "task-crash")
+STACK_DRILLS = ("plant-link-loss", "task-crash", "task-hang")
 INPROCESS_DRILLS = ("failed-shaft", "adv-noise", "dvl-dropout", "current-step", "leak",
                     "low-battery")
 """Drills that take ``extra`` faults."""
