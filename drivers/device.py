@@ -200,6 +200,8 @@ class DeviceEmulator(ABC):
         self.shell: CommandShell | None = None
         #: s, time of the latest receive/poll call (command handlers read it)
         self.t_last = 0.0
+        #: set by wake(): a transport drops bytes still queued for the line, then clears it
+        self.discard_output = False
 
     # -- properties of the line -------------------------------------------------------------
     @property
@@ -254,10 +256,13 @@ class DeviceEmulator(ABC):
         return self.wake(t)
 
     def wake(self, t: float) -> bytes:
-        """Enter command mode: stop pinging, return the banner and prompt."""
+        """Enter command mode: stop pinging, drop output not yet on the line (the
+        transport reads ``discard_output``), return the banner and prompt."""
         self.in_command_mode = True
         self.pinging = False
         self._next_ping = None
+        self.discard_output = True
+        self._pending.clear()
         if self.shell is not None:
             self.shell.reset()
         return self.banner()

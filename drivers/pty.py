@@ -149,6 +149,14 @@ class PacedWriter:
         self._head_start += n * tb
         return bytes(out)
 
+    def clear(self) -> int:
+        """Drop every queued byte; returns how many."""
+        n = self.queued
+        self._q.clear()
+        self.queued = 0
+        self._free_at = self._head_start  # the line is free after the byte being sent
+        return n
+
     def next_due(self, baud: int, bits: int) -> float | None:
         """Time the next queued byte completes, None if empty."""
         return self._head_start + bits / baud if self._q else None
@@ -162,6 +170,7 @@ class RunnerStats:
     bytes_out: int = 0
     bytes_dropped: int = 0  # written while the pty buffer was full (nobody reading)
     bytes_overrun: int = 0  # device output dropped because the line was max_backlog_s behind
+    bytes_discarded: int = 0  # queued output dropped when the device woke (BREAK / ===)
 
 
 class DeviceRunner:
@@ -262,6 +271,9 @@ class DeviceRunner:
                 if data:
                     self.stats.bytes_in += len(data)
                     out += dev.receive(data, t)
+                if dev.discard_output:  # woken: the frame being sent stops mid-way
+                    self.stats.bytes_discarded += w.clear()
+                    dev.discard_output = False
                 if self.truth is not None:
                     dev.set_truth(self.truth(t))
                 polled = dev.poll(t)

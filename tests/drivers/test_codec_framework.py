@@ -162,6 +162,10 @@ def test_paced_writer_releases_bytes_at_baud():
     assert w.due(1.0, 9600, 10) == b"b" and w.queued == 0
     w.push(b"c", 2.0, 9600, 10)  # an idle line starts fresh
     assert w.due(2.0 + 0.9 * tb, 9600, 10) == b"" and w.due(2.0 + tb, 9600, 10) == b"c"
+    w.push(b"d" * 100, 3.0, 9600, 10)
+    assert len(w.due(3.0 + 10 * tb, 9600, 10)) == 10 and w.clear() == 90
+    w.push(b"e", 3.0 + 10.5 * tb, 9600, 10)  # right after the cut, not after 90 more bytes
+    assert w.due(3.0 + 11.5 * tb, 9600, 10) == b"e"
 
 
 def test_truth_validation_and_scripted_source():

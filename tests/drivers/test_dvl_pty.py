@@ -61,8 +61,9 @@ def test_scripted_session_soft_break_rate_format_start():
         c.timeout = 1.0
         c.write(b"===")
         got = c.read_until(b"All Rights Reserved.\r\n>")
-        # the banner may follow the tail of an ensemble that was on the line
-        assert got.endswith(BANNER.encode() + b">")
+        # the banner may follow the first bytes of an ensemble that was on the line (the
+        # rest of it is dropped at the wake-up)
+        assert got.endswith(BANNER.encode() + b">") and len(got) < len(BANNER) + 1 + 225
         c.reset_input_buffer()
         script = [(b"TP00:00.25\r", b"TP00:00.25\r\n>"), (b"PD4\r", b"PD4\r\n>"),
                   (b"TP?\r", b"TP?\r\nTP 00:00.25 --------- Time per Ping (min:sec.sec/100)\r\n>"),
