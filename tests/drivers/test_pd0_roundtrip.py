@@ -174,3 +174,18 @@ def test_pd6_round_trip(line):
     quanta = PD6_QUANTUM.get(line.kind, (1e-3,) * len(line.values))
     for x, y, q in zip(line.values, back.values, quanta, strict=True):
         assert close(x, y, q), (line, back)
+
+
+@settings(max_examples=50, deadline=None)
+@given(ensemble_st.filter(lambda e: e.bottom is not None))
+def test_navigator_fast_path_equals_the_generic_offsets_walk(ens):
+    frame = pd0.encode(ens)
+    assert frame.startswith(pd0._NAVIGATOR_HEAD)  # the fast path's layout
+    fast = pd0.decode(frame)
+    saved = pd0._NAVIGATOR_HEAD
+    pd0._NAVIGATOR_HEAD = b"\x00"  # never matches: the generic walk decodes
+    try:
+        generic = pd0.decode(frame)
+    finally:
+        pd0._NAVIGATOR_HEAD = saved
+    assert repr(fast) == repr(generic)
