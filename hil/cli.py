@@ -81,19 +81,53 @@ def write_json(summary: dict[str, Any], path: Path | None) -> None:
     path.write_text(json.dumps(_jsonable(summary), indent=2, sort_keys=True) + "\n")
 
 
-def positive_float(option: str):
-    """argparse ``type=`` factory: a finite float > 0, else an error naming ``option``."""
+def bounded_number(option: str, text: str, kind: type = float, minimum: float = 0.0,
+                   strict: bool = True) -> float:
+    """``text`` as a finite ``kind`` (float or int) above ``minimum`` (``>`` if ``strict``,
+    else ``>=``); ValueError naming ``option`` otherwise. The one check behind every
+    numeric option parser here and in :mod:`hil.commands`."""
+    try:
+        value = kind(text)
+    except ValueError:
+        noun = "an integer" if kind is int else "a number"
+        raise ValueError(f"{option} must be {noun}, got {text!r}") from None
+    if not math.isfinite(value) or (value <= minimum if strict else value < minimum):
+        raise ValueError(f"{option} must be {'>' if strict else '>='} {minimum:g}, got {text!r}")
+    return value
 
-    def parse(text: str) -> float:
+
+def _argparse_type(option: str, kind: type, minimum: float, strict: bool):
+    def parse(text: str):
         try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{option} must be a number, got {text!r}") from None
-        if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"{option} must be > 0, got {text!r}")
-        return value
+            return bounded_number(option, text, kind, minimum, strict)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
     return parse
+
+
+def positive_float(option: str):
+    """argparse ``type=`` factory: a finite float > 0, else an error naming ``option``."""
+    return _argparse_type(option, float, 0.0, strict=True)
+
+
+def nonneg_int(option: str):
+    """argparse ``type=`` factory: an integer >= 0, else an error naming ``option``."""
+    return _argparse_type(option, int, 0, strict=False)
+
+
+def positive_int(option: str):
+    """argparse ``type=`` factory: an integer >= 1, else an error naming ``option``."""
+    return _argparse_type(option, int, 1, strict=False)
+
+
+def positive_float_list(text: str, option: str) -> list[float]:
+    """``"10,25,50"`` -> [10.0, 25.0, 50.0]; UsageError naming ``option`` unless every
+    value is a finite number > 0."""
+    try:
+        return [bounded_number(option, part) for part in text.split(",")]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:

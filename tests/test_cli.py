@@ -40,3 +40,34 @@ def test_module_entry_maps_usage_error_to_exit_2():
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stderr
     assert "--duration" in out.stderr
+
+
+@pytest.mark.parametrize("factory, text, value", [
+    ("positive_float", "2.5", 2.5), ("nonneg_int", "0", 0), ("positive_int", "3", 3)])
+def test_option_types_accept(factory, text, value):
+    import hil.cli
+
+    assert getattr(hil.cli, factory)("--x")(text) == value
+
+
+@pytest.mark.parametrize("factory, text, why", [
+    ("positive_float", "0", "must be > 0"), ("positive_float", "inf", "must be > 0"),
+    ("positive_float", "nan", "must be > 0"), ("positive_float", "x", "must be a number"),
+    ("nonneg_int", "-1", "must be >= 0"), ("nonneg_int", "1.5", "must be an integer"),
+    ("positive_int", "0", "must be >= 1")])
+def test_option_types_reject_naming_the_option(factory, text, why):
+    import argparse
+
+    import hil.cli
+
+    with pytest.raises(argparse.ArgumentTypeError, match=f"--x {why}"):
+        getattr(hil.cli, factory)("--x")(text)
+
+
+def test_positive_float_list_names_the_option():
+    from hil.cli import UsageError, positive_float_list
+
+    assert positive_float_list("10,25.5", "--gains") == [10.0, 25.5]
+    for bad in ("10,0", "10,ten", "", "10,,20"):
+        with pytest.raises(UsageError, match="--gains"):
+            positive_float_list(bad, "--gains")

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.cli import add_json_argument, add_scenario_argument, write_json
+from hil.cli import add_json_argument, add_scenario_argument, positive_int, write_json
 from hil.commands.sim import add_override_arguments, scenario_from_args
-from hil.commands.sweep import parse_gains, positive_int
+from hil.commands.sweep import parse_gains
 
 DEFAULT_ETAS = "10,50,100"
 DEFAULT_R_ADV = "10,100"

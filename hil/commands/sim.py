@@ -14,6 +14,7 @@ from hil.cli import (
     UsageError,
     add_json_argument,
     add_scenario_argument,
+    nonneg_int,
     positive_float,
     scenario_argument,
     write_json,
@@ -34,21 +35,6 @@ _FLAGS: dict[str, tuple[str, Any, str]] = {
                        "ADV noise factor over the vendor figure"),
     "--settle": ("run.settle_s", float, "statistics start after this many seconds"),
 }
-
-
-def nonneg_int(option: str):
-    """argparse type: an integer >= 0, else an error naming ``option``."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{option} must be an integer, got {text!r}") from None
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"{option} must be >= 0, got {text!r}")
-        return v
-
-    return parse
 
 
 def add_override_arguments(p: argparse.ArgumentParser, duration: bool = True) -> None:

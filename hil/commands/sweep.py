@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 from pathlib import Path
 
-from hil.cli import UsageError, add_json_argument, add_scenario_argument, positive_float, write_json
+from hil.cli import (
+    UsageError,
+    add_json_argument,
+    add_scenario_argument,
+    positive_float,
+    positive_float_list,
+    positive_int,
+    write_json,
+)
 from hil.commands.sim import add_override_arguments, scenario_from_args
 from hil.scenario import CONTROLLERS
 
@@ -16,29 +23,7 @@ DEFAULT_GAINS = "10,25,50,100"
 
 def parse_gains(text: str, option: str = "--gains") -> list[float]:
     """``"10,25,50"`` -> [10.0, 25.0, 50.0]; UsageError naming ``option`` unless all > 0."""
-    out = []
-    for part in text.split(","):
-        try:
-            v = float(part)
-        except ValueError:
-            raise UsageError(f"{option}: {part!r} is not a number") from None
-        if not math.isfinite(v) or v <= 0:
-            raise UsageError(f"{option}: every value must be > 0, got {part!r}")
-        out.append(v)
-    return out
-
-
-def positive_int(option: str):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{option} must be an integer, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{option} must be >= 1, got {text!r}")
-        return v
-
-    return parse
+    return positive_float_list(text, option)
 
 
 def write_csv(points: list[dict], path: Path) -> None:
