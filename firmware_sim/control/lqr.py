@@ -72,10 +72,28 @@ def _n_max(n_max_rpm: float | None) -> float | None:
     return n_max_rpm / RPM_PER_REV_S
 
 
-class _Saturating:
-    """Output clipping at n_max with an exposed flag (shared by both LQR laws)."""
+def _augmented(lin: LinearSurgeModel, Phi: np.ndarray, c: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(A_a, B_a) of the surge model augmented with the AR disturbance states."""
+    p = Phi.shape[0]
+    Aa = np.block([[lin.Ad, lin.Ed @ c], [np.zeros((p, 3)), Phi]])
+    Ba = np.vstack([lin.Bd, np.zeros((p, 1))])
+    return Aa, Ba
 
+
+class _Saturating:
+    """What both LQR laws share: the state deviation from the linearisation point and
+    output clipping at n_max with an exposed flag."""
+
+    lin: LinearSurgeModel
     n_max: float | None
+
+    def _deviation(self, X, u_r, F, X_d) -> np.ndarray:
+        """(..., 3) deviation (X - X_d [m], u_r - u_r0 [m/s], F - F0 [m/s^2])."""
+        x0 = self.lin.x0
+        return np.stack(np.broadcast_arrays(np.asarray(X, float) - X_d,
+                                            np.asarray(u_r, float) - x0[1],
+                                            np.asarray(F, float) - x0[2]), axis=-1)
     last_saturated: np.ndarray | None = None
     last_n_unsat: np.ndarray | None = None
 
@@ -121,15 +139,7 @@ class LQRController(_Saturating):
     def step(self, X, u_r, F, X_d=0.0):
         """Propeller command n (rev/s) from X (m), u_r (m/s), F (m/s^2); batch-friendly."""
         check_finite(X=X, u_r=u_r, F=F, X_d=X_d)
-        x0 = self.lin.x0
-        dx = np.stack(
-            np.broadcast_arrays(
-                np.asarray(X, float) - X_d,
-                np.asarray(u_r, float) - x0[1],
-                np.asarray(F, float) - x0[2],
-            ),
-            axis=-1,
-        )
+        dx = self._deviation(X, u_r, F, X_d)
         n = self.lin.n0 - dx @ self.K[0]
         return self._clip(n)
 
@@ -180,8 +190,7 @@ class LQRARController(_Saturating):
         lin = model.linearise(u_c, method=method)
         Phi, G, c = ar.companion()
         p = ar.order
-        Aa = np.block([[lin.Ad, lin.Ed @ c], [np.zeros((p, 3)), Phi]])
-        Ba = np.vstack([lin.Bd, np.zeros((p, 1))])
+        Aa, Ba = _augmented(lin, Phi, c)
         Qa = scipy.linalg.block_diag(Q, np.zeros((p, p)))
         K, S = dlqr(Aa, Ba, Qa, R)
         W = G @ G.T * max(ar.innovation_var, 1e-300)
@@ -195,23 +204,13 @@ class LQRARController(_Saturating):
 
     def closed_loop_matrix(self) -> np.ndarray:
         """Augmented closed loop with full disturbance-state knowledge."""
-        p = self.ar.order
-        Aa = np.block([[self.lin.Ad, self.lin.Ed @ self.c], [np.zeros((p, 3)), self.Phi]])
-        Ba = np.vstack([self.lin.Bd, np.zeros((p, 1))])
+        Aa, Ba = _augmented(self.lin, self.Phi, self.c)
         return Aa - Ba @ self.K
 
     def step(self, X, u_r, F, u_f, X_d=0.0):
         """Propeller command n (rev/s) from the state and the measured u_f (m/s)."""
         check_finite(X=X, u_r=u_r, F=F, u_f=u_f, X_d=X_d)
-        x0 = self.lin.x0
-        dx = np.stack(
-            np.broadcast_arrays(
-                np.asarray(X, float) - X_d,
-                np.asarray(u_r, float) - x0[1],
-                np.asarray(F, float) - x0[2],
-            ),
-            axis=-1,
-        )
+        dx = self._deviation(X, u_r, F, X_d)
         y = np.broadcast_to(np.asarray(u_f, float) - self.lin.u_c, dx.shape[:-1])
         if self.z_pred is None or self.z_pred.shape[:-1] != y.shape:
             self.z_pred = np.zeros(y.shape + (self.ar.order,))
