@@ -23,13 +23,15 @@ from drivers.truth import ScriptedTruth
 
 
 @contextmanager
-def dvl_on_pty(**cfg) -> Iterator[tuple[DeviceRunner, object]]:
+def dvl_on_pty(client_baud: int | None = None, baud_source: str = "device",
+               **cfg) -> Iterator[tuple[DeviceRunner, object]]:
     """A DVL runner on a pty and a pyserial client; checks nothing is left behind."""
     fds, threads = len(os.listdir("/proc/self/fd")), threading.active_count()
     dev = WorkhorseNavigator(cfg, np.random.default_rng(1))
     port = PtyPort()
-    client = open_serial(port.path, dev.baud, dev.settings["framing"], timeout=0.05)
-    runner = DeviceRunner(dev, port, truth=ScriptedTruth()).start()
+    client = open_serial(port.path, client_baud or dev.baud, dev.settings["framing"],
+                         timeout=0.05)
+    runner = DeviceRunner(dev, port, truth=ScriptedTruth(), baud_source=baud_source).start()
     try:
         yield runner, client
     finally:
@@ -88,22 +90,25 @@ def test_scripted_session_soft_break_rate_format_start():
     assert period == pytest.approx(0.25, abs=0.01)  # the new TP
 
 
-@pytest.mark.parametrize(("cb", "baud", "bits"), [(None, 9600, 10), ("CB412", 9600, 11),
-                                                   ("CB511", 19200, 10)])
-def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits):
+@pytest.mark.parametrize(("cb", "baud", "bits", "client"), [
+    (None, 9600, 10, None), ("CB412", 9600, 11, None), ("CB511", 19200, 10, None),
+    (None, 4800, 10, 4800)])
+def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits, client):
     """225 bytes at 9600 8N1 take 234 ms. A frame's bytes that came in its first chunk were
     already there, so the span from its first to its last chunk must equal
     (225 - bytes in the first chunk) x bits / baud. Tolerance: 8 ms + 3 % on the median
     over the frames read (the runner writes every 2-5 ms; the median keeps a frame delayed
-    by a CPU-starved thread from deciding the result)."""
-    with dvl_on_pty(start_mode="command" if cb else "pinging") as (runner, c):
+    by a CPU-starved thread from deciding the result). Last case: the runner paces at the
+    baud the client set on the pty (termios), 4800, not the device's 9600."""
+    with dvl_on_pty(client_baud=client, baud_source="client" if client else "device",
+                    start_mode="command" if cb else "pinging") as (runner, c):
         if cb:
             c.write(cb.encode() + b"\r")
             c.read_until(b"\r\n>")
             c.baudrate = baud
             c.write(b"CS\r")
             c.read_until(b"\r\n")
-        chunks = read_timed(c, 2.3)
+        chunks = read_timed(c, 2.3 if baud > 4800 else 2.6)
     # frames are back to back from the first byte: frame k is bytes [225 k, 225 k + 225)
     when, data = [], b""
     for t, b in chunks:
