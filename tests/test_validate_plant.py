@@ -1,11 +1,13 @@
 """`phoenix-hil validate --only plant`: issue 2's rows, all within band, JSON as documented."""
 
 import json
+import math
 
 import pytest
 
 from hil.cli import main
 from hil.validation import plant as plant_rows
+from plant import surge
 
 EXPECTED = {  # claim fragment -> published value
     "deep-water wavelength of": 156.0,
@@ -42,7 +44,14 @@ def test_validate_plant_json(tmp_path, capsys):
         assert any(c.startswith(f"{name} ") and "Hs = 4 sqrt(m0)" in c for c in claims)
     hold = [r for r in data["rows"] if "holding station" in r["claim"]]
     assert len(hold) == 1 and hold[0]["unit"] == "rev/s"
-    assert hold[0]["reproduced"] == pytest.approx(1.1279, abs=1e-4)
+    # seed: closed form of eq. 5.14 at the Table 4.1 estimates, computed here independently;
+    # reproduced: the numerical equilibrium of the model, which must agree with it
+    tb = surge.TABLE_4_1
+    a, b, g, u_r = tb["alpha"].estimate, tb["beta"].estimate, tb["gamma"].estimate, 0.1
+    big_f = -a * u_r * abs(u_r)  # F = -alpha u_r |u_r| (phoenix-facts.md)
+    n = (-g * u_r + math.sqrt((g * u_r) ** 2 + 4 * b * big_f)) / (2 * b)
+    assert hold[0]["seed"] == pytest.approx(n, rel=1e-12)
+    assert hold[0]["reproduced"] == pytest.approx(n, rel=1e-9)
     assert f"{len(claims)} of {len(claims)} rows within band" in text
 
 

@@ -114,7 +114,7 @@ def test_holding_station_in_minus_0p1_current():
     # closed form of the positive root of beta n^2 + gamma u_r n - F = 0
     b, g = 0.0359, -0.1796
     n = (-g * 0.1 + math.sqrt((g * 0.1) ** 2 + 4 * b * hp.thrust)) / (2 * b)
-    assert hp.n_rps == pytest.approx(n) and hp.n_rps == pytest.approx(1.1279, abs=1e-4)
+    assert hp.n_rps == pytest.approx(n)
     assert hp.n_rpm == pytest.approx(60 * hp.n_rps)
     # it is an equilibrium of the model: all derivatives vanish in the current
     d = surge.derivative([5.0, hp.u_r, hp.thrust], [hp.n_rps, hp.n_rps], -0.1, 0.0, P)

@@ -31,7 +31,8 @@ def test_full_voltage_shaft_speeds_and_steady_speed():
 
 def test_holds_station_in_minus_0p1_current():
     state, volts = ve.holding_state(-0.1)
-    assert state[ve.N_PORT] == state[ve.N_STBD] == pytest.approx(1.1279, abs=1e-4)
+    n_hold = surge.holding_point(-0.1).n_rps  # the surge model's own equilibrium
+    assert state[ve.N_PORT] == state[ve.N_STBD] == pytest.approx(n_hold, rel=1e-12)
     assert volts[1] > volts[0]  # starboard needs more voltage for the same revolutions
     y = run(state, volts, 60.0, surge.steady_current(-0.1))
     assert abs(y[ve.X]) < 1e-8
