@@ -23,6 +23,7 @@ interpreter alive otherwise.
 from __future__ import annotations
 
 import queue
+import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -120,6 +121,8 @@ class PlantClient:
         self._lost = threading.Event()
         self._live_sub = None
         self._feeds: list[TruthFeed] = []
+        self._waiters: set[threading.Event] = set()
+        self._transports = None
 
     # ------------------------------------------------------------------ lifecycle
     def _open_session(self, deadline: float) -> zenoh.Session:
@@ -148,6 +151,10 @@ class PlantClient:
                     f"{self.keys.vehicle!r}?)")
             self.hello = self._info()
             self.last_step = self.hello["step"]
+            # the liveliness DELETE can be missed when a hung peer's link expires; the
+            # transport close of the plant (or of the last link) is seen as well
+            self._transports = self.session.info.declare_transport_events_listener(
+                self._on_transport)
         except BaseException:
             self.close()
             raise
@@ -160,14 +167,19 @@ class PlantClient:
             except Exception:
                 pass
         self._feeds.clear()
-        if self._live_sub is not None:
-            try:
-                self._live_sub.undeclare()
-            except Exception:
-                pass
-            self._live_sub = None
+        for name in ("_live_sub", "_transports"):
+            entity = getattr(self, name)
+            if entity is not None:
+                try:
+                    entity.undeclare()
+                except Exception:
+                    pass
+                setattr(self, name, None)
         if self.session is not None:
-            self.session.close()
+            try:
+                self.session.close()
+            except zenoh.ZError as exc:  # e.g. a hung peer: closing times out
+                print(f"phoenix-hil: plant client: zenoh close: {exc}", file=sys.stderr)
             self.session = None
 
     def __enter__(self) -> PlantClient:
@@ -176,13 +188,25 @@ class PlantClient:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def _on_transport(self, event: zenoh.TransportEvent) -> None:
+        if event.kind != zenoh.SampleKind.DELETE or self.session is None:
+            return
+        if str(event.transport.zid) == self.hello.get("zid") or not list(
+                self.session.info.transports()):
+            self._mark_lost()
+
+    def _mark_lost(self) -> None:
+        self._alive.clear()
+        self._lost.set()
+        for waiter in list(self._waiters):  # wake pending requests at once
+            waiter.set()
+
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
             self._lost.clear()
             self._alive.set()
         else:
-            self._alive.clear()
-            self._lost.set()
+            self._mark_lost()
 
     @property
     def plant_alive(self) -> bool:
@@ -209,6 +233,28 @@ class PlantClient:
         """A fresh ``hello`` from the plant (mode, step, t, ...)."""
         return self._info()
 
+    def _request(self, key: str, payload: bytes) -> zenoh.Reply | None:
+        """First reply to a get on ``key``; None when the query ends without one (timeout)
+        or the plant's liveliness token vanishes meanwhile (no waiting out the timeout)."""
+        assert self.session is not None, "PlantClient is not open"
+        done = threading.Event()
+        replies: list[zenoh.Reply] = []
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            replies.append(reply)
+            done.set()
+
+        self._waiters.add(done)
+        try:
+            if self._lost.is_set():
+                return None
+            self.session.get(key, zenoh.handlers.Callback(on_reply, done.set, indirect=False),
+                             payload=payload, timeout=self.step_timeout_s)
+            done.wait(self.step_timeout_s + 1.0)
+        finally:
+            self._waiters.discard(done)
+        return replies[0] if replies else None
+
     def step(self, number: int | None = None, command_seq: int | None = None) -> dict[str, Any]:
         """Ask the plant (lockstep) to perform step ``number`` (default last + 1).
 
@@ -219,10 +265,10 @@ class PlantClient:
         number = self.last_step + 1 if number is None else int(number)
         payload = wire.encode("step_request", {"step": number, "command_seq": command_seq},
                               version=self.wire_version)
-        reply = next(iter(self.session.get(self.keys.step, payload=payload,
-                                           timeout=self.step_timeout_s)), None)
+        reply = self._request(self.keys.step, payload)
         if reply is None:
-            if self._lost.is_set() or not self._alive.is_set():
+            # a query ends without reply when the link drops; its close event follows
+            if self._lost.wait(0.5) or not self._alive.is_set():
                 raise PlantLost(f"plant {self.keys.vehicle!r} vanished while step {number} "
                                 f"was pending")
             raise StepError(f"step {number}: no reply within {self.step_timeout_s:g} s",

@@ -23,7 +23,8 @@ y starboard, z down; angles in degrees, heading true, nautical "to" direction of
     one lockstep step), internal_dt_s (float, integration step), step (int, steps done),
     t (float, s of simulated time), can_channel (str, key of the CAN-over-Zenoh channel),
     scenario (str, name of the scenario served), seed (int, its seed): a runner can refuse
-    a plant that serves another scenario or seed.
+    a plant that serves another scenario or seed; zid (str, the plant session's zenoh id,
+    so a client sees the link to it close).
 ``step_request`` (runner -> plant, payload of a get on ``step``)
     step (int, the number this request asks for: plant's last step + 1),
     command_seq (int | null: the 8-bit counter of the last motor command the execution side
@@ -77,6 +78,7 @@ KINDS: dict[str, dict[str, str]] = {
         "can_channel": "str",
         "scenario": "str",
         "seed": "int",
+        "zid": "str",
     },
     "step_request": {"step": "int", "command_seq": "int?"},
     "step_reply": {"step": "int", "t": "float", "command_seq": "int?"},

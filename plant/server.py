@@ -368,7 +368,7 @@ class PlantServer:
                 "internal_dt_s": self.core.period / self.core.substeps,
                 "step": self.core.step_count, "t": self.core.t,
                 "can_channel": self.keys.can_motor, "scenario": self.scenario,
-                "seed": self.seed}
+                "seed": self.seed, "zid": str(self.session.zid()) if self.session else ""}
 
     def _on_info(self, query: zenoh.Query) -> None:
         query.reply(self.keys.info, wire.encode("hello", self.hello()))

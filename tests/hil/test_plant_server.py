@@ -98,7 +98,7 @@ def test_plant_with_other_payload_version_is_refused_naming_versions():
     keys = plant_keys("phoenix")
     hello = {"vehicle": "phoenix", "mode": "lockstep", "pid": 1, "control_period_s": 0.125,
              "internal_dt_s": 0.0625, "step": 0, "t": 0.0, "can_channel": keys.can_motor,
-             "scenario": "station-keep", "seed": 1}
+             "scenario": "station-keep", "seed": 1, "zid": "0"}
     with open_session(listen=[ep]) as s:
         q = s.declare_queryable(keys.info, lambda query: query.reply(
             keys.info, wire.encode("hello", hello, version=99)))

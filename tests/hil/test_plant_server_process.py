@@ -102,6 +102,26 @@ def test_killed_plant_is_detected_and_frees_its_port():
     print(f"SIGKILLed plant seen dead after {1e3 * detect:.1f} ms")
 
 
+def test_hung_plant_is_declared_lost_after_the_lease():
+    """SIGSTOP: no exit, no FIN - only the 1 s link lease reveals it. A step pending on
+    the hung plant fails with PlantLost then, not after the 10 s step timeout."""
+    ep = loopback_endpoint()
+    proc = _start("--lockstep", "--listen", ep)
+    try:
+        with PlantClient(ep, timeout_s=START_TIMEOUT, step_timeout_s=10.0) as c:
+            c.step()
+            os.kill(proc.pid, signal.SIGSTOP)
+            t0 = time.monotonic()
+            with pytest.raises(PlantLost, match="vanished while step 2 was pending"):
+                c.step()
+            waited = time.monotonic() - t0
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+        _reap(proc)
+    assert 0.3 < waited < 5.0, f"hung plant declared lost after {waited:.2f} s"
+    print(f"hung (SIGSTOPped) plant declared lost after {waited:.2f} s (lease 1 s)")
+
+
 def test_realtime_process_runs_its_duration_and_reports_lateness(tmp_path):
     ep = loopback_endpoint()
     out_json = tmp_path / "plant.json"

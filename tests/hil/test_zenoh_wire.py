@@ -31,7 +31,7 @@ def test_round_trip_every_kind_is_json_with_envelope():
         "error": {"code": "step", "message": "x", "expected": 4, "got": 6},
         "hello": {"vehicle": "phoenix", "mode": "lockstep", "pid": 1, "control_period_s": 0.125,
                   "internal_dt_s": 0.0625, "step": 0, "t": 0.0, "can_channel": "a/b",
-                  "scenario": "x", "seed": 1},
+                  "scenario": "x", "seed": 1, "zid": "abc"},
     }
     assert set(samples) == set(wire.KINDS)
     for kind, fields in samples.items():
