@@ -6,9 +6,12 @@ at time ``t`` with :meth:`DeviceEmulator.poll`; the world is given with
 :meth:`DeviceEmulator.set_truth`. Time ``t`` is in seconds on any monotone clock (sim time in
 ``capture``, wall time since start in ``serve``).
 
-Subclasses set ``name``, ``wake_sequences`` and ``DEFAULTS``, build a :class:`CommandShell`
-with their command table in ``__init__`` and implement :meth:`ping_period_s` and
-:meth:`_ping` (one output frame from the current truth, recorded with :meth:`_record`).
+Subclasses set ``name``, ``wake_sequences``, ``DEFAULTS`` and ``FORMATS`` (for
+``devices capture``), build a :class:`CommandShell` with their command table in
+``__init__`` and implement :meth:`ping_period_s` and :meth:`_ping` (one output frame from
+the current truth, recorded with :meth:`_record` so ``capture`` can write truth.csv).
+A wake-up sets ``discard_output``: the transport drops what it still had queued for the
+line (a BREAK cuts the frame being sent), then clears the flag.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ Behaviour (serial-protocols.md "Command interface"; phoenix-facts.md section 6):
   parity, stop bits), PD0/PD4/PD5/PD6, BP (bottom pings per ensemble, 0-999), BX (max
   tracking depth dm), EX (coordinate transform xxptb), EA/EB (heading alignment/bias,
   0.01 deg), TE (time per ensemble hh:mm:ss.ff), TP (time between pings mm:ss.ff), TS (set
-  clock yymmddhhmmss), CF, and CL/CX/WP/WN/WS/BK/WT/BK accepted and stored (public
+  clock yymmddhhmmss), CF, and CL/CX/WP/WN/WS/BK/WT accepted and stored (public
   Navigator setups send them). Error texts (``ERR 010:  UNRECOGNIZED COMMAND`` etc.) are this
   project's choice: the public sources only say errors start with ``ERR``.
 * Ping schedule: one ensemble every max(TE, BP * max(TP, 0.1 s)) s; default TP00:00.50 and
