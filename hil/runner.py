@@ -145,6 +145,7 @@ class RunConfig:
     plot: bool = True
     python: str = sys.executable
     plant_timeout_s: float = 2.0
+    step_timeout_s: float = 3.0
 
 
 def load_scenario(cfg: RunConfig) -> Scenario:
@@ -423,7 +424,8 @@ class HilRun:
         from hil.plant_client import PlantClient
 
         cfg = self.cfg
-        self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s)
+        self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s,
+                                  step_timeout_s=cfg.step_timeout_s)
         self.client.open()
         hello = self.client.hello
         if hello["mode"] != cfg.mode:
@@ -461,7 +463,7 @@ class HilRun:
             t0 = clock()
             self.bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
             if k >= 1:
-                self.client.step(k, command_seq=seq)
+                self._step(k, seq)
             t1 = clock()
             got = self.bridge.expect(f"bytes {k}", 10.0).split()
             counts = [int(x) for x in got]
@@ -487,6 +489,28 @@ class HilRun:
                 self.phase_ns[key] += dt
             self._status(k)
 
+    def _step(self, k: int, seq: int | None) -> None:
+        """Plant step k; a plant that vanished is named as such (not as a timeout)."""
+        from hil.plant_client import PlantLost, StepError
+
+        try:
+            self.client.step(k, command_seq=seq)
+        except (StepError, PlantLost) as exc:
+            self._check_plant_process()
+            if not self.client.plant_alive or self.client.wait_lost(1.0):
+                raise HilError(f"plant at {self.endpoint} lost during step {k} (its "
+                               f"liveliness token vanished): {exc}") from exc
+            raise
+
+    def _check_plant_process(self) -> None:
+        """Our own plant process exited: say so (with its exit status)."""
+        if self.plant is not None:
+            try:
+                rc = self.plant.proc.wait(0.5)
+            except subprocess.TimeoutExpired:
+                return
+            raise HilError(f"plant process (pid {self.plant.proc.pid}) exited with code {rc}")
+
     def _truth_until(self, k: int) -> None:
         while k not in self.series.truth:
             msg = self.feed.get(timeout=5.0)
@@ -506,6 +530,8 @@ class HilRun:
             reason = self.exe.check(0.02)
             if reason:
                 raise HilError(f"executive: {reason}")
+            if self.plant is not None and self.plant.proc.poll() is not None:
+                self._check_plant_process()
             if not self.client.plant_alive:
                 raise HilError(f"plant at {self.endpoint} lost (liveliness token gone)")
             while (msg := self.feed.get(timeout=0)) is not None:
