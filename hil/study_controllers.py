@@ -30,7 +30,12 @@ def groups(gains: dict[str, np.ndarray], keys: tuple[str, ...], batch: int,
 
 
 def smc_params(s: Scenario, eta: float | None = None):
-    """The firmware SMCParams of the scenario (optionally another eta)."""
+    """The firmware SMCParams of the scenario (optionally another eta [rev^2/s^2]).
+
+    Every field comes from the scenario's ``controller.smc`` table, including
+    ``controller.smc.eta_acts_on`` (``n_abs_n``, the firmware reading, or ``sigma_dot``,
+    the literal one), so both readings of the gain can be compared from the CLI with
+    ``--set controller.smc.eta_acts_on=sigma_dot``."""
     from firmware_sim.control.smc import SMCParams
 
     c = s.controller.smc

@@ -2,6 +2,7 @@
 
 import pytest
 
+import hil.cli
 import hil.study
 from hil.cli import main
 
@@ -25,6 +26,7 @@ def no_run(monkeypatch):
     (["sim", "--r-adv", "-1"], "--r-adv"),
     (["sim", "--seed", "-1"], "--seed"),
     (["sim", "--set", "sea.bogus=1"], "--set"),
+    (["sim", "--set", "controller.smc.eta_acts_on=sigma"], "--set"),
     (["sim", "--plot", "out.jpg"], "--plot"),
     (["sweep", "--gains", "10,0,50"], "--gains"),
     (["sweep", "--gains", "10,-25"], "--gains"),
@@ -82,3 +84,30 @@ def test_freqresp_runs(tmp_path):
     d = json.loads(f.read_text())
     assert [a["label"] for a in d["adv_to_propeller"]] == ["R_ADV=10", "R_ADV=100"]
     assert (tmp_path / "f.png").is_file()
+
+
+def test_set_eta_acts_on_reaches_the_firmware_law_and_changes_the_loop(tmp_path):
+    """``--set controller.smc.eta_acts_on=sigma_dot`` selects the literal reading of eta in
+    the SMC the study runs; at 8 Hz that law sits near the 800 rpm rail (sigma_n/n_max ~ 1,
+    firmware_sim.control.smc docstring) where the firmware reading (n|n|) stays well below."""
+    import json
+
+    from hil.commands.sim import scenario_from_args
+    from hil.study_controllers import smc_params
+
+    base = ["sim", "chapter5-pm-10m", "--controller", "smc", "--duration", "90", "--settle",
+            "30", "--seed", "3"]
+    args = hil.cli.build_parser().parse_args(base + ["--set",
+                                                     "controller.smc.eta_acts_on=sigma_dot"])
+    assert smc_params(scenario_from_args(args)).eta_acts_on == "sigma_dot"
+    assert smc_params(scenario_from_args(hil.cli.build_parser().parse_args(base))
+                      ).eta_acts_on == "n_abs_n"
+    out = {}
+    for reading in ("n_abs_n", "sigma_dot"):
+        path = tmp_path / f"{reading}.json"
+        assert main(base + ["--set", f"controller.smc.eta_acts_on={reading}",
+                            "--json", str(path)]) == 0
+        out[reading] = json.loads(path.read_text())
+    assert out["sigma_dot"]["rpm_std_norm"] > 0.7
+    assert out["n_abs_n"]["rpm_std_norm"] < 0.35
+    assert out["sigma_dot"]["rpm_max_abs"] == pytest.approx(800.0)
