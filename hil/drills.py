@@ -29,8 +29,10 @@ report to the lead; until then those drills run in the fallback and say so.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -656,27 +658,179 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
 # ---------------------------------------------------------------- full stack
 
 
-def _hil(seed: int, duration_s: float, at_tick: int, inject: Callable[[Any], None],
-         out_dir, mode: str = "lockstep") -> tuple[dict[str, Any], Any, int]:
-    """One full-stack run (hil.runner) calling ``inject(run)`` once, at tick ``at_tick``
-    (from the runner's per-tick status hook). Returns (summary, run, inject time ns)."""
+def _hil(seed: int, duration_s: float, at_tick: int | None = None,
+         inject: Callable[[Any], None] | None = None, out_dir=None, mode: str = "lockstep",
+         plant_faults: Sequence[str] = (), overrides: dict[str, Any] | None = None,
+         settle_s: float = 2.0) -> tuple[dict[str, Any], Any, int]:
+    """One full-stack run (hil.runner) of station-keep. ``inject(run)`` is called once, at
+    tick ``at_tick``, from the runner's per-tick status hook. ``plant_faults``: ``--fault``
+    strings for the plant process, which this function then starts itself (the runner's
+    external-plant mode, ``RunConfig.plant``) because the runner does not pass faults on
+    yet. Returns (summary, run, inject time ns)."""
+    import signal
+
     from firmware_sim import rt
-    from hil.runner import HilRun, RunConfig
+    from hil.runner import Child, HilRun, RunConfig, load_scenario, plant_argv
+    from hil.zenoh_config import loopback_endpoint
 
     stamp = {"ns": 0}
 
     class DrillRun(HilRun):
         def _status(self, k: int) -> None:
             super()._status(k)
-            if k == at_tick and not stamp["ns"]:
+            if inject is not None and k == at_tick and not stamp["ns"]:
                 stamp["ns"] = rt.now_ns()
                 inject(self)
 
-    cfg = RunConfig(overrides={"run.duration_s": duration_s, "run.settle_s": 2.0,
-                               "run.seed": seed}, mode=mode, out_dir=out_dir, plot=False)
-    run = DrillRun(cfg)
-    summary = run.run()
+    ov = {"run.duration_s": duration_s, "run.settle_s": settle_s, "run.seed": seed,
+          **(overrides or {})}
+    cfg = RunConfig(overrides=ov, mode=mode, out_dir=out_dir, plot=False)
+    plant = None
+    try:
+        if plant_faults:
+            endpoint = loopback_endpoint()
+            argv = plant_argv(cfg, load_scenario(cfg), endpoint,
+                              Path(out_dir or "/tmp") / f".drill-plant-{os.getpid()}.json")
+            for f in plant_faults:
+                argv += ["--fault", f]
+            plant = Child("plant", argv)
+            plant.expect("phoenix-hil plant: ready", 60.0)
+            cfg = replace(cfg, plant=endpoint)
+        run = DrillRun(cfg)
+        summary = run.run()
+    finally:
+        if plant is not None:
+            plant.stop(signal.SIGINT, grace=10.0)
     return summary, run, stamp["ns"]
+
+
+def _log_series(run: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t s, values) of bus field ``name`` per tick from the run's MCAP log."""
+    from firmware_sim.logger import read_log
+
+    log = read_log(run.log_path)
+    rows = [r for r in log.ticks if name in r]
+    t = np.array([r[name]["stamp"] for r in rows], float)
+    return t, np.array([r[name]["value"] for r in rows], float)
+
+
+def _truth_x(run: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(t s, X m) of the plant's truth as the runner recorded it."""
+    steps = sorted(run.series.truth)
+    tr = np.array([run.series.truth[k][:2] for k in steps], float).reshape(-1, 2)
+    return tr[:, 0], tr[:, 1]
+
+
+def _dn_std_series(t: np.ndarray, n: np.ndarray, settle_s: float) -> float:
+    m = t >= settle_s
+    return float(np.std(np.diff(n[m])))
+
+
+def _sim(summary: dict[str, Any], key: str) -> float:
+    v = summary.get(key)
+    return math.nan if v is None else float(v)
+
+
+def failed_shaft_stack(seed: int = 1, duration_s: float = 600.0, mode: str = "lockstep",
+                       out_dir=None) -> DrillResult:
+    """failed-shaft through the full stack: the plant process stops the starboard shaft."""
+    import tempfile
+
+    spec = f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}"
+    fp = plan(cli=[spec])
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, duration_s, out_dir=out_dir or tmp, mode=mode,
+                               plant_faults=[spec], settle_s=60.0)
+        t, n = _log_series(run, "shaft_speed_rps")
+    tx, x = _truth_x(run)
+    after = t >= FAILED_SHAFT_AT_S + 2.0
+    before = (t >= 10.0) & (t < FAILED_SHAFT_AT_S)
+    m = {"position_std_m": _sim(summary, "position_std_m"),
+         "ground_velocity_std_mps": _sim(summary, "ground_velocity_std_mps"),
+         "drr": _sim(summary, "drr"), "rpm_std_norm": _sim(summary, "rpm_std_norm"),
+         "stbd_rps_after": float(np.max(np.abs(n[after, 1]))) if after.any() else math.nan,
+         "stbd_rps_before": float(np.max(np.abs(n[before, 1]))) if before.any() else math.nan,
+         "exit_code": float(summary.get("exit_code", 1)),
+         "excursion_m": float(np.max(np.abs(x[tx >= FAILED_SHAFT_AT_S]))) if x.size
+         else math.nan}
+    checks = [
+        Check("run completed", m["exit_code"], summary.get("exit_code") == 0
+              and summary.get("ticks") == int(round(duration_s * 8))),
+        _lt("position std (after settle)", 100 * m["position_std_m"], 15.0, "cm"),
+        _lt("max |X| after the failure", m["excursion_m"], 1.0, "m"),
+        _lt("DRR", m["drr"], 0.8),
+        _lt("fault took effect: max |n_stbd| (motor status) from 52 s / before", m[
+            "stbd_rps_after"] / m["stbd_rps_before"], 0.01),
+    ]
+    return DrillResult("failed-shaft", mode, checks, fp.as_list(), summary.get(
+        "safety_events", []), f"exit_reason: {summary.get('exit_reason')}", m)
+
+
+def adv_noise_stack(seed: int = 1, duration_s: float = 300.0, mode: str = "lockstep",
+                    out_dir=None) -> DrillResult:
+    """adv-noise through the full stack: the ADV emulator at 10x its vendor noise (the
+    permanent ``adv_noise`` fault is the emulator's ``excess_noise`` setting), the DccTask's
+    EKF at R_ADV = 10 and 100, and a vendor-noise R_ADV = 10 run for the effect."""
+    import tempfile
+
+    fp = plan(cli=["adv_noise:factor=10"])
+    factor = fp.faults[0]["factor"]
+    out: dict[str, tuple[dict[str, Any], float]] = {}
+    for key, noise, r_adv in (("r10", factor, 10.0), ("r100", factor, 100.0),
+                              ("r10_vendor", 1.0, 10.0)):
+        with tempfile.TemporaryDirectory() as tmp:
+            summary, run, _ = _hil(seed, duration_s, out_dir=out_dir or tmp, mode=mode,
+                                   settle_s=60.0, overrides={"sensors.excess_noise": noise,
+                                                             "controller.ekf.r_adv": r_adv})
+            t, n = _log_series(run, "n_cmd")
+        out[key] = (summary, _dn_std_series(t, n, 60.0))
+    (s10, dn10), (s100, dn100), (_, dnv) = out["r10"], out["r100"], out["r10_vendor"]
+    p10, p100 = _sim(s10, "position_std_m"), _sim(s100, "position_std_m")
+    m = {"rpm_std_norm_r10": _sim(s10, "rpm_std_norm"),
+         "rpm_std_norm_r100": _sim(s100, "rpm_std_norm"),
+         "position_std_m_r10": p10, "position_std_m_r100": p100,
+         "dn_std_rps_r10": dn10, "dn_std_rps_r100": dn100, "dn_std_rps_r10_vendor_noise": dnv,
+         "exit_codes": float(sum(x[0].get("exit_code", 1) for x in out.values()))}
+    checks = [
+        Check("three runs completed", m["exit_codes"], m["exit_codes"] == 0),
+        _lt("sigma_n/n_max R_ADV=100 / R_ADV=10", m["rpm_std_norm_r100"] /
+            m["rpm_std_norm_r10"], 1.0),
+        _lt("tick-to-tick std(dn) R_ADV=100 / R_ADV=10", dn100 / dn10, 1.0),
+        _lt("|pos std R10 - R100| / pos std R100", 100 * abs(p10 - p100) / p100, 30.0, "%"),
+        _gt("fault took effect: std(dn) at R_ADV=10, 10x noise / vendor noise", dn10 / dnv,
+            1.2),
+    ]
+    return DrillResult("adv-noise", mode, checks, fp.as_list(), [],
+                       f"{duration_s:g} s runs; the ADV emulator's excess_noise carries the "
+                       f"fault", m)
+
+
+def current_step_stack(seed: int = 1, at_s: float = 200.0, delta: float = -0.1,
+                       run_s: float = 500.0, mode: str = "lockstep", out_dir=None
+                       ) -> DrillResult:
+    """current-step through the full stack: the plant process steps the current."""
+    import tempfile
+
+    spec = f"current_step:start_s={at_s:g},delta_mps={delta:g}"
+    fp = plan(cli=[spec])
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, run_s, out_dir=out_dir or tmp, mode=mode,
+                               plant_faults=[spec], settle_s=60.0)
+        t, n = _log_series(run, "n_cmd")
+    tx, x = _truth_x(run)
+    late, early = t >= at_s + 100.0, (t >= 60.0) & (t < at_s)
+    trim = float(np.mean(n[late]) - np.mean(n[early]))
+    m = {"excursion_m": float(np.max(np.abs(x[tx >= at_s]))) if x.size else math.nan,
+         "mean_offset_m_late": float(np.mean(x[tx >= at_s + 100.0])) if x.size else math.nan,
+         "trim_change_rps": trim, "exit_code": float(summary.get("exit_code", 1))}
+    checks = [
+        Check("run completed", m["exit_code"], m["exit_code"] == 0),
+        _lt("max |X| after the step", m["excursion_m"], 1.0, "m"),
+        _gt("fault took effect: mean n change (more thrust ahead)", trim, 0.2, "rev/s"),
+    ]
+    return DrillResult("current-step", mode, checks, fp.as_list(), [],
+                       f"no integral action in the DCC: steady offset "
+                       f"{100 * m['mean_offset_m_late']:+.1f} cm after the step", m)
 
 
 def _stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str,
@@ -785,11 +939,28 @@ def task_hang(seed: int = 1, at_s: float = 10.0, duration_s: float = 40.0, task:
                        f"lockstep timeout + 1 s (sim time stands still meanwhile)", m)
 
 
+def _either(stack: Callable[..., DrillResult], inproc: Callable[..., DrillResult]
+            ) -> Callable[..., DrillResult]:
+    """A drill with both a full-stack and an in-process version: ``mode`` lockstep
+    (default) / realtime run the stack, ``inprocess`` the fallback (``extra`` faults: the
+    fallback only)."""
+
+    def run(seed: int = 1, mode: str = "lockstep", **kw: Any) -> DrillResult:
+        if mode == "inprocess" or kw.get("extra"):
+            return inproc(seed=seed, **kw)
+        return stack(seed=seed, mode=mode, **kw)
+
+    run.__doc__ = stack.__doc__
+    return run
+
+
 DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
-    "failed-shaft": ("starboard shaft stops at 50 s of a 600 s station keep", failed_shaft),
-    "adv-noise": ("ADV noise 10x spec, R_ADV = 10 vs 100", adv_noise),
+    "failed-shaft": ("starboard shaft stops at 50 s of a 600 s station keep",
+                     _either(failed_shaft_stack, failed_shaft)),
+    "adv-noise": ("ADV noise 10x spec, R_ADV = 10 vs 100",
+                  _either(adv_noise_stack, adv_noise)),
     "dvl-dropout": ("DVL silent for 30 s", dvl_dropout),
-    "current-step": ("0.1 m/s current step", current_step),
+    "current-step": ("0.1 m/s current step", _either(current_step_stack, current_step)),
     "leak": ("leak alarm: abort, then the drive-home override", leak),
     "low-battery": ("battery below the abort threshold", low_battery),
     "adv-garbage": ("1 % of the ADV's bytes corrupted", adv_garbage),
@@ -799,7 +970,10 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
     "task-hang": ("the dcc task stops answering mid-run", task_hang),
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
-STACK_DRILLS = ("plant-link-loss", "task-crash", "task-hang")
+STACK_DRILLS = ("plant-link-loss", "task-crash", "task-hang", "failed-shaft", "adv-noise",
+                "current-step")
+BOTH = ("failed-shaft", "adv-noise", "current-step")
+"""Drills with a full-stack (default) and an in-process version (``mode="inprocess"``)."""
 INPROCESS_DRILLS = ("failed-shaft", "adv-noise", "dvl-dropout", "current-step", "leak",
                     "low-battery")
 """Drills that take ``extra`` faults."""

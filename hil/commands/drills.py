@@ -36,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
         if stack:
             raise UsageError(f"--fault: extra faults apply to the in-process drills only "
                              f"({', '.join(drills.INPROCESS_DRILLS)}), not {', '.join(stack)}")
+    if args.inprocess and args.realtime:
+        raise UsageError("--inprocess and --realtime exclude each other")
     if args.list:
         for n in known:
             text = drills.DRILLS[n][0] if n in drills.DRILLS else \
@@ -47,7 +49,11 @@ def run(args: argparse.Namespace) -> int:
     print(header)
     print("-" * len(header))
     for name in wanted:
-        kw: dict = {"mode": "realtime"} if args.realtime and name in drills.STACK_DRILLS else {}
+        kw: dict = {}
+        if args.inprocess and name in drills.BOTH:
+            kw["mode"] = "inprocess"
+        elif args.realtime and name in drills.STACK_DRILLS:
+            kw["mode"] = "realtime"
         if args.fault:
             kw["extra"] = list(args.fault)
         try:
@@ -86,6 +92,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("names", nargs="*", metavar="NAME", help="drills to run (default: all)")
     p.add_argument("--realtime", action="store_true",
                    help="full-stack drills at wall-clock 8 Hz instead of lockstep")
+    p.add_argument("--inprocess", action="store_true",
+                   help="run failed-shaft, adv-noise and current-step in the in-process "
+                   "fallback instead of the full stack")
     p.add_argument("--seed", type=int, default=1, help="run seed (default 1)")
     p.add_argument("--list", action="store_true", help="list the drills and exit")
     add_fault_argument(p)

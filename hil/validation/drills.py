@@ -2,7 +2,7 @@
 run 3 of 4/22/99: the starboard shaft stopped about 50 s into a 10 min station keep; position
 std 9.6 cm, ground-velocity std 1.5 cm/s, DRR 0.5508, sigma_n/n_max 0.108;
 phoenix-facts sec. 4). Every value is computed at call time by :func:`hil.drills.failed_shaft`
-(the in-process fallback until the full stack applies plant faults; its ``mode`` is in the
+(the full stack in lockstep: the plant process stops the shaft; its ``mode`` is in the
 notes).
 
 Bands: position std within the drill's hold criterion [0, 15 cm]; DRR below the issue's 0.8;
@@ -22,19 +22,18 @@ SRC = "dissertation Table 8.1 (4/22/99, run 3); phoenix-facts sec. 4"
 
 @cache
 def _drill():
-    from hil.drills import failed_shaft
+    from hil.drills import run_drill
 
-    return failed_shaft()
+    return run_drill("failed-shaft")
 
 
 def rows() -> list[Row]:
     r = _drill()
     m = r.measured
-    ctx = (f"{r.mode}; healthy run same seed: position std "
-           f"{100 * m['healthy_position_std_m']:.1f} cm, DRR {m['healthy_drr']:.3f}")
+    ctx = r.mode + ("; " + r.note if r.note else "")
     drr_note = ctx + ("; this reconstruction's DCC gives DRR > 1 on the healthy run too "
-                      "(see tests/hil/test_bands.py): the band is missed by the controller "
-                      "model, not by the failure") if m["drr"] >= 0.8 else ctx
+                      "(1.36 in-process, see tests/hil/test_bands.py): the band is missed by "
+                      "the controller model, not by the failure") if m["drr"] >= 0.8 else ctx
     return [
         Row("failed shaft: position std (one shaft from 50 s)", 9.6,
             100 * m["position_std_m"], (0.0, 15.0), "cm", SRC, ctx),

@@ -5,6 +5,7 @@ Long drills (600 s in-process runs, full-stack runs) are marked slow."""
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
@@ -102,31 +103,51 @@ def test_cli_table_json_and_missing_drill(tmp_path) -> None:
 # ---------------------------------------------------------------- slow (600 s runs, stack)
 
 
+@functools.cache
+def _stack_failed_shaft() -> drills.DrillResult:
+    return drills.run_drill("failed-shaft")
+
+
+@functools.cache
+def _inprocess_failed_shaft() -> drills.DrillResult:
+    return drills.run_drill("failed-shaft", mode="inprocess")
+
+
 @pytest.mark.slow
-def test_failed_shaft_holds_station() -> None:
-    r = drills.failed_shaft()
+@pytest.mark.parametrize("which", ["stack", "inprocess"])
+def test_failed_shaft_holds_station(which: str) -> None:
+    r = _stack_failed_shaft() if which == "stack" else _inprocess_failed_shaft()
+    assert r.mode == ("lockstep" if which == "stack" else drills.FALLBACK)
     c = _checks(r)
-    for key in ("position std (after settle) < 15 cm", "max |X| after the failure < 1 m",
-                "stable (no divergence, finite statistics)"):
-        assert c[key].passed, (key, c[key].measured)
-    assert [k for k in c if k.startswith("fault took effect")] and all(
-        v.passed for k, v in c.items() if k.startswith(("fault took", "controller comp")))
+    bad = {k: v.measured for k, v in c.items() if not v.passed and k != "DRR < 0.8"}
+    assert bad == {}, bad
+    assert any(k.startswith("fault took effect") for k in c)
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="this reconstruction's DCC gives DRR > 1 in the "
-                   "station-keep sea on the healthy run too (1.36; failed shaft 1.19): the "
-                   "sea trial's DRR 0.55 < 0.8 is not reproduced (tests/hil/test_bands.py)")
+                   "station-keep sea on the healthy run too (1.36; failed shaft 1.19, full "
+                   "stack and in-process alike): the sea trial's DRR 0.55 < 0.8 is not "
+                   "reproduced (tests/hil/test_bands.py)")
 def test_failed_shaft_drr_below_0_8() -> None:
-    assert _checks(drills.failed_shaft())["DRR < 0.8"].passed
+    assert _checks(_stack_failed_shaft())["DRR < 0.8"].passed
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["adv-noise", "dvl-dropout", "current-step", "leak",
-                                  "low-battery"])
-def test_inprocess_drill(name: str) -> None:
-    r = drills.run_drill(name)
-    assert r.mode == drills.FALLBACK
+def test_failed_shaft_stack_agrees_with_inprocess() -> None:
+    a, b = _stack_failed_shaft().measured, _inprocess_failed_shaft().measured
+    assert a["position_std_m"] == pytest.approx(b["position_std_m"], rel=0.10)
+    assert a["drr"] == pytest.approx(b["drr"], rel=0.10)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, kw", [
+    ("adv-noise", {}), ("adv-noise", {"mode": "inprocess"}),
+    ("current-step", {}), ("current-step", {"mode": "inprocess"}),
+    ("dvl-dropout", {}), ("leak", {}), ("low-battery", {})])
+def test_drill_passes(name: str, kw: dict) -> None:
+    r = drills.run_drill(name, **kw)
+    assert r.mode == ("lockstep" if name in drills.BOTH and not kw else drills.FALLBACK)
     _assert_passed(r)
 
 
@@ -136,14 +157,14 @@ HANG_XFAIL = pytest.mark.xfail(strict=True, reason="the supervisor's lockstep-ti
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [n if n != "task-hang" else pytest.param(n, marks=HANG_XFAIL)
-                                  for n in drills.STACK_DRILLS])
-def test_full_stack_drill(name: str, tmp_path) -> None:
+@pytest.mark.parametrize("name", ["plant-link-loss", "task-crash",
+                                  pytest.param("task-hang", marks=HANG_XFAIL)])
+def test_process_drill(name: str, tmp_path) -> None:
+    from firmware_sim.bus import pid_alive
+
     r = drills.run_drill(name, out_dir=tmp_path)
     assert r.mode == "lockstep"
     _assert_passed(r)
-    from firmware_sim.bus import pid_alive
-
     pids = json.loads((tmp_path / "pids.json").read_text())
     mine = [pids["plant"], pids["bridge"], *pids["executive"].values()]
     assert [p for p in mine if p and pid_alive(p)] == [], "processes left behind"
