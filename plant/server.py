@@ -498,19 +498,23 @@ class PlantServer:
 
     # ------------------------------------------------------------------ realtime
     def serve_realtime(self, stop: threading.Event, duration_s: float | None = None) -> None:
-        period = self.core.period
-        t0 = time.monotonic()
+        """Period k ends at t0 + k*T (CLOCK_MONOTONIC, absolute: no drift); sleep to it with
+        clock_nanosleep (:func:`firmware_sim.rt.sleep_until`), step, publish."""
+        from firmware_sim.rt import sleep_until
+
+        period_ns = round(self.core.period * 1e9)
+        t0 = time.monotonic_ns()
         k = 0
         while not stop.is_set():
             k += 1
-            deadline = t0 + k * period
-            remaining = deadline - time.monotonic()
-            if remaining > 0 and stop.wait(remaining):
+            deadline = t0 + k * period_ns
+            woke = sleep_until(deadline) if deadline > time.monotonic_ns() else \
+                time.monotonic_ns()
+            if stop.is_set():
                 break
-            woke = time.monotonic()
-            self.timing.lateness_ms.append(1e3 * (woke - deadline))
+            self.timing.lateness_ms.append((woke - deadline) / 1e6)
             self.period_step()
-            if time.monotonic() > deadline + period:
+            if time.monotonic_ns() > deadline + period_ns:
                 self.timing.deadline_misses += 1
             if duration_s is not None and self.core.t >= duration_s - 1e-9:
                 break

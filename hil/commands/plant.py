@@ -97,6 +97,11 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             print(f"phoenix-hil plant: error: {exc}", file=sys.stderr)
             return 1
+        policy = None
+        if args.realtime:
+            from firmware_sim.rt import set_policy
+
+            policy = set_policy(args.priority)
         try:
             where = ", ".join([f"listen {e}" for e in listen] +
                               [f"connect {e}" for e in args.connect or ()])
@@ -110,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     summary = {"scenario": scenario.name, "seed": scenario.run.seed,
+               "policy": policy.note if policy else "lockstep (no pacing)",
                "faults": [f.as_dict() for f in plant_side], **server.summary()}
     print(json.dumps({"plant_summary": summary}, sort_keys=True), flush=True)
     write_json(summary, args.json)
@@ -145,6 +151,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="vehicle name: keys live under phoenix/NAME/ (default phoenix)")
     p.add_argument("--substeps", type=_substeps, metavar="N",
                    help="RK4 steps per control period (default: the scenario's run.plant_substeps)")
+    p.add_argument("--priority", type=int, metavar="N",
+                   help="realtime: run under SCHED_FIFO at priority N (1-99) where permitted "
+                   "(falls back to SCHED_OTHER with a note in the summary)")
     p.add_argument("--fault", action="append", metavar="KIND:key=value,...",
                    help="schedule a fault (hil.faults syntax, repeatable), e.g. "
                    "shaft_stopped:target=shaft_stbd,start_s=50; the plant applies the physical "
