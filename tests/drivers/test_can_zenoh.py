@@ -123,9 +123,16 @@ def test_bad_channel_and_unusable_endpoint():
             can_zenoh.ZenohBus(CHANNEL, listen=[ep])
 
 
-def test_bus_from_config_defaults_to_zenoh():
+def test_bus_from_config_defaults_to_zenoh_and_swaps_by_configuration():
     with can_zenoh.bus_from_config({"channel": CHANNEL, "listen": [loopback_endpoint()]}) as bus:
         assert isinstance(bus, can_zenoh.ZenohBus)
+    # another python-can interface by configuration alone (socketcan on the vehicle;
+    # `virtual` here, as vcan is not available on this machine)
+    with can_zenoh.bus_from_config({"interface": "virtual", "channel": "cfg"}) as a, \
+            can_zenoh.bus_from_config({"interface": "virtual", "channel": "cfg"}) as b:
+        assert not isinstance(a, can_zenoh.ZenohBus)
+        a.send(can.Message(arbitration_id=0x101, data=b"\x01", is_extended_id=False))
+        assert b.recv(2.0).arbitration_id == 0x101
 
 
 ECHO = textwrap.dedent("""
