@@ -341,18 +341,22 @@ class PlantServer:
         if self._token is not None:
             self._token.undeclare()
             self._token = None
-        if self.bus is not None:
-            self._can_counters = self._can_summary()
-            self.bus.shutdown()
-            self.bus = None
-        for e in reversed(self._entities):
+        for e in reversed(self._entities):  # (not under the lock: a callback may hold it)
             try:
                 e.undeclare()
             except Exception:
                 pass
         self._entities.clear()
+        with self._step_lock:  # a step being served finishes before its bus goes
+            if self.bus is not None:
+                self._can_counters = self._can_summary()
+                self.bus.shutdown()
+                self.bus = None
         if self.session is not None:
-            self.session.close()
+            try:
+                self.session.close()
+            except zenoh.ZError as exc:  # e.g. a hung peer: closing times out
+                print(f"phoenix-hil plant: zenoh close: {exc}", flush=True)
             self.session = None
 
     def __enter__(self) -> PlantServer:
