@@ -48,19 +48,23 @@ def test_lockstep_same_inputs_identical_log_twice(tmp_path, nothing_left):
         assert row["mission_mode"]["seq"] == k // 4 + 1  # 2 Hz task: every 4th tick
 
 
-def test_realtime_20s_8hz_no_missed_deadlines(nothing_left, capsys):
+@pytest.mark.parametrize("seconds", [5.0, pytest.param(20.0, marks=pytest.mark.slow)],
+                         ids=["5s", "20s"])
+def test_realtime_8hz_no_missed_deadlines(seconds, nothing_left, capsys):
+    """Realtime 8 Hz: no missed deadline or overrun in any task (the issue's 20 s version
+    is slow; the default runs 5 s with the same assertions)."""
     ex = Executive(demo_config(mode="realtime"))
     ex.start()
-    s = ex.run(duration=20.0)
+    s = ex.run(duration=seconds)
     nothing_left(s, ex.prefix)
     assert s["exit_code"] == 0, s["reason"]
     clock = s["timing"]["clock"]
-    assert clock["runs"] >= 158  # 20 s at 8 Hz
+    assert clock["runs"] >= int(seconds * 8) - 2  # 8 Hz for the whole run
     for role, t in s["timing"].items():
         assert t["missed"] == 0 and t["overruns"] == 0, (role, t)
     with capsys.disabled():
-        print(f"\n20 s realtime 8 Hz: clock lateness p50 {clock['late_p50_ms']:.3f} ms, "
-              f"p99 {clock['late_p99_ms']:.3f} ms, max {clock['late_max_ms']:.3f} ms "
+        print(f"\n{seconds:g} s realtime 8 Hz: clock lateness p50 {clock['late_p50_ms']:.3f} "
+              f"ms, p99 {clock['late_p99_ms']:.3f} ms, max {clock['late_max_ms']:.3f} ms "
               f"({clock['msg']}); tick exec p99 {clock['exec_p99_ms']:.3f} ms")
     # generous bound on a shared 2-core machine; bench/bench_deadline.py measures properly
     assert clock["late_p99_ms"] < 5.0
