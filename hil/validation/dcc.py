@@ -13,6 +13,7 @@ setup keeps its own row, which fails, with the numbers in its note.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cache
 
 import numpy as np
@@ -32,31 +33,49 @@ def _stats(name: str, controller: str, seeds=(1,), **overrides) -> dict[str, flo
     return {k: float(np.mean(v)) for k, v in st.items()}
 
 
-@cache
-def measurements() -> dict[str, dict]:
-    """Every number the rows need (one study per configuration, ~20-30 s in all)."""
-    m: dict[str, dict] = {}
-    m["smc_stated"] = _stats("chapter5-pm", "smc")
-    m["none_stated"] = _stats("chapter5-pm", "none", **{"current.speed_mps": 0.0})
-    for c in ("smc", "dcc", "lqr", "lqr-ar"):
-        m[f"{c}_pm"] = _stats(PM, c)
-    m["smc_pm_low"] = _stats(PM, "smc", **{"controller.smc.eta": 10.0})
-    m["dcc_harbor"] = _stats("harbor-buoy", "dcc", seeds=(1, 2, 3))
-    m["dcc_harbor_fast"] = _stats("harbor-buoy", "dcc", seeds=(1,), **{
-        "controller.smc.eta": 1000.0, "controller.smc.lam": 1.0})
+def _adv() -> dict[str, float | list[float]]:
+    """ADV->propeller transfer at R_ADV 10 and 100 (paired runs, 3 seeds) on the PM sea."""
     s = load(PM)
     res = freqresp.adv_to_propeller(s, [10.0, 100.0], [1, 2, 3])
     f = res[0].f
     above = f > 0.1
     mid = (f > 0.2) & (f < 3.5)
-    m["adv"] = {
+    return {
         "frac_below": float(np.mean(res[1].mag[above] < res[0].mag[above])),
         "linear_frac_below": float(np.mean(res[1].linear[mid] < res[0].linear[mid])),
         "sim_over_linear": [float(np.median(r.mag[mid] / r.linear[mid])) for r in res],
         "min_ratio_db": float(20 * np.log10(np.max(res[1].mag[above] / res[0].mag[above]))),
         "pos10": res[0].stats["position_std_m"], "pos100": res[1].stats["position_std_m"],
     }
-    return m
+
+
+_RECIPES: dict[str, Callable[[], dict]] = {
+    "smc_stated": lambda: _stats("chapter5-pm", "smc"),
+    "none_stated": lambda: _stats("chapter5-pm", "none", **{"current.speed_mps": 0.0}),
+    **{f"{c}_pm": (lambda c=c: _stats(PM, c)) for c in ("smc", "dcc", "lqr", "lqr-ar")},
+    "smc_pm_low": lambda: _stats(PM, "smc", **{"controller.smc.eta": 10.0}),
+    "dcc_harbor": lambda: _stats("harbor-buoy", "dcc", seeds=(1, 2, 3)),
+    "dcc_harbor_fast": lambda: _stats("harbor-buoy", "dcc", seeds=(1,), **{
+        "controller.smc.eta": 1000.0, "controller.smc.lam": 1.0}),
+    "adv": _adv,
+}
+
+
+@cache
+def measurement(key: str) -> dict:
+    """One named measurement (a 600 s study, ~3-10 s; cached per process), so a caller
+    that needs a few rows' numbers runs only their studies. Keys: :data:`KEYS`."""
+    if key not in _RECIPES:
+        raise KeyError(f"no dcc measurement {key!r}; known: {', '.join(_RECIPES)}")
+    return _RECIPES[key]()
+
+
+KEYS = tuple(_RECIPES)
+
+
+def measurements() -> dict[str, dict]:
+    """Every number the rows need (one study per configuration, ~40-70 s in all)."""
+    return {key: measurement(key) for key in KEYS}
 
 
 def rows() -> list[Row]:
