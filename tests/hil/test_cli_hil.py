@@ -58,7 +58,12 @@ def test_sweep_writes_csv_png_json(tmp_path, capsys):
     rows = list(csv.DictReader(out["csv"].open()))
     assert [r["label"] for r in rows] == ["free drift", "eta=10", "eta=100"]
     assert out["png"].read_bytes()[:4] == b"\x89PNG"
-    assert len(json.loads(out["json"].read_text())["points"]) == 3
+    points = json.loads(out["json"].read_text())["points"]
+    assert len(points) == 3
+    for row, point in zip(rows, points, strict=True):  # the CSV carries the JSON's numbers
+        assert float(row["drr"]) == pytest.approx(point["drr"], rel=1e-12)
+        assert float(row["input"]) == pytest.approx(point["input"], rel=1e-12)
+    assert points[0]["input"] == 0.0 < points[1]["input"] < points[2]["input"]  # Table 8.1
     assert "free drift" in capsys.readouterr().out
 
 
@@ -73,17 +78,35 @@ def test_compare_table(tmp_path, capsys):
         assert label in text
     rows = json.loads(f.read_text())["rows"]
     assert [r["controller"] for r in rows] == ["lqr", "smc", "none"]
+    # each row is the run `sim` makes of the same scenario and controller
+    g = tmp_path / "smc.json"
+    assert main(["sim", "chapter5-pm-10m", "--controller", "smc", "--duration", "60",
+                 "--settle", "10", "--json", str(g)]) == 0
+    single = json.loads(g.read_text())
+    for key in ("position_std_m", "drr", "rpm_std_norm", "rpm_max_abs"):
+        assert rows[1][key] == pytest.approx(single[key], rel=1e-12), key
 
 
-def test_freqresp_runs(tmp_path):
+def test_freqresp_adv_to_propeller_attenuated_by_r_adv_100(tmp_path):
+    """Chapter VI.P (Figs 6.11-12): R_ADV = 100 passes less ADV noise to the propellers
+    than R_ADV = 10, in the simulated paired-run estimate and in the linearised loop."""
     import json
+
+    import numpy as np
 
     f = tmp_path / "f.json"
     assert main(["freqresp", "--seeds", "1", "--duration", "120", "--settle", "10",
                  "--gains", "100", "--json", str(f), "--png", str(tmp_path / "f.png")]) == 0
     d = json.loads(f.read_text())
-    assert [a["label"] for a in d["adv_to_propeller"]] == ["R_ADV=10", "R_ADV=100"]
-    assert (tmp_path / "f.png").is_file()
+    r10, r100 = d["adv_to_propeller"]
+    assert (r10["label"], r100["label"]) == ("R_ADV=10", "R_ADV=100")
+    freq = np.array(r10["f_hz"])[1:-1]
+    above = freq > 0.1
+    sim10, sim100 = (np.array(r["mag"], float)[1:-1][above] for r in (r10, r100))
+    lin10, lin100 = (np.array(r["linear_mag"], float)[1:-1][above] for r in (r10, r100))
+    assert np.all(lin100 < lin10)
+    assert np.mean(sim100 < sim10) > 0.9  # one 120 s seed: a few bins may cross
+    assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_set_eta_acts_on_reaches_the_firmware_law_and_changes_the_loop(tmp_path):
