@@ -76,24 +76,31 @@ def test_demo_plan_stages_follow_dataflow():
     assert p.task("logger").consumes == tuple(f.name for f in DEMO_FIELDS)
 
 
-def _run_and_kill(victim, tmp_path, duration=6.0):
-    sink = tmp_path / "motor.txt"
-    ex = Executive(demo_config(sink=str(sink)))
-    ex.start()
-    killed = {}
+def _run_signalling(ex, victim, sig, at_s, duration=6.0):
+    """Run ``ex`` for ``duration`` s, sending ``sig`` to the ``victim`` task's process
+    ``at_s`` s in; returns (summary, monotonic ns at which the signal was sent)."""
+    sent = {}
 
-    def kill():
+    def send():
         pid = next(c.proc.pid for c in ex.children if c.role == victim)
-        killed["ns"] = rt.now_ns()
-        os.kill(pid, signal.SIGKILL)
+        sent["ns"] = rt.now_ns()
+        os.kill(pid, sig)
 
-    timer = threading.Timer(1.5, kill)
+    timer = threading.Timer(at_s, send)
     timer.start()
     try:
         summary = ex.run(duration=duration)
     finally:
         timer.cancel()
-    return ex, summary, sink.read_text().splitlines(), killed["ns"]
+    return summary, sent["ns"]
+
+
+def _run_and_kill(victim, tmp_path, duration=6.0):
+    sink = tmp_path / "motor.txt"
+    ex = Executive(demo_config(sink=str(sink)))
+    ex.start()
+    summary, killed_ns = _run_signalling(ex, victim, signal.SIGKILL, 1.5, duration)
+    return ex, summary, sink.read_text().splitlines(), killed_ns
 
 
 @pytest.mark.parametrize("victim", ["navigation", "motor_output",
@@ -169,18 +176,9 @@ def test_stopped_process_is_noticed_by_the_watchdog(victim, what, nothing_left):
     """SIGSTOP (alive but hung): not a death, so the tick watchdog must catch it."""
     ex = Executive(demo_config())
     ex.start()
-    stopped = {}
-
-    def stop():
-        pid = next(c.proc.pid for c in ex.children if c.role == victim)
-        stopped["ns"] = rt.now_ns()
-        os.kill(pid, signal.SIGSTOP)
-
-    timer = threading.Timer(1.0, stop)
-    timer.start()
-    s = ex.run(duration=6.0)
+    s, stopped_ns = _run_signalling(ex, victim, signal.SIGSTOP, 1.0)
     assert s["fault"] and what in s["reason"], s["reason"]
-    noticed = (s["noticed_ns"] - stopped["ns"]) * 1e-9
+    noticed = (s["noticed_ns"] - stopped_ns) * 1e-9
     assert noticed < 3.5 * PERIOD, f"noticed after {noticed:.3f} s"
     assert s["safe_state"]["prop_voltage"]["value"] == 0.0
     nothing_left(s, ex.prefix)
