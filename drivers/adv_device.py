@@ -50,6 +50,7 @@ import numpy as np
 
 from drivers import adv
 from drivers.device import CommandError, CommandShell, DeviceEmulator, Reply
+from drivers.settings import require_numbers
 
 SAMPLE_RATE_RANGE_HZ = (0.1, 25.0)
 OUT_FORMATS = ("BINARY", "ASCII")
@@ -108,8 +109,7 @@ class AdvEmulator(DeviceEmulator):
         adv.velocity_scale_for_range(s["velocity_range_cm_s"])
         if s["record_id"] not in adv.RECORD_LENGTHS:
             raise ValueError(f"adv: record_id {s['record_id']!r} must be 0x83, 0x85 or 0x87")
-        if not float(s["excess_noise"]) >= 0.0:
-            raise ValueError(f"adv: excess_noise {s['excess_noise']!r} must be >= 0")
+        require_numbers("adv", s, nonnegative=("excess_noise",))
         for key in ("amplitude_counts", "correlation_pct"):
             if not 3 <= int(s[key]) <= 252:
                 raise ValueError(f"adv: {key} {s[key]!r} must be in [3, 252]")

@@ -28,6 +28,7 @@ import numpy as np
 
 from drivers import aux
 from drivers.device import CommandError, CommandShell, DeviceEmulator
+from drivers.settings import require_numbers
 
 RATE_RANGE_HZ = (0.1, 50.0)
 
@@ -47,14 +48,12 @@ class AuxEmulator(DeviceEmulator):
             self.settings["rate_hz"] = self._rate(str(self.settings["rate_hz"]))
         except CommandError as exc:
             raise ValueError(f"{self.name}: rate_hz {exc}") from None
-        for key, value in self.settings.items():
-            if key.startswith("noise_") and not float(value) >= 0.0:
-                raise ValueError(f"{self.name}: {key} {value!r} must be >= 0")
+        require_numbers(self.name, self.settings,
+                        positive=[k for k in ("full_scale_m",) if k in self.settings],
+                        nonnegative=[k for k in self.settings if k.startswith("noise_")])
         if not 1 <= int(self.settings.get("wet_probes", 1)) <= 9:
             raise ValueError(f"{self.name}: wet_probes {self.settings['wet_probes']!r} "
                              "must be in [1, 9]")
-        if not float(self.settings.get("full_scale_m", 1.0)) > 0.0:
-            raise ValueError(f"{self.name}: full_scale_m must be > 0")
         self.shell = CommandShell(
             {"RATE?": lambda a: f"RATE {self.settings['rate_hz']:g}", "RATE": self._cmd_rate,
              "STOP": self._cmd_stop, "GO": self._cmd_go, "S?": self._cmd_one,

@@ -48,6 +48,7 @@ import numpy as np
 
 from drivers import tcm2
 from drivers.device import CommandError, CommandShell, DeviceEmulator
+from drivers.settings import require_numbers
 
 _FIELD_FLAGS = {"ec": "heading", "ei": "tilt", "em": "mag", "et": "temp", "ee": "err"}
 
@@ -122,13 +123,9 @@ class Tcm2Emulator(DeviceEmulator):
         if hard.shape != (3,) or not np.all(np.isfinite(hard)):
             raise ValueError(f"tcm2: hard_iron_ut {s['hard_iron_ut']!r} must be 3 finite uT")
         self.hard_iron = hard
-        for key in ("field_total_ut", "tilt_range_deg", "mag_range_ut", "distortion_frac",
-                    "distortion_dip_deg"):
-            if not float(s[key]) > 0:
-                raise ValueError(f"tcm2: {key} {s[key]!r} must be > 0")
-        for key in ("mag_noise_ut", "tilt_noise_deg"):
-            if not float(s[key]) >= 0:
-                raise ValueError(f"tcm2: {key} {s[key]!r} must be >= 0")
+        require_numbers("tcm2", s, positive=("field_total_ut", "tilt_range_deg", "mag_range_ut",
+                                             "distortion_frac", "distortion_dip_deg"),
+                        nonnegative=("mag_noise_ut", "tilt_noise_deg"))
         self.enabled = {k: True for k in _FIELD_FLAGS.values()}
         commands: dict[str, Any] = {
             "h": self._cmd_halt, "go": self._cmd_go, "s?": self._cmd_one,

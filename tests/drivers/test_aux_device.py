@@ -59,6 +59,7 @@ def test_commands() -> None:
 
 @pytest.mark.parametrize(("cls", "key", "value"), [
     (DepthEmulator, "noise_m", -0.1), (DepthEmulator, "rate_hz", 99.0),
+    (DepthEmulator, "noise_m", "loud"), (DepthEmulator, "full_scale_m", 0.0),
     (LeakEmulator, "wet_probes", 12), (BatteryEmulator, "full_scale_m", 1.0)])
 def test_bad_config(cls: type, key: str, value: object) -> None:
     with pytest.raises(ValueError, match=key):

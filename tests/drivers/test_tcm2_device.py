@@ -115,7 +115,9 @@ def test_halt_stops_output_and_commands_work_while_streaming() -> None:
 
 
 @pytest.mark.parametrize(("key", "value"), [("rate_hz", 0.0), ("output", "x"),
-                                            ("hard_iron_ut", (1.0, 2.0)), ("mag_noise_ut", -1)])
+                                            ("hard_iron_ut", (1.0, 2.0)), ("mag_noise_ut", -1),
+                                            ("mag_noise_ut", "abc"),
+                                            ("field_total_ut", float("nan"))])
 def test_bad_config_names_the_setting(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=key.split("_")[0]):
         Tcm2Emulator({key: value}, np.random.default_rng(0))
