@@ -11,7 +11,8 @@ spawned per device in :data:`DEVICES` order.
 
 Control protocol (text lines; the runner starts this process with pipes)::
 
-    bridge -> runner   ready {"dvl": "/dev/pts/7", ...}      ptys up, truth subscribed,
+    bridge -> runner   ports {"dvl": "/dev/pts/7", ...}      ptys up (clients may open them)
+    bridge -> runner   ready {"dvl": "/dev/pts/7", ...}      truth subscribed and the
                                                             plant's liveliness token seen
     runner -> bridge   tick K                               (lockstep only)
     bridge -> runner   bytes K n_dvl n_adv n_tcm2 n_depth n_leak n_battery
@@ -53,6 +54,8 @@ import numpy as np
 DEVICES = ("dvl", "adv", "tcm2", "depth", "leak", "battery")
 TRUTH_TIMEOUT_S = 5.0
 WRITE_TIMEOUT_S = 5.0
+REDIAL_S = 1.0
+"""s without the plant's token before the bridge closes its session and dials again."""
 
 
 class BridgeError(RuntimeError):
@@ -166,12 +169,10 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
     ports = {n: PtyPort() for n in devices}
     truths: queue.SimpleQueue = queue.SimpleQueue()
     latest: dict[str, Any] = {}
-    session = sub = None
+    session = sub = token_sub = None
     runners: list[DeviceRunner] = []
     code = 0
     try:
-        session = open_session(connect=endpoint)
-
         def on_truth(sample) -> None:
             try:
                 msg = wire.decode(sample.payload.to_bytes(), "truth")
@@ -181,17 +182,20 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
             truths.put(msg)
             latest["msg"] = msg
 
-        sub = session.declare_subscriber(keys.truth, on_truth)
-        linked = threading.Event()
-        token_sub = session.liveliness().declare_subscriber(
-            keys.alive, lambda smp: linked.set() if smp.kind == zenoh.SampleKind.PUT else None,
-            history=True)
-        try:  # linked to the plant (a dial made before its listener existed may back off)
-            if not linked.wait(wait_s):
-                raise BridgeError(f"no plant at {', '.join(endpoint)}: liveliness token "
-                                  f"{keys.alive!r} not seen within {wait_s:g} s")
-        finally:
-            token_sub.undeclare()
+        linked = threading.Event()  # linked to the plant: its liveliness token is seen
+
+        def dial() -> tuple[Any, Any, Any]:
+            """A session dialling the plant, the truth subscriber, the token subscriber."""
+            ses = open_session(connect=endpoint)
+            return ses, ses.declare_subscriber(keys.truth, on_truth), \
+                ses.liveliness().declare_subscriber(
+                    keys.alive,
+                    lambda smp: linked.set() if smp.kind == zenoh.SampleKind.PUT else None,
+                    history=True)
+
+        _say("ports " + json.dumps({n: p.path for n, p in ports.items()}))
+        session, sub, token_sub = dial()
+        dialled = time.monotonic()
         if mode == "realtime":
             from hil.plant_client import instrument_truth
 
@@ -201,13 +205,30 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
 
             runners = [DeviceRunner(devices[n], ports[n], truth=truth_now).start()
                        for n in devices]
-        _say("ready " + json.dumps({n: p.path for n, p in ports.items()}))
+        link_deadline = time.monotonic() + wait_s
+        announced = False
         pump = LockstepPump(devices, ports, period, truths)
         masters = {p.master: n for n, p in ports.items()} if mode == "lockstep" else {}
         buf = b""
         while not stop.is_set():
+            if not announced:  # the dialogue is served meanwhile (a dial made before the
+                if linked.is_set():  # plant listened may back off for a while)
+                    token_sub.undeclare()
+                    token_sub = None
+                    announced = True
+                    _say("ready " + json.dumps({n: p.path for n, p in ports.items()}))
+                elif time.monotonic() > link_deadline:
+                    raise BridgeError(f"no plant at {', '.join(endpoint)}: liveliness token "
+                                      f"{keys.alive!r} not seen within {wait_s:g} s")
+                elif time.monotonic() - dialled > REDIAL_S:  # not yet: dial afresh rather
+                    token_sub.undeclare()  # than wait out zenoh's growing retry period
+                    sub.undeclare()
+                    session.close()
+                    session = sub = token_sub = None
+                    session, sub, token_sub = dial()
+                    dialled = time.monotonic()
             try:
-                ready, _, _ = select.select([0, *masters], [], [], 0.25)
+                ready, _, _ = select.select([0, *masters], [], [], 0.25 if announced else 0.02)
             except InterruptedError:
                 continue
             for fd in ready:
@@ -254,6 +275,8 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                 pass
         for p in ports.values():
             p.close()
+        if token_sub is not None:
+            token_sub.undeclare()
         if sub is not None:
             sub.undeclare()
         if session is not None:

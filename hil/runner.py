@@ -69,6 +69,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -354,12 +355,14 @@ class HilRun:
         self._plant_json = None
         self._last_fields: dict[str, int] = {}
         self.rt_notes: list[str] = []
+        self._boot_error: BaseException | None = None
 
     # -------------------------------------------------------------- start
     def start(self) -> None:
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
         from hil.zenoh_config import loopback_endpoint
+        from plant.server import plant_keys
 
         cfg, s = self.cfg, self.s
         self.t_start = time.monotonic()
@@ -382,16 +385,11 @@ class HilRun:
             cfg.vehicle, "--mode", cfg.mode, "--seed", str(s.run.seed), "--period",
             repr(self.period), "--devices", json.dumps(dev)], stdin=True)
         dcc = dcc_params(s)
-        if own:
-            self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
-            self._connect()
-        ports = json.loads(self.bridge.expect("ready", STARTUP_TIMEOUT_S))
+        # the executive boots (tasks configure their instruments through the ptys; the
+        # motor task waits for the plant's motor node) while the plant finishes its start
+        ports = json.loads(self.bridge.expect("ports", STARTUP_TIMEOUT_S))
         rt = cfg.mode == "realtime"
-        if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)
-            if self.plant is not None:
-                self.rt_notes.append(boost(self.plant.proc.pid, 70, "plant"))
-            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge"))
-        keys = self.client.keys
+        keys = plant_keys(cfg.vehicle)
         config = phoenix_config(
             mode=cfg.mode, ports=ports, dcc=dcc,
             motor={"maps": motor_maps(s), "can": {"interface": "zenoh",
@@ -402,9 +400,31 @@ class HilRun:
             log=str(self.log_path) if self.log_path else None, period=self.period,
             clock_priority=80 if rt else None, task_priority=60 if rt else None)
         self.exe = Executive(config)
-        self.exe.start()
+        # in the main thread: the executive's children die with the thread that forked them
+        waiter = threading.Thread(target=self._await_links, args=(own,), daemon=True)
+        waiter.start()
+        try:
+            self.exe.start()
+        finally:
+            waiter.join()
+        if self._boot_error is not None:
+            raise self._boot_error
+        if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)
+            if self.plant is not None:
+                self.rt_notes.append(boost(self.plant.proc.pid, 70, "plant"))
+            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge"))
         self.t_ticking = time.monotonic()
         self._write_pids(ports)
+
+    def _await_links(self, own: bool) -> None:
+        """(While the executive boots) the plant ready and connected, the bridge linked."""
+        try:
+            if own:
+                self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
+                self._connect()
+            self.bridge.expect("ready", STARTUP_TIMEOUT_S)
+        except BaseException as exc:  # re-raised in start()
+            self._boot_error = exc
 
     def _write_pids(self, ports: dict[str, str]) -> None:
         """DIR/pids.json: every process, pty, bus prefix and the Zenoh endpoint of this run

@@ -8,10 +8,12 @@ fitted them with polyfit from bench data (IV.E). Each tick the task sends one
 ``MOTOR_CMD_PORT``/``MOTOR_CMD_STBD`` pair (drivers/motor.dbc, :class:`MotorCommander`,
 one shared 8-bit counter, +1 per tick) on a python-can bus built from ``can`` (default the
 CAN-over-Zenoh interface ``zenoh``; ``{"interface": "socketcan", "channel": "can0"}`` drives
-real hardware). It then reads the motor controllers' status frames: in ``lockstep`` it waits
-(``status_timeout_s``) until both shafts report having applied the previous tick's command
-(the plant step that used it is complete by then), so the status fields are the same in
-every run; in ``realtime`` it takes what has arrived.
+real hardware; on the Zenoh bus ``setup`` waits up to ``peer_timeout_s`` until the motor
+controllers subscribe, since a frame nobody hears yet is dropped). It then reads the motor
+controllers' status frames: in ``lockstep`` it waits (``status_timeout_s``) until both
+shafts report having applied the previous tick's command (the plant step that used it is
+complete by then), so the status fields are the same in every run; in ``realtime`` it
+takes what has arrived.
 
 Bus: ``prop_voltage`` V [port, stbd] (safe value 0: on stop the task commands 0 V on the
 wire too), ``volt_saturated`` [2] (the 24 V limit clipped), ``motor_cmd_seq`` (counter of the
@@ -44,7 +46,7 @@ class MotorOutputTask(Task):
 
     def __init__(self, maps: Mapping[str, Mapping[str, Any]], can: Mapping[str, Any] | None = None,
                  mode: str = "realtime", degree: int = 3, v_limit: float = 24.0,
-                 status_timeout_s: float = 2.0) -> None:
+                 status_timeout_s: float = 2.0, peer_timeout_s: float = 60.0) -> None:
         from firmware_sim.control.voltage_map import VoltageMap
 
         if mode not in MODES:
@@ -57,6 +59,7 @@ class MotorOutputTask(Task):
         self.can_cfg = dict(can or {"interface": "zenoh"})
         self.mode = mode
         self.status_timeout_s = float(status_timeout_s)
+        self.peer_timeout_s = float(peer_timeout_s)
         self.bus_can = None
         self.cmd = None
         self.sent_seq: int | None = None
@@ -67,7 +70,19 @@ class MotorOutputTask(Task):
 
         from drivers.motor_can import MotorCommander
 
-        self.bus_can = can.Bus(**self.can_cfg)
+        deadline = time.monotonic() + self.peer_timeout_s
+        while True:
+            self.bus_can = can.Bus(**self.can_cfg)
+            wait = getattr(self.bus_can, "wait_for_peers", None)
+            if wait is None or wait(min(1.0, max(0.0, deadline - time.monotonic()))):
+                break
+            # nobody yet (zenoh drops unheard frames): dial afresh rather than wait out the
+            # growing retry period of a dial made before the plant listened
+            self.bus_can.shutdown()
+            self.bus_can = None
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no motor controller subscribed to the CAN channel "
+                                   f"within {self.peer_timeout_s} s ({self.can_cfg})")
         self.cmd = MotorCommander(self.bus_can)
 
     def _drain(self, wait_for: int | None) -> None:

@@ -79,10 +79,11 @@ def test_plant_in_another_network_namespace_holds_station(netns, tmp_path):
         assert 0.0 < s["position_std_m"] < 0.5
         assert s["can"]["status_lost"] == 0 and s["serial"]["dvl"]["frames_bad"] == 0
     finally:
-        os.killpg(plant.pid, signal.SIGINT)
-        try:
-            plant.wait(15)
-        except subprocess.TimeoutExpired:
-            os.killpg(plant.pid, signal.SIGKILL)
-            plant.wait(5)
+        if plant.poll() is None:
+            os.killpg(plant.pid, signal.SIGINT)
+            try:
+                plant.wait(15)
+            except subprocess.TimeoutExpired:
+                os.killpg(plant.pid, signal.SIGKILL)
+                plant.wait(5)
     assert not alive(plant.pid)
