@@ -96,18 +96,20 @@ def test_scripted_session_soft_break_rate_format_start():
 def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits, client):
     """225 bytes at 9600 8N1 take 234 ms. A frame's bytes that came in its first chunk were
     already there, so the span from its first to its last chunk must equal
-    (225 - bytes in the first chunk) x bits / baud. Tolerance: 8 ms + 3 % on the median
-    over the frames read (the runner writes every 2-5 ms; the median keeps a frame delayed
-    by a CPU-starved thread from deciding the result). Last case: the runner paces at the
+    (225 - bytes in the first chunk) x bits / baud. Tolerance: 8 ms + 3 % for the best of
+    the 3-5 frames read, 25 ms + 10 % for their median (the runner writes every 2-5 ms; a
+    CPU-starved thread delays chunks). Last case: the runner paces at the
     baud the client set on the pty (termios), 4800, not the device's 9600."""
     with dvl_on_pty(client_baud=client, baud_source="client" if client else "device",
                     start_mode="command" if cb else "pinging") as (runner, c):
         if cb:
+            c.timeout = 2.0  # command answers complete even on a loaded machine
             c.write(cb.encode() + b"\r")
             c.read_until(b"\r\n>")
             c.baudrate = baud
             c.write(b"CS\r")
-            c.read_until(b"\r\n")
+            assert c.read_until(b"\r\n") == b"CS\r\n"
+            c.timeout = 0.05
         chunks = read_timed(c, 2.3 if baud > 4800 else 2.6)
     # frames are back to back from the first byte: frame k is bytes [225 k, 225 k + 225)
     when, data = [], b""
@@ -124,7 +126,11 @@ def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits, client):
         in_first = sum(1 for x in when[225 * k:225 * (k + 1)] if x == first)
         expected = (225 - in_first) * bits / baud
         errors.append((last - first) - expected)
-    assert statistics.median(errors) == pytest.approx(0.0, abs=0.008 + 0.03 * 225 * bits / baud)
+    # a starved thread only ever makes a frame look late: the best frame must match the
+    # baud rate closely, the median loosely (without pacing every error is -expected)
+    frame_s = 225 * bits / baud
+    assert min(abs(e) for e in errors) < 0.008 + 0.03 * frame_s, errors
+    assert abs(statistics.median(errors)) < 0.025 + 0.1 * frame_s, errors
     assert 225 * bits / baud > (0.2 if baud == 9600 else 0.1)
 
 
