@@ -114,10 +114,12 @@ def test_divergence_is_reported_not_hidden():
                "controller.lqr.r": 1e-5})
     r = study.simulate(s, seeds=[1])
     summary = study.run_summary(s, r)
-    if summary["diverged"]:
-        assert np.isnan(summary["position_std_m"])
-    else:
-        assert np.isfinite(summary["position_std_m"])
+    assert summary["diverged"] is True
+    assert np.isnan(summary["position_std_m"]) and bool(r.diverged[0])
+    # the same law within the 800 rpm limit holds station: the flag is not set blindly
+    held = _pm(**{"controller.name": "lqr-ar"})
+    ok = study.run_summary(held, study.simulate(held, seeds=[1]))
+    assert ok["diverged"] is False and np.isfinite(ok["position_std_m"])
 
 
 def test_plot_written(tmp_path):
