@@ -96,9 +96,10 @@ def test_scripted_session_soft_break_rate_format_start():
 def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits, client):
     """225 bytes at 9600 8N1 take 234 ms. A frame's bytes that came in its first chunk were
     already there, so the span from its first to its last chunk must equal
-    (225 - bytes in the first chunk) x bits / baud. Tolerance: 8 ms + 3 % for the best of
-    the 3-5 frames read, 25 ms + 10 % for their median (the runner writes every 2-5 ms; a
-    CPU-starved thread delays chunks). Last case: the runner paces at the
+    (225 - bytes in the first chunk) x bits / baud, over frames whose first chunk holds at
+    most 45 bytes (20 %). Tolerance: 8 ms + 3 % for the best of the 3-5 frames read, 25 ms
+    + 10 % for their median (the runner writes every 2-5 ms; a CPU-starved thread delays
+    chunks). Last case: the runner paces at the
     baud the client set on the pty (termios), 4800, not the device's 9600."""
     with dvl_on_pty(client_baud=client, baud_source="client" if client else "device",
                     start_mode="command" if cb else "pinging") as (runner, c):
@@ -118,7 +119,7 @@ def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits, client):
         data += b
     n = len(data) // 225
     assert n >= 3
-    errors = []
+    errors, firsts = [], []
     for k in range(n):
         frame = data[225 * k:225 * (k + 1)]
         assert pd0.decode(frame).bottom is not None
@@ -126,11 +127,15 @@ def test_pd0_bytes_take_as_long_as_the_baud_rate_says(cb, baud, bits, client):
         in_first = sum(1 for x in when[225 * k:225 * (k + 1)] if x == first)
         expected = (225 - in_first) * bits / baud
         errors.append((last - first) - expected)
+        firsts.append(in_first)
     # a starved thread only ever makes a frame look late: the best frame must match the
     # baud rate closely, the median loosely (without pacing every error is -expected)
+    # only frames that really arrived spread out count (unpaced, a frame comes in one chunk)
     frame_s = 225 * bits / baud
-    assert min(abs(e) for e in errors) < 0.008 + 0.03 * frame_s, errors
-    assert abs(statistics.median(errors)) < 0.025 + 0.1 * frame_s, errors
+    spread = [e for e, f in zip(errors, firsts, strict=True) if f <= 45]
+    assert spread, f"no frame arrived paced: bytes in first chunk {firsts}"
+    assert min(abs(e) for e in spread) < 0.008 + 0.03 * frame_s, errors
+    assert abs(statistics.median(spread)) < 0.025 + 0.1 * frame_s, errors
     assert 225 * bits / baud > (0.2 if baud == 9600 else 0.1)
 
 
