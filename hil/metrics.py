@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 N_MAX_RPM = 800.0
 
@@ -34,22 +35,22 @@ def _std(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.std(np.asarray(x, dtype=float)[..., mask], axis=-1)
 
 
-def position_std_m(t, x, settle_s: float) -> np.ndarray:
+def position_std_m(t: ArrayLike, x: ArrayLike, settle_s: float) -> np.ndarray:
     """std of the position X (m)."""
     return _std(x, settled(t, settle_s))
 
 
-def ground_velocity_std_mps(t, u_g, settle_s: float) -> np.ndarray:
+def ground_velocity_std_mps(t: ArrayLike, u_g: ArrayLike, settle_s: float) -> np.ndarray:
     """std of the ground velocity u_g = u_r + u_f (m/s)."""
     return _std(u_g, settled(t, settle_s))
 
 
-def fluid_velocity_std_mps(t, u_f, settle_s: float) -> np.ndarray:
+def fluid_velocity_std_mps(t: ArrayLike, u_f: ArrayLike, settle_s: float) -> np.ndarray:
     """std of the along-hull water velocity u_f (m/s)."""
     return _std(u_f, settled(t, settle_s))
 
 
-def drr(t, u_g, u_f, settle_s: float) -> np.ndarray:
+def drr(t: ArrayLike, u_g: ArrayLike, u_f: ArrayLike, settle_s: float) -> np.ndarray:
     """Disturbance rejection ratio std(u_g) / std(u_f) (dimensionless); NaN where the water
     velocity does not vary (still water: the ratio is undefined)."""
     sg = ground_velocity_std_mps(t, u_g, settle_s)
@@ -58,26 +59,29 @@ def drr(t, u_g, u_f, settle_s: float) -> np.ndarray:
         return np.where(sf > 0, sg / np.where(sf > 0, sf, 1.0), np.nan)
 
 
-def rpm_std_norm(t, n_rev_s, settle_s: float, n_max_rpm: float = N_MAX_RPM) -> np.ndarray:
+def rpm_std_norm(t: ArrayLike, n_rev_s: ArrayLike, settle_s: float,
+                 n_max_rpm: float = N_MAX_RPM) -> np.ndarray:
     """std of the propeller speed over n_max (n in rev/s, n_max in rpm)."""
     return _std(np.asarray(n_rev_s) * 60.0, settled(t, settle_s)) / n_max_rpm
 
 
-def rpm_max_abs(t, n_rev_s, settle_s: float) -> np.ndarray:
+def rpm_max_abs(t: ArrayLike, n_rev_s: ArrayLike, settle_s: float) -> np.ndarray:
     """max |n| in rpm over the settled part."""
     m = settled(t, settle_s)
     return np.max(np.abs(np.asarray(n_rev_s, dtype=float)[..., m]), axis=-1) * 60.0
 
 
-def pct_time_saturated(t, n_rev_s, settle_s: float, n_max_rpm: float = N_MAX_RPM) -> np.ndarray:
+def pct_time_saturated(t: ArrayLike, n_rev_s: ArrayLike, settle_s: float,
+                       n_max_rpm: float = N_MAX_RPM) -> np.ndarray:
     """Percentage of settled samples with |n| at (within 1e-9 relative of) or above n_max."""
     m = settled(t, settle_s)
     rpm = np.abs(np.asarray(n_rev_s, dtype=float)[..., m]) * 60.0
     return 100.0 * np.mean(rpm >= n_max_rpm * (1 - 1e-9), axis=-1)
 
 
-def summary(t, x, u_g, u_f, n_rev_s, settle_s: float, setpoint_m: float = 0.0,
-            n_max_rpm: float = N_MAX_RPM) -> dict[str, Any]:
+def summary(t: ArrayLike, x: ArrayLike, u_g: ArrayLike, u_f: ArrayLike, n_rev_s: ArrayLike,
+            settle_s: float, setpoint_m: float = 0.0, n_max_rpm: float = N_MAX_RPM) -> dict[str,
+            Any]:
     """Every statistic above, as a dict of arrays of the batch shape (floats for one run)."""
     m = settled(t, settle_s)
     xs = np.asarray(x, dtype=float)[..., m]

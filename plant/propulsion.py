@@ -41,9 +41,11 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant.checks import finite, finite_float
 from plant.surge import N_SHAFTS, SurgeParams, shaft_thrust
@@ -61,6 +63,10 @@ class ShaftFailure(enum.Enum):
     NONE = "none"
     STOPPED = "stopped"  # does not turn, no thrust
     FREEWHEEL = "freewheel"  # spins unloaded, no thrust
+
+
+Failures = Sequence[ShaftFailure | str]
+"""Per-shaft failure states [port, starboard] (enum members or their string values)."""
 
 
 @dataclass(frozen=True)
@@ -105,7 +111,7 @@ STARBOARD = ShaftParams.calibrated(8.5)
 """Starboard shaft: about 8.5 rev/s at 24 V - more friction (misalignment)."""
 
 
-def as_failure(name: str, failure) -> ShaftFailure:
+def as_failure(name: str, failure: ShaftFailure | str) -> ShaftFailure:
     """``failure`` as a :class:`ShaftFailure` (enum or its value); ValueError naming ``name``."""
     if isinstance(failure, ShaftFailure):
         return failure
@@ -116,19 +122,19 @@ def as_failure(name: str, failure) -> ShaftFailure:
         raise ValueError(f"{name}: unknown shaft failure {failure!r} (known: {known})") from None
 
 
-def applied_voltage(voltage, params: ShaftParams) -> np.ndarray:
+def applied_voltage(voltage: ArrayLike, params: ShaftParams) -> np.ndarray:
     """The voltage the drive delivers: ``voltage`` limited to +/- voltage_limit (V).
     NaN/inf raises ValueError naming ``voltage``."""
     v = finite("voltage", voltage)
     return np.clip(v, -params.voltage_limit, params.voltage_limit)
 
 
-def is_saturated(voltage, params: ShaftParams) -> np.ndarray:
+def is_saturated(voltage: ArrayLike, params: ShaftParams) -> np.ndarray:
     """True where the commanded ``voltage`` exceeds the drive's limit."""
     return np.abs(finite("voltage", voltage)) > params.voltage_limit
 
 
-def steady_shaft_speed(voltage, params: ShaftParams,
+def steady_shaft_speed(voltage: ArrayLike, params: ShaftParams,
                        failure: ShaftFailure | str = ShaftFailure.NONE) -> np.ndarray:
     """Steady shaft speed n_ss (rev/s) at a constant ``voltage`` (V, saturated at the limit).
 
@@ -147,7 +153,7 @@ def steady_shaft_speed(voltage, params: ShaftParams,
     return np.sign(v) * mag
 
 
-def voltage_for_speed(speed, params: ShaftParams) -> np.ndarray:
+def voltage_for_speed(speed: ArrayLike, params: ShaftParams) -> np.ndarray:
     """Inverse of :func:`steady_shaft_speed` for a healthy shaft: the voltage (V) that
     holds ``speed`` (rev/s). ValueError if the speed needs more than voltage_limit."""
     n = finite("speed", speed)
@@ -160,14 +166,14 @@ def voltage_for_speed(speed, params: ShaftParams) -> np.ndarray:
     return v
 
 
-def shaft_derivative(speed, voltage, params: ShaftParams,
+def shaft_derivative(speed: ArrayLike, voltage: ArrayLike, params: ShaftParams,
                      failure: ShaftFailure | str = ShaftFailure.NONE) -> np.ndarray:
     """dn/dt (rev/s^2) = (n_ss(V) - n) / tau_m."""
     n = np.asarray(speed, dtype=float)
     return (steady_shaft_speed(voltage, params, failure) - n) / params.time_constant_s
 
 
-def shaft_step(speed, voltage, dt: float, params: ShaftParams,
+def shaft_step(speed: ArrayLike, voltage: ArrayLike, dt: float, params: ShaftParams,
                failure: ShaftFailure | str = ShaftFailure.NONE) -> np.ndarray:
     """Shaft speed (rev/s) after ``dt`` (s) with ``voltage`` held: the exact solution of the
     lag, n_ss + (n - n_ss) * exp(-dt/tau_m)."""
@@ -187,8 +193,8 @@ def thrust_factor(failure: ShaftFailure | str = ShaftFailure.NONE,
     return 0.0 if failure is not ShaftFailure.NONE else 1.0 - loss
 
 
-def thrust_factors(failures=(ShaftFailure.NONE, ShaftFailure.NONE),
-                   thrust_loss=(0.0, 0.0)) -> np.ndarray:
+def thrust_factors(failures: Failures = (ShaftFailure.NONE, ShaftFailure.NONE),
+                   thrust_loss: ArrayLike = (0.0, 0.0)) -> np.ndarray:
     """Per-shaft thrust factors [port, starboard] for :func:`plant.surge.shaft_thrust`."""
     if len(failures) != N_SHAFTS or len(thrust_loss) != N_SHAFTS:
         raise ValueError(f"failures and thrust_loss need {N_SHAFTS} entries [port, starboard], "
@@ -196,9 +202,9 @@ def thrust_factors(failures=(ShaftFailure.NONE, ShaftFailure.NONE),
     return np.array([thrust_factor(f, x) for f, x in zip(failures, thrust_loss, strict=True)])
 
 
-def shaft_thrusts(shaft_speeds, u_r, surge_params: SurgeParams,
-                  failures=(ShaftFailure.NONE, ShaftFailure.NONE),
-                  thrust_loss=(0.0, 0.0)) -> np.ndarray:
+def shaft_thrusts(shaft_speeds: ArrayLike, u_r: ArrayLike, surge_params: SurgeParams,
+                  failures: Failures = (ShaftFailure.NONE, ShaftFailure.NONE),
+                  thrust_loss: ArrayLike = (0.0, 0.0)) -> np.ndarray:
     """Thrust drive of each shaft (m/s^2), shape (..., 2): beta/2 n|n| + gamma/2 |n| u_r,
     times the astern efficiency when n < 0 and the shaft's thrust factor."""
     n = finite("shaft_speeds", shaft_speeds, last_dim=N_SHAFTS)

@@ -47,6 +47,7 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant.checks import finite, finite_float
 from plant.integrate import integrate_fixed
@@ -153,7 +154,8 @@ def steady_current(u_c: float) -> Disturbance:
     return disturbance
 
 
-def shaft_thrust(shaft_speeds, u_r, p: SurgeParams, thrust_factor=1.0) -> np.ndarray:
+def shaft_thrust(shaft_speeds: ArrayLike, u_r: ArrayLike, p: SurgeParams,
+                 thrust_factor: ArrayLike = 1.0) -> np.ndarray:
     """Per-shaft thrust drive (m/s^2), shape (..., 2):
     ``c_i * eta(n_i) * (beta/2 * n_i*|n_i| + gamma/2 * |n_i| * u_r)``.
 
@@ -167,8 +169,9 @@ def shaft_thrust(shaft_speeds, u_r, p: SurgeParams, thrust_factor=1.0) -> np.nda
     return (0.5 * thrust_factor) * eta * abs_n * (p.beta * n + p.gamma * u)
 
 
-def derivative(state, shaft_speeds, u_f, du_f_dt, p: SurgeParams,
-               thrust_factor=1.0, out: np.ndarray | None = None) -> np.ndarray:
+def derivative(state: ArrayLike, shaft_speeds: ArrayLike, u_f: ArrayLike, du_f_dt: ArrayLike,
+               p: SurgeParams, thrust_factor: ArrayLike = 1.0,
+               out: np.ndarray | None = None) -> np.ndarray:
     """d/dt [X, u_r, F] (m/s, m/s^2, m/s^3) for state (..., 3), shaft speeds (..., 2) rev/s,
     water velocity u_f (m/s) and acceleration du_f_dt (m/s^2) along the hull.
 
@@ -197,8 +200,9 @@ def _sample(disturbance: Disturbance, t: float) -> tuple[np.ndarray, np.ndarray]
     return u_f, a_f
 
 
-def step(state, shaft_speeds, t: float, dt: float, disturbance: Disturbance | None = None,
-         p: SurgeParams | None = None, substeps: int = 10, thrust_factor=1.0) -> np.ndarray:
+def step(state: ArrayLike, shaft_speeds: ArrayLike, t: float, dt: float,
+         disturbance: Disturbance | None = None, p: SurgeParams | None = None, substeps: int = 10,
+         thrust_factor: ArrayLike = 1.0) -> np.ndarray:
     """Advance [X, u_r, F] from ``t`` over ``dt`` (s) with the shaft speeds held (ZOH).
 
     ``disturbance`` is sampled at every RK4 stage time (``substeps`` internal steps of
@@ -221,8 +225,8 @@ def step(state, shaft_speeds, t: float, dt: float, disturbance: Disturbance | No
     return integrate_fixed(f, t, y0, dt, substeps)
 
 
-def steady_state_speed(shaft_speeds, p: SurgeParams | None = None,
-                       thrust_factor=1.0) -> np.ndarray:
+def steady_state_speed(shaft_speeds: ArrayLike, p: SurgeParams | None = None,
+                       thrust_factor: ArrayLike = 1.0) -> np.ndarray:
     """Steady relative speed u_r (m/s) for constant shaft speeds (..., 2) rev/s.
 
     Solves alpha*u|u| + a + b*u = 0 with a = sum c_i eta_i beta/2 n_i|n_i| and

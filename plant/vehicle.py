@@ -13,11 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant import propulsion, surge
 from plant.checks import finite, finite_float
 from plant.integrate import integrate_fixed
-from plant.propulsion import PORT, STARBOARD, ShaftFailure, ShaftParams
+from plant.propulsion import PORT, STARBOARD, Failures, ShaftFailure, ShaftParams
 from plant.surge import Disturbance, SurgeParams
 
 STATE_SIZE = 5
@@ -41,7 +42,7 @@ class VehicleParams:
 
 
 def initial_state(x: float = 0.0, u_r: float = 0.0, thrust: float = 0.0,
-                  shaft_speeds=(0.0, 0.0)) -> np.ndarray:
+                  shaft_speeds: ArrayLike = (0.0, 0.0)) -> np.ndarray:
     """A state vector [X, u_r, F, n_port, n_stbd] (defaults: at rest in still water)."""
     n = finite("shaft_speeds", shaft_speeds, last_dim=2)
     return np.array([finite_float("x", x), finite_float("u_r", u_r),
@@ -58,14 +59,15 @@ def holding_state(u_c: float, params: VehicleParams | None = None,
     return initial_state(x, hp.u_r, hp.thrust, (hp.n_rps, hp.n_rps)), volts
 
 
-def shaft_targets(voltages, params: VehicleParams, failures=NO_FAILURES) -> np.ndarray:
+def shaft_targets(voltages: ArrayLike, params: VehicleParams,
+                  failures: Failures = NO_FAILURES) -> np.ndarray:
     """Steady shaft speeds n_ss (..., 2) rev/s the held ``voltages`` (..., 2) drive toward."""
     v = np.asarray(voltages, dtype=float)
     return np.stack([propulsion.steady_shaft_speed(v[..., i], s, failures[i])
                      for i, s in enumerate(params.shafts)], axis=-1)
 
 
-def _rhs(y: np.ndarray, n_ss: np.ndarray, u_f, du_f_dt, params: VehicleParams,
+def _rhs(y: np.ndarray, n_ss: np.ndarray, u_f: ArrayLike, du_f_dt: ArrayLike, params: VehicleParams,
          factors: np.ndarray) -> np.ndarray:
     n = y[..., N_PORT:]
     batch = np.broadcast_shapes(y.shape[:-1], np.shape(u_f), np.shape(du_f_dt),
@@ -77,8 +79,9 @@ def _rhs(y: np.ndarray, n_ss: np.ndarray, u_f, du_f_dt, params: VehicleParams,
     return out
 
 
-def derivative(state, voltages, u_f, du_f_dt, params: VehicleParams,
-               failures=NO_FAILURES, factors: np.ndarray | None = None) -> np.ndarray:
+def derivative(state: ArrayLike, voltages: ArrayLike, u_f: ArrayLike, du_f_dt: ArrayLike,
+               params: VehicleParams, failures: Failures = NO_FAILURES,
+               factors: np.ndarray | None = None) -> np.ndarray:
     """d/dt of the vehicle state (..., 5) for held ``voltages`` (..., 2) V, water velocity
     ``u_f`` (m/s) and acceleration ``du_f_dt`` (m/s^2) along the hull. ``factors`` are the
     per-shaft thrust factors (default from ``failures``)."""
@@ -88,9 +91,10 @@ def derivative(state, voltages, u_f, du_f_dt, params: VehicleParams,
     return _rhs(y, shaft_targets(voltages, params, failures), u_f, du_f_dt, params, factors)
 
 
-def step(state, voltages, t: float, dt: float, disturbance: Disturbance | None = None,
-         params: VehicleParams | None = None, failures=NO_FAILURES,
-         thrust_loss=(0.0, 0.0), substeps: int = 10) -> np.ndarray:
+def step(state: ArrayLike, voltages: ArrayLike, t: float, dt: float,
+         disturbance: Disturbance | None = None, params: VehicleParams | None = None,
+         failures: Failures = NO_FAILURES, thrust_loss: ArrayLike = (0.0, 0.0),
+         substeps: int = 10) -> np.ndarray:
     """Advance the vehicle state (..., 5) from ``t`` over ``dt`` (s) with ``voltages``
     (..., 2) V [port, starboard] held. ``disturbance(t) -> (u_f, du_f_dt)`` is sampled at
     every RK4 stage; ``failures`` / ``thrust_loss`` are per shaft [port, starboard].
@@ -113,7 +117,7 @@ def step(state, voltages, t: float, dt: float, disturbance: Disturbance | None =
     return integrate_fixed(f, t, y0, dt, substeps)
 
 
-def ground_velocity(state, u_f) -> np.ndarray:
+def ground_velocity(state: ArrayLike, u_f: ArrayLike) -> np.ndarray:
     """Velocity over the ground dX/dt = u_r + u_f (m/s), what the DVL measures."""
     y = np.asarray(state, dtype=float)
     return y[..., U_R] + np.asarray(u_f, dtype=float)
