@@ -16,7 +16,7 @@ import json
 import math
 import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -96,8 +96,9 @@ def bounded_number(option: str, text: str, kind: type = float, minimum: float = 
     return value
 
 
-def _argparse_type(option: str, kind: type, minimum: float, strict: bool):
-    def parse(text: str):
+def _argparse_type(option: str, kind: type, minimum: float, strict: bool
+                   ) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
         try:
             return bounded_number(option, text, kind, minimum, strict)
         except ValueError as exc:
@@ -106,17 +107,17 @@ def _argparse_type(option: str, kind: type, minimum: float, strict: bool):
     return parse
 
 
-def positive_float(option: str):
+def positive_float(option: str) -> Callable[[str], float]:
     """argparse ``type=`` factory: a finite float > 0, else an error naming ``option``."""
     return _argparse_type(option, float, 0.0, strict=True)
 
 
-def nonneg_int(option: str):
+def nonneg_int(option: str) -> Callable[[str], int]:
     """argparse ``type=`` factory: an integer >= 0, else an error naming ``option``."""
     return _argparse_type(option, int, 0, strict=False)
 
 
-def positive_int(option: str):
+def positive_int(option: str) -> Callable[[str], int]:
     """argparse ``type=`` factory: an integer >= 1, else an error naming ``option``."""
     return _argparse_type(option, int, 1, strict=False)
 
