@@ -400,13 +400,18 @@ class HilRun:
             log=str(self.log_path) if self.log_path else None, period=self.period,
             clock_priority=80 if rt else None, task_priority=60 if rt else None)
         self.exe = Executive(config)
-        # in the main thread: the executive's children die with the thread that forked them
-        waiter = threading.Thread(target=self._await_links, args=(own,), daemon=True)
-        waiter.start()
-        try:
-            self.exe.start()
-        finally:
-            waiter.join()
+        if rt:  # the clock starts ticking at the end of exe.start(): everything linked first
+            self._await_links(own)
+            if self._boot_error is None:
+                self.exe.start()
+        else:  # lockstep: the executive boots meanwhile (ticks wait for step() anyway); in
+            # the main thread, since the executive's children die with their forking thread
+            waiter = threading.Thread(target=self._await_links, args=(own,), daemon=True)
+            waiter.start()
+            try:
+                self.exe.start()
+            finally:
+                waiter.join()
         if self._boot_error is not None:
             raise self._boot_error
         if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)

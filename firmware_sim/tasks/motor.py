@@ -72,7 +72,13 @@ class MotorOutputTask(Task):
 
         deadline = time.monotonic() + self.peer_timeout_s
         while True:
-            self.bus_can = can.Bus(**self.can_cfg)
+            try:
+                self.bus_can = can.Bus(**self.can_cfg)
+            except can.CanInitializationError:  # e.g. a client session with nobody there
+                if time.monotonic() >= deadline:
+                    raise
+                time.sleep(0.2)
+                continue
             wait = getattr(self.bus_can, "wait_for_peers", None)
             if wait is None or wait(min(1.0, max(0.0, deadline - time.monotonic()))):
                 break

@@ -10,6 +10,24 @@ from pathlib import Path
 SHORT = {"run.duration_s": 30.0, "run.settle_s": 8.0}
 """A short lockstep run: 240 ticks, statistics over the last 22 s."""
 
+_PAIR: dict[str, tuple] = {}
+
+
+def lockstep_pair() -> tuple[list[Path], list[dict]]:
+    """Two lockstep runs of the default scenario with one seed (SHORT), made once per test
+    session and shared by the modules that need them (run tests, replay tests)."""
+    if "pair" not in _PAIR:
+        import tempfile
+
+        from hil.runner import RunConfig, run
+
+        base = Path(tempfile.mkdtemp(prefix="hil-pair-"))
+        outs = [base / f"run{i}" for i in range(2)]
+        sums = [run(RunConfig(overrides=dict(SHORT), out_dir=o, plot=(i == 0)))
+                for i, o in enumerate(outs)]
+        _PAIR["pair"] = (outs, sums)
+    return _PAIR["pair"]
+
 
 def alive(pid: int) -> bool:
     """True if ``pid`` exists and is not a zombie."""

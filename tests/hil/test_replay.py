@@ -6,22 +6,24 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from hil.commands.replay import replay_log
-from hil.runner import RunConfig, run
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _hil_stack import lockstep_pair  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
 
 @pytest.fixture(scope="module")
-def logged(tmp_path_factory):
-    out = tmp_path_factory.mktemp("replay")
-    s = run(RunConfig(overrides={"run.duration_s": 15.0, "run.settle_s": 5.0}, out_dir=out,
-                      plot=False))
-    assert s["exit_code"] == 0, s["exit_reason"]
-    return out / "run.mcap", s
+def logged():
+    """The log of a 30 s lockstep run (shared with test_run_lockstep)."""
+    outs, sums = lockstep_pair()
+    assert sums[0]["exit_code"] == 0, sums[0]["exit_reason"]
+    return outs[0] / "run.mcap", sums[0]
 
 
 def test_replay_reproduces_the_recorded_commands(logged, tmp_path):
@@ -31,7 +33,7 @@ def test_replay_reproduces_the_recorded_commands(logged, tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["match"] and rep["mismatches"] == 0
-    assert rep["ticks"] == s["ticks"] == 120
+    assert rep["ticks"] == s["ticks"] == 240
     assert "reproduced exactly" in p.stdout
     assert rep["leftover_names"] == []
 

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from firmware_sim.logger import read_log
-from hil.runner import RunConfig, run
+from hil.runner import RunConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _hil_stack import SHORT, leftovers  # noqa: E402
+from _hil_stack import SHORT, leftovers, lockstep_pair  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -26,12 +26,9 @@ TIMING_KEYS = ("wall_s", "speedup", "startup_s", "plant_endpoint", "log", "plot"
 
 
 @pytest.fixture(scope="module")
-def pair(tmp_path_factory):
-    """Two lockstep runs of the default scenario, one seed."""
-    outs = [tmp_path_factory.mktemp(f"lockstep{i}") for i in range(2)]
-    sums = [run(RunConfig(overrides=dict(SHORT), out_dir=o, plot=(i == 0)))
-            for i, o in enumerate(outs)]
-    return outs, sums
+def pair():
+    """Two lockstep runs of the default scenario, one seed (shared with test_replay)."""
+    return lockstep_pair()
 
 
 def test_run_completes_with_the_documented_summary(pair):

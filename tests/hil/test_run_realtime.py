@@ -1,5 +1,5 @@
 """`phoenix-hil run --realtime`: a short wall-clock run of the full stack holds its 8 Hz
-deadlines and reports lateness (the 60 s run is marked slow)."""
+deadlines and reports lateness (10 s in the default suite; 20 s and 60 s marked slow)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ pytestmark = pytest.mark.timeout(300)
 
 
 def _realtime(tmp_path: Path, duration: float) -> dict:
-    s = run(RunConfig(overrides={"run.duration_s": duration, "run.settle_s": 5.0},
+    s = run(RunConfig(overrides={"run.duration_s": duration, "run.settle_s": 3.0},
                       mode="realtime", out_dir=tmp_path, plot=False))
     assert s["exit_code"] == 0, s["exit_reason"]
     assert s["mode"] == "realtime"
@@ -41,6 +41,11 @@ def _realtime(tmp_path: Path, duration: float) -> dict:
     return s
 
 
+def test_realtime_10s_no_deadline_misses(tmp_path):
+    _realtime(tmp_path, 10.0)
+
+
+@pytest.mark.slow
 def test_realtime_20s_no_deadline_misses(tmp_path):
     _realtime(tmp_path, 20.0)
 

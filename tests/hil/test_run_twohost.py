@@ -57,6 +57,7 @@ def netns():
         _ip("netns", "delete", ns)
 
 
+@pytest.mark.slow
 def test_plant_in_another_network_namespace_holds_station(netns, tmp_path):
     ns, ns_ip = netns
     endpoint = f"tcp/{ns_ip}:7447"
