@@ -545,6 +545,8 @@ class HilRun:
 
     def run_realtime(self) -> None:
         end = time.monotonic() + self.s.run.duration_s
+        while self.feed.get(timeout=0) is not None:  # the plant stepped before the firmware
+            pass  # ran: statistics start with the executive's ticks
         step0 = None
         while True:
             if self._signal:
