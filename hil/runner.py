@@ -8,13 +8,19 @@ Processes and links (all on loopback unless ``plant`` names another host)::
         +------ CAN over Zenoh (MOTOR_CMD_*, MOTOR_STATUS_*) <-- motor task  mission side)
     runner (this module, the executive's supervisor) <-> plant: steps (lockstep), truth
 
-Start order: plant (``phoenix-hil plant --lockstep|--realtime --listen tcp/127.0.0.1:P``,
-waited for by its liveliness token; or an external ``--plant ENDPOINT``, refused within
-2 s if nobody answers), device bridge (prints its pty paths), executive (every task
-reports ready: the sensor tasks have configured their instruments through the ptys), then
-the clock. Stop order (end, Ctrl-C, SIGTERM, any fault): executive (the motor task commands
-0 V on CAN first), device bridge, Zenoh sessions, plant (SIGINT; it prints its summary).
-Every child is reaped; ptys close with the bridge; shared memory with the executive.
+Start order: the plant (``phoenix-hil plant --lockstep|--realtime --listen
+tcp/127.0.0.1:P``; or an external ``--plant ENDPOINT``, connected to first and refused
+within 2 s if no liveliness token answers) and the device bridge are spawned together;
+the runner fits the DCC's AR model meanwhile; the bridge prints its pty paths at once
+(``ports``) and serves the instruments' command dialogue, then ``ready`` once linked to
+the plant. Lockstep: the executive boots in parallel (every task reports ready: the sensor
+tasks have configured their instruments through the ptys, the motor task sees the plant's
+motor node on the CAN channel) while the plant builds its sea; realtime: the executive
+starts only after plant and bridge are linked, since its clock ticks from then on. Stop
+order (end, Ctrl-C, SIGTERM, any fault): executive (the motor task commands 0 V on CAN
+first), device bridge, Zenoh sessions, plant (SIGINT; it writes its summary). Every child
+is reaped; ptys close with the bridge; shared memory with the executive. ``DIR/pids.json``
+lists every process, pty, the bus prefix and the endpoint of the run.
 
 LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k = k T):
 
@@ -685,6 +691,24 @@ class HilRun:
         return out
 
     def summary(self) -> dict[str, Any]:
+        """The run's JSON summary.
+
+        ``sim`` keys (position_std_m, ground_velocity_std_mps, fluid_velocity_std_mps, drr,
+        rpm_std_norm, rpm_max_abs, ...; hil.metrics via StudyResult.stats on the plant's
+        truth and the commanded rpm, after ``settle_s``; None with ``stats_note`` if the run
+        stopped too early); ``mode``; ``wall_s`` (ticking phase; ``startup_s`` apart),
+        ``sim_s``, ``speedup`` = sim_s / wall_s; ``ticks``; ``deadline_misses`` (the
+        executive clock's and the tasks' missed deadlines); ``lateness_*_ms`` of the
+        executive clock (realtime: wake - deadline; lockstep: wake - step request);
+        ``plant_timing`` (realtime: the plant process's own pacing over its whole life,
+        start-up included); ``serial`` per line: frames_ok, frames_bad, bytes (read by the
+        tasks during the ticks) and bytes_written (by the bridge, set-up dialogue
+        included); ``can``: command frames sent, status frames received/lost, and the
+        plant's CAN counters; ``commands_digest`` (sha256 of every tick's rpm and volts);
+        ``faults`` (none injected yet) and ``safety_events`` (no safety monitor task is
+        wired yet): empty lists; ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
+        (lockstep); ``task_timing`` per executive role.
+        """
         s = self.s
         res = self.result()
         sim: dict[str, Any] = dict.fromkeys(SIM_KEYS)
