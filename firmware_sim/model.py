@@ -30,6 +30,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 __all__ = [
     "SurgeModelParams",
@@ -74,7 +75,8 @@ class SurgeModelParams:
                 raise ValueError(f"SurgeModelParams.{name} must be > 0, got {getattr(self, name)}")
 
 
-def solve_thrust_equation(y, u_r, beta: float, gamma: float):
+def solve_thrust_equation(y: ArrayLike, u_r: ArrayLike, beta: float, gamma: float
+                          ) -> np.ndarray:
     """Solve ``beta*n*|n| + gamma*|n|*u_r = y`` for n (rev/s), taking sign(n) = sign(y).
 
     With s = sign(y) and m = |n| >= 0 this is the quadratic beta*m^2 + s*gamma*u_r*m - |y| = 0,
@@ -118,7 +120,7 @@ class SurgeModel:
         self.params = params if params is not None else SurgeModelParams()
 
     # ---- nonlinear dynamics -------------------------------------------------------------
-    def deriv(self, x, n, u_f) -> np.ndarray:
+    def deriv(self, x: ArrayLike, n: ArrayLike, u_f: ArrayLike) -> np.ndarray:
         """Time derivative of x = [X, u_r, F] (last axis) for propeller n, water velocity u_f."""
         p = self.params
         x = np.asarray(x, float)
@@ -129,12 +131,14 @@ class SurgeModel:
         dF = (-F + p.beta * n * np.abs(n) + p.gamma * np.abs(n) * u_r) / p.tau
         return np.stack(np.broadcast_arrays(dX, du, dF), axis=-1)
 
-    def euler_step(self, x, n, u_f, dt: float | None = None) -> np.ndarray:
+    def euler_step(self, x: ArrayLike, n: ArrayLike, u_f: ArrayLike,
+                   dt: float | None = None) -> np.ndarray:
         """One forward-Euler step of length dt (default T), the discretisation of chapter V."""
         h = self.params.T if dt is None else dt
         return np.asarray(x, float) + h * self.deriv(x, n, u_f)
 
-    def jacobians(self, x, n, u_f=0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def jacobians(self, x: ArrayLike, n: ArrayLike, u_f: ArrayLike = 0.0) -> tuple[np.ndarray,
+                  np.ndarray, np.ndarray]:
         """Partial derivatives of deriv(): (d/dx (...,3,3), d/dn (...,3), d/du_f (...,3)).
 
         |.| is differentiated as sign(.) (d|v|/dv = sign v, 0 at v = 0).

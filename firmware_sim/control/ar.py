@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from numpy.typing import ArrayLike
 
 __all__ = ["ARModel", "fit_ar", "fit_ar_rls", "companion", "simulate_ar"]
 
@@ -61,7 +62,7 @@ class ARModel:
         return companion(self.coeffs)
 
 
-def companion(coeffs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def companion(coeffs: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Companion form of AR coefficients a_1..a_p: (Phi, G, c); see the module docstring."""
     a = np.asarray(coeffs, float).reshape(-1)
     p = a.size
@@ -86,7 +87,7 @@ def _check_series(series, order: int) -> np.ndarray:
     return x
 
 
-def fit_ar(series, order: int, method: str = "ls", demean: bool = True) -> ARModel:
+def fit_ar(series: ArrayLike, order: int, method: str = "ls", demean: bool = True) -> ARModel:
     """Fit an AR(order) model to a uniformly sampled series.
 
     method "ls": least squares on d[k] = sum a_i d[k-i]; "yule-walker": Toeplitz solve of the
@@ -113,7 +114,7 @@ def fit_ar(series, order: int, method: str = "ls", demean: bool = True) -> ARMod
 
 
 def fit_ar_rls(
-    series, order: int, forgetting: float = 1.0, p0: float = 1e4, demean: bool = True
+    series: ArrayLike, order: int, forgetting: float = 1.0, p0: float = 1e4, demean: bool = True
 ) -> ARModel:
     """Recursive least squares AR fit (chapter III's RLS; forgetting factor 0 < f <= 1).
 

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter
+from numpy.typing import ArrayLike
 
 from firmware_sim.control.ar import ARModel
 from firmware_sim.model import SurgeModel, check_finite
@@ -135,7 +136,7 @@ class EKFDesign:
         x[:3] = xh
         return x
 
-    def f(self, x: np.ndarray, n) -> np.ndarray:
+    def f(self, x: np.ndarray, n: ArrayLike) -> np.ndarray:
         """Euler transition over T of state(s) x (..., dim) under propeller n (rev/s)."""
         Phi, _, _ = self.ar.companion()
         u_f = self.ar.mean + x[..., 3]
@@ -144,7 +145,7 @@ class EKFDesign:
         out[..., 3:] = x[..., 3:] @ Phi.T
         return out
 
-    def F_jac(self, x: np.ndarray, n) -> np.ndarray:
+    def F_jac(self, x: np.ndarray, n: ArrayLike) -> np.ndarray:
         """Jacobian of f() (..., dim, dim)."""
         Phi, _, _ = self.ar.companion()
         T = self.model.params.T
@@ -167,7 +168,7 @@ class _NonlinearEKF(ExtendedKalmanFilter):
         super().__init__(dim_x=design.dim, dim_z=len(CHANNELS))
         self._design = design
 
-    def predict_x(self, u=0):
+    def predict_x(self, u: ArrayLike = 0) -> None:
         self.x = self._design.f(self.x[:, 0], u).reshape(-1, 1)
 
 
@@ -267,7 +268,7 @@ class BatchSurgeEKF:
 
     def step(
         self,
-        n_cmd,
+        n_cmd: ArrayLike,
         z: Mapping[str, np.ndarray],
         mask: Mapping[str, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from firmware_sim.control.ekf import CHANNELS, EKFDesign
 from firmware_sim.control.smc import SlidingModeController
@@ -50,7 +51,7 @@ def dcc_loop(
     ctrl: SlidingModeController,
     u_c: float,
     rates_hz: dict[str, float] | None = None,
-):
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Closed-loop state space (A, B, C, D) from ADV error (m/s) to propeller (rev/s).
 
     State: [plant deviation (3), estimator prior deviation (dim)].
@@ -100,7 +101,7 @@ def adv_to_propeller(
     design: EKFDesign,
     ctrl: SlidingModeController,
     u_c: float,
-    freqs_hz,
+    freqs_hz: ArrayLike,
     rates_hz: dict[str, float] | None = None,
 ) -> np.ndarray:
     """Complex gain (rev/s per m/s) from ADV error to propeller command at freqs_hz."""

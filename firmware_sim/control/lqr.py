@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from firmware_sim.control.ar import ARModel
 from firmware_sim.model import LinearSurgeModel, SurgeModel, check_finite
@@ -121,8 +122,8 @@ class LQRController(_Saturating):
         cls,
         model: SurgeModel | None = None,
         u_c: float = -0.1,
-        Q=None,
-        R=None,
+        Q: ArrayLike | None = None,
+        R: ArrayLike | None = None,
         method: str = "euler",
         n_max_rpm: float | None = 800.0,
     ) -> LQRController:
@@ -136,7 +137,8 @@ class LQRController(_Saturating):
     def closed_loop_matrix(self) -> np.ndarray:
         return self.lin.Ad - self.lin.Bd @ self.K
 
-    def step(self, X, u_r, F, X_d=0.0):
+    def step(self, X: ArrayLike, u_r: ArrayLike, F: ArrayLike, X_d: ArrayLike = 0.0
+             ) -> float | np.ndarray:
         """Propeller command n (rev/s) from X (m), u_r (m/s), F (m/s^2); batch-friendly."""
         check_finite(X=X, u_r=u_r, F=F, X_d=X_d)
         dx = self._deviation(X, u_r, F, X_d)
@@ -171,8 +173,8 @@ class LQRARController(_Saturating):
         ar: ARModel,
         model: SurgeModel | None = None,
         u_c: float = -0.1,
-        Q=None,
-        R=None,
+        Q: ArrayLike | None = None,
+        R: ArrayLike | None = None,
         r_meas: float = 1e-8,
         method: str = "euler",
         n_max_rpm: float | None = 800.0,
@@ -207,7 +209,8 @@ class LQRARController(_Saturating):
         Aa, Ba = _augmented(self.lin, self.Phi, self.c)
         return Aa - Ba @ self.K
 
-    def step(self, X, u_r, F, u_f, X_d=0.0):
+    def step(self, X: ArrayLike, u_r: ArrayLike, F: ArrayLike, u_f: ArrayLike,
+             X_d: ArrayLike = 0.0) -> float | np.ndarray:
         """Propeller command n (rev/s) from the state and the measured u_f (m/s)."""
         check_finite(X=X, u_r=u_r, F=F, u_f=u_f, X_d=X_d)
         dx = self._deviation(X, u_r, F, X_d)

@@ -74,6 +74,7 @@ from dataclasses import dataclass, fields
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from firmware_sim.model import SurgeModel, check_finite, solve_thrust_equation
 
@@ -138,16 +139,16 @@ class SlidingModeController:
 
     def step(
         self,
-        X,
-        u_r,
-        F,
-        u_f,
-        X_d=0.0,
-        Xd_dot=0.0,
-        Xd_ddot=0.0,
-        Xd_dddot=0.0,
-        u_f_dot=0.0,
-        u_f_ddot=0.0,
+        X: ArrayLike,
+        u_r: ArrayLike,
+        F: ArrayLike,
+        u_f: ArrayLike,
+        X_d: ArrayLike = 0.0,
+        Xd_dot: ArrayLike = 0.0,
+        Xd_ddot: ArrayLike = 0.0,
+        Xd_dddot: ArrayLike = 0.0,
+        u_f_dot: ArrayLike = 0.0,
+        u_f_ddot: ArrayLike = 0.0,
     ) -> np.ndarray | float:
         """Propeller command n (rev/s, saturated at +/- n_max) from the state and measured u_f.
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial import Polynomial
+from numpy.typing import ArrayLike
 
 __all__ = ["VoltageMap", "ShaftVoltageMaps"]
 
@@ -34,7 +35,8 @@ class VoltageMap:
     speed_range: tuple[float, float]
 
     @classmethod
-    def fit(cls, voltages, shaft_speeds, degree: int = 3, v_limit: float = 24.0) -> VoltageMap:
+    def fit(cls, voltages: ArrayLike, shaft_speeds: ArrayLike, degree: int = 3,
+            v_limit: float = 24.0) -> VoltageMap:
         """Least-squares polynomial V(n) of ``degree`` through measured (voltage, speed) pairs."""
         v = np.asarray(voltages, float).reshape(-1)
         n = np.asarray(shaft_speeds, float).reshape(-1)
@@ -62,7 +64,7 @@ class VoltageMap:
             raise ValueError("fitted speed->voltage map is not increasing over the data range")
         return cls(poly, float(v_limit), odd, (lo, hi))
 
-    def raw_voltage(self, n_cmd) -> np.ndarray:
+    def raw_voltage(self, n_cmd: ArrayLike) -> np.ndarray:
         """Polynomial voltage (V) before the drive limit."""
         n = np.asarray(n_cmd, float)
         if not np.all(np.isfinite(n)):
@@ -71,7 +73,7 @@ class VoltageMap:
             return np.sign(n) * self.poly(np.abs(n))
         return self.poly(n)
 
-    def voltage(self, n_cmd) -> tuple[np.ndarray, np.ndarray]:
+    def voltage(self, n_cmd: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(voltage clipped to +/- v_limit, saturated flag) for commanded speed(s) n (rev/s)."""
         raw = self.raw_voltage(n_cmd)
         sat = np.abs(raw) > self.v_limit
@@ -94,6 +96,6 @@ class ShaftVoltageMaps:
     port: VoltageMap
     starboard: VoltageMap
 
-    def voltages(self, n_cmd) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    def voltages(self, n_cmd: ArrayLike) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """{"port": (V, saturated), "starboard": (V, saturated)} for n_cmd (rev/s)."""
         return {"port": self.port.voltage(n_cmd), "starboard": self.starboard.voltage(n_cmd)}
