@@ -49,7 +49,8 @@ class Response:
     linear: np.ndarray | None = None
 
 
-def h1(x: np.ndarray, y: np.ndarray, fs: float, nperseg: int):
+def h1(x: np.ndarray, y: np.ndarray, fs: float, nperseg: int
+       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(f, |H1|, coherence) of y over x, each (B, N), spectra averaged over B first."""
     f, pxy = scipy.signal.csd(x, y, fs=fs, nperseg=nperseg, axis=-1)
     _, pxx = scipy.signal.welch(x, fs=fs, nperseg=nperseg, axis=-1)
@@ -64,7 +65,8 @@ def _settled(r: study.StudyResult, *series: np.ndarray) -> list[np.ndarray]:
     return [np.asarray(x)[:, m] for x in series]
 
 
-def sea_spectrum(s: Scenario, seeds: Sequence[int], nperseg: int = 512):
+def sea_spectrum(s: Scenario, seeds: Sequence[int], nperseg: int = 512
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """(f Hz, one-sided PSD of u_f (m/s)^2/Hz) of the scenario's sea, seed-averaged."""
     r = study.simulate(study.with_controller(s, "none"), seeds=seeds)
     (u,) = _settled(r, r.u_f)

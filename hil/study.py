@@ -27,7 +27,7 @@ the noisy asynchronous sensors + SMC, chapter VI).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -300,7 +300,7 @@ class StudyResult:
 
 def simulate(s: Scenario, seeds: Sequence[int] | None = None,
              gains: dict[str, Sequence[float]] | None = None, ekf: str = "filterpy",
-             progress=None) -> StudyResult:
+             progress: Callable[[int], object] | None = None) -> StudyResult:
     """Run scenario ``s`` for a batch of runs.
 
     ``seeds``: one per run (default ``[s.run.seed]``); ``gains``: optional per-run arrays
@@ -402,7 +402,8 @@ def with_controller(s: Scenario, name: str, **overrides: Any) -> Scenario:
     return s2.with_overrides(overrides) if overrides else s2
 
 
-def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int], progress=None,
+def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
+              progress: Callable[[int], object] | None = None,
               ekf: str = "batch") -> list[dict[str, Any]]:
     """Figure 8.9: for each SMC gain eta, the seed-mean DRR and sigma_n/n_max (with their
     seed standard deviations) of ``s``'s controller (smc or dcc), plus the free-drift point

@@ -11,9 +11,16 @@ Units: X m, u_r m/s, F m/s^2, u_f m/s, n rev/s (one equivalent shaft, both shaft
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from hil.scenario import Scenario
+
+if TYPE_CHECKING:  # the firmware is imported where used (keeps `import hil` light)
+    from firmware_sim.control.ar import ARModel
+    from firmware_sim.control.ekf import BatchSurgeEKF, EKFDesign
+    from firmware_sim.control.smc import SMCParams
 
 
 def groups(gains: dict[str, np.ndarray], keys: tuple[str, ...], batch: int,
@@ -29,7 +36,7 @@ def groups(gains: dict[str, np.ndarray], keys: tuple[str, ...], batch: int,
             for i, row in enumerate(uniq)]
 
 
-def smc_params(s: Scenario, eta: float | None = None):
+def smc_params(s: Scenario, eta: float | None = None) -> SMCParams:
     """The firmware SMCParams of the scenario (optionally another eta [rev^2/s^2]).
 
     Every field comes from the scenario's ``controller.smc`` table, including
@@ -124,7 +131,7 @@ def design_record(s: Scenario, duration_s: float = 600.0) -> np.ndarray:
     return disturbance_for_seeds(s, [s.controller.design_seed], dt, n, 1).u[0]
 
 
-def fit_disturbance_ar(s: Scenario, order: int):
+def fit_disturbance_ar(s: Scenario, order: int) -> ARModel:
     """AR(order) model of the design record (least squares; mean = the steady current).
     Still water (no variation) raises ValueError naming sea.kind."""
     from firmware_sim.control.ar import fit_ar
@@ -139,18 +146,19 @@ def fit_disturbance_ar(s: Scenario, order: int):
 class _FilterpyBank:
     """One filterpy SurgeEKF per run, stepped in a loop (the firmware's own filter)."""
 
-    def __init__(self, design, batch: int, x0: float):
+    def __init__(self, design: EKFDesign, batch: int, x0: float) -> None:
         from firmware_sim.control.ekf import SurgeEKF
 
         self.filters = [SurgeEKF(design, X0=x0) for _ in range(batch)]
 
-    def step(self, n_cmd: np.ndarray, z: dict[str, np.ndarray]):
+    def step(self, n_cmd: np.ndarray, z: dict[str, np.ndarray]
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         out = np.array([f.step(float(n_cmd[b]), {c: float(v[b]) for c, v in z.items()})
                         for b, f in enumerate(self.filters)])
         return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
 
 
-def ekf_design(s: Scenario, r_adv: float | None = None):
+def ekf_design(s: Scenario, r_adv: float | None = None) -> EKFDesign:
     """The firmware EKFDesign of the scenario (AR fitted to the design record)."""
     from firmware_sim.control.ekf import EKFDesign
     from firmware_sim.model import SurgeModel
@@ -160,7 +168,8 @@ def ekf_design(s: Scenario, r_adv: float | None = None):
                      r_x=e.r_nav, r_adv=e.r_adv if r_adv is None else r_adv, r_dvl=e.r_dvl)
 
 
-def make_ekf(s: Scenario, batch: int, r_adv: float | None, kind: str = "filterpy"):
+def make_ekf(s: Scenario, batch: int, r_adv: float | None, kind: str = "filterpy"
+             ) -> BatchSurgeEKF | _FilterpyBank:
     """An EKF stepping ``batch`` runs: ``step(n_cmd (b,), z) -> (X, u_r, F, u_f)``.
     ``kind``: ``filterpy`` (SurgeEKF per run) or ``batch`` (BatchSurgeEKF)."""
     from firmware_sim.control.ekf import BatchSurgeEKF
