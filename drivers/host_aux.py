@@ -5,31 +5,21 @@ share the command set of :mod:`drivers.aux_device` and the sentences of :mod:`dr
 from __future__ import annotations
 
 from drivers import aux
-from drivers.host_link import HostDriver
-
-_OK = rb"(?m)^OK\r\n"
-_ERR = rb"(?m)^ERR[^\r\n]*\r\n"
+from drivers.host_link import ListeningHost
 
 
-class AuxHost(HostDriver[aux.AuxReading]):
-    """One aux device on ``url`` (9600 baud 8N1)."""
+class AuxHost(ListeningHost[aux.AuxReading]):
+    """One aux device on ``url`` (9600 baud 8N1); ``command`` answers ``OK``, CommandFailed
+    on ``ERR ...``."""
 
-    def __init__(self, url: str, *, baud: int = 9600, framing: str = "8N1",
-                 **kwargs: object) -> None:
-        super().__init__(url, aux.AuxDecoder(), baud=baud, framing=framing,
-                         **kwargs)  # type: ignore[arg-type]
+    ok_pattern = rb"(?m)^OK\r\n"
+    err_pattern = rb"(?m)^ERR[^\r\n]*\r\n"
 
-    def command(self, text: str, ok: bytes = _OK, timeout: float = 2.0) -> bytes:
-        """Send one command; answer up to ``ok``; CommandFailed on ``ERR``."""
-        return self.transact(text.encode("ascii") + b"\r", ok, _ERR, timeout)
+    def __init__(self, url: str, **kwargs: object) -> None:
+        """``kwargs``: :class:`~drivers.host_link.HostDriver`'s (baud 9600, framing 8N1, ...)."""
+        super().__init__(url, aux.AuxDecoder(), **kwargs)  # type: ignore[arg-type]
 
     def configure(self, *, rate_hz: float, start: bool = True, thread: bool = True) -> None:
         """``STOP``, ``RATE``, then (by default) ``GO`` and stream on the reader thread
         (``thread=False``: read with :meth:`poll`)."""
-        self.stop_stream()
-        self.command("STOP")
-        self.command(f"RATE {rate_hz:g}")
-        if start:
-            self.command("GO")
-            if thread:
-                self.start_stream()
+        self.restream("STOP", [f"RATE {rate_hz:g}"], "GO", start, thread)

@@ -2,7 +2,8 @@
 thread feeding a sans-IO stream decoder, timestamped records and link health.
 
 The instrument-specific host drivers (:mod:`drivers.host_adv`, :mod:`drivers.host_tcm2`,
-:mod:`drivers.host_aux`) only add their configuration dialogue.  Records come either from
+:mod:`drivers.host_aux`) only add their configuration dialogue; the TCM2 and aux hosts,
+whose instruments listen while they stream, share :class:`ListeningHost`.  Records come either from
 a reader thread (:meth:`HostDriver.start_stream`, then :meth:`HostDriver.drain`) or, for a
 periodic task without threads, from non-blocking :meth:`HostDriver.poll` calls.  Any
 pyserial URL works (a pty slave path from ``devices serve``, ``/dev/ttyUSB0`` for a real
@@ -232,3 +233,33 @@ class HostDriver(Generic[R]):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class ListeningHost(HostDriver[R]):
+    """Host of an instrument that takes commands while it streams (TCM2, aux sensors):
+    no wake-up, a CR-terminated command answers ``ok_pattern`` or ``err_pattern``.
+
+    Subclasses set the two patterns (regexes on the answer bytes) and call
+    :meth:`restream` from their ``configure``.
+    """
+
+    ok_pattern: bytes
+    err_pattern: bytes
+
+    def command(self, text: str, ok: bytes | None = None, timeout: float = 2.0) -> bytes:
+        """Send ``text`` + CR; returns the answer up to ``ok`` (default ``ok_pattern``);
+        CommandFailed on ``err_pattern``, TimeoutError after ``timeout`` s."""
+        return self.transact(text.encode("ascii") + b"\r", self.ok_pattern if ok is None else ok,
+                             self.err_pattern, timeout)
+
+    def restream(self, halt: str, settings: list[str], go: str, start: bool = True,
+                 thread: bool = True) -> None:
+        """Stop the reader, send ``halt`` then each of ``settings``; then (``start``) ``go``
+        and stream on the reader thread (``thread=False``: read with :meth:`poll`)."""
+        self.stop_stream()
+        for text in (halt, *settings):
+            self.command(text)
+        if start:
+            self.command(go)
+            if thread:
+                self.start_stream()

@@ -8,23 +8,19 @@ stream (:mod:`drivers.tcm2_device` documents the commands).
 from __future__ import annotations
 
 from drivers import tcm2
-from drivers.host_link import HostDriver
-
-_OK = rb"(?m)^:\r\n"
-_ERR = rb":E[0-9A-Fa-f]{3}\r\n"
+from drivers.host_link import ListeningHost
 
 
-class Tcm2Host(HostDriver[tcm2.Tcm2Word]):
-    """TCM2 on ``url`` (9600 baud 8N1)."""
+class Tcm2Host(ListeningHost[tcm2.Tcm2Word]):
+    """TCM2 on ``url`` (9600 baud 8N1); ``command`` answers ``:``, CommandFailed on
+    ``:E<code>``."""
 
-    def __init__(self, url: str, *, baud: int = 9600, framing: str = "8N1",
-                 **kwargs: object) -> None:
-        super().__init__(url, tcm2.Tcm2Decoder(), baud=baud, framing=framing,
-                         **kwargs)  # type: ignore[arg-type]
+    ok_pattern = rb"(?m)^:\r\n"
+    err_pattern = rb":E[0-9A-Fa-f]{3}\r\n"
 
-    def command(self, text: str, ok: bytes = _OK, timeout: float = 2.0) -> bytes:
-        """Send one command; returns the answer up to ``ok``; CommandFailed on ``:E..``."""
-        return self.transact(text.encode("ascii") + b"\r", ok, _ERR, timeout)
+    def __init__(self, url: str, **kwargs: object) -> None:
+        """``kwargs``: :class:`~drivers.host_link.HostDriver`'s (baud 9600, framing 8N1, ...)."""
+        super().__init__(url, tcm2.Tcm2Decoder(), **kwargs)  # type: ignore[arg-type]
 
     def query(self, text: str, timeout: float = 2.0) -> bytes:
         """A query (``s?``, ``c?``, ``sp?``) while halted: the answer line."""
@@ -34,11 +30,4 @@ class Tcm2Host(HostDriver[tcm2.Tcm2Word]):
                   thread: bool = True) -> None:
         """Halt, set ``sp=`` and ``sdo=``, then (by default) ``go`` and stream on the reader
         thread (``thread=False``: read with :meth:`poll`)."""
-        self.stop_stream()
-        self.command("h")
-        self.command(f"sp={rate_hz:g}")
-        self.command(f"sdo={output}")
-        if start:
-            self.command("go")
-            if thread:
-                self.start_stream()
+        self.restream("h", [f"sp={rate_hz:g}", f"sdo={output}"], "go", start, thread)
