@@ -112,6 +112,11 @@ def positive_float(option: str) -> Callable[[str], float]:
     return _argparse_type(option, float, 0.0, strict=True)
 
 
+def nonneg_float(option: str) -> Callable[[str], float]:
+    """argparse ``type=`` factory: a finite float >= 0, else an error naming ``option``."""
+    return _argparse_type(option, float, 0.0, strict=False)
+
+
 def nonneg_int(option: str) -> Callable[[str], int]:
     """argparse ``type=`` factory: an integer >= 0, else an error naming ``option``."""
     return _argparse_type(option, int, 0, strict=False)

@@ -54,7 +54,8 @@ def test_option_types_accept(factory, text, value):
     ("positive_float", "0", "must be > 0"), ("positive_float", "inf", "must be > 0"),
     ("positive_float", "nan", "must be > 0"), ("positive_float", "x", "must be a number"),
     ("nonneg_int", "-1", "must be >= 0"), ("nonneg_int", "1.5", "must be an integer"),
-    ("positive_int", "0", "must be >= 1")])
+    ("positive_int", "0", "must be >= 1"), ("nonneg_float", "-0.5", "must be >= 0"),
+    ("nonneg_float", "nan", "must be >= 0")])
 def test_option_types_reject_naming_the_option(factory, text, why):
     import argparse
 
@@ -71,3 +72,15 @@ def test_positive_float_list_names_the_option():
     for bad in ("10,0", "10,ten", "", "10,,20"):
         with pytest.raises(UsageError, match="--gains"):
             positive_float_list(bad, "--gains")
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["bus", "demo", "--ticks", "0"], "--ticks"),
+    (["bus", "demo", "--spin-us", "-5"], "--spin-us"),
+    (["bus", "dump", "--count", "-1"], "--count"),
+])
+def test_bus_numeric_options_refused_naming_the_option(argv, option, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert option in capsys.readouterr().err

@@ -20,7 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from hil.cli import UsageError, add_json_argument, positive_float, write_json
+from hil.cli import (
+    UsageError,
+    add_json_argument,
+    nonneg_float,
+    nonneg_int,
+    positive_float,
+    positive_int,
+    write_json,
+)
 
 _MODES = {0: "realtime", 1: "lockstep"}
 
@@ -207,7 +215,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--interval", type=positive_float("--interval"), default=0.5, metavar="S",
                    help="refresh interval, s (default 0.5)")
     d.add_argument("--once", action="store_true", help="print one frame and exit")
-    d.add_argument("--count", type=int, default=0, metavar="N", help="stop after N frames")
+    d.add_argument("--count", type=nonneg_int("--count"), default=0, metavar="N",
+                   help="stop after N frames (default 0: no limit)")
     d.set_defaults(handler=run_dump)
 
     ls = bsub.add_parser("list", help="running buses")
@@ -219,14 +228,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     r.add_argument("--duration", type=positive_float("--duration"), default=5.0, metavar="S",
                    help="realtime: seconds to run (default 5)")
-    r.add_argument("--ticks", type=int, default=80, metavar="N",
+    r.add_argument("--ticks", type=positive_int("--ticks"), default=80, metavar="N",
                    help="lockstep: ticks to run as fast as possible (default 80)")
     r.add_argument("--period", type=positive_float("--period"), default=0.125, metavar="S",
                    help="tick period, s (default 0.125 = 8 Hz)")
     r.add_argument("--log", type=Path, metavar="FILE", help="MCAP log of every field")
     r.add_argument("--sink", type=Path, metavar="FILE", help="motor command sink (text)")
     r.add_argument("--no-fifo", action="store_true", help="do not ask for SCHED_FIFO")
-    r.add_argument("--spin-us", type=float, default=0.0, metavar="US",
+    r.add_argument("--spin-us", type=nonneg_float("--spin-us"), default=0.0, metavar="US",
                    help="clock: spin this long before each deadline (default 0)")
     r.add_argument("--kill", metavar="ROLE@S", help="fault drill: SIGKILL ROLE after S s")
     add_json_argument(r)
