@@ -409,9 +409,6 @@ class Pd0Decoder(BinaryFrameDecoder[Pd0Ensemble]):
 
     sync = b"\x7f\x7f"
     header_len = 8
-
-    def frame_length(self, header: bytes) -> int | None:
-        return frame_length(header)
-
-    def parse(self, frame: bytes) -> Pd0Ensemble:
-        return _decode_sized(frame)  # _scan checked the header and the length
+    # plain functions as static methods: one call per frame instead of two
+    frame_length = staticmethod(frame_length)  # type: ignore[assignment]
+    parse = staticmethod(_decode_sized)  # type: ignore[assignment]  # _scan checked the length
