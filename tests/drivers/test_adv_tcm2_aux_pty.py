@@ -112,7 +112,11 @@ def test_adv_host_driver_configures_and_streams() -> None:
             vx = np.array([r.record.velocity_m_s[0] for r in recs])
             flags = np.array([r.record.clipped[0] for r in recs])
             assert np.all(np.abs(vx) <= 0.2 + 1e-12)
-            assert np.array_equal(flags, np.abs(vx) >= 0.2 - 1e-12)
+            # a sample flagged clipped sits at the range limit; an unflagged one may reach
+            # the limit only by quantisation of an in-range value, never exceed it
+            assert flags.any() and not flags.all()
+            assert np.allclose(np.abs(vx[flags]), 0.2)
+            assert np.all(np.abs(vx[~flags]) <= 0.2 + 1e-12)
             with pytest.raises(CommandFailed, match="SampleRate 30"):
                 host.configure(sample_rate_hz=30.0)
             host.command("SampleRate 8")  # still in command mode after the refusal
