@@ -11,7 +11,8 @@ which turns them into bus fields.
 How many bytes a run reads (the two time modes, one code path):
 
 * ``realtime``: whatever has arrived (non-blocking), at most the raw capacity of the link;
-  bytes beyond it stay in the port for the next tick.
+  bytes beyond it stay in the port for the next tick. What streamed in between set-up and
+  the first tick is discarded (stale).
 * ``lockstep``: exactly the number the HIL device bridge reports having written for this
   tick (bus field ``link_expect``, element ``index`` of the link, written by the HIL runner
   before it releases the tick), read blocking with ``read_timeout_s``. Every run of a seed
@@ -87,6 +88,7 @@ class SerialSensorTask(Task):
         self.read_timeout_s = float(read_timeout_s)
         self.settle_s = float(settle_s)
         self.links: list[Link] = []
+        self._started = False
 
     # ------------------------------------------------------------------ subclass API
     def open_links(self) -> list[Link]:
@@ -146,6 +148,10 @@ class SerialSensorTask(Task):
 
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> dict[str, Any]:
         expect = self._expected(tick)
+        if expect is None and not self._started:  # realtime: what streamed in while the
+            for link in self.links:  # executive was still starting is stale, not data
+                link.serial.reset_input_buffer()
+        self._started = True
         out: dict[str, Any] = {}
         records: dict[str, list] = {}
         for link in self.links:

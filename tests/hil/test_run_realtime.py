@@ -25,7 +25,8 @@ def _realtime(tmp_path: Path, duration: float) -> dict:
     ticks = duration / 0.125
     assert abs(s["ticks"] - ticks) <= 2
     assert s["wall_s"] == pytest.approx(duration, abs=0.5)
-    assert s["deadline_misses"] == 0, s["task_timing"]
+    assert s["deadline_misses"] == 0, {r: t for r, t in s["task_timing"].items()
+                                       if t["missed"]}
     for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
         assert isinstance(s[key], float) and np.isfinite(s[key]) and s[key] >= 0.0
     # platform-notes: p99 <= 5 ms without SCHED_FIFO (~0.1 ms with it)
@@ -33,8 +34,9 @@ def _realtime(tmp_path: Path, duration: float) -> dict:
     for dev in ("dvl", "adv", "tcm2"):
         assert s["serial"][dev]["frames_bad"] == 0
         assert s["serial"][dev]["frames_ok"] > 0
-    # ADV at 6 Hz paced at 9600 baud 8N2 over ~duration s
-    assert s["serial"]["adv"]["frames_ok"] == pytest.approx(6.0 * duration, rel=0.1)
+    # ADV at 6 Hz paced at 9600 baud 8N2 over the ticking phase (+ the part of the last
+    # set-up that streamed before the first tick flushed the line)
+    assert 0.9 * 6.0 * duration <= s["serial"]["adv"]["frames_ok"] <= 6.0 * duration + 6
     assert s["can"]["status_lost"] == 0
     assert 0.0 < s["position_std_m"] < 0.5
     assert leftovers(tmp_path) == []
