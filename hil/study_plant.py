@@ -71,7 +71,8 @@ class IdealPlant:
         shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
         return surge.step(state, shafts, t, dt, dist, self.p, substeps=self.substeps)
 
-    def shaft_speeds(self, state, n) -> np.ndarray:
+    def shaft_speeds(self, state: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """(B, 2) shaft speeds, rev/s: both shafts at the command ``n`` (B,)."""
         return np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
 
 
@@ -107,7 +108,8 @@ class MotorPlant(IdealPlant):
         return vehicle.step(state, self.voltages(n), t, dt, dist, self.vp,
                             substeps=self.substeps)
 
-    def shaft_speeds(self, state, n) -> np.ndarray:
+    def shaft_speeds(self, state: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """(B, 2) shaft speeds, rev/s: the plant's own [n_port, n_stbd] states."""
         return state[:, 3:5]
 
 

@@ -94,6 +94,7 @@ class EKFDesign:
 
     @property
     def dim(self) -> int:
+        """State dimension: [X, u_r, F] plus the AR disturbance states."""
         return 3 + self.ar.order
 
     def r_of(self, channel: str) -> float:
@@ -101,6 +102,9 @@ class EKFDesign:
         return {"x": self.r_x, "u_r": self.r_adv, "u_g": self.r_dvl}[channel] * MM * MM
 
     def h_row(self, channel: str) -> np.ndarray:
+        """Measurement row of ``channel``: x -> X (m), u_r -> u_r (ADV, m/s), u_g -> u_r + the
+        first AR state (DVL ground speed = relative speed + water speed, m/s; the AR mean
+        is :meth:`h_offset`)."""
         h = np.zeros(self.dim)
         if channel == "x":
             h[0] = 1.0
@@ -116,6 +120,8 @@ class EKFDesign:
         return self.ar.mean if channel == "u_g" else 0.0
 
     def Q(self) -> np.ndarray:
+        """Process noise per tick: q_x, q_ur, q_F on [X, u_r, F] (m^2, (m/s)^2, (m/s^2)^2)
+        and the AR innovation variance through its input vector G ((m/s)^2)."""
         Phi, G, _ = self.ar.companion()
         q = np.zeros((self.dim, self.dim))
         q[0, 0], q[1, 1], q[2, 2] = self.q_x, self.q_ur, self.q_F
@@ -123,6 +129,8 @@ class EKFDesign:
         return q
 
     def P0(self) -> np.ndarray:
+        """Initial covariance: p0_x^2, p0_ur^2, p0_F^2 on [X, u_r, F] and the stationary
+        covariance of the AR disturbance states (discrete Lyapunov equation)."""
         Phi, G, _ = self.ar.companion()
         p = np.zeros((self.dim, self.dim))
         p[0, 0], p[1, 1], p[2, 2] = self.p0_x**2, self.p0_ur**2, self.p0_F**2

@@ -135,6 +135,7 @@ class LQRController(_Saturating):
         return cls(lin, K, S, _n_max(n_max_rpm))
 
     def closed_loop_matrix(self) -> np.ndarray:
+        """Discrete closed loop Ad - Bd K on the [X, u_r, F] deviations (unsaturated)."""
         return self.lin.Ad - self.lin.Bd @ self.K
 
     def step(self, X: ArrayLike, u_r: ArrayLike, F: ArrayLike, X_d: ArrayLike = 0.0

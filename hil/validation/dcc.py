@@ -79,6 +79,8 @@ def measurements() -> dict[str, dict]:
 
 
 def rows() -> list[Row]:
+    """All DCC rows (chapter V baselines, chapter VI DCC and R_ADV, chapter VIII harbour),
+    every value from :func:`measurements` at call time."""
     m = measurements()
     pm, st = m["smc_pm"], m["smc_stated"]
     out = [
