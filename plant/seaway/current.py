@@ -45,8 +45,7 @@ class SteadyCurrent:
             *(np.shape(finite(n, v)) for n, v in
               (("t", t), ("north", north), ("east", east), ("depth", depth)))
         )
-        if np.any(np.asarray(depth) < 0):
-            raise ValueError("depth: must be >= 0 (positive down)")
+        nonnegative("depth", depth)  # m, positive down
         return np.broadcast_to(self.velocity_ned(), shape + (3,)).copy()
 
     def along_track(self, heading_deg: ArrayLike) -> NDArray[np.float64] | float:

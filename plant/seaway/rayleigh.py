@@ -17,6 +17,8 @@ from numpy.typing import ArrayLike
 from scipy import integrate
 from scipy.special import erfc
 
+from plant.checks import finite, positive
+
 
 def _fraction(f: ArrayLike) -> np.ndarray:
     arr = np.asarray(f, dtype=float)
@@ -27,9 +29,8 @@ def _fraction(f: ArrayLike) -> np.ndarray:
 
 def pdf(r: ArrayLike, rms: float = 1.0) -> np.ndarray:
     """Rayleigh density of amplitudes r (same unit as ``rms``), 1/unit."""
-    r = np.asarray(r, dtype=float)
-    if not (np.isfinite(rms) and rms > 0):
-        raise ValueError(f"rms must be > 0, got {rms!r}")
+    r = finite("r", r)
+    rms = float(positive("rms", rms))
     return np.where(r >= 0, 2.0 * r / rms**2 * np.exp(-(r / rms) ** 2), 0.0)
 
 

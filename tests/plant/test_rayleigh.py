@@ -38,6 +38,16 @@ def test_vectorised_and_pdf_normalised():
     assert np.trapezoid(rayleigh.pdf(r), r) == pytest.approx(1.0, abs=1e-6)
 
 
+@pytest.mark.parametrize("kwargs, name", [({"r": float("nan")}, "r"), ({"rms": 0.0}, "rms"),
+                                          ({"rms": float("inf")}, "rms"),
+                                          ({"rms": "big"}, "rms")])
+def test_pdf_bad_input_names_argument(kwargs, name):
+    # a NaN amplitude used to come out as density 0 (np.where took it as r < 0)
+    args = {"r": 1.0, "rms": 1.0} | kwargs
+    with pytest.raises(ValueError, match=f"^{name}"):
+        rayleigh.pdf(**args)
+
+
 @pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
 def test_bad_fraction(bad):
     with pytest.raises(ValueError, match="f "):
