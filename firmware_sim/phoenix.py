@@ -1,11 +1,13 @@
 """The Phoenix's executive configuration: the QNX mission side and the OS-9 execution side.
 
 Mission computer (PC-104, QNX; dissertation VIII.Z, Fig. 8.1): the sensor processes
-(``dvl``, ``adv``, ``compass``, ``aux``), the navigation filter (``navigation``), the DCC
-(``dcc``) and the logger. Execution computer (GESPAC, OS-9): its clock drives the 8 Hz loop;
+(``dvl``, ``adv``, ``compass``, ``aux``), the navigation filter (``navigation``), the safety
+monitor (``safety``, firmware_sim.tasks.safety: its ``safety_use`` degrades the DCC's
+channels, its ``safety_thrust_ok`` stops the motors), the DCC (``dcc``) and the logger.
+Execution computer (GESPAC, OS-9): its clock drives the 8 Hz loop;
 ``motor`` turns the commanded propeller speed into shaft voltages and sends them to the motor
 controllers (CAN here). Stages follow from the data flow (firmware_sim.computers): sensors
-(parallel) -> navigation -> dcc -> motor -> logger.
+(parallel) -> navigation, safety -> dcc -> motor -> logger.
 
 Every bus field below has a unit, a writer and a doc string; :func:`phoenix_config` builds
 the :class:`~firmware_sim.computers.ExecutiveConfig` from plain parameters (the HIL runner
@@ -24,6 +26,7 @@ from typing import Any
 
 from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
 from firmware_sim.schema import Field
+from firmware_sim.tasks.safety import OVERRIDE, SAFETY_FIELDS
 from firmware_sim.tasks.sensors import CAPACITY
 from firmware_sim.tasks.serial_sensor import LINK_EXPECT, LINK_NAMES
 
@@ -83,12 +86,15 @@ PHOENIX_FIELDS: tuple[Field, ...] = (
     Field("can_sent", "i8", (), "frame", "motor", "CAN command frames sent (cumulative)"),
     Field("can_status_rx", "i8", (), "frame", "motor", "CAN status frames received"),
     Field("can_status_lost", "i8", (), "frame", "motor", "CAN status frames lost (gaps)"),
+    *SAFETY_FIELDS,
+    OVERRIDE,
 )
 
 
 def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any],
                    motor: Mapping[str, Any], sensors: Mapping[str, Any] | None = None,
                    nav: Mapping[str, Any] | None = None, log: str | None = None,
+                   safety: Mapping[str, Any] | None = None,
                    configure: bool = True, period: float = 0.125,
                    clock_priority: int | None = None, task_priority: int | None = None,
                    lockstep_timeout: float = 10.0, start_timeout: float = 30.0
@@ -99,6 +105,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     ``{"dvl": {...}, "adv": {...}, "compass": {...}, "aux": {...}}`` extra task params (rates,
     ranges). ``nav``: NavigationTask params; ``dcc``: DccTask params; ``motor``:
     MotorOutputTask params (``maps``, ``can``). ``log``: MCAP path (adds the logger).
+    ``safety``: SafetyTask params (``policy``, ``events_path``).
     ``configure``: set the instruments up through their command mode (False for replay).
     """
     missing = [n for n in LINK_NAMES if n not in ports]
@@ -117,6 +124,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                  {"urls": {n: ports[n] for n in ("depth", "leak", "battery")}, **common,
                   **sensors.get("aux", {})}),
         TaskSpec("navigation", "firmware_sim.tasks.navigation:NavigationTask", dict(nav or {})),
+        TaskSpec("safety", "firmware_sim.tasks.safety:SafetyTask", dict(safety or {})),
         TaskSpec("dcc", "firmware_sim.tasks.dcc:DccTask", dict(dcc)),
     ]
     if log:

@@ -116,11 +116,18 @@ def _surge_params(s):
     return surge_params(s)
 
 
-def boost(pid: int, priority: int, what: str) -> str:
-    """SCHED_FIFO ``priority`` for every thread of process ``pid`` (realtime runs); returns
-    a note (what was set, or why not: not root / no CAP_SYS_NICE)."""
+def boost(pid: int, priority: int, what: str, prefixes: tuple[str, ...] = ()) -> str:
+    """SCHED_FIFO ``priority`` for the main thread of process ``pid`` and its threads whose
+    name starts with one of ``prefixes`` (realtime runs; zenoh's own worker threads stay
+    SCHED_OTHER so none can starve the tasks); returns a note (what was set, or why not:
+    not root / no CAP_SYS_NICE)."""
     try:
-        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        tids = []
+        for t in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{t}/comm") as f:
+                name = f.read().strip()
+            if int(t) == pid or name.startswith(prefixes or ("\0",)):
+                tids.append(int(t))
         for tid in tids:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
     except (PermissionError, OSError) as exc:
@@ -359,6 +366,8 @@ class HilRun:
         out = cfg.out_dir
         self.log_path = (Path(out) / "run.mcap") if out else None
         self._plant_json = None
+        self._events_path = (Path(out) / "safety_events.jsonl") if out else Path(
+            f"/tmp/.phoenix-safety-{os.getpid()}-{id(self)}.jsonl")
         self._last_fields: dict[str, int] = {}
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
@@ -404,6 +413,7 @@ class HilRun:
             sensors=sensor_params(s),
             nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
             log=str(self.log_path) if self.log_path else None, period=self.period,
+            safety={"events_path": str(self._events_path)},
             clock_priority=80 if rt else None, task_priority=60 if rt else None)
         self.exe = Executive(config)
         if rt:  # the clock starts ticking at the end of exe.start(): everything linked first
@@ -423,7 +433,7 @@ class HilRun:
         if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)
             if self.plant is not None:
                 self.rt_notes.append(boost(self.plant.proc.pid, 70, "plant"))
-            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge"))
+            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge", ("dev-",)))
         self.t_ticking = time.monotonic()
         self._write_pids(ports)
 
@@ -705,8 +715,9 @@ class HilRun:
         tasks during the ticks) and bytes_written (by the bridge, set-up dialogue
         included); ``can``: command frames sent, status frames received/lost, and the
         plant's CAN counters; ``commands_digest`` (sha256 of every tick's rpm and volts);
-        ``faults`` (none injected yet) and ``safety_events`` (no safety monitor task is
-        wired yet): empty lists; ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
+        ``faults`` (none injected yet: an empty list); ``safety_events``: the safety
+        monitor's events (firmware_sim.tasks.safety, JSON lines in DIR/safety_events.jsonl);
+        ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
         (lockstep); ``task_timing`` per executive role.
         """
         s = self.s
@@ -750,7 +761,7 @@ class HilRun:
                     "plant": plant_can},
             "commands_digest": self.commands_digest(),
             "faults": [],
-            "safety_events": [],
+            "safety_events": self._safety_events(),
             "exit_reason": self.exit_reason,
             "exit_code": 1 if self.fault else 0,
             "phases_ms_per_tick": {k: v / 1e6 / max(self.ticks, 1)
@@ -763,6 +774,14 @@ class HilRun:
             "log": str(self.log_path) if self.log_path else None,
         }
         return out
+
+    def _safety_events(self) -> list[dict[str, Any]]:
+        from firmware_sim.tasks.safety import read_events
+
+        events = read_events(str(self._events_path))
+        if not self.cfg.out_dir:
+            self._events_path.unlink(missing_ok=True)
+        return events
 
     def commands_digest(self) -> str:
         """sha256 of the per-tick commanded rpm and voltages (determinism checks)."""

@@ -5,7 +5,8 @@ Per tick it fuses the channels that are fresh this tick (bus field written in th
 ``x`` = ``nav_x`` (navigation task, every tick), ``u_r`` = minus the ADV's x component
 (``adv_vel_body``: water relative to the probe, so the vehicle relative to the water is its
 negative), ``u_g`` = the DVL's forward bottom-track velocity (``dvl_vel_body[0]``) while it
-has bottom lock. The EKF predicts with the command held over the past tick; the SMC then
+has bottom lock. A channel the safety monitor degraded (``safety_use`` False for ``adv`` or
+``dvl``) is not fused. The EKF predicts with the command held over the past tick; the SMC then
 computes the new command from the estimates (X, u_r, F) and the estimated water velocity
 u_f fed forward, exactly as the in-process study's DCC adapter (hil.study_controllers.DCC).
 
@@ -29,12 +30,13 @@ from firmware_sim.task import Task, Tick
 from firmware_sim.tasks.sensors import fresh, fresh_finite
 
 _BITS = {"x": 1, "u_r": 2, "u_g": 4}
+USE = ("dvl", "adv", "compass", "depth")  # order of the safety task's ``safety_use``
 
 
 class DccTask(Task):
     """EKF + SMC (module docstring)."""
 
-    consumes = ("nav_x", "adv_vel_body", "dvl_vel_body", "dvl_valid")
+    consumes = ("nav_x", "adv_vel_body", "dvl_vel_body", "dvl_valid", "safety_use")
     produces = ("n_cmd", "est_x", "est_u_r", "est_F", "est_u_f", "dcc_fused")
 
     def __init__(self, ar: Mapping[str, Any], smc: Mapping[str, Any], r_nav: float = 100.0,
@@ -56,12 +58,16 @@ class DccTask(Task):
     def measurements(self, tick: Tick, inputs: Mapping[str, Sample]) -> dict[str, float]:
         """The EKF channels fresh this tick."""
         z: dict[str, float] = {}
+        use = inputs.get("safety_use")
+        ok = dict(zip(USE, np.asarray(use.value, bool).tolist(), strict=True)) \
+            if use is not None and use.valid else {}
         if fresh_finite(inputs["nav_x"], tick):
             z["x"] = float(inputs["nav_x"].value)
-        if fresh_finite(inputs["adv_vel_body"], tick, (0,)):
+        if ok.get("adv", True) and fresh_finite(inputs["adv_vel_body"], tick, (0,)):
             z["u_r"] = -float(np.asarray(inputs["adv_vel_body"].value)[0])
-        dv, ok = inputs["dvl_vel_body"], inputs["dvl_valid"]
-        if fresh_finite(dv, tick, (0,)) and fresh(ok, tick) and ok.value:
+        dv, lock = inputs["dvl_vel_body"], inputs["dvl_valid"]
+        if ok.get("dvl", True) and fresh_finite(dv, tick, (0,)) and fresh(lock, tick) \
+                and lock.value:
             z["u_g"] = float(np.asarray(dv.value)[0])
         return z
 

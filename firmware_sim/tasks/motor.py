@@ -15,6 +15,8 @@ shafts report having applied the previous tick's command (the plant step that us
 complete by then), so the status fields are the same in every run; in ``realtime`` it
 takes what has arrived.
 
+An abort of the safety monitor (``safety_thrust_ok`` False) commands 0 V on both shafts.
+
 Bus: ``prop_voltage`` V [port, stbd] (safe value 0: on stop the task commands 0 V on the
 wire too), ``volt_saturated`` [2] (the 24 V limit clipped), ``motor_cmd_seq`` (counter of the
 frames sent this tick), ``shaft_speed_rps`` / ``shaft_current_a`` [2] from the status
@@ -40,7 +42,7 @@ MODES = ("realtime", "lockstep")
 class MotorOutputTask(Task):
     """rpm -> volts -> CAN (module docstring)."""
 
-    consumes = ("n_cmd",)
+    consumes = ("n_cmd", "safety_thrust_ok")
     produces = ("prop_voltage", "volt_saturated", "motor_cmd_seq", "shaft_speed_rps",
                 "shaft_current_a", "can_sent", "can_status_rx", "can_status_lost")
 
@@ -122,7 +124,11 @@ class MotorOutputTask(Task):
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> dict[str, Any]:
         self._drain(self.sent_seq if self.mode == "lockstep" else None)
         n = inputs["n_cmd"]
-        v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
+        ok = inputs.get("safety_thrust_ok")
+        if ok is not None and ok.valid and not ok.value:  # the safety monitor's abort
+            v, sat = [0.0, 0.0], [False, False]
+        else:
+            v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
         self.sent_seq = self.cmd.send(v)
         self.frames_sent += len(SHAFTS)
         return {"prop_voltage": v, "volt_saturated": sat, "motor_cmd_seq": self.sent_seq,

@@ -8,7 +8,8 @@ rebuilds the same executive (same tasks, same parameters) with three changes: th
 URLs point at fresh ptys held by this process, the instruments are not configured (no
 device is there to answer; the recorded bytes start after the set-up dialogue), and the
 motor task's CAN bus is python-can's in-process ``virtual`` bus with no motor controller
-on it (it sends, nobody answers; its status fields are therefore not compared). Per tick
+on it (it sends, nobody answers; its status fields are therefore not compared, and the
+safety monitor's motor-link check is switched off). Per tick
 k it writes line by line exactly the bytes recorded for tick k to the ptys, writes their
 counts to ``link_expect`` and steps the executive; then it compares the commanded
 propeller speed ``n_cmd``, the shaft voltages ``prop_voltage``, the CAN counter
@@ -93,10 +94,15 @@ def replay_log(path: str | Path, max_report: int = 5,
         motor = params("motor", ("mode", "can"))
         motor["mode"] = "realtime"  # take status frames as they come: none will
         motor["can"] = {"interface": "virtual", "channel": f"replay-{id(ports)}"}
+        safety = dict(tasks["safety"]["params"]) if "safety" in tasks else {}
+        safety["events_path"] = None
+        # no motor controller answers in a replay: the motor-link check is off (the
+        # recorded run's motor-link events, if any, cannot be reproduced)
+        safety["policy"] = {**safety.get("policy", {}), "motor_counter": None}
         cfg = phoenix_config(mode="lockstep", ports={n: p.path for n, p in ports.items()},
                              dcc={**tasks["dcc"]["params"], **(dcc_overrides or {})},
                              motor=motor, sensors=sensors,
-                             nav=tasks["navigation"]["params"], configure=False,
+                             nav=tasks["navigation"]["params"], configure=False, safety=safety,
                              period=period)
         exe = Executive(cfg)
         exe.start()

@@ -221,3 +221,35 @@ def test_sensor_task_short_read_and_overflow_are_faults(adv_on_pty):
     task.bus.set(2, adv=0)  # counts of another tick
     with pytest.raises(LinkFault, match="tick 3"):
         task.iterate(tick(3), {})
+
+
+# ------------------------------------------------------------------ safety wiring
+
+def test_safety_abort_commands_zero_volts_and_degraded_channels_are_not_fused():
+    from firmware_sim.tasks.dcc import DccTask
+    from firmware_sim.tasks.motor import MotorOutputTask
+    from hil.runner import dcc_params
+    from hil.scenario import load
+
+    motor = MotorOutputTask(_maps())
+    v, _ = motor.volts(5.0)
+    assert min(v) > 5.0
+    ch = f"test-safety-{id(object())}"
+    motor = MotorOutputTask(_maps(), can={"interface": "virtual", "channel": ch})
+    try:
+        motor.setup()
+        out = motor.iterate(tick(0), {"n_cmd": sample(5.0, 0),
+                                      "safety_thrust_ok": sample(False, 0)})
+        assert out["prop_voltage"] == [0.0, 0.0]
+        out = motor.iterate(tick(1), {"n_cmd": sample(5.0, 1),
+                                      "safety_thrust_ok": sample(True, 1)})
+        assert out["prop_voltage"] == pytest.approx(v)
+    finally:
+        motor.teardown()
+    dcc = DccTask(**dcc_params(load("station-keep")))
+    inputs = {"nav_x": sample(0.0, 0), "adv_vel_body": sample(np.array([0.1, 0, 0]), 0),
+              "dvl_vel_body": sample(np.zeros(3), 0), "dvl_valid": sample(True, 0),
+              "safety_use": sample(np.array([False, True, True, True]), 0)}
+    assert set(dcc.measurements(tick(0), inputs)) == {"x", "u_r"}
+    inputs["safety_use"] = sample(np.array([True, False, True, True]), 0)
+    assert set(dcc.measurements(tick(0), inputs)) == {"x", "u_g"}
