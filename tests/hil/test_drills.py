@@ -88,16 +88,58 @@ def test_cli_unknown_drill_exits_2_naming_it() -> None:
     assert p.returncode == 2 and "no-such-drill" in p.stderr
 
 
-def test_cli_table_json_and_missing_drill(tmp_path) -> None:
+def test_cli_table_json(tmp_path) -> None:
     out = tmp_path / "d.json"
     p = subprocess.run([*CLI, "drills", "compass-stuck", "heading-shortest-turn", "--json",
                         str(out)], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 1, p.stderr  # the missing drill fails, named
+    assert p.returncode == 0, p.stdout + p.stderr
     assert "compass-stuck" in p.stdout and "heading-shortest-turn" in p.stdout
     d = json.loads(out.read_text())
-    assert d["failed"] == ["heading-shortest-turn"]
-    cs = d["drills"][0]
+    assert d["failed"] == [] and drills.MISSING == {}
+    cs, hd = d["drills"]
     assert cs["passed"] and cs["mode"] == "device" and cs["faults"][0]["kind"] == "stuck"
+    assert hd["passed"] and hd["mode"] == drills.FALLBACK
+    assert (hd["faults"][0]["kind"], hd["faults"][0]["target"]) == ("wrong", "compass")
+
+
+def test_heading_shortest_turn_drill() -> None:
+    r = drills.run_drill("heading-shortest-turn")
+    _assert_passed(r)
+    m = r.measured
+    for start, cmd in drills.HEADING_TURNS_DEG:
+        tag = f"{start:g}->{cmd:g}"
+        assert m[f"long_arc_excursion_deg_{tag}"] < 0.5  # the vehicle never backs off
+        # a 20 deg turn at the saturated rate (7.2 deg/s) takes 2.8 s; within 2 deg well
+        # inside the 47 s the 340 deg long way needs
+        assert 1.0 < m[f"t_reach_over_short_slew_{tag}"] < 5.0
+    assert m["steady_error_deg_uncorrected"] == pytest.approx(-5.0, abs=0.3)
+    assert m["steady_error_deg_sign_error"] == pytest.approx(-10.0, abs=0.3)
+    assert abs(m["steady_error_deg_corrected"]) < 0.3
+    r2 = drills.heading_shortest_turn(seed=1)
+    assert r2.measured == m  # deterministic per seed
+
+
+def test_heading_drill_fails_with_the_wrap_removed(monkeypatch) -> None:
+    from firmware_sim.control import heading
+
+    monkeypatch.setattr(heading, "wrap_deg", lambda a: np.asarray(a, float))
+    r = drills.run_drill("heading-shortest-turn")
+    assert not r.passed
+    turn_checks = [c for c in r.checks if "->" in c.expectation]
+    assert len(turn_checks) == 6 and not any(c.passed for c in turn_checks)
+    assert r.measured["long_arc_excursion_deg_350->10"] > 90.0  # it went the long way
+
+
+def test_heading_drill_fails_when_the_compass_fault_does_not_reach_the_loop(monkeypatch
+                                                                          ) -> None:
+    from drivers.fault_injection import FaultyDevice
+
+    monkeypatch.setattr(FaultyDevice, "faulted_truth", lambda self, truth: truth)
+    r = drills.run_drill("heading-shortest-turn")
+    c = _checks(r)
+    assert not r.passed
+    assert not c["fault took effect: |true heading error| uncorrected / bias > 0.8"].passed
+    assert not c["correct-sign offset correction: |true heading error| < 0.5 deg"].passed
 
 
 # ---------------------------------------------------------------- slow (600 s runs, stack)
