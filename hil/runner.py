@@ -146,7 +146,8 @@ class RunConfig:
     ``scenario``: name or path (None: default); ``overrides``: dotted scenario keys (as
     ``--set``); ``mode``; ``out_dir``: where the MCAP log, plot and JSON go (None: no
     files); ``plant``: external plant endpoint (None: start one on a free loopback port);
-    ``status``: live status line on stderr; ``python``: interpreter for the children.
+    ``status``: live status line on stderr; ``python``: interpreter for the children;
+    ``faults``: ``--fault`` specs handed to the plant process this run starts (hil.faults).
     """
 
     scenario: str | None = None
@@ -159,6 +160,7 @@ class RunConfig:
     plot: bool = True
     python: str = sys.executable
     plant_timeout_s: float = 2.0
+    faults: tuple[str, ...] = ()
     step_timeout_s: float = 3.0
 
 
@@ -309,6 +311,8 @@ def plant_argv(cfg: RunConfig, s: Scenario, listen: str, json_path: Path) -> lis
              "--vehicle", cfg.vehicle, "--json", str(json_path)]
     for k, v in cfg.overrides.items():
         argv += ["--set", f"{k}={_toml(v)}"]
+    for f in cfg.faults:
+        argv += ["--fault", f]
     return argv
 
 
@@ -344,6 +348,8 @@ class HilRun:
     def __init__(self, cfg: RunConfig) -> None:
         if cfg.mode not in MODES:
             raise ValueError(f"mode: {cfg.mode!r} is not one of {MODES}")
+        if cfg.faults and cfg.plant:
+            raise ValueError("faults: an external plant (--plant) takes its own --fault")
         self.cfg = cfg
         self.s = load_scenario(cfg)
         self.period = 1.0 / self.s.run.control_rate_hz
@@ -715,8 +721,9 @@ class HilRun:
         tasks during the ticks) and bytes_written (by the bridge, set-up dialogue
         included); ``can``: command frames sent, status frames received/lost, and the
         plant's CAN counters; ``commands_digest`` (sha256 of every tick's rpm and volts);
-        ``faults`` (none injected yet: an empty list); ``safety_events``: the safety
-        monitor's events (firmware_sim.tasks.safety, JSON lines in DIR/safety_events.jsonl);
+        ``faults``: the plant's injected faults (as its summary lists them);
+        ``safety_events``: the safety monitor's events (firmware_sim.tasks.safety; JSON
+        lines in DIR/safety_events.jsonl);
         ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
         (lockstep); ``task_timing`` per executive role.
         """
@@ -760,7 +767,7 @@ class HilRun:
                     "status_lost": motor.get("can_status_lost"),
                     "plant": plant_can},
             "commands_digest": self.commands_digest(),
-            "faults": [],
+            "faults": list(self.plant_summary.get("faults", [])),
             "safety_events": self._safety_events(),
             "exit_reason": self.exit_reason,
             "exit_code": 1 if self.fault else 0,

@@ -41,7 +41,11 @@ def run(args: argparse.Namespace) -> int:
             parse_endpoint(args.plant, "--plant")
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    cfg = RunConfig(scenario=name, overrides=overrides_from_args(args),
+    if args.fault and args.plant is not None:
+        raise UsageError("--fault: faults go to the plant this run starts; give them to the "
+                         "external plant (phoenix-hil plant --fault ...) instead")
+    cfg = RunConfig(scenario=name, overrides=overrides_from_args(args), faults=tuple(
+                    args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=args.out, plant=args.plant, vehicle=args.vehicle,
                     status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot)
@@ -77,6 +81,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "tcp/HOST:7447 (default: start one on a free loopback port)")
     p.add_argument("--vehicle", default="phoenix", metavar="NAME",
                    help="vehicle name of the plant's keys (default phoenix)")
+    p.add_argument("--fault", action="append", metavar="SPEC",
+                   help="inject a plant fault (repeatable; syntax of phoenix-hil plant --fault, "
+                   "e.g. shaft_stopped:target=shaft_stbd,start_s=50)")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     add_override_arguments(p)
