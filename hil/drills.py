@@ -14,6 +14,9 @@ Where the drills run (``mode`` in every result):
   safety monitor (:class:`firmware_sim.safety.SafetyMonitor`) in the loop: it drops
   degraded channels from the EKF and zeroes the thrust on an abort. It has no bytes, no
   compass and no processes, so it serves the plant + controller drills only.
+  heading-shortest-turn is in-process too, but on its own loop (:func:`_heading_run`:
+  plant.yaw, TCM2 emulator bytes through FaultyDevice and the heading autopilot of
+  firmware_sim.control.heading), because the surge study loop has no yaw.
 * ``lockstep`` (full stack, :mod:`hil.runner`): the drills that need processes
   (plant-link-loss, task-crash) drive a :class:`hil.runner.HilRun` and inject the fault
   through :meth:`HilRun._status`, called once per tick.
