@@ -569,7 +569,20 @@ class HilRun:
         end = time.monotonic() + self.s.run.duration_s
         while self.feed.get(timeout=0) is not None:  # the plant stepped before the firmware
             pass  # ran: statistics start with the executive's ticks
+        # the runner reads the bus (its lock) each tick: at SCHED_OTHER on a loaded machine
+        # it could sit preempted on the lock while the FIFO tasks wait (priority inversion)
+        self.rt_notes.append(boost(os.getpid(), 50, "runner"))
+        try:
+            self._realtime_loop(end)
+        finally:
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+
+    def _realtime_loop(self, end: float) -> None:
         step0 = None
+        last_done = -2
         while True:
             if self._signal:
                 self.exit_reason = self._signal
@@ -587,9 +600,12 @@ class HilRun:
                 if step0 is None:
                     step0 = msg["step"]
                 self.series.add_truth(msg)
-            self._record_bus(0)
-            self.ticks = max(0, self.exe.bus.ticks_done + 1)
-            self._status(self.ticks)
+            done = self.exe.bus.ticks_done
+            if done != last_done:  # once per tick, not per poll
+                last_done = done
+                self._record_bus(0)
+                self.ticks = max(0, done + 1)
+                self._status(self.ticks)
 
     def _status(self, k: int) -> None:
         if not self.cfg.status or (k % 8 and self.cfg.mode == "lockstep"):
