@@ -351,8 +351,10 @@ class Executive:
                     except posix_ipc.BusyError:
                         reason = self.check()
                         if reason is None and rt.now_ns() - t0 > timeout_ns:
+                            stuck = self._stuck_tasks()
+                            who = f": task {stuck[0]!r} not ticking" if stuck else ""
                             reason = self.fault = (f"lockstep tick {bus.tick} not done within "
-                                                   f"{self.plan.lockstep_timeout} s")
+                                                   f"{self.plan.lockstep_timeout} s{who}")
                             self.noticed_ns = rt.now_ns()
                         if reason:
                             break

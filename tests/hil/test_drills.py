@@ -193,14 +193,8 @@ def test_drill_passes(name: str, kw: dict) -> None:
     _assert_passed(r)
 
 
-HANG_XFAIL = pytest.mark.xfail(strict=True, reason="the supervisor's lockstep-timeout reason "
-                               "('lockstep tick N not done within 10.0 s') does not name the "
-                               "stuck task (Executive._stuck_tasks is used in realtime only)")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["plant-link-loss", "task-crash",
-                                  pytest.param("task-hang", marks=HANG_XFAIL)])
+@pytest.mark.parametrize("name", ["plant-link-loss", "task-crash", "task-hang"])
 def test_process_drill(name: str, tmp_path) -> None:
     from firmware_sim.bus import pid_alive
 
