@@ -31,9 +31,6 @@ from pathlib import Path
 
 
 def plant_compute_ms(s, n: int = 400) -> float:
-    import hil.runner as runner
-
-    runner.compat()
     from hil import wire
     from hil.plant_world import world_from_scenario
     from plant.server import PlantCore

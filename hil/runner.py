@@ -88,24 +88,13 @@ from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.scenario import Scenario
 
 _PLANT_CHILD = ("import signal, sys; from firmware_sim import rt; "
-                "rt.die_with_parent(signal.SIGTERM); import hil.runner as r; r.compat(); "
-                "from hil.cli import main; sys.exit(main(sys.argv[1:]))")
+                "rt.die_with_parent(signal.SIGTERM); from hil.cli import main; "
+                "sys.exit(main(sys.argv[1:]))")
 MODES = ("lockstep", "realtime")
 SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
             "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr", "rpm_std_norm",
             "rpm_max_abs", "pct_time_saturated")
 STARTUP_TIMEOUT_S = 60.0
-
-
-def compat() -> None:
-    """Work around hil.plant_world calling ``hil.study.surge_params`` after that function
-    moved to :mod:`hil.study_plant` (reported to its owner; a no-op once fixed)."""
-    from hil import study
-
-    if not hasattr(study, "surge_params"):
-        from hil.study_plant import surge_params
-
-        study.surge_params = surge_params
 
 
 def _surge_params(s):
