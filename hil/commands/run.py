@@ -44,15 +44,17 @@ def run(args: argparse.Namespace) -> int:
     if args.fault and args.plant is not None:
         raise UsageError("--fault: faults go to the plant this run starts; give them to the "
                          "external plant (phoenix-hil plant --fault ...) instead")
+    out_dir = args.out if args.out is not None else Path("out") / f"run-{Path(name).stem}"
     cfg = RunConfig(scenario=name, overrides=overrides_from_args(args), faults=tuple(
                     args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
-                    out_dir=args.out, plant=args.plant, vehicle=args.vehicle,
+                    out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
                     status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot)
     summary = run_hil(cfg)
     for key in PRINTED:
         v = summary.get(key)
         print(f"{key:26s} {v:.5g}" if isinstance(v, float) else f"{key:26s} {v}")
+    print(f"{'written to':26s} {out_dir}")
     write_json(summary, args.json)
     if summary["exit_code"]:
         print(f"phoenix-hil run: error: {summary['exit_reason']}", file=sys.stderr)
@@ -75,7 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     group.add_argument("--lockstep", action="store_true",
                        help="step by step, as fast as possible, deterministic (default)")
     p.add_argument("--out", type=Path, metavar="DIR",
-                   help="directory for run.mcap, run.png and summary.json")
+                   help="directory for run.mcap, run.png and summary.json "
+                   "(default: out/run-SCENARIO)")
     p.add_argument("--plant", metavar="ENDPOINT",
                    help="use the plant already running at this zenoh endpoint, e.g. "
                    "tcp/HOST:7447 (default: start one on a free loopback port)")
