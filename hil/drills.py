@@ -42,6 +42,7 @@ import numpy as np
 
 from hil.faults import FaultPlan, plan
 from hil.scenario import Scenario
+from hil.study import LoopHooks
 
 FALLBACK = "in-process (fallback)"
 CHANNEL_OF_TARGET = {"dvl": "u_g", "adv": "u_r"}
@@ -169,70 +170,52 @@ def _policy(s: Scenario):
                         motor_counter=None)
 
 
-def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None = None,
-                     gains: dict[str, Sequence[float]] | None = None,
-                     override_at: float | None = None, ekf: str = "batch") -> FaultRun:
-    """The in-process DCC loop of :func:`hil.study.simulate` (same sea, sensors, controller
-    and plant adapters per seed) with ``faults`` and the safety monitor in it.
+class _FaultHooks(LoopHooks):
+    """The drills' changes to :func:`hil.study.simulate`'s loop (a
+    :class:`hil.study.LoopHooks`): the faulted disturbance, the sensor faults, one safety
+    monitor per run withholding degraded channels from the EKF, the thrust zeroed on an
+    abort and the plant stepped with the physical faults in force. Records per tick the
+    channels fused and the safety mode."""
 
-    Per tick: truth -> simulated measurements -> sensor faults -> safety monitor (one per
-    run; degraded channels are withheld from the EKF) -> DCC -> thrust zeroed while the
-    monitor says abort (the EKF is told the applied command) -> plant step with the
-    physical faults of :func:`plant.faults.at` and the faulted disturbance.
-    ``override_at``: time (s) of the operator's drive-home override. Fault kinds this loop
-    cannot represent (bytes, links, tasks) raise ValueError naming them.
-    """
-    from firmware_sim.bus import Sample
-    from firmware_sim.safety import ABORT, SafetyMonitor
-    from hil import study
-    from hil.sensors_sim import SimulatedSensors
-    from hil.study_plant import MotorPlant, make_plant
-    from plant import faults as pf
-    from plant import surge, vehicle
+    def __init__(self, s: Scenario, faults: FaultPlan, override_at: float | None) -> None:
+        self.s, self.faults, self.override_at = s, faults, override_at
 
-    if s.controller.name != "dcc":
-        raise ValueError(f"controller.name: drills fly the DCC, got {s.controller.name!r}")
-    check_inprocess(faults)
-    seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
-    batch = len(seeds)
-    g = {k: np.broadcast_to(np.asarray(v, float), (batch,)).copy()
-         for k, v in (gains or {}).items()}
-    r = s.run
-    dt = 1.0 / r.control_rate_hz
-    n_ticks = int(round(r.duration_s / dt))
-    per_tick = 2 * r.plant_substeps
-    uniq, inv = np.unique(seeds, return_inverse=True)
-    grid = study.disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
-    dist = pf.disturbance(grid, faults)
-    plant = make_plant(s)
-    ctrl = study.make_controller(s, batch, g, ekf=ekf)
-    sensors = SimulatedSensors(s.sensors, dt, n_ticks, study.sensor_rngs(seeds))
-    sf = _SensorFaults(faults, seeds, sensors)
-    u_c = study.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
-    state = plant.initial(batch, r.initial_position_m, u_c, np.ones(batch, bool))
-    monitors = [SafetyMonitor(_policy(s)) for _ in range(batch)]
-    seq = {"dvl_vel_body": np.zeros(batch, int), "adv_vel_body": np.zeros(batch, int)}
-    last: list[dict[str, Sample]] = [{} for _ in range(batch)]
-    rec = {k: np.full((batch, n_ticks), np.nan) for k in ("x", "u_g", "u_f", "n")}
-    shafts = np.full((batch, n_ticks, 2), np.nan)
-    fused = {c: np.zeros((batch, n_ticks), bool) for c in ("u_g", "u_r")}
-    mode = np.zeros((batch, n_ticks), int)
-    diverged = np.zeros(batch, bool)
-    truth_prev = None
-    base_vp = plant.vp if isinstance(plant, MotorPlant) else None
-    for k in range(n_ticks):
-        t = k * dt
-        u_f = np.asarray(dist(t)[0], float) * np.ones(batch)
-        truth = {"x": state[:, 0], "u_r": state[:, 1], "thrust": state[:, 2], "u_f": u_f,
-                 "u_g": state[:, 1] + u_f}
-        meas = sensors.measure(k, truth_prev or truth, truth)
-        truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
-        meas, valid = sf.apply(t, meas)
-        mods = pf.at(t, faults)
+    def begin(self, seeds: np.ndarray, n_ticks: int, plant: Any, ctrl: Any, sensors: Any
+              ) -> None:
+        from firmware_sim.safety import SafetyMonitor
+        from hil.study_plant import MotorPlant
+
+        batch = len(seeds)
+        self.ctrl = ctrl
+        self.sf = _SensorFaults(self.faults, seeds, sensors)
+        self.monitors = [SafetyMonitor(_policy(self.s)) for _ in range(batch)]
+        self.seq = {"dvl_vel_body": np.zeros(batch, int), "adv_vel_body": np.zeros(batch, int)}
+        self.last: list[dict[str, Any]] = [{} for _ in range(batch)]
+        self.fused = {c: np.zeros((batch, n_ticks), bool) for c in ("u_g", "u_r")}
+        self.mode = np.zeros((batch, n_ticks), int)
+        self.abort = np.zeros(batch, bool)
+        self.base_vp = plant.vp if isinstance(plant, MotorPlant) else None
+
+    def disturbance(self, grid: Any) -> Callable[[float], tuple]:
+        from plant import faults as pf
+
+        return pf.disturbance(grid, self.faults)
+
+    def measurements(self, k: int, t: float, meas: dict[str, np.ndarray]
+                     ) -> dict[str, np.ndarray]:
+        """Sensor faults -> safety monitors (degraded channels withheld)."""
+        from firmware_sim.bus import Sample
+        from firmware_sim.safety import ABORT
+        from plant import faults as pf
+
+        meas, valid = self.sf.apply(t, meas)
+        self.mods = mods = pf.at(t, self.faults)
+        batch = len(self.monitors)
         use = np.ones((batch, 2), bool)
         abort = np.zeros(batch, bool)
-        for b, mon in enumerate(monitors):
-            smp = last[b]
+        seq = self.seq
+        for b, mon in enumerate(self.monitors):
+            smp = self.last[b]
             for c, name in (("u_g", "dvl_vel_body"), ("u_r", "adv_vel_body")):
                 if c in meas and np.isfinite(meas[c][b]):
                     seq[name][b] += 1
@@ -244,12 +227,13 @@ def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None
             smp["battery_v"] = Sample(24.0 if mods.battery_v is None else mods.battery_v,
                                       k + 1, k, t, True)
             smp["leak"] = Sample(mods.leak, k + 1, k, t, True)
-            if override_at is not None and t >= override_at:
+            if self.override_at is not None and t >= self.override_at:
                 mon.set_override(t, True)
             out = mon.update(t, smp, k)
             use[b] = (out.use["dvl"], out.use["adv"])
             abort[b] = out.mode == ABORT
-            mode[b, k] = out.mode
+            self.mode[b, k] = out.mode
+        self.abort = abort
         for i, c in enumerate(("u_g", "u_r")):
             if c in meas:
                 v = meas[c].copy()
@@ -261,34 +245,59 @@ def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None
                                      "run such drills one seed at a time")
                 else:
                     meas[c] = v
-        for c in fused:
-            fused[c][:, k] = c in meas
-        n = np.array(ctrl.step(truth, meas), float)
-        if abort.any():
-            n[abort] = 0.0
-            ctrl.out[abort] = 0.0  # the EKF predicts with the command actually applied
-        for key in ("x", "u_g", "u_f"):
-            rec[key][:, k] = truth[key]
-        rec["n"][:, k] = n
-        shafts[:, k] = plant.shaft_speeds(state, n)
-        with np.errstate(over="ignore", invalid="ignore"):
-            if base_vp is not None:
-                state = vehicle.step(state, plant.voltages(n), t, dt, dist,
-                                     substeps=plant.substeps, **mods.step_kwargs(base_vp))
-            else:
-                sh = np.repeat(n[:, None], 2, axis=1)
-                limit = mods.max_shaft_speeds()
-                if mods.battery_v is not None:
-                    sh = np.clip(sh, -limit, limit)
-                state = surge.step(state, sh, t, dt, dist, mods.surge_params(plant.p),
-                                   substeps=plant.substeps, thrust_factor=mods.thrust_factors())
-        bad = ~np.isfinite(state).all(axis=1) | (np.abs(state[:, 0]) > study.DIVERGED_M)
-        if bad.any():
-            diverged |= bad
-            state[bad] = 0.0
-    return FaultRun(s, faults, seeds, np.arange(n_ticks) * dt, rec["x"], rec["u_g"],
-                    rec["u_f"], rec["n"], shafts, fused, mode,
-                    [m.events for m in monitors], diverged)
+        for c, f in self.fused.items():
+            f[:, k] = c in meas
+        return meas
+
+    def command(self, k: int, t: float, n: np.ndarray) -> np.ndarray:
+        """Thrust zeroed while the monitor says abort; the EKF is told the applied command."""
+        n = np.array(n, float)
+        if self.abort.any():
+            n[self.abort] = 0.0
+            self.ctrl.out[self.abort] = 0.0  # the EKF predicts with the command actually applied
+        return n
+
+    def plant_step(self, plant: Any, state: np.ndarray, n: np.ndarray, t: float, dt: float,
+                   dist: Callable[[float], tuple]) -> np.ndarray:
+        """One tick with the physical faults of :func:`plant.faults.at` (a low battery
+        bounds the ideal plant's shaft speeds)."""
+        from plant import surge, vehicle
+
+        mods = self.mods
+        if self.base_vp is not None:
+            return vehicle.step(state, plant.voltages(n), t, dt, dist,
+                                substeps=plant.substeps, **mods.step_kwargs(self.base_vp))
+        sh = np.repeat(n[:, None], 2, axis=1)
+        limit = mods.max_shaft_speeds()
+        if mods.battery_v is not None:
+            sh = np.clip(sh, -limit, limit)
+        return surge.step(state, sh, t, dt, dist, mods.surge_params(plant.p),
+                          substeps=plant.substeps, thrust_factor=mods.thrust_factors())
+
+
+def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None = None,
+                     gains: dict[str, Sequence[float]] | None = None,
+                     override_at: float | None = None, ekf: str = "batch") -> FaultRun:
+    """:func:`hil.study.simulate` (same sea, sensors, controller and plant adapters per
+    seed) with ``faults`` and the safety monitor in its loop (:class:`_FaultHooks`).
+
+    Per tick: truth -> simulated measurements -> sensor faults -> safety monitor (one per
+    run; degraded channels are withheld from the EKF) -> DCC -> thrust zeroed while the
+    monitor says abort (the EKF is told the applied command) -> plant step with the
+    physical faults of :func:`plant.faults.at` and the faulted disturbance.
+    ``override_at``: time (s) of the operator's drive-home override. Fault kinds this loop
+    cannot represent (bytes, links, tasks) raise ValueError naming them. A run that
+    diverges has NaN series from then on (as in the study).
+    """
+    from hil import study
+
+    if s.controller.name != "dcc":
+        raise ValueError(f"controller.name: drills fly the DCC, got {s.controller.name!r}")
+    check_inprocess(faults)
+    hooks = _FaultHooks(s, faults, override_at)
+    r = study.simulate(s, seeds, gains, ekf=ekf, hooks=hooks)
+    return FaultRun(s, faults, r.seeds, r.t, r.x, r.u_g, r.u_f, r.n_cmd, r.shafts,
+                    hooks.fused, hooks.mode, [m.events for m in hooks.monitors], r.diverged)
 
 
 # ================================================================ drills

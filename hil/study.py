@@ -298,15 +298,52 @@ class StudyResult:
         return out
 
 
+class LoopHooks:
+    """Per-tick hooks into :func:`simulate`'s loop; every default leaves the study as it is.
+
+    Subclass and override what a variant of the loop changes (e.g. the fault drills of
+    :mod:`hil.drills`: faulted disturbance, sensor faults + safety monitor, thrust cut on
+    an abort, faulted plant step). Call order per tick k (t = k * dt s): truth ->
+    simulated sensors -> :meth:`measurements` -> controller -> :meth:`command` ->
+    record -> :meth:`plant_step`.
+    """
+
+    def begin(self, seeds: np.ndarray, n_ticks: int, plant: Any, ctrl: _Controller,
+              sensors: SimulatedSensors | None) -> None:
+        """Once, before the first tick (after the sensors drew their noise)."""
+
+    def disturbance(self, grid: GridDisturbance) -> Callable[[float], tuple]:
+        """The disturbance the loop uses, ``t -> (u_f (B,), du_f/dt (B,))`` in m/s, m/s^2
+        along the hull, given the synthesised one."""
+        return grid
+
+    def measurements(self, k: int, t: float, meas: dict[str, np.ndarray]
+                     ) -> dict[str, np.ndarray]:
+        """The samples the controller gets at tick k ({channel: (B,)}) from the simulated
+        sensors' ``meas``."""
+        return meas
+
+    def command(self, k: int, t: float, n: np.ndarray) -> np.ndarray:
+        """The propeller command (rev/s, (B,)) applied over tick k, given the controller's."""
+        return n
+
+    def plant_step(self, plant: Any, state: np.ndarray, n: np.ndarray, t: float, dt: float,
+                   dist: Callable[[float], tuple]) -> np.ndarray:
+        """The plant state after the tick from ``state`` with ``n`` held over ``dt`` s."""
+        return plant.step(state, n, t, dt, dist)
+
+
 def simulate(s: Scenario, seeds: Sequence[int] | None = None,
              gains: dict[str, Sequence[float]] | None = None, ekf: str = "filterpy",
-             progress: Callable[[int], object] | None = None) -> StudyResult:
+             progress: Callable[[int], object] | None = None,
+             hooks: LoopHooks | None = None) -> StudyResult:
     """Run scenario ``s`` for a batch of runs.
 
     ``seeds``: one per run (default ``[s.run.seed]``); ``gains``: optional per-run arrays
     (``eta``, ``r``, ``r_adv``, ``adv_noise_scale``, ``free``) of the same length (runs
     with equal seeds share one sea and one noise draw). ``progress(n)`` is called with the number
     of ticks done since its last call (every 500 ticks and at the end) if given.
+    ``hooks``: a :class:`LoopHooks` changing steps of the loop (default: none changed).
     """
     from hil.study_plant import make_plant
 
@@ -322,14 +359,18 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
         raise ValueError(f"run.duration_s: {r.duration_s} s is shorter than two control ticks")
     per_tick = 2 * r.plant_substeps  # the RK4 stage times
     uniq, inv = np.unique(seeds, return_inverse=True)  # runs sharing a seed share its sea
-    dist = disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
+    grid = disturbance_for_seeds(s, uniq, dt, n_ticks, per_tick).rows(np.ravel(inv))
+    hooks = LoopHooks() if hooks is None else hooks
+    dist = hooks.disturbance(grid)
     plant = make_plant(s)
     ctrl = make_controller(s, batch, g, ekf=ekf)
     scale = {"u_r": g["adv_noise_scale"]} if "adv_noise_scale" in g else None
     sensors = SimulatedSensors(s.sensors, dt, n_ticks, sensor_rngs(seeds), scale) \
         if s.controller.name == "dcc" else None
 
-    u_c = float(dist.u[0, 0]) if s.sea.kind == "none" else (
+    hooks.begin(seeds, n_ticks, plant, ctrl, sensors)
+
+    u_c = float(grid.u[0, 0]) if s.sea.kind == "none" else (
         current_along_hull(s) if s.current.speed_mps > 0 else 0.0)
     # controlled runs start holding station in the mean current, free drift at rest
     held = ~np.asarray(g.get("free", np.zeros(batch)), bool) & (s.controller.name != "none")
@@ -342,11 +383,11 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     any_diverged = False
     for k in range(n_ticks):
         t = k * dt
-        u_f = dist.u[:, 2 * r.plant_substeps * k]
+        u_f = np.asarray(dist(t)[0], float)  # a grid point: the synthesised sample itself
         truth = {"x": state[:, 0], "u_r": state[:, 1], "thrust": state[:, 2], "u_f": u_f,
                  "u_g": state[:, 1] + u_f}
         meas = sensors.measure(k, truth_prev or truth, truth) if sensors is not None else {}
-        n = ctrl.step(truth, meas)
+        n = hooks.command(k, t, ctrl.step(truth, hooks.measurements(k, t, meas)))
         live = slice(None) if not any_diverged else ~diverged
         for key in ("x", "u_r", "thrust", "u_f", "u_g"):
             rec[key][live, k] = truth[key][live]
@@ -358,7 +399,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
         if sensors is not None:
             truth_prev = {c: truth[c].copy() for c in ("x", "u_r", "u_g")}
         with np.errstate(over="ignore", invalid="ignore"):
-            state = plant.step(state, n, t, dt, dist)
+            state = hooks.plant_step(plant, state, n, t, dt, dist)
         bad = ~np.isfinite(state).all(axis=1) | (np.abs(state[:, 0]) > DIVERGED_M)
         if bad.any():  # park the blown-up runs at rest; their records become NaN below
             new = bad & ~diverged
