@@ -139,7 +139,8 @@ def test_hung_task_in_lockstep_times_out(nothing_left):
     ex = Executive(cfg)
     ex.start()
     t0 = time.monotonic()
-    with pytest.raises(ExecutiveFault, match="lockstep tick 2 not done within 0.5 s: task 'hang' not ticking"):
+    with pytest.raises(ExecutiveFault,
+                       match="lockstep tick 2 not done within 0.5 s: task 'hang' not ticking"):
         ex.step(10)
     assert time.monotonic() - t0 < 5  # the hung process was SIGTERM/SIGKILLed, not waited on
     nothing_left(ex.summary, ex.prefix)
