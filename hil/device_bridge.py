@@ -9,6 +9,15 @@ its own :class:`drivers.pty.PtyPort`. Emulator noise: one generator per device, 
 ``SeedSequence(seed)`` child 2 (children 0 and 1 are the sea and the study's sensor noise),
 spawned per device in :data:`DEVICES` order.
 
+Device faults (``--fault KIND:key=value,...``, repeatable, :mod:`hil.faults` syntax - the
+same strings the runner hands the plant): each emulator with a fault target
+(:data:`drivers.fault_injection.TARGET_OF_DEVICE`: dvl, adv, tcm2 -> compass, depth) that
+has faults scheduled runs wrapped as ``FaultyDevice(emu, plan, plan.rng_for(target,
+seed))``; its counters (frames_dropped, bits_flipped, frames_delayed) are reported under
+``faults`` in its ``stats`` entry. Kinds for other targets (plant, links, tasks) are
+ignored here. In lockstep the wrapper is polled at t_K = K * period like the emulator, so
+the faulted bytes are deterministic per seed.
+
 Control protocol (text lines; the runner starts this process with pipes)::
 
     bridge -> runner   ports {"dvl": "/dev/pts/7", ...}      ptys up (clients may open them)
@@ -46,7 +55,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -62,16 +71,38 @@ class BridgeError(RuntimeError):
     """A broken contract (truth missing, pty stuck)."""
 
 
-def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int) -> dict[str, Any]:
-    """The emulators, in :data:`DEVICES` order, with their seeded generators."""
+def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
+                 faults: Sequence[str] = ()) -> dict[str, Any]:
+    """The emulators, in :data:`DEVICES` order, with their seeded generators; those with
+    faults on their target (``faults``: ``--fault`` strings) wrapped in FaultyDevice."""
     from drivers.catalog import emulator_class
+    from drivers.fault_injection import TARGET_OF_DEVICE, FaultyDevice
+    from hil.faults import plan
 
     unknown = sorted(set(settings) - set(DEVICES))
     if unknown:
         raise ValueError(f"devices: unknown device(s) {unknown}; known: {', '.join(DEVICES)}")
+    fp = plan(cli=list(faults))
     children = np.random.SeedSequence(int(seed)).spawn(3)[2].spawn(len(DEVICES))
-    return {n: emulator_class(n)(dict(settings.get(n, {})), np.random.default_rng(ss))
-            for n, ss in zip(DEVICES, children, strict=True)}
+    out: dict[str, Any] = {}
+    for n, ss in zip(DEVICES, children, strict=True):
+        emu = emulator_class(n)(dict(settings.get(n, {})), np.random.default_rng(ss))
+        target = TARGET_OF_DEVICE.get(n)
+        if target is not None and fp.for_target(target):
+            emu = FaultyDevice(emu, fp, fp.rng_for(target, seed), target)
+        out[n] = emu
+    return out
+
+
+def device_stats(dev: Any, **counts: Any) -> dict[str, Any]:
+    """One device's ``stats`` entry: the given byte counts, its frames and (wrapped in
+    FaultyDevice) its fault counters."""
+    from drivers.fault_injection import FaultyDevice
+
+    d = {**counts, "frames": dev.frames}
+    if isinstance(dev, FaultyDevice):
+        d["faults"] = dev.counters
+    return d
 
 
 def write_all(port: Any, data: bytes, timeout: float = WRITE_TIMEOUT_S) -> None:
@@ -143,8 +174,8 @@ class LockstepPump:
         return counts
 
     def stats(self) -> dict[str, Any]:
-        return {n: {"bytes_out": self.bytes_out[n], "bytes_in": self.bytes_in[n],
-                    "frames": self.devices[n].frames} for n in self.devices}
+        return {n: device_stats(self.devices[n], bytes_out=self.bytes_out[n],
+                                bytes_in=self.bytes_in[n]) for n in self.devices}
 
 
 def _say(text: str) -> None:
@@ -153,7 +184,8 @@ def _say(text: str) -> None:
 
 
 def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
-        settings: Mapping[str, Mapping[str, Any]], wait_s: float = 60.0) -> int:
+        settings: Mapping[str, Mapping[str, Any]], wait_s: float = 60.0,
+        faults: Sequence[str] = ()) -> int:
     import zenoh
 
     from drivers.pty import DeviceRunner, PtyPort
@@ -165,7 +197,7 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the runner's business
     keys = plant_keys(vehicle)
-    devices = make_devices(settings, seed)
+    devices = make_devices(settings, seed, faults)
     ports = {n: PtyPort() for n in devices}
     truths: queue.SimpleQueue = queue.SimpleQueue()
     latest: dict[str, Any] = {}
@@ -253,10 +285,10 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                     _say(f"bytes {k} " + " ".join(map(str, pump.tick(k))))
                 elif cmd[0] == "stats":
                     st = pump.stats() if mode == "lockstep" else {
-                        r.device.name: {"bytes_out": r.stats.bytes_out,
-                                        "bytes_in": r.stats.bytes_in,
-                                        "bytes_dropped": r.stats.bytes_dropped,
-                                        "frames": r.device.frames} for r in runners}
+                        n: device_stats(r.device, bytes_out=r.stats.bytes_out,
+                                        bytes_in=r.stats.bytes_in,
+                                        bytes_dropped=r.stats.bytes_dropped)
+                        for n, r in zip(devices, runners, strict=True)}
                     _say("stats " + json.dumps(st, sort_keys=True))
                 elif cmd[0] == "stop":
                     stop.set()
@@ -295,11 +327,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--devices", default="{}", help="JSON {device: {setting: value}}")
     p.add_argument("--wait", type=float, default=60.0, metavar="S",
                    help="how long to wait for the plant's liveliness token (s)")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND:key=value,...",
+                   help="schedule a device fault (hil.faults syntax, repeatable)")
     a = p.parse_args(argv)
     from firmware_sim import rt
 
     rt.die_with_parent(signal.SIGTERM)
-    return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices), a.wait)
+    return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices), a.wait,
+               a.fault)
 
 
 if __name__ == "__main__":

@@ -136,7 +136,8 @@ class RunConfig:
     ``--set``); ``mode``; ``out_dir``: where the MCAP log, plot and JSON go (None: no
     files); ``plant``: external plant endpoint (None: start one on a free loopback port);
     ``status``: live status line on stderr; ``python``: interpreter for the children;
-    ``faults``: ``--fault`` specs handed to the plant process this run starts (hil.faults).
+    ``faults``: ``--fault`` specs handed to the plant process this run starts and to the
+    device bridge (hil.faults; each applies the kinds of its own targets).
     """
 
     scenario: str | None = None
@@ -393,7 +394,8 @@ class HilRun:
         self.bridge = Child("device bridge", [
             cfg.python, "-m", "hil.device_bridge", "--connect", self.endpoint, "--vehicle",
             cfg.vehicle, "--mode", cfg.mode, "--seed", str(s.run.seed), "--period",
-            repr(self.period), "--devices", json.dumps(dev)], stdin=True)
+            repr(self.period), "--devices", json.dumps(dev),
+            *[a for f in cfg.faults for a in ("--fault", f)]], stdin=True)
         dcc = dcc_params(s)
         # the executive boots (tasks configure their instruments through the ptys; the
         # motor task waits for the plant's motor node) while the plant finishes its start
@@ -708,6 +710,8 @@ class HilRun:
         for n in LINK_NAMES:
             d = {k: last.get(f"{n}_{k}") for k in ("frames_ok", "frames_bad", "bytes")}
             d["bytes_written"] = self.bridge_stats.get(n, {}).get("bytes_out")
+            if "faults" in self.bridge_stats.get(n, {}):
+                d["faults"] = self.bridge_stats[n]["faults"]
             out[n] = d
         return out
 
@@ -724,9 +728,12 @@ class HilRun:
         ``plant_timing`` (realtime: the plant process's own pacing over its whole life,
         start-up included); ``serial`` per line: frames_ok, frames_bad, bytes (read by the
         tasks during the ticks) and bytes_written (by the bridge, set-up dialogue
-        included); ``can``: command frames sent, status frames received/lost, and the
-        plant's CAN counters; ``commands_digest`` (sha256 of every tick's rpm and volts);
-        ``faults``: the plant's injected faults (as its summary lists them);
+        included), plus ``faults`` (the bridge's FaultyDevice counters: frames_dropped,
+        bits_flipped, frames_delayed) on a line with device faults; ``can``: command
+        frames sent, status frames received/lost, and the plant's CAN counters;
+        ``commands_digest`` (sha256 of every tick's rpm and volts);
+        ``faults``: the plant's injected faults (as its summary lists them), then the
+        device faults given to the bridge;
         ``safety_events``: the safety monitor's events (firmware_sim.tasks.safety; JSON
         lines in DIR/safety_events.jsonl);
         ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
@@ -772,7 +779,7 @@ class HilRun:
                     "status_lost": motor.get("can_status_lost"),
                     "plant": plant_can},
             "commands_digest": self.commands_digest(),
-            "faults": list(self.plant_summary.get("faults", [])),
+            "faults": self._faults(),
             "safety_events": self._safety_events(),
             "exit_reason": self.exit_reason,
             "exit_code": 1 if self.fault else 0,
@@ -786,6 +793,16 @@ class HilRun:
             "log": str(self.log_path) if self.log_path else None,
         }
         return out
+
+    def _faults(self) -> list[dict[str, Any]]:
+        """The plant's injected faults (its summary) then the device bridge's (the
+        ``--fault`` specs of kinds the plant does not apply)."""
+        from hil.faults import plan
+        from plant.faults import KINDS as PLANT_KINDS
+
+        out = list(self.plant_summary.get("faults", []))
+        return out + [f.as_dict() for f in plan(cli=list(self.cfg.faults))
+                      if f.kind not in PLANT_KINDS]
 
     def _safety_events(self) -> list[dict[str, Any]]:
         from firmware_sim.tasks.safety import read_events

@@ -104,3 +104,43 @@ def test_nothing_left_behind(pair):
     for out in pair[0]:
         assert leftovers(out) == []
     assert all(s["leftover_names"] == [] for s in pair[1])
+
+
+ADV_GARBAGE = "garbage:target=adv,start_s=5,duration_s=20,rate=0.01"
+
+
+@pytest.fixture(scope="module")
+def garbage_pair(tmp_path_factory):
+    """Two lockstep runs (SHORT, one seed) with 1 % of the ADV's bytes bit-flipped
+    5-25 s by the device bridge's FaultyDevice."""
+    from hil.runner import run
+
+    outs = [tmp_path_factory.mktemp(f"garbage{i}") for i in range(2)]
+    return outs, [run(RunConfig(overrides=dict(SHORT), out_dir=o, plot=False,
+                                faults=(ADV_GARBAGE,))) for o in outs]
+
+
+def test_adv_garbage_in_the_bridge_is_rejected_and_station_held(garbage_pair, pair):
+    s = garbage_pair[1][0]
+    assert s["exit_code"] == 0, s["exit_reason"]
+    adv = s["serial"]["adv"]
+    assert adv["faults"]["bits_flipped"] > 0
+    assert adv["frames_bad"] > 0  # the checksum rejected the corrupted frames
+    clean = pair[1][0]["serial"]["adv"]
+    assert adv["frames_ok"] + adv["frames_bad"] <= clean["frames_ok"] + 1
+    assert adv["frames_ok"] < clean["frames_ok"]  # the bad frames are missing, not decoded
+    for other in ("dvl", "tcm2", "depth", "leak", "battery"):  # only the ADV is faulted
+        assert s["serial"][other]["frames_bad"] == 0 and "faults" not in s["serial"][other]
+    assert s["faults"] == [{"kind": "garbage", "target": "adv", "start_s": 5.0,
+                            "duration_s": 20.0, "params": {"rate": 0.01}}]
+    assert not any(e.get("cause") == "adv" for e in s["safety_events"])  # never stale
+    assert s["position_std_m"] < 0.15  # still holds station
+    assert s["commands_digest"] != pair[1][0]["commands_digest"]  # the fault acted
+
+
+def test_adv_garbage_deterministic_per_seed(garbage_pair):
+    a, b = garbage_pair[1]
+    assert a["serial"] == b["serial"]
+    assert a["commands_digest"] == b["commands_digest"]
+    for out in garbage_pair[0]:
+        assert leftovers(out) == []
