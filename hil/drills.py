@@ -17,16 +17,20 @@ Where the drills run (``mode`` in every result):
   heading-shortest-turn is in-process too, but on its own loop (:func:`_heading_run`:
   plant.yaw, TCM2 emulator bytes through FaultyDevice and the heading autopilot of
   firmware_sim.control.heading), because the surge study loop has no yaw.
-* ``lockstep`` (full stack, :mod:`hil.runner`): the drills that need processes
-  (plant-link-loss, task-crash) drive a :class:`hil.runner.HilRun` and inject the fault
-  through :meth:`HilRun._status`, called once per tick.
-* ``device`` - real emulator bytes through :class:`drivers.fault_injection.FaultyDevice`,
-  the real decoder and the safety monitor, without the closed loop (adv-garbage,
-  compass-stuck: the in-process plant has no compass and no bytes).
+* ``lockstep`` (full stack, :mod:`hil.runner`; the default of every drill but
+  leak, low-battery and heading-shortest-turn): the process drills (plant-link-loss,
+  task-crash, task-hang) drive a :class:`hil.runner.HilRun` and inject the fault through
+  :meth:`HilRun._status`, called once per tick; failed-shaft and current-step hand their
+  physical fault to the plant process; dvl-dropout, adv-garbage and compass-stuck hand
+  their device fault to the device bridge (``RunConfig.faults``: FaultyDevice around the
+  emulator, polled at t = k * period) and measure the safety task's events, the serial
+  counters and the bus fields in the run's log.
+* ``device`` - the fallback (``mode="inprocess"``) of adv-garbage and compass-stuck: real
+  emulator bytes through :class:`drivers.fault_injection.FaultyDevice`, the real decoder
+  and the safety monitor, without the closed loop.
 
-The full-stack wiring of the remaining fault kinds (plant faults in the plant process,
-FaultyDevice in the device bridge, the safety task in the Phoenix plan) is listed in the
-report to the lead; until then those drills run in the fallback and say so.
+leak and low-battery still run in the in-process fallback only (the drive-home override
+written by the runner at the drill's time is not wired yet) and say so.
 """
 
 from __future__ import annotations
@@ -792,12 +796,14 @@ def heading_shortest_turn(seed: int = 1, bias_deg: float = 5.0, run_s: float = 3
 def _hil(seed: int, duration_s: float, at_tick: int | None = None,
          inject: Callable[[Any], None] | None = None, out_dir=None, mode: str = "lockstep",
          plant_faults: Sequence[str] = (), overrides: dict[str, Any] | None = None,
-         settle_s: float = 2.0) -> tuple[dict[str, Any], Any, int]:
+         settle_s: float = 2.0, faults: Sequence[str] = ()) -> tuple[dict[str, Any], Any, int]:
     """One full-stack run (hil.runner) of station-keep. ``inject(run)`` is called once, at
     tick ``at_tick``, from the runner's per-tick status hook. ``plant_faults``: ``--fault``
-    strings for the plant process, which this function then starts itself (the runner's
-    external-plant mode, ``RunConfig.plant``) because the runner does not pass faults on
-    yet. Returns (summary, run, inject time ns)."""
+    strings for a plant process this function starts itself (the runner's external-plant
+    mode, ``RunConfig.plant``). ``faults``: ``--fault`` strings the runner hands to the
+    plant and the device bridge it starts (``RunConfig.faults``; device kinds act in the
+    bridge's FaultyDevice wrappers); not together with ``plant_faults``. Returns (summary,
+    run, inject time ns)."""
     import signal
 
     from firmware_sim import rt
@@ -815,7 +821,9 @@ def _hil(seed: int, duration_s: float, at_tick: int | None = None,
 
     ov = {"run.duration_s": duration_s, "run.settle_s": settle_s, "run.seed": seed,
           **(overrides or {})}
-    cfg = RunConfig(overrides=ov, mode=mode, out_dir=out_dir, plot=False)
+    if faults and plant_faults:
+        raise ValueError("faults and plant_faults exclude each other (external plant)")
+    cfg = RunConfig(overrides=ov, mode=mode, out_dir=out_dir, plot=False, faults=tuple(faults))
     plant = None
     try:
         if plant_faults:
@@ -843,6 +851,189 @@ def _log_series(run: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
     rows = [r for r in log.ticks if name in r]
     t = np.array([r[name]["stamp"] for r in rows], float)
     return t, np.array([r[name]["value"] for r in rows], float)
+
+
+def _log_seq(run: Any, name: str) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+    """(tick time s, bus write seq, values) of field ``name`` per tick from the run's log:
+    a seq that moved from one tick to the next means a new sample reached the bus."""
+    from firmware_sim.logger import read_log
+
+    rows = [r[name] for r in read_log(run.log_path).ticks if name in r]
+    return (np.array([r["time"] for r in rows], float), np.array([r["seq"] for r in rows]),
+            [r["value"] for r in rows])
+
+
+def _new_samples(t: np.ndarray, seq: np.ndarray, t0: float, t1: float) -> int:
+    """Ticks in [t0, t1) s at which a new sample of the field reached the bus."""
+    m = (t[1:] >= t0) & (t[1:] < t1)
+    return int(np.sum(np.diff(seq)[m] > 0))
+
+
+def _window_x(run: Any, t0: float, t1: float) -> np.ndarray:
+    """True X (m) of the plant steps with t0 <= t < t1 (s)."""
+    tx, x = _truth_x(run)
+    return x[(tx >= t0) & (tx < t1)]
+
+
+def _first_event(events: Sequence[dict[str, Any]], cause: str, action: str, t0: float
+                 ) -> dict[str, Any] | None:
+    return next((e for e in events if e["cause"] == cause and e["action"] == action
+                 and e["t"] >= t0), None)
+
+
+def _completed(summary: dict[str, Any], run_s: float) -> Check:
+    return Check("run completed", float(summary.get("exit_code", 1)),
+                 summary.get("exit_code") == 0
+                 and summary.get("ticks") == int(round(run_s * 8)))
+
+
+def dvl_dropout_stack(seed: int = 1, start_s: float = 200.0, duration_s: float = 30.0,
+                      run_s: float = 400.0, mode: str = "lockstep", out_dir=None
+                      ) -> DrillResult:
+    """dvl-dropout through the full stack: the device bridge's FaultyDevice silences the
+    DVL emulator (``off``); the safety task degrades the DVL (the DCC's EKF dead-reckons
+    without it) and recovers when the pings return; station is held. The fault's effect:
+    DVL samples reaching the bus in the window vs the equally long window before it."""
+    import tempfile
+
+    spec = f"off:target=dvl,start_s={start_s:g},duration_s={duration_s:g}"
+    fp = plan(cli=[spec])
+    end = start_s + duration_s
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, run_s, out_dir=out_dir or tmp, mode=mode, faults=[spec],
+                               settle_s=min(60.0, 0.5 * start_s))
+        t, seq, _ = _log_seq(run, "dvl_vel_body")
+        tu, _, use = _log_seq(run, "safety_use")
+    ev = summary.get("safety_events", [])
+    deg = _first_event(ev, "dvl", "degrade", start_s)
+    rec = _first_event(ev, "dvl", "recovered", end)
+    win = (tu >= start_s + 2.5) & (tu < end)
+    x_win, x_after = _window_x(run, start_s, end), _window_x(run, start_s, end + 30.0)
+    m = {"dvl_samples_in_window": _new_samples(t, seq, start_s, end),
+         "dvl_samples_window_before": _new_samples(t, seq, max(0.0, start_s - duration_s),
+                                                   start_s),
+         "dcc_dvl_dropped_pct": 100.0 * float(np.mean([not u[0] for u, w in zip(
+             use, win, strict=True) if w])) if win.any() else math.nan,
+         "position_std_m_window": float(np.std(x_win)) if x_win.size else math.nan,
+         "excursion_m": float(np.max(np.abs(x_after))) if x_after.size else math.nan,
+         "degrade_after_s": (deg["t"] - start_s) if deg else math.nan,
+         "recovered_after_s": (rec["t"] - end) if rec else math.nan,
+         "false_alarms_before": float(sum(e["t"] < start_s for e in ev if e["cause"] == "dvl"))}
+    expected = 2.0 * min(duration_s, start_s)  # 2 Hz pings
+    checks = [
+        _completed(summary, run_s),
+        Check("monitor degrades within 2.5 s (stale DVL)", m["degrade_after_s"],
+              deg is not None and 0 <= m["degrade_after_s"] <= 2.5, "s"),
+        Check("monitor recovers within 1 s of the DVL's return", m["recovered_after_s"],
+              rec is not None and 0 <= m["recovered_after_s"] <= 1.0, "s"),
+        Check("no DVL event before the dropout", m["false_alarms_before"],
+              m["false_alarms_before"] == 0),
+        _gt("DCC told to drop the DVL (safety_use) in the window", m["dcc_dvl_dropped_pct"],
+            95.0, "%"),
+        _lt("position std during the dropout", 100 * m["position_std_m_window"], 15.0, "cm"),
+        _lt("max |X| during and 30 s after", m["excursion_m"], 1.0, "m"),
+        Check(f"fault took effect: DVL samples on the bus in the window (window before: "
+              f"{m['dvl_samples_window_before']})", m["dvl_samples_in_window"],
+              m["dvl_samples_in_window"] == 0
+              and m["dvl_samples_window_before"] >= 0.9 * expected),
+    ]
+    return DrillResult("dvl-dropout", mode, checks, fp.as_list(), ev,
+                       "DVL emulator silenced in the device bridge (FaultyDevice off)", m)
+
+
+def adv_garbage_stack(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
+                      rate: float = 0.01, run_s: float | None = None, mode: str = "lockstep",
+                      out_dir=None) -> DrillResult:
+    """adv-garbage through the full stack: the device bridge's FaultyDevice flips a bit in
+    ``rate`` of the ADV's bytes; the ADV task's checksum rejects the bad frames (the
+    run's serial counters), no corrupt value reaches the bus, the channel stays fresh for
+    the safety task and station is held."""
+    import tempfile
+
+    run_s = start_s + duration_s + 10.0 if run_s is None else run_s
+    spec = f"garbage:target=adv,start_s={start_s:g},duration_s={duration_s:g},rate={rate:g}"
+    fp = plan(cli=[spec])
+    end = start_s + duration_s
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, run_s, out_dir=out_dir or tmp, mode=mode, faults=[spec],
+                               settle_s=min(60.0, 0.5 * start_s))
+        t, seq, val = _log_seq(run, "adv_vel_body")
+    adv = summary.get("serial", {}).get("adv", {})
+    u = np.array([v[0] for v in val], float)
+    inside, before = (t >= start_s) & (t < end), (t >= 0.5 * start_s) & (t < start_s)
+    x = _window_x(run, start_s, end + 10.0)
+    ev = summary.get("safety_events", [])
+    m = {"frames_bad": float(adv.get("frames_bad") or 0),
+         "frames_ok": float(adv.get("frames_ok") or 0),
+         "bits_flipped": float(adv.get("faults", {}).get("bits_flipped", 0)),
+         "good_samples_in_window_pct": 100.0 * _new_samples(t, seq, start_s, end)
+         / (6.0 * duration_s),
+         "u_std_ratio_window_before": float(np.std(u[inside]) / np.std(u[before]))
+         if inside.any() and before.any() else math.nan,
+         "position_std_m": _sim(summary, "position_std_m"),
+         "excursion_m": float(np.max(np.abs(x))) if x.size else math.nan}
+    checks = [
+        _completed(summary, run_s),
+        _gt("fault took effect: ADV frames rejected by the checksum (serial counters)",
+            m["frames_bad"], 0),
+        _lt("accepted ADV values: std(u) in the window / before (no corrupt value)",
+            m["u_std_ratio_window_before"], 2.0),
+        _gt("ADV samples reaching the bus inside the fault window", m[
+            "good_samples_in_window_pct"], 50.0, "%"),
+        Check("safety monitor: ADV never stale", float(sum(e["cause"] == "adv" for e in ev)),
+              not any(e["cause"] == "adv" for e in ev)),
+        _lt("position std (after settle)", 100 * m["position_std_m"], 15.0, "cm"),
+        _lt("max |X| during and 10 s after", m["excursion_m"], 1.0, "m"),
+    ]
+    return DrillResult("adv-garbage", mode, checks, fp.as_list(), ev,
+                       f"{m['bits_flipped']:.0f} bits flipped by the bridge's FaultyDevice", m)
+
+
+def compass_stuck_stack(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0,
+                        run_s: float | None = None, mode: str = "lockstep", out_dir=None
+                        ) -> DrillResult:
+    """compass-stuck through the full stack: the device bridge's FaultyDevice repeats the
+    TCM2's first frame of the fault window (valid bytes, frozen heading); the safety task's
+    stuck detector degrades the compass and clears it when the heading moves again."""
+    import tempfile
+
+    from firmware_sim.safety import PHOENIX_CHANNELS
+
+    run_s = start_s + duration_s + 20.0 if run_s is None else run_s
+    spec = f"stuck:target=compass,start_s={start_s:g},duration_s={duration_s:g}"
+    fp = plan(cli=[spec])
+    end = start_s + duration_s
+    ch = next(c for c in PHOENIX_CHANNELS if c.name == "compass")
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, run_s, out_dir=out_dir or tmp, mode=mode, faults=[spec],
+                               settle_s=min(60.0, 0.5 * start_s))
+        t, _, val = _log_seq(run, "compass_heading_deg")
+    ev = summary.get("safety_events", [])
+    deg = _first_event(ev, "compass", "degrade", start_s)
+    rec = _first_event(ev, "compass", "recovered", end)
+    h = np.array(val, float)
+    inside = (t >= start_s + 1.0) & (t < end)
+    m = {"detect_after_s": (deg["t"] - start_s) if deg else math.nan,
+         "recover_after_s": (rec["t"] - end) if rec else math.nan,
+         "false_alarms_before": float(sum(e["t"] < start_s for e in ev
+                                          if e["cause"] == "compass")),
+         "distinct_headings_in_window": float(len(np.unique(h[inside]))),
+         "distinct_headings_before": float(len(np.unique(h[(t >= start_s - duration_s + 1.0)
+                                                           & (t < start_s)])))}
+    checks = [
+        _completed(summary, run_s),
+        Check(f"stuck detected within {ch.stuck_s + 0.5:g} s of freezing", m["detect_after_s"],
+              deg is not None and 0 < m["detect_after_s"] <= ch.stuck_s + 0.5, "s"),
+        Check("recovered within 1 s after", m["recover_after_s"],
+              rec is not None and 0 <= m["recover_after_s"] <= 1.0, "s"),
+        Check("no false alarm on the live compass before", m["false_alarms_before"],
+              m["false_alarms_before"] == 0),
+        Check(f"fault took effect: distinct headings on the bus in the window (before: "
+              f"{m['distinct_headings_before']:g})", m["distinct_headings_in_window"],
+              m["distinct_headings_in_window"] == 1 and m["distinct_headings_before"] > 1),
+    ]
+    return DrillResult("compass-stuck", mode, checks, fp.as_list(), ev,
+                       "TCM2 frames frozen in the device bridge (FaultyDevice stuck)", m)
 
 
 def _truth_x(run: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -1090,12 +1281,14 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
                      _either(failed_shaft_stack, failed_shaft)),
     "adv-noise": ("ADV noise 10x spec, R_ADV = 10 vs 100",
                   _either(adv_noise_stack, adv_noise)),
-    "dvl-dropout": ("DVL silent for 30 s", dvl_dropout),
+    "dvl-dropout": ("DVL silent for 30 s", _either(dvl_dropout_stack, dvl_dropout)),
     "current-step": ("0.1 m/s current step", _either(current_step_stack, current_step)),
     "leak": ("leak alarm: abort, then the drive-home override", leak),
     "low-battery": ("battery below the abort threshold", low_battery),
-    "adv-garbage": ("1 % of the ADV's bytes corrupted", adv_garbage),
-    "compass-stuck": ("TCM2 heading frozen while it keeps sending", compass_stuck),
+    "adv-garbage": ("1 % of the ADV's bytes corrupted", _either(adv_garbage_stack,
+                                                                  adv_garbage)),
+    "compass-stuck": ("TCM2 heading frozen while it keeps sending",
+                      _either(compass_stuck_stack, compass_stuck)),
     "heading-shortest-turn": ("heading commands across north/south turn the short way; "
                               "gyro-offset sign error doubles the error",
                               heading_shortest_turn),
@@ -1105,9 +1298,11 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
 STACK_DRILLS = ("plant-link-loss", "task-crash", "task-hang", "failed-shaft", "adv-noise",
-                "current-step")
-BOTH = ("failed-shaft", "adv-noise", "current-step")
-"""Drills with a full-stack (default) and an in-process version (``mode="inprocess"``)."""
+                "current-step", "dvl-dropout", "adv-garbage", "compass-stuck")
+BOTH = ("failed-shaft", "adv-noise", "current-step", "dvl-dropout", "adv-garbage",
+        "compass-stuck")
+"""Drills with a full-stack (default) and a fallback version (``mode="inprocess"``: the
+in-process loop, or device level for adv-garbage and compass-stuck)."""
 INPROCESS_DRILLS = ("failed-shaft", "adv-noise", "dvl-dropout", "current-step", "leak",
                     "low-battery")
 """Drills that take ``extra`` faults."""

@@ -91,12 +91,13 @@ def test_cli_unknown_drill_exits_2_naming_it() -> None:
 def test_cli_table_json(tmp_path) -> None:
     out = tmp_path / "d.json"
     p = subprocess.run([*CLI, "drills", "compass-stuck", "heading-shortest-turn", "--json",
-                        str(out)], capture_output=True, text=True, timeout=120)
+                        str(out), "--inprocess"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "compass-stuck" in p.stdout and "heading-shortest-turn" in p.stdout
     d = json.loads(out.read_text())
     assert d["failed"] == [] and drills.MISSING == {}
     cs, hd = d["drills"]
+    # --inprocess: compass-stuck's explicit device-level fallback (default: lockstep)
     assert cs["passed"] and cs["mode"] == "device" and cs["faults"][0]["kind"] == "stuck"
     assert hd["passed"] and hd["mode"] == drills.FALLBACK
     assert (hd["faults"][0]["kind"], hd["faults"][0]["target"]) == ("wrong", "compass")
@@ -140,6 +141,40 @@ def test_heading_drill_fails_when_the_compass_fault_does_not_reach_the_loop(monk
     assert not r.passed
     assert not c["fault took effect: |true heading error| uncorrected / bias > 0.8"].passed
     assert not c["correct-sign offset correction: |true heading error| < 0.5 deg"].passed
+
+
+# ---------------------------------------------------------------- short full-stack drills
+
+
+def test_dvl_dropout_stack_short() -> None:
+    r = drills.run_drill("dvl-dropout", start_s=30.0, duration_s=30.0, run_s=80.0)
+    assert r.mode == "lockstep"
+    _assert_passed(r)
+    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
+        ("dvl", "degrade"), ("dvl", "recovered")]
+    assert r.measured["dvl_samples_in_window"] == 0
+
+
+def test_adv_garbage_stack_short() -> None:
+    r = drills.run_drill("adv-garbage", start_s=10.0, duration_s=20.0)
+    assert r.mode == "lockstep"
+    _assert_passed(r)
+    assert r.measured["frames_bad"] > 10 and r.measured["bits_flipped"] > 10
+
+
+def test_adv_garbage_stack_fails_when_its_fault_does_nothing() -> None:
+    r = drills.run_drill("adv-garbage", start_s=10.0, duration_s=5.0, rate=1e-9)
+    assert r.measured["bits_flipped"] == 0
+    assert not _checks(r)["fault took effect: ADV frames rejected by the checksum (serial "
+                          "counters) > 0"].passed
+
+
+def test_compass_stuck_stack_short() -> None:
+    r = drills.run_drill("compass-stuck", start_s=15.0, duration_s=15.0)
+    assert r.mode == "lockstep"
+    _assert_passed(r)
+    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
+        ("compass", "degrade"), ("compass", "recovered")]
 
 
 # ---------------------------------------------------------------- slow (600 s runs, stack)
@@ -186,7 +221,8 @@ def test_failed_shaft_stack_agrees_with_inprocess() -> None:
 @pytest.mark.parametrize("name, kw", [
     ("adv-noise", {}), ("adv-noise", {"mode": "inprocess"}),
     ("current-step", {}), ("current-step", {"mode": "inprocess"}),
-    ("dvl-dropout", {}), ("leak", {}), ("low-battery", {})])
+    ("dvl-dropout", {}), ("dvl-dropout", {"mode": "inprocess"}),
+    ("adv-garbage", {}), ("compass-stuck", {}), ("leak", {}), ("low-battery", {})])
 def test_drill_passes(name: str, kw: dict) -> None:
     r = drills.run_drill(name, **kw)
     assert r.mode == ("lockstep" if name in drills.BOTH and not kw else drills.FALLBACK)
