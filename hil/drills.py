@@ -18,19 +18,21 @@ Where the drills run (``mode`` in every result):
   plant.yaw, TCM2 emulator bytes through FaultyDevice and the heading autopilot of
   firmware_sim.control.heading), because the surge study loop has no yaw.
 * ``lockstep`` (full stack, :mod:`hil.runner`; the default of every drill but
-  leak, low-battery and heading-shortest-turn): the process drills (plant-link-loss,
-  task-crash, task-hang) drive a :class:`hil.runner.HilRun` and inject the fault through
-  :meth:`HilRun._status`, called once per tick; failed-shaft and current-step hand their
-  physical fault to the plant process; dvl-dropout, adv-garbage and compass-stuck hand
+  heading-shortest-turn): the process drills (plant-link-loss, task-crash, task-hang)
+  drive a :class:`hil.runner.HilRun` and inject the fault through :meth:`HilRun._status`,
+  called once per tick; failed-shaft and current-step hand their physical fault to the
+  plant process; leak and low-battery too (the plant's truth -> the aux board's leak /
+  battery lines -> aux task -> safety task; leak's drive-home override written by the
+  runner, ``RunConfig.override_at_s``); dvl-dropout, adv-garbage and compass-stuck hand
   their device fault to the device bridge (``RunConfig.faults``: FaultyDevice around the
-  emulator, polled at t = k * period) and measure the safety task's events, the serial
+  emulator, polled at t = k * period). They measure the safety task's events, the serial
   counters and the bus fields in the run's log.
 * ``device`` - the fallback (``mode="inprocess"``) of adv-garbage and compass-stuck: real
   emulator bytes through :class:`drivers.fault_injection.FaultyDevice`, the real decoder
   and the safety monitor, without the closed loop.
 
-leak and low-battery still run in the in-process fallback only (the drive-home override
-written by the runner at the drill's time is not wired yet) and say so.
+The in-process fallbacks (``mode="inprocess"``, CLI ``--inprocess``) stay for the
+drills that have one; ``extra`` faults run there only.
 """
 
 from __future__ import annotations
@@ -796,13 +798,15 @@ def heading_shortest_turn(seed: int = 1, bias_deg: float = 5.0, run_s: float = 3
 def _hil(seed: int, duration_s: float, at_tick: int | None = None,
          inject: Callable[[Any], None] | None = None, out_dir=None, mode: str = "lockstep",
          plant_faults: Sequence[str] = (), overrides: dict[str, Any] | None = None,
-         settle_s: float = 2.0, faults: Sequence[str] = ()) -> tuple[dict[str, Any], Any, int]:
+         settle_s: float = 2.0, faults: Sequence[str] = (),
+         override_at_s: float | None = None) -> tuple[dict[str, Any], Any, int]:
     """One full-stack run (hil.runner) of station-keep. ``inject(run)`` is called once, at
     tick ``at_tick``, from the runner's per-tick status hook. ``plant_faults``: ``--fault``
     strings for a plant process this function starts itself (the runner's external-plant
     mode, ``RunConfig.plant``). ``faults``: ``--fault`` strings the runner hands to the
     plant and the device bridge it starts (``RunConfig.faults``; device kinds act in the
-    bridge's FaultyDevice wrappers); not together with ``plant_faults``. Returns (summary,
+    bridge's FaultyDevice wrappers); not together with ``plant_faults``. ``override_at_s``:
+    the operator's drive-home override (``RunConfig.override_at_s``). Returns (summary,
     run, inject time ns)."""
     import signal
 
@@ -823,7 +827,8 @@ def _hil(seed: int, duration_s: float, at_tick: int | None = None,
           **(overrides or {})}
     if faults and plant_faults:
         raise ValueError("faults and plant_faults exclude each other (external plant)")
-    cfg = RunConfig(overrides=ov, mode=mode, out_dir=out_dir, plot=False, faults=tuple(faults))
+    cfg = RunConfig(overrides=ov, mode=mode, out_dir=out_dir, plot=False, faults=tuple(faults),
+                    override_at_s=override_at_s)
     plant = None
     try:
         if plant_faults:
@@ -939,6 +944,110 @@ def dvl_dropout_stack(seed: int = 1, start_s: float = 200.0, duration_s: float =
     ]
     return DrillResult("dvl-dropout", mode, checks, fp.as_list(), ev,
                        "DVL emulator silenced in the device bridge (FaultyDevice off)", m)
+
+
+AUX_REPORT_S = 1.0
+"""s between the aux board's leak / battery reports (1 Hz serial lines, the run's counters):
+the full stack's alarm latency is up to one report plus one tick."""
+
+
+def _volts(run: Any, t0: float, t1: float) -> np.ndarray:
+    """Commanded propeller voltages (V, port/stbd) of the ticks with t0 <= t < t1 (s)."""
+    ks = sorted(k for k in run.series.volts if t0 <= k * run.period < t1)
+    return np.array([run.series.volts[k] for k in ks], float).reshape(-1, 2)
+
+
+def leak_stack(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
+               run_s: float = 450.0, mode: str = "lockstep", out_dir=None) -> DrillResult:
+    """leak through the full stack: the plant's leak fault reaches the aux board's leak
+    line (device bridge) -> aux task -> safety task, which aborts (motors to 0 V); at
+    ``override_s`` the runner (the operator) sets the drive-home override and the DCC
+    brings the vehicle back."""
+    import tempfile
+
+    spec = f"leak:start_s={at_s:g}"
+    fp = plan(cli=[spec])
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, run_s, out_dir=out_dir or tmp, mode=mode, faults=[spec],
+                               settle_s=min(60.0, 0.5 * at_s), override_at_s=override_s)
+    ev = summary.get("safety_events", [])
+    ab = _first_event(ev, "leak", "abort", at_s)
+    home = next((e for e in ev if e["action"] == "drive_home"), None)
+    t_ab = ab["t"] if ab else at_s
+    v_abort = _volts(run, t_ab + run.period, override_s)
+    x_abort = _window_x(run, at_s, override_s)
+    x_end = _window_x(run, run_s - 30.0, run_s)
+    m = {"abort_after_s": (ab["t"] - at_s) if ab else math.nan,
+         "max_abs_volts_during_abort": float(np.max(np.abs(v_abort))) if v_abort.size
+         else math.nan,
+         "drift_during_abort_m": float(np.max(np.abs(x_abort - run.s.run.setpoint_m)))
+         if x_abort.size else math.nan,
+         "final_error_m": float(np.mean(np.abs(x_end - run.s.run.setpoint_m)))
+         if x_end.size else math.nan,
+         "drive_home_after_override_s": (home["t"] - override_s) if home else math.nan}
+    checks = [
+        _completed(summary, run_s),
+        Check(f"abort within {AUX_REPORT_S:g} s (1 Hz leak line) + 1 tick of the leak",
+              m["abort_after_s"], ab is not None
+              and 0 <= m["abort_after_s"] <= AUX_REPORT_S + run.period + 1e-9, "s"),
+        _lt("commanded voltage during the abort: max |V|", m["max_abs_volts_during_abort"],
+            1e-9, "V"),
+        _gt("fault took effect: drift while aborted", m["drift_during_abort_m"], 0.5, "m"),
+        Check("override -> drive home within 1 tick", m["drive_home_after_override_s"],
+              home is not None and 0 <= m["drive_home_after_override_s"] <= run.period
+              + 1e-9, "s"),
+        _lt("drive home works: mean |X| over the last 30 s", 100 * m["final_error_m"],
+            20.0, "cm"),
+    ]
+    return DrillResult("leak", mode, checks, fp.as_list(), ev,
+                       "plant leak -> aux leak line -> safety task; override by the runner", m)
+
+
+def low_battery_stack(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
+                      run_s: float = 250.0, mode: str = "lockstep", out_dir=None
+                      ) -> DrillResult:
+    """low-battery through the full stack: the plant's battery voltage drops below the
+    abort threshold; the aux board's battery line -> aux task -> safety task warns, then
+    aborts after its debounce (motors to 0 V) and the vehicle drifts."""
+    import tempfile
+
+    from firmware_sim.safety import SafetyPolicy
+
+    spec = f"low_battery:start_s={at_s:g},voltage_v={volts:g}"
+    fp = plan(cli=[spec])
+    with tempfile.TemporaryDirectory() as tmp:
+        summary, run, _ = _hil(seed, run_s, out_dir=out_dir or tmp, mode=mode, faults=[spec],
+                               settle_s=min(60.0, 0.5 * at_s))
+    ev = summary.get("safety_events", [])
+    ab = _first_event(ev, "low_battery", "abort", at_s)
+    warn = _first_event(ev, "low_battery", "warn", at_s)
+    deb = SafetyPolicy().battery_debounce_s
+    t_ab = ab["t"] if ab else run_s
+    v_after = _volts(run, t_ab + run.period, run_s)
+    x_after = _window_x(run, at_s, run_s)
+    m = {"abort_after_s": (ab["t"] - at_s) if ab else math.nan,
+         "warned": float(warn is not None),
+         "max_abs_volts_after_abort": float(np.max(np.abs(v_after))) if v_after.size
+         else math.nan,
+         "drift_after_abort_m": float(np.max(np.abs(x_after - run.s.run.setpoint_m)))
+         if x_after.size else math.nan,
+         "false_alarms_before": float(sum(e["t"] < at_s for e in ev))}
+    checks = [
+        _completed(summary, run_s),
+        Check(f"abort {deb:g} s (debounce) after the drop, + up to {AUX_REPORT_S:g} s "
+              f"(1 Hz battery line) + 1 tick", m["abort_after_s"], ab is not None
+              and deb - 1e-9 <= m["abort_after_s"] <= deb + AUX_REPORT_S + run.period + 1e-9,
+              "s"),
+        Check("warning logged first", m["warned"], warn is not None
+              and (ab is None or warn["t"] <= ab["t"])),
+        Check("no safety event before the drop", m["false_alarms_before"],
+              m["false_alarms_before"] == 0),
+        _lt("commanded voltage after the abort: max |V|", m["max_abs_volts_after_abort"],
+            1e-9, "V"),
+        _gt("fault took effect: drift after the abort", m["drift_after_abort_m"], 0.5, "m"),
+    ]
+    return DrillResult("low-battery", mode, checks, fp.as_list(), ev,
+                       "plant battery -> aux battery line -> safety task", m)
 
 
 def adv_garbage_stack(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
@@ -1283,8 +1392,9 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
                   _either(adv_noise_stack, adv_noise)),
     "dvl-dropout": ("DVL silent for 30 s", _either(dvl_dropout_stack, dvl_dropout)),
     "current-step": ("0.1 m/s current step", _either(current_step_stack, current_step)),
-    "leak": ("leak alarm: abort, then the drive-home override", leak),
-    "low-battery": ("battery below the abort threshold", low_battery),
+    "leak": ("leak alarm: abort, then the drive-home override", _either(leak_stack, leak)),
+    "low-battery": ("battery below the abort threshold", _either(low_battery_stack,
+                                                                 low_battery)),
     "adv-garbage": ("1 % of the ADV's bytes corrupted", _either(adv_garbage_stack,
                                                                   adv_garbage)),
     "compass-stuck": ("TCM2 heading frozen while it keeps sending",
@@ -1298,9 +1408,10 @@ DRILLS: dict[str, tuple[str, Callable[..., DrillResult]]] = {
 }
 """name -> (description, function(seed=...) -> DrillResult)."""
 STACK_DRILLS = ("plant-link-loss", "task-crash", "task-hang", "failed-shaft", "adv-noise",
-                "current-step", "dvl-dropout", "adv-garbage", "compass-stuck")
+                "current-step", "dvl-dropout", "adv-garbage", "compass-stuck", "leak",
+                "low-battery")
 BOTH = ("failed-shaft", "adv-noise", "current-step", "dvl-dropout", "adv-garbage",
-        "compass-stuck")
+        "compass-stuck", "leak", "low-battery")
 """Drills with a full-stack (default) and a fallback version (``mode="inprocess"``: the
 in-process loop, or device level for adv-garbage and compass-stuck)."""
 INPROCESS_DRILLS = ("failed-shaft", "adv-noise", "dvl-dropout", "current-step", "leak",

@@ -138,6 +138,8 @@ class RunConfig:
     ``status``: live status line on stderr; ``python``: interpreter for the children;
     ``faults``: ``--fault`` specs handed to the plant process this run starts and to the
     device bridge (hil.faults; each applies the kinds of its own targets).
+    ``override_at_s``: sim time (s) from which the runner - the operator - sets the safety
+    task's drive-home override (bus field ``safety_override`` True; None: never).
     """
 
     scenario: str | None = None
@@ -152,6 +154,7 @@ class RunConfig:
     plant_timeout_s: float = 2.0
     faults: tuple[str, ...] = ()
     step_timeout_s: float = 3.0
+    override_at_s: float | None = None
 
 
 def load_scenario(cfg: RunConfig) -> Scenario:
@@ -367,6 +370,7 @@ class HilRun:
         self._last_fields: dict[str, int] = {}
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
+        self._override_sent = False
 
     # -------------------------------------------------------------- start
     def start(self) -> None:
@@ -509,6 +513,7 @@ class HilRun:
                 raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
             t2 = clock()
             self.exe.bus.write({"link_expect": counts}, k, k * self.period)
+            self._operator(k)
             try:
                 self.exe.step()
             except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop here
@@ -596,7 +601,19 @@ class HilRun:
                 last_done = done
                 self._record_bus(0)
                 self.ticks = max(0, done + 1)
+                self._operator(self.ticks)
                 self._status(self.ticks)
+
+    def _operator(self, k: int) -> None:
+        """The operator's drive-home override: ``safety_override`` True, written once at
+        the first tick k with k * period >= ``cfg.override_at_s`` (the field keeps it)."""
+        from firmware_sim.tasks.safety import OVERRIDE_FIELD
+
+        at = self.cfg.override_at_s
+        if at is None or self._override_sent or k * self.period < at - 1e-9:
+            return
+        self.exe.bus.write({OVERRIDE_FIELD: True}, k, k * self.period)
+        self._override_sent = True
 
     def _status(self, k: int) -> None:
         if not self.cfg.status or (k % 8 and self.cfg.mode == "lockstep"):

@@ -17,7 +17,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from hil.cli import UsageError, add_json_argument, add_scenario_argument, write_json
+from hil.cli import (
+    UsageError,
+    add_json_argument,
+    add_scenario_argument,
+    positive_float,
+    write_json,
+)
 from hil.scenario import DEFAULT_SCENARIO
 
 PRINTED = ("position_std_m", "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr",
@@ -49,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
                     args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
-                    status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot)
+                    status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot,
+                    override_at_s=args.override_at)
     summary = run_hil(cfg)
     for key in PRINTED:
         v = summary.get(key)
@@ -85,8 +92,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vehicle", default="phoenix", metavar="NAME",
                    help="vehicle name of the plant's keys (default phoenix)")
     p.add_argument("--fault", action="append", metavar="SPEC",
-                   help="inject a plant fault (repeatable; syntax of phoenix-hil plant --fault, "
-                   "e.g. shaft_stopped:target=shaft_stbd,start_s=50)")
+                   help="inject a fault (repeatable; hil.faults syntax, e.g. "
+                   "shaft_stopped:target=shaft_stbd,start_s=50): physical kinds act in the "
+                   "plant, device kinds (garbage:target=adv,...) in the device bridge")
+    p.add_argument("--override-at", type=positive_float, metavar="S",
+                   help="operator's drive-home override of a leak/low-battery abort from S s "
+                   "of sim time on (safety_override)")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     add_override_arguments(p)

@@ -164,6 +164,7 @@ def test_adv_garbage_stack_short() -> None:
 
 def test_adv_garbage_stack_fails_when_its_fault_does_nothing() -> None:
     r = drills.run_drill("adv-garbage", start_s=10.0, duration_s=5.0, rate=1e-9)
+    assert r.mode == "lockstep"
     assert r.measured["bits_flipped"] == 0
     assert not _checks(r)["fault took effect: ADV frames rejected by the checksum (serial "
                           "counters) > 0"].passed
@@ -175,6 +176,22 @@ def test_compass_stuck_stack_short() -> None:
     _assert_passed(r)
     assert [(e["cause"], e["action"]) for e in r.safety_events] == [
         ("compass", "degrade"), ("compass", "recovered")]
+
+
+def test_leak_stack_short() -> None:
+    r = drills.run_drill("leak", at_s=15.0, override_s=45.0, run_s=90.0)
+    assert r.mode == "lockstep"
+    _assert_passed(r)
+    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
+        ("leak", "abort"), ("leak", "override"), ("leak", "drive_home")]
+
+
+def test_low_battery_stack_short() -> None:
+    r = drills.run_drill("low-battery", at_s=15.0, run_s=40.0)
+    assert r.mode == "lockstep"
+    _assert_passed(r)
+    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
+        ("low_battery", "warn"), ("low_battery", "abort")]
 
 
 # ---------------------------------------------------------------- slow (600 s runs, stack)
@@ -222,7 +239,8 @@ def test_failed_shaft_stack_agrees_with_inprocess() -> None:
     ("adv-noise", {}), ("adv-noise", {"mode": "inprocess"}),
     ("current-step", {}), ("current-step", {"mode": "inprocess"}),
     ("dvl-dropout", {}), ("dvl-dropout", {"mode": "inprocess"}),
-    ("adv-garbage", {}), ("compass-stuck", {}), ("leak", {}), ("low-battery", {})])
+    ("adv-garbage", {}), ("compass-stuck", {}), ("leak", {}), ("leak", {"mode": "inprocess"}),
+    ("low-battery", {}), ("low-battery", {"mode": "inprocess"})])
 def test_drill_passes(name: str, kw: dict) -> None:
     r = drills.run_drill(name, **kw)
     assert r.mode == ("lockstep" if name in drills.BOTH and not kw else drills.FALLBACK)
