@@ -147,7 +147,7 @@ def test_heading_drill_fails_when_the_compass_fault_does_not_reach_the_loop(monk
 
 
 def test_dvl_dropout_stack_short() -> None:
-    r = drills.run_drill("dvl-dropout", start_s=30.0, duration_s=30.0, run_s=80.0)
+    r = drills.run_drill("dvl-dropout", start_s=20.0, duration_s=20.0, run_s=60.0)
     assert r.mode == "lockstep"
     _assert_passed(r)
     assert [(e["cause"], e["action"]) for e in r.safety_events] == [
