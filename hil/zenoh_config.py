@@ -106,7 +106,12 @@ def config_dict(
             "multicast": {"enabled": bool(multicast)},
             "gossip": {"enabled": bool(gossip)},
         },
-        "transport": {"link": {"tx": {"lease": int(lease_ms), "keep_alive": int(keep_alive)}}},
+        # shared-memory transport off: it leaves a /dev/shm/*.zenoh segment behind whenever
+        # a process is killed, and our payloads are small
+        "transport": {
+            "link": {"tx": {"lease": int(lease_ms), "keep_alive": int(keep_alive)}},
+            "shared_memory": {"enabled": False},
+        },
     }
 
 

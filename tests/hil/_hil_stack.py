@@ -57,7 +57,8 @@ def port_free(endpoint: str) -> bool:
 
 def leftovers(out_dir: Path, timeout: float = 10.0) -> list[str]:
     """What the run in ``out_dir`` (its pids.json) left behind: live processes, ptys still
-    open, shared-memory/semaphore names of its bus, its Zenoh port still bound."""
+    open, shared-memory/semaphore names of its bus, its Zenoh port still bound, any zenoh
+    shared-memory segment."""
     from firmware_sim.bus import leftovers as bus_leftovers
 
     info = json.loads((Path(out_dir) / "pids.json").read_text())
@@ -69,6 +70,8 @@ def leftovers(out_dir: Path, timeout: float = 10.0) -> list[str]:
         left += [f"ipc {x}" for x in bus_leftovers(info["bus_prefix"])]
         if info["plant"] and not port_free(info["endpoint"]):
             left.append(f"zenoh port {info['endpoint']}")
+        # zenoh's shared-memory transport is off (hil.zenoh_config): no segment may appear
+        left += [f"zenoh shm {x}" for x in sorted(Path("/dev/shm").glob("*.zenoh"))]
         if not left or time.monotonic() > end:
             return left
         time.sleep(0.2)
