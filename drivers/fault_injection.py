@@ -29,15 +29,20 @@ directions, ``garbage`` flips one bit of a frame's data with probability ``rate`
 corrupt payload that passed the CRC - a faulty node), ``delayed`` holds frames for
 ``latency_s`` of the ``clock()`` given (they leave at the first send/recv after that).
 
-Faults are duck-typed (``kind``, ``target``, ``params``, ``active(t)``; e.g.
-:class:`hil.faults.FaultSpec`); ones of other targets or kinds are ignored.
+Faults are duck-typed (``kind``, ``target``, ``params``, ``active(t)``); :class:`FaultSpec`
+is the one schedule type (hil.faults builds and validates them from TOML / ``--fault``;
+:meth:`FaultSpec.from_dict` rebuilds one handed to another process as JSON, e.g. to an
+executive task). Faults of other targets or kinds are ignored.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import zlib
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import can
@@ -52,6 +57,72 @@ BYTE_KINDS = ("stuck", "off", "slow", "intermittent", "garbage", "delayed")
 TRUTH_KINDS = ("wrong", "dvl_bottom_lock_lost", "adv_noise")
 LOST_LOCK_ALTITUDE_M = 1.0e4
 """Altitude (m) reported to the DVL while bottom lock is lost: beyond every range."""
+
+
+_FAULT_STREAM = 0xFA17  # spawn-key word separating fault randomness from sea/sensor noise
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One scheduled fault. ``start_s`` s of sim time since the run start (>= 0);
+    ``duration_s`` s (> 0) or None for permanent; ``params`` the kind's parameters with
+    defaults filled in; ``index`` its position in the run's fault list (seeds its rng)."""
+
+    kind: str
+    target: str
+    start_s: float = 0.0
+    duration_s: float | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
+    index: int = 0
+
+    @property
+    def end_s(self) -> float:
+        """End time (s); inf when permanent."""
+        return math.inf if self.duration_s is None else self.start_s + self.duration_s
+
+    @property
+    def permanent(self) -> bool:
+        return self.duration_s is None
+
+    def active(self, t: float) -> bool:
+        """True while the fault acts: start_s <= t < end_s."""
+        return self.start_s <= t < self.end_s
+
+    def rng(self, seed: int) -> np.random.Generator:
+        """This fault's own generator for run ``seed`` (independent of every other draw)."""
+        return np.random.default_rng(
+            np.random.SeedSequence(int(seed), spawn_key=(_FAULT_STREAM, self.index)))
+
+    def __getitem__(self, key: str) -> Any:
+        return self.params[key]
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], index: int = 0) -> FaultSpec:
+        """Inverse of :meth:`as_dict` (a fault handed across a process boundary as JSON;
+        validated where it was made, :func:`hil.faults.make`)."""
+        dur = d.get("duration_s")
+        return cls(str(d["kind"]), str(d["target"]), float(d.get("start_s", 0.0)),
+                   None if dur is None else float(dur), dict(d.get("params", {})), index)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready: kind, target, start_s, duration_s (None = permanent), params."""
+        return {"kind": self.kind, "target": self.target, "start_s": self.start_s,
+                "duration_s": self.duration_s, "params": dict(self.params)}
+
+    def label(self) -> str:
+        """Short text, e.g. ``shaft_stopped@shaft_stbd 50-inf s``."""
+        extra = ",".join(f"{k}={v}" for k, v in self.params.items())
+        end = "inf" if self.permanent else f"{self.end_s:g}"
+        return f"{self.kind}@{self.target} {self.start_s:g}-{end} s" + (
+            f" ({extra})" if extra else "")
+
+
+def target_rng(target: str, seed: int) -> np.random.Generator:
+    """The generator of ``target``'s fault wrapper in run ``seed`` (FaultyDevice, FaultyBus,
+    a task's fault wrapper): independent of the sea and sensor-noise streams and of other
+    targets, so the faulted run is deterministic per seed."""
+    return np.random.default_rng(np.random.SeedSequence(
+        int(seed), spawn_key=(_FAULT_STREAM, zlib.crc32(target.encode()))))
 
 
 def flip_bits(data: bytes, rate: float, rng: np.random.Generator) -> tuple[bytes, int]:

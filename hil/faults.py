@@ -71,13 +71,14 @@ from __future__ import annotations
 
 import math
 import tomllib
-import zlib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from drivers.fault_injection import FaultSpec, target_rng
 
 DEVICES = ("dvl", "adv", "compass", "depth")
 """Serial instruments (the depth cell rides on the aux board)."""
@@ -127,7 +128,6 @@ SENSOR_PHYSICS_KINDS = ("adv_noise", "dvl_bottom_lock_lost")
 TASK_KINDS = ("task_hang", "task_crash", "slow")
 
 COMMON_KEYS = ("kind", "target", "start_s", "duration_s")
-_FAULT_STREAM = 0xFA17  # spawn-key word separating fault randomness from sea/sensor noise
 
 
 def _check_param(kind: str, key: str, value: Any, where: str) -> Any:
@@ -157,53 +157,6 @@ def _check_param(kind: str, key: str, value: Any, where: str) -> Any:
     if kind == "adv_noise" and key == "factor" and v <= 1.0:
         raise ValueError(f"{where}: factor must be > 1 (excess noise), got {value!r}")
     return v
-
-
-@dataclass(frozen=True)
-class FaultSpec:
-    """One scheduled fault. ``start_s`` s of sim time since the run start (>= 0);
-    ``duration_s`` s (> 0) or None for permanent; ``params`` the kind's parameters with
-    defaults filled in; ``index`` its position in the run's fault list (seeds its rng)."""
-
-    kind: str
-    target: str
-    start_s: float = 0.0
-    duration_s: float | None = None
-    params: Mapping[str, Any] = field(default_factory=dict)
-    index: int = 0
-
-    @property
-    def end_s(self) -> float:
-        """End time (s); inf when permanent."""
-        return math.inf if self.duration_s is None else self.start_s + self.duration_s
-
-    @property
-    def permanent(self) -> bool:
-        return self.duration_s is None
-
-    def active(self, t: float) -> bool:
-        """True while the fault acts: start_s <= t < end_s."""
-        return self.start_s <= t < self.end_s
-
-    def rng(self, seed: int) -> np.random.Generator:
-        """This fault's own generator for run ``seed`` (independent of every other draw)."""
-        return np.random.default_rng(
-            np.random.SeedSequence(int(seed), spawn_key=(_FAULT_STREAM, self.index)))
-
-    def __getitem__(self, key: str) -> Any:
-        return self.params[key]
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready: kind, target, start_s, duration_s (None = permanent), params."""
-        return {"kind": self.kind, "target": self.target, "start_s": self.start_s,
-                "duration_s": self.duration_s, "params": dict(self.params)}
-
-    def label(self) -> str:
-        """Short text, e.g. ``shaft_stopped@shaft_stbd 50-inf s``."""
-        extra = ",".join(f"{k}={v}" for k, v in self.params.items())
-        end = "inf" if self.permanent else f"{self.end_s:g}"
-        return f"{self.kind}@{self.target} {self.start_s:g}-{end} s" + (
-            f" ({extra})" if extra else "")
 
 
 def _targets_of(kind: str, tasks: Sequence[str]) -> tuple[str, ...]:
@@ -320,8 +273,7 @@ class FaultPlan:
     def rng_for(self, target: str, seed: int) -> np.random.Generator:
         """The generator of ``target``'s fault wrapper in run ``seed`` (FaultyDevice,
         FaultyBus): independent of the sea and sensor-noise streams and of other targets."""
-        return np.random.default_rng(np.random.SeedSequence(
-            int(seed), spawn_key=(_FAULT_STREAM, zlib.crc32(target.encode()))))
+        return target_rng(target, seed)
 
     def as_list(self) -> list[dict[str, Any]]:
         """JSON-ready list (the run summary's ``faults``)."""
