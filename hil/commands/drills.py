@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--inprocess and --realtime exclude each other")
     if args.list:
         for n in known:
-            text = drills.DRILLS[n][0] if n in drills.DRILLS else \
+            text = drills.DRILLS[n].description if n in drills.DRILLS else \
                 f"NOT IMPLEMENTED: {drills.MISSING[n]}"
             print(f"{n:22s} {text}")
         return 0
