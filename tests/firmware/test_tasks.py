@@ -60,6 +60,32 @@ def test_navigation_holds_the_velocity_through_loss_of_bottom_lock():
     assert out["nav_u_g"] == 0.05 and out["nav_x"] == pytest.approx(2 * T * 0.05)
 
 
+@pytest.mark.parametrize("hold_s", [0.5, 1.0, 2.0])
+def test_navigation_drops_the_held_velocity_after_hold_s(hold_s: float):
+    """The DVL goes silent after tick 0: the sample is integrated for hold_s (to the
+    tick), then X is held and nav_dvl_ok drops; a valid ping resumes dead reckoning."""
+    from firmware_sim.tasks.navigation import NavigationTask
+
+    nav = NavigationTask(hold_s=hold_s)
+    heading = sample(0.0, -1)
+    nav.iterate(tick(0), {"dvl_vel_body": sample(np.array([0.2, 0.0, 0.0]), 0),
+                          "dvl_valid": sample(True, 0), "compass_heading_deg": heading})
+    held = int(round(hold_s / T))  # ticks 1..held still integrate the sample
+    xs, oks = [], []
+    for k in range(1, held + 9):
+        out = nav.iterate(tick(k), {"dvl_vel_body": sample(np.array([0.2, 0.0, 0.0]), 0),
+                                    "dvl_valid": sample(True, 0), "compass_heading_deg": heading})
+        xs.append(out["nav_x"])
+        oks.append(out["nav_dvl_ok"])
+    assert xs[held - 1] == pytest.approx((held + 1) * T * 0.2)
+    assert all(oks[:held]) and not any(oks[held:])
+    assert xs[-1] == xs[held - 1]  # held once the sample is older than hold_s
+    k = held + 9
+    out = nav.iterate(tick(k), {"dvl_vel_body": sample(np.array([-0.1, 0.0, 0.0]), k),
+                                "dvl_valid": sample(True, k), "compass_heading_deg": heading})
+    assert out["nav_dvl_ok"] and out["nav_x"] == pytest.approx(xs[-1] - T * 0.1)
+
+
 # ------------------------------------------------------------------ DCC
 
 def test_dcc_task_equals_the_study_dcc_on_the_same_measurements():
