@@ -7,6 +7,9 @@ id           name                   sender  signals
 ===========  =====================  ======  =====================================================
 0x101 (257)  MOTOR_CMD_PORT         EXEC    Voltage V (int16, 1 mV, -30..30), Enable, Counter (u8)
 0x102 (258)  MOTOR_CMD_STBD         EXEC    same, starboard shaft
+0x103 (259)  THRUSTER_CMD           EXEC    BowVoltage, SternVoltage V (int16 each, 1 mV, -30..30;
+                                            positive = thrust to starboard), Enable, Counter (u8:
+                                            the tick's MOTOR_CMD counter)
 0x181 (385)  MOTOR_STATUS_PORT      motor   ShaftSpeed rev/s (int16, 1e-3), Current A (int16, 0.01),
                                             CmdCounter (u8, last command applied), Counter (u8),
                                             Fault (2 bit: none, stopped, freewheel, other)
@@ -33,6 +36,9 @@ SHAFTS = ("port", "stbd")
 FAULTS = ("none", "stopped", "freewheel", "other")
 CMD_NAMES = {"port": "MOTOR_CMD_PORT", "stbd": "MOTOR_CMD_STBD"}
 STATUS_NAMES = {"port": "MOTOR_STATUS_PORT", "stbd": "MOTOR_STATUS_STBD"}
+THRUSTER_NAME = "THRUSTER_CMD"
+THRUSTERS = ("bow", "stern")
+"""The lateral tunnel thrusters, ordered [bow, stern] everywhere."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,16 @@ class MotorCommand:
 
     shaft: str
     voltage_v: float
+    enable: bool
+    counter: int
+
+
+@dataclass(frozen=True)
+class ThrusterCommand:
+    """A decoded tunnel-thruster command: voltages_v (V, [bow, stern], positive = thrust to
+    starboard), enable, counter (0..255)."""
+
+    voltages_v: tuple[float, float]
     enable: bool
     counter: int
 
@@ -70,6 +86,7 @@ class MotorCodec:
         self.db = cantools.database.load_file(str(dbc))
         self._cmd = {s: self.db.get_message_by_name(n) for s, n in CMD_NAMES.items()}
         self._status = {s: self.db.get_message_by_name(n) for s, n in STATUS_NAMES.items()}
+        self._thr = self.db.get_message_by_name(THRUSTER_NAME)
         self._cmd_ids = {m.frame_id: s for s, m in self._cmd.items()}
         self._status_ids = {m.frame_id: s for s, m in self._status.items()}
 
@@ -109,6 +126,36 @@ class MotorCodec:
             return None
         d = self._cmd[shaft].decode(bytes(msg.data), decode_choices=False)
         return MotorCommand(shaft, float(d["Voltage"]), bool(d["Enable"]), int(d["Counter"]))
+
+    @property
+    def thruster_id(self) -> int:
+        """Arbitration id of the tunnel-thruster command frame."""
+        return self._thr.frame_id
+
+    def encode_thruster(self, voltages_v: tuple[float, float] | list[float], counter: int,
+                        enable: bool = True) -> can.Message:
+        """The tunnel-thruster frame for [bow, stern] volts; ValueError naming the signal
+        outside -30..30 V (or a counter outside 0..255)."""
+        if len(voltages_v) != len(THRUSTERS):
+            raise ValueError(f"voltages_v: need {len(THRUSTERS)} values [bow, stern], got "
+                             f"{voltages_v!r}")
+        bow, stern = (float(v) for v in voltages_v)
+        try:
+            data = self._thr.encode({"BowVoltage": bow, "SternVoltage": stern,
+                                     "Enable": int(bool(enable)), "Counter": int(counter)},
+                                    strict=True)
+        except cantools.database.EncodeError as exc:  # names the signal and its range
+            raise ValueError(f"THRUSTER_CMD: {exc}") from None
+        return can.Message(arbitration_id=self._thr.frame_id, data=data, is_extended_id=False)
+
+    def decode_thruster(self, msg: can.Message) -> ThrusterCommand | None:
+        """The thruster command in ``msg``, or None when ``msg`` is not one."""
+        if (msg.arbitration_id != self._thr.frame_id or msg.is_extended_id
+                or msg.is_remote_frame or msg.is_error_frame):
+            return None
+        d = self._thr.decode(bytes(msg.data), decode_choices=False)
+        return ThrusterCommand((float(d["BowVoltage"]), float(d["SternVoltage"])),
+                               bool(d["Enable"]), int(d["Counter"]))
 
     def decode_status(self, msg: can.Message) -> MotorStatus | None:
         """The status in ``msg``, or None when ``msg`` is not a motor status frame."""
