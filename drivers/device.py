@@ -333,3 +333,18 @@ class DeviceEmulator(ABC):
         out = list(self._emitted)
         self._emitted.clear()
         return out
+
+
+def poll_stream(dev: Any, truth_at: Callable[[float], InstrumentTruth], t1: float,
+                dt: float = 0.01) -> list[tuple[float, bytes]]:
+    """Drive an emulator (or a wrapper such as a FaultyDevice) without a transport: at
+    t = 0, dt, ..., t1 s set ``truth_at(t)`` and poll; the (t, bytes) of the non-empty
+    polls, in order (conformance tests and the device-level drills)."""
+    out = []
+    for k in range(int(round(t1 / dt)) + 1):
+        t = k * dt
+        dev.set_truth(truth_at(t))
+        b = dev.poll(t)
+        if b:
+            out.append((t, b))
+    return out

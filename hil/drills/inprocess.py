@@ -482,24 +482,13 @@ def low_battery(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
 # ---------------------------------------------------------------- device level
 
 
-def _device_stream(dev, truth_at, t1: float, dt: float = 0.01):
-    """(t, bytes) of the non-empty polls of ``dev`` from 0 to t1 s with truth_at(t)."""
-    out = []
-    for k in range(int(round(t1 / dt)) + 1):
-        t = k * dt
-        dev.set_truth(truth_at(t))
-        b = dev.poll(t)
-        if b:
-            out.append((t, b))
-    return out
-
-
 def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
                 rate: float = 0.01) -> DrillResult:
     """1 % of the ADV's bytes corrupted: the checksum rejects the bad frames, no corrupt
     value reaches the bus, and the channel stays fresh for the safety monitor."""
     from drivers import adv
     from drivers.adv_device import AdvEmulator
+    from drivers.device import poll_stream
     from drivers.fault_injection import FaultyDevice
     from drivers.truth import InstrumentTruth
     from firmware_sim.bus import Sample
@@ -513,7 +502,7 @@ def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
     def water(t: float) -> tuple[float, float, float]:
         return (0.2 + 0.15 * math.sin(2 * math.pi * t / 8.0), 0.0, 0.0)
 
-    stream = _device_stream(dev, lambda t: InstrumentTruth(t, water_velocity_body=water(t)),
+    stream = poll_stream(dev, lambda t: InstrumentTruth(t, water_velocity_body=water(t)),
                             start_s + duration_s + 10.0)
     dec = adv.AdvDecoder(emu.velocity_scale)
     mon = SafetyMonitor(SafetyPolicy(channels=tuple(c for c in PHOENIX_CHANNELS
@@ -554,6 +543,7 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
     """The TCM2 keeps sending but its heading froze: the monitor's stuck detector degrades
     the compass channel and clears it when the heading moves again."""
     from drivers import tcm2
+    from drivers.device import poll_stream
     from drivers.fault_injection import FaultyDevice
     from drivers.tcm2_device import Tcm2Emulator
     from drivers.truth import InstrumentTruth
@@ -563,7 +553,7 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
     fp = plan(cli=[f"stuck:target=compass,start_s={start_s:g},duration_s={duration_s:g}"])
     emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
     dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
-    stream = _device_stream(dev, lambda t: InstrumentTruth(t, heading_deg=0.5), start_s +
+    stream = poll_stream(dev, lambda t: InstrumentTruth(t, heading_deg=0.5), start_s +
                             duration_s + 20.0)
     ch = next(c for c in PHOENIX_CHANNELS if c.name == "compass")
     mon = SafetyMonitor(SafetyPolicy(channels=(ch,), motor_counter=None))
