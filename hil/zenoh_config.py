@@ -115,18 +115,10 @@ def config_dict(
     }
 
 
-def make_config(
-    *,
-    listen: Sequence[str] = (),
-    connect: Sequence[str] = (),
-    mode: str = "peer",
-    lease_ms: int = DEFAULT_LEASE_MS,
-    keep_alive: int = DEFAULT_KEEP_ALIVE,
-    gossip: bool = False,
-    multicast: bool = False,
-) -> zenoh.Config:
+def make_config(**options: Any) -> zenoh.Config:
     """A :class:`zenoh.Config` listening/connecting exactly where told, scouting off.
 
+    Keyword options (those of :func:`config_dict`, checked there):
     ``listen``: endpoints this session accepts links on (``[]``: none).
     ``connect``: endpoints it dials (a peer retries in the background until the other
     side appears; a ``client`` fails to open if none is reachable).
@@ -135,19 +127,7 @@ def make_config(
     ``gossip``/``multicast``: scouting, both off by default (turn gossip on only to let
     three or more peers find each other over existing links).
     """
-    return zenoh.Config.from_json5(
-        json.dumps(
-            config_dict(
-                listen=listen,
-                connect=connect,
-                mode=mode,
-                lease_ms=lease_ms,
-                keep_alive=keep_alive,
-                gossip=gossip,
-                multicast=multicast,
-            )
-        )
-    )
+    return zenoh.Config.from_json5(json.dumps(config_dict(**options)))
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
