@@ -19,8 +19,8 @@ from __future__ import annotations
 import importlib
 import json
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from firmware_sim.schema import Field, Schema, field_list
@@ -38,7 +38,10 @@ class TaskSpec:
     """One task instance: ``cls`` is ``"package.module:ClassName"`` (or the class itself),
     ``params`` JSON-serialisable keyword arguments for its constructor. ``consumes``,
     ``produces``, ``frequency`` (Hz) and ``priority`` (SCHED_FIFO 1-99, None = normal)
-    override the class attributes when given."""
+    override the class attributes when given. ``faults``: the injected faults of this task
+    (:meth:`drivers.fault_injection.FaultSpec.as_dict` dicts, target ``task.<name>``, kinds
+    :data:`firmware_sim.task_faults.KINDS`), applied by the task process itself
+    (:mod:`firmware_sim.task_faults`); they travel with the plan."""
 
     name: str
     cls: Any
@@ -47,6 +50,7 @@ class TaskSpec:
     produces: tuple[str, ...] | None = None
     frequency: float | None = None
     priority: int | None = None
+    faults: tuple[dict, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,40 @@ class ExecutiveConfig:
     lockstep_timeout: float = 5.0
     watchdog_periods: float = 2.5
 
+    def task_names(self) -> tuple[str, ...]:
+        """Every configured task name, computer by computer."""
+        return tuple(t.name for c in self.computers for t in c.tasks)
+
+    def with_task(self, name: str, **changes: Any) -> ExecutiveConfig:
+        """A copy with the TaskSpec ``name`` changed (``dataclasses.replace`` keywords, e.g.
+        ``params=...``); ConfigError naming an unknown task."""
+        if name not in self.task_names():
+            raise ConfigError(f"task {name!r}: no such task (configured: "
+                              f"{', '.join(self.task_names())})")
+        comps = tuple(replace(c, tasks=tuple(replace(t, **changes) if t.name == name else t
+                                             for t in c.tasks)) for c in self.computers)
+        return replace(self, computers=comps)
+
+    def with_task_faults(self, faults: Iterable[Any]) -> ExecutiveConfig:
+        """A copy with each fault (a FaultSpec or its ``as_dict()``) on target
+        ``task.<name>`` appended to that task's ``faults``; ConfigError naming a target that
+        is not a configured task (faults on other targets are not the executive's)."""
+        from firmware_sim.task_faults import TARGET_PREFIX
+
+        names = self.task_names()
+        cfg = self
+        for f in faults:
+            d = dict(f.as_dict() if hasattr(f, "as_dict") else f)
+            target = str(d.get("target", ""))
+            name = target[len(TARGET_PREFIX):] if target.startswith(TARGET_PREFIX) else None
+            if name not in names:
+                known = ", ".join(TARGET_PREFIX + n for n in names)
+                raise ConfigError(f"fault {d.get('kind')}@{target}: not an executive task "
+                                  f"(targets: {known})")
+            spec = next(t for c in cfg.computers for t in c.tasks if t.name == name)
+            cfg = cfg.with_task(name, faults=(*spec.faults, d))
+        return cfg
+
 
 @dataclass(frozen=True)
 class PlannedTask:
@@ -101,6 +139,7 @@ class PlannedTask:
     stage: int
     priority: int | None
     observer: bool
+    faults: tuple[dict, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -139,7 +178,9 @@ class Plan:
     @classmethod
     def from_json(cls, d: dict) -> Plan:
         tasks = tuple(PlannedTask(**{**t, "consumes": tuple(t["consumes"]),
-                                     "produces": tuple(t["produces"])}) for t in d["tasks"])
+                                     "produces": tuple(t["produces"]),
+                                     "faults": tuple(t.get("faults", ()))})
+                      for t in d["tasks"])
         rest = {k: v for k, v in d.items() if k != "tasks"}
         rest["computers"] = tuple(rest["computers"])
         rest["notes"] = tuple(rest.get("notes", ()))
@@ -174,6 +215,7 @@ def _names(value: Any, what: str) -> tuple[str, ...]:
 def plan(config: ExecutiveConfig) -> Plan:
     """Check ``config`` and resolve it; raise :class:`ConfigError` naming the culprit."""
     from firmware_sim.task import Task  # local: task imports this module
+    from firmware_sim.task_faults import check_faults
 
     period = config.clock.period
     if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
@@ -250,9 +292,14 @@ def plan(config: ExecutiveConfig) -> Plan:
             for f in produces:
                 if f not in by_name:
                     raise ConfigError(f"task {n!r} produces unknown field {f!r}")
+            try:
+                faults = check_faults(n, spec.faults)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
             resolved.append(dict(name=n, cls=class_path(spec.cls), params=dict(spec.params),
                                  computer=comp.name, consumes=consumes, produces=produces,
-                                 divisor=divisor, priority=prio, observer=observer))
+                                 divisor=divisor, priority=prio, observer=observer,
+                                 faults=faults))
 
     writers: dict[str, str] = {}
     for t in resolved:

@@ -20,7 +20,8 @@ Write a task by subclassing :class:`Task`::
 
 The framework does all bus I/O: it waits for the clock's release, reads ``consumes`` in
 one consistent snapshot, calls the hooks, writes what ``iterate`` returned (only fields in
-``produces``), records lateness/execution time, and signals completion. ``setup`` runs
+``produces``), records lateness/execution time, and signals completion; it also applies the task's
+injected faults (crash, hang, slow: :mod:`firmware_sim.task_faults`). ``setup`` runs
 once in the task's own process before the first tick (open drivers there), ``on_stop``
 at shutdown (command actuators to a safe state there; the framework then writes the
 ``safe`` value of every produced field that declares one), ``teardown`` last.
@@ -41,6 +42,7 @@ import posix_ipc
 
 from firmware_sim import rt
 from firmware_sim.bus import STATE_STOPPING, Bus, Sample
+from firmware_sim.task_faults import TaskFaults
 
 # per-role states in the stats block
 TASK_NEW, TASK_READY, TASK_RUNNING, TASK_STOPPED, TASK_FAULT = 0, 1, 2, 3, 4
@@ -143,6 +145,8 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     task: Task | None = None
     code = 0
     try:
+        faults = TaskFaults(role, spec.faults, plan.period * spec.divisor, plan.mode,
+                            lambda: bool(stop))
         task = load_class(spec.cls)(**spec.params)
         task.name, task.period, task.bus = role, plan.period * spec.divisor, bus
         task.setup()
@@ -165,6 +169,14 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                     extra += 1
             number, t, inputs = bus.read_tick(spec.consumes)
             release_ns = stats.release_ns()
+            if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
+                stats.set(last_tick=number)  # answered, not run: the clock goes on
+                done.release()
+                continue
+            held = faults.take_held()
+            if held:  # the overrun completed: its outputs appear now
+                bus.write(held, number, t, owner=role)
+            faults.before_run(t)
             skipped = max(0, (number - last_tick) // spec.divisor - 1) if last_tick >= 0 else 0
             mail = {n: s for n, s in inputs.items() if s.seq != last_seq.get(n, 0)}
             for n, s in mail.items():
@@ -177,11 +189,13 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                 if bad:
                     raise RuntimeError(f"task {role!r} returned fields it does not produce: "
                                        f"{bad}")
+            out, added_s, overran = faults.after_run(t, out)
+            if out:
                 bus.write(out, number, t, owner=role)
             end = rt.now_ns()
-            missed = bus.tick >= number + spec.divisor
-            stats.record(number, (wake - release_ns) * 1e-9, (end - wake) * 1e-9, missed,
-                         max(skipped, extra))
+            missed = overran or bus.tick >= number + spec.divisor
+            stats.record(number, (wake - release_ns) * 1e-9, (end - wake) * 1e-9 + added_s,
+                         missed, max(skipped, extra))
             last_tick = number
             done.release()
     except BaseException as exc:  # report, then still try to reach the safe state

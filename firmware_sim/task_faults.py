@@ -1,0 +1,175 @@
+"""Executive-task faults applied by the task process itself (targets ``task.<name>``).
+
+The fault model (:mod:`hil.faults`) schedules three kinds on an executive task; the
+supervisor hands them to the task with the plan (:attr:`firmware_sim.computers.TaskSpec.faults`,
+:meth:`drivers.fault_injection.FaultSpec.as_dict` dicts) and :func:`firmware_sim.task.run_task`
+asks one :class:`TaskFaults` per process, at each release, with the tick's executive time
+``t`` (s since the run start - in lockstep the simulated time ``k * period``, the same base
+as the faults' ``start_s``):
+
+* ``task_crash`` - :meth:`TaskFaults.before_run` raises :class:`InjectedFault` (a
+  RuntimeError naming the fault, e.g. ``injected fault task_crash@task.dcc at t=10.000 s``)
+  at the first release with the fault active, before ``iterate``. The process takes its
+  normal crash path: state ``fault``, ``on_stop`` and the safe values written, exit code 1;
+  the supervisor sees the exit on the pidfd and stops the run naming the task and message.
+* ``task_hang`` - :meth:`TaskFaults.before_run` blocks (a deadlock: ``done`` is never
+  released, the bus state is not looked at) until the process is told to stop by a signal
+  (the supervisor's SIGTERM after its grace period, or the parent-death SIGTERM), then
+  raises :class:`InjectedFault` (exit 1 through the crash path). By then the supervisor has
+  written the safe values itself (a hung actuator cannot zero itself). The supervisor's
+  watchdog names the task (lockstep: the tick not done within ``lockstep_timeout``;
+  realtime: released, not done).
+* ``slow`` (param ``delay_s``, s) - every run released while the fault is active takes
+  ``delay_s`` longer, added after ``iterate`` and before its outputs reach the bus (the run's
+  side effects inside ``iterate``, e.g. a CAN frame, happen at the release, its bus outputs
+  at completion). Several active ``slow`` faults add up.
+
+  *realtime*: a real sleep (in slices that still see a stop request): the run completes
+  ``delay_s`` late on the wall clock; the executive's own deadline machinery shows the
+  overrun (the task's ``missed`` count; the clock gives up at its deadline, skips the rest
+  of the tick and the next tick, and the safety monitor's loop-overrun detector sees the
+  tick numbers jump).
+
+  *lockstep* (deterministic, nothing depends on the wall clock): the run is taken to take
+  ``delay_s`` of SIMULATED time (the task's own compute counts as zero: it is wall time).
+  A run released at ``t`` completes at ``t + delay_s``. If that is within the task's
+  period ``P`` (``delay_s <= P``) the run meets its deadline and its outputs are written at
+  once (no effect, as on a real executive with slack). Otherwise it is an overrun: the run
+  is counted ``missed``, its outputs are held, every later release with ``t_j < t +
+  delay_s`` finds the task still busy (answered at once so the clock goes on, not run,
+  counted as a skipped activation - the ``overruns`` counter of the task's stats at its next
+  run), and the held outputs are written at the first release ``t_j >= t + delay_s``,
+  stamped with that tick, before that release's own run. E.g. ``delay_s = 0.2`` on the
+  8 Hz DCC: it runs every second tick (4 Hz) and each command reaches the bus 2 ticks
+  (0.25 s) after the inputs it was computed from; the reported execution time includes
+  ``delay_s``. The clock does not skip ticks in lockstep (it has no wall-clock deadline), so
+  the other tasks - the safety monitor among them - keep their 8 Hz; only the slowed task
+  overruns. That is the behaviour of a preemptive executive with one process per task
+  (QNX), not of the realtime clock's frame policy above.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+from drivers.fault_injection import FaultSpec
+
+KINDS = ("task_crash", "task_hang", "slow")
+"""Fault kinds an executive task applies to itself."""
+TARGET_PREFIX = "task."
+HANG_POLL_S = 0.05  # s: how often a hung task looks at its stop flag (the only way out)
+SLEEP_SLICE_S = 0.05  # s: realtime slow sleeps in slices that see a stop request
+
+
+class InjectedFault(RuntimeError):
+    """Raised by an injected ``task_crash`` (and by a hung task once it is terminated)."""
+
+
+def check_faults(role: str, faults: Iterable[Mapping[str, Any]]) -> tuple[dict[str, Any], ...]:
+    """Validate the fault dicts of task ``role``; ValueError naming the culprit. Returns
+    them as plain JSON-ready dicts (``FaultSpec.as_dict`` form)."""
+    out = []
+    for i, d in enumerate(faults):
+        where = f"task {role!r} faults[{i}]"
+        if not isinstance(d, Mapping):
+            raise ValueError(f"{where}: expected a FaultSpec dict, got {d!r}")
+        try:
+            f = FaultSpec.from_dict(d, i)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: not a fault ({exc!r})") from None
+        if f.kind not in KINDS:
+            raise ValueError(f"{where}: kind {f.kind!r} is not a task fault ({', '.join(KINDS)})")
+        if f.target != TARGET_PREFIX + role:
+            raise ValueError(f"{where}: target {f.target!r} is not this task "
+                             f"({TARGET_PREFIX + role!r})")
+        if not (math.isfinite(f.start_s) and f.start_s >= 0):
+            raise ValueError(f"{where}: start_s must be >= 0, got {f.start_s!r}")
+        if f.duration_s is not None and not (math.isfinite(f.duration_s) and f.duration_s > 0):
+            raise ValueError(f"{where}: duration_s must be > 0 or None, got {f.duration_s!r}")
+        if f.kind == "slow":
+            delay = f.params.get("delay_s")
+            if isinstance(delay, bool) or not isinstance(delay, int | float) \
+                    or not (math.isfinite(delay) and delay > 0):
+                raise ValueError(f"{where}: slow needs delay_s > 0 (s), got {delay!r}")
+        elif f.params:
+            raise ValueError(f"{where}: {f.kind} takes no parameters, got {dict(f.params)}")
+        out.append(f.as_dict())
+    return tuple(out)
+
+
+class TaskFaults:
+    """The active faults of one task process (module docstring).
+
+    ``role``: the task's name; ``faults``: its FaultSpec dicts; ``period``: the task's own
+    period (s); ``mode``: "lockstep" or "realtime"; ``stopped()``: True once the process has
+    been told to stop (its SIGTERM flag).
+    """
+
+    def __init__(self, role: str, faults: Iterable[Mapping[str, Any]], period: float,
+                 mode: str, stopped: Callable[[], bool]) -> None:
+        self.role = role
+        self.faults = tuple(FaultSpec.from_dict(d, i)
+                            for i, d in enumerate(check_faults(role, faults)))
+        self.period = float(period)
+        self.lockstep = mode == "lockstep"
+        self.stopped = stopped
+        self.busy_until = -math.inf  # lockstep: sim time (s) the current overrun completes
+        self.held: Mapping[str, Any] | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.faults)
+
+    def _active(self, t: float, kind: str) -> list[FaultSpec]:
+        return [f for f in self.faults if f.kind == kind and f.active(t)]
+
+    # -- lockstep overrun bookkeeping ------------------------------------------------------
+    def busy(self, t: float) -> bool:
+        """Lockstep: is the task still inside an overrunning run at release time ``t``?"""
+        return t < self.busy_until - 1e-9  # ns tolerance on the k * period grid
+
+    def take_held(self) -> Mapping[str, Any] | None:
+        """The outputs of a completed overrun (to write now), once."""
+        held, self.held = self.held, None
+        return held
+
+    # -- per run ---------------------------------------------------------------------------
+    def before_run(self, t: float) -> None:
+        """Crash or hang at release time ``t`` if such a fault is active."""
+        crash = self._active(t, "task_crash")
+        if crash:
+            raise InjectedFault(f"injected fault {crash[0].kind}@{crash[0].target} "
+                                f"at t={t:.3f} s")
+        hang = self._active(t, "task_hang")
+        if hang:
+            while not self.stopped():  # deaf to the bus: only a signal ends it
+                time.sleep(HANG_POLL_S)
+            raise InjectedFault(f"injected fault {hang[0].kind}@{hang[0].target} "
+                                f"(hung since t={t:.3f} s) terminated")
+
+    def delay(self, t: float) -> float:
+        """Extra execution time (s) of a run released at ``t``."""
+        return sum(float(f.params["delay_s"]) for f in self._active(t, "slow"))
+
+    def after_run(self, t: float, out: Mapping[str, Any] | None
+                  ) -> tuple[Mapping[str, Any] | None, float, bool]:
+        """Apply ``slow`` to a run released at ``t`` with outputs ``out``. Returns (outputs
+        to write now, the added execution time s, overran its period)."""
+        d = self.delay(t)
+        if d <= 0.0:
+            return out, 0.0, False
+        if not self.lockstep:
+            end = time.monotonic() + d
+            while not self.stopped():
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                time.sleep(min(left, SLEEP_SLICE_S))
+            return out, 0.0, False  # the wall clock measured it; the framework sees a miss
+        if d <= self.period + 1e-12:
+            return out, d, False
+        self.busy_until = t + d
+        self.held = dict(out) if out else None
+        return None, d, True
