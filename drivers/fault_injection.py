@@ -150,20 +150,27 @@ class _Schedule:
         self.counters = {"frames_dropped": 0, "bits_flipped": 0, "frames_delayed": 0}
         self._frame_no = 0
         self._held: deque[tuple[float, Any]] = deque()
+        self._group: tuple[Any, bool] | None = None  # (key, decision) of the last frame
 
     def active(self, t: float, kind: str) -> list[Any]:
         return [f for f in self.faults if f.kind == kind and f.active(t)]
 
-    def keep_frame(self, t: float) -> bool:
-        """Decide whether a frame at ``t`` gets through off/slow/intermittent."""
-        if self.active(t, "off"):
-            self.counters["frames_dropped"] += 1
-            return False
-        slow = self.active(t, "slow")
-        self._frame_no += 1
-        keep = all(self._frame_no % int(f.params["factor"]) == 0 for f in slow)
-        for f in self.active(t, "intermittent"):  # one draw per active fault and frame
-            keep &= bool(self.rng.random() >= float(f.params["p"]))
+    def keep_frame(self, t: float, group: Any = None) -> bool:
+        """Decide whether a frame at ``t`` gets through off/slow/intermittent. A frame
+        whose ``group`` key (not None) equals the previous frame's shares its decision
+        (no new draw, no slow count): the frames of one transmission, e.g. both shafts'
+        commands of one control period, are kept or dropped together."""
+        if group is not None and self._group is not None and self._group[0] == group:
+            keep = self._group[1]
+        elif self.active(t, "off"):
+            keep = False
+        else:
+            slow = self.active(t, "slow")
+            self._frame_no += 1
+            keep = all(self._frame_no % int(f.params["factor"]) == 0 for f in slow)
+            for f in self.active(t, "intermittent"):  # one draw per active fault and frame
+                keep &= bool(self.rng.random() >= float(f.params["p"]))
+        self._group = None if group is None else (group, keep)
         if not keep:
             self.counters["frames_dropped"] += 1
         return keep
@@ -304,13 +311,26 @@ class FaultyBus(can.BusABC):
     """A python-can bus with the ``can`` target's faults (see the module docstring).
 
     ``inner``: the real bus (shut down with this one); ``clock()``: sim time in s;
-    ``rng``: this wrapper's generator. ``counters`` as :class:`FaultyDevice`.
+    ``rng``: this wrapper's generator. ``counters`` as :class:`FaultyDevice` (both
+    directions together). ``group(msg)``: optional key of a frame's transmission -
+    consecutive frames of one direction with the same key (not None) share one
+    off/slow/intermittent decision (:meth:`_Schedule.keep_frame`); garbage stays per frame.
+    ``on_receive(msg)``: called with every frame the inner bus delivers, before the faults
+    (what reached the transceiver - a lockstep harness counts arrivals with it);
+    ``on_sent(msg)``: called with every frame handed to the inner bus, after the faults
+    (what actually left). Frames still held by ``delayed`` at shutdown are lost.
     """
 
     def __init__(self, inner: can.BusABC, faults: Iterable[Any], rng: np.random.Generator,
-                 clock: Callable[[], float], target: str = "can", **kwargs: Any):
+                 clock: Callable[[], float], target: str = "can",
+                 group: Callable[[can.Message], Any] | None = None,
+                 on_receive: Callable[[can.Message], None] | None = None,
+                 on_sent: Callable[[can.Message], None] | None = None, **kwargs: Any):
         self.inner = inner
         self.clock = clock
+        self.group = group
+        self.on_receive = on_receive
+        self.on_sent = on_sent
         self._tx = _Schedule(faults, target, rng)
         self._rx = _Schedule(self._tx.faults, target, rng)
         self._rx.counters = self._tx.counters  # one set of counters for both directions
@@ -322,9 +342,13 @@ class FaultyBus(can.BusABC):
     def counters(self) -> dict[str, int]:
         return dict(self._tx.counters)
 
+    @property
+    def faults(self) -> tuple[Any, ...]:
+        return self._tx.faults
+
     def _filter(self, s: _Schedule, msg: can.Message | None, t: float) -> list[can.Message]:
         if msg is not None:
-            if not s.keep_frame(t):
+            if not s.keep_frame(t, None if self.group is None else self.group(msg)):
                 msg = None
             else:
                 rate = s.garbage_rate(t)
@@ -340,16 +364,30 @@ class FaultyBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         for m in self._filter(self._tx, msg, self.clock()):
             self.inner.send(m, timeout)
+            if self.on_sent is not None:
+                self.on_sent(m)
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next frame after the faults, or None at timeout - or as soon as a frame
+        that arrived within ``timeout`` was dropped or held back, so a caller waiting on
+        arrivals (``on_receive``) re-checks at once instead of sleeping out the timeout."""
+        msg, _ = self._recv_internal(timeout)
+        return msg if msg is not None and self._matches_filters(msg) else None
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self._rx_ready:
             return self._rx_ready.popleft(), False
         msg = self.inner.recv(timeout)
-        out = self._filter(self._rx, msg, self.clock())
-        if not out:
-            return None, False
-        self._rx_ready.extend(out[1:])
-        return out[0], False
+        while True:
+            if msg is not None and self.on_receive is not None:
+                self.on_receive(msg)
+            out = self._filter(self._rx, msg, self.clock())
+            if out:
+                self._rx_ready.extend(out[1:])
+                return out[0], False
+            if msg is None:
+                return None, False
+            msg = self.inner.recv(0.0)  # dropped: the next frame already waiting, if any
 
     def shutdown(self) -> None:
         if self._is_shutdown:

@@ -11,23 +11,45 @@ CAN-over-Zenoh interface ``zenoh``; ``{"interface": "socketcan", "channel": "can
 real hardware; on the Zenoh bus ``setup`` waits up to ``peer_timeout_s`` until the motor
 controllers subscribe, since a frame nobody hears yet is dropped). It then reads the motor
 controllers' status frames: in ``lockstep`` it waits (``status_timeout_s``) until both
-shafts report having applied the previous tick's command (the plant step that used it is
-complete by then), so the status fields are the same in every run; in ``realtime`` it
-takes what has arrived.
+shafts' status frames of the plant step that just ended have arrived (one per shaft per
+step; the step used the previous tick's command), so the status fields are the same in
+every run; in ``realtime`` it takes what has arrived.
 
 An abort of the safety monitor (``safety_thrust_ok`` False) commands 0 V on both shafts.
 
+Link faults (target ``can``, :mod:`hil.faults`): ``can_faults`` (``FaultSpec.as_dict()``
+dicts) wrap the task's bus in :class:`drivers.fault_injection.FaultyBus` with the generator
+``target_rng("can", fault_seed)`` and the tick's sim time (s) as its clock: commands out and
+status frames in are both faulted, deterministically per seed. Both shafts' frames of one
+period (same counter) are one transmission - kept, dropped or delayed together - since the
+plant's lockstep barrier takes one counter for both shafts. Lockstep stays deadlock-free:
+
+* ``motor_cmd_seq`` is the counter of the newest command that LEFT the fault layer
+  (decoded from the frames handed to the real bus): a dropped pair leaves the previous
+  value, which the plant has applied already (its barrier, equality on both shafts,
+  passes at once); a delayed pair counts when it is released; -1 before any command left
+  (the plant motor node's initial counter, so its barrier passes too);
+* the status wait counts the status frames that ARRIVED at the transceiver (before the
+  faults), so it never waits for frames its own fault layer dropped or holds back, nor for
+  an echo of a command that never went out.
+
+Known gap: a ``garbage`` flip in a command frame's Counter byte leaves the plant's two
+shafts with different counters; no single ``motor_cmd_seq`` satisfies the plant's barrier
+then (it refuses the step after its timeout, naming both counters).
+
 Bus: ``prop_voltage`` V [port, stbd] (safe value 0: on stop the task commands 0 V on the
-wire too), ``volt_saturated`` [2] (the 24 V limit clipped), ``motor_cmd_seq`` (counter of the
-frames sent this tick), ``shaft_speed_rps`` / ``shaft_current_a`` [2] from the status
-frames, ``can_sent`` (frames), ``can_status_rx`` (status frames), ``can_status_lost``
-(counter gaps).
+wire too), ``volt_saturated`` [2] (the 24 V limit clipped), ``motor_cmd_seq`` (above),
+``shaft_speed_rps`` / ``shaft_current_a`` [2] from the status frames, ``can_sent``
+(command frames the task sent, before the faults), ``can_status_rx`` (status frames
+received after the faults), ``can_status_lost`` (counter gaps). :meth:`stats` (also written
+as JSON to ``stats_path`` at stop, for the run summary) adds the fault layer's counters.
 """
 
 from __future__ import annotations
 
+import json
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -37,6 +59,8 @@ from firmware_sim.task import Task, Tick
 
 SHAFTS = ("port", "stbd")
 MODES = ("realtime", "lockstep")
+CAN_KINDS = ("off", "garbage", "slow", "delayed", "intermittent")
+"""Fault kinds the motor task applies to its CAN link (drivers.fault_injection.FaultyBus)."""
 
 
 class MotorOutputTask(Task):
@@ -48,7 +72,10 @@ class MotorOutputTask(Task):
 
     def __init__(self, maps: Mapping[str, Mapping[str, Any]], can: Mapping[str, Any] | None = None,
                  mode: str = "realtime", degree: int = 3, v_limit: float = 24.0,
-                 status_timeout_s: float = 2.0, peer_timeout_s: float = 60.0) -> None:
+                 status_timeout_s: float = 2.0, peer_timeout_s: float = 60.0,
+                 can_faults: Sequence[Mapping[str, Any]] = (), fault_seed: int = 0,
+                 stats_path: str | None = None) -> None:
+        from drivers.fault_injection import FaultSpec
         from firmware_sim.control.voltage_map import VoltageMap
 
         if mode not in MODES:
@@ -62,10 +89,22 @@ class MotorOutputTask(Task):
         self.mode = mode
         self.status_timeout_s = float(status_timeout_s)
         self.peer_timeout_s = float(peer_timeout_s)
+        self.faults = tuple(FaultSpec.from_dict(d, i) for i, d in enumerate(can_faults))
+        for f in self.faults:
+            if f.target != "can" or f.kind not in CAN_KINDS:
+                raise ValueError(f"can_faults: {f.label()} is not a CAN link fault (target "
+                                 f"can, kinds {', '.join(CAN_KINDS)})")
+        self.fault_seed = int(fault_seed)
+        self.stats_path = stats_path
         self.bus_can = None
+        self.faulty = None
         self.cmd = None
         self.sent_seq: int | None = None
         self.frames_sent = 0
+        self._t = 0.0  # sim time of the current tick (s): the fault layer's clock
+        self._left: dict[str, int] = {}  # shaft -> counter of the newest command that left
+        self._arrived = dict.fromkeys(SHAFTS, 0)  # status frames at the transceiver
+        self._steps = 0  # lockstep: plant steps that ended before this tick
 
     def setup(self) -> None:
         import can
@@ -92,26 +131,69 @@ class MotorOutputTask(Task):
                 raise TimeoutError(f"no motor controller subscribed to the CAN channel "
                                    f"within {self.peer_timeout_s} s ({self.can_cfg})")
         self.cmd = MotorCommander(self.bus_can)
+        if self.faults:
+            from drivers.fault_injection import FaultyBus, target_rng
 
-    def _drain(self, wait_for: int | None) -> None:
-        """Read status frames; with ``wait_for`` block until both shafts echo that counter."""
+            self.faulty = FaultyBus(self.bus_can, self.faults,
+                                    target_rng("can", self.fault_seed), clock=lambda: self._t,
+                                    group=self._transmission, on_receive=self._arrival,
+                                    on_sent=self._left_layer)
+            self.bus_can = self.faulty
+            self.cmd.bus = self.faulty
+
+    # -- what crossed the fault layer ---------------------------------------------------------
+    def _transmission(self, msg) -> tuple[str, int] | None:
+        """Both shafts' frames of one period share a counter: one transmission."""
+        c = self.cmd.codec
+        cmd = c.decode_command(msg) if msg.arbitration_id in c.command_ids else None
+        if cmd is not None:
+            return ("cmd", cmd.counter)
+        st = c.decode_status(msg) if msg.arbitration_id in c.status_ids else None
+        return ("status", st.counter) if st is not None else None
+
+    def _arrival(self, msg) -> None:
+        shaft = self.cmd.codec.status_ids.get(msg.arbitration_id)
+        if shaft is not None:
+            self._arrived[shaft] += 1
+
+    def _left_layer(self, msg) -> None:
+        cmd = self.cmd.codec.decode_command(msg)
+        if cmd is not None:
+            self._left[cmd.shaft] = cmd.counter
+
+    def _cmd_seq(self) -> int:
+        """Counter of the newest command that left the fault layer (-1: none yet; the
+        starboard counter if a garbled Counter byte made the shafts differ)."""
+        if self.faulty is None:
+            return -1 if self.sent_seq is None else self.sent_seq
+        return self._left.get("stbd", self._left.get("port", -1))
+
+    # -- status ------------------------------------------------------------------------------
+    def _drain(self, wait_steps: int | None) -> None:
+        """Read status frames; with ``wait_steps`` block until that many status frames per
+        shaft have arrived (before the faults) since the start."""
         deadline = time.monotonic() + self.status_timeout_s
         while True:
             msg = self.bus_can.recv(0.0)
             if msg is not None:
-                self.cmd.on_message(msg)
+                self._on_status(msg)
                 continue
-            if wait_for is None or all(
-                    s in self.cmd.last_status and self.cmd.last_status[s].cmd_counter == wait_for
-                    for s in SHAFTS):
+            if wait_steps is None or all(n >= wait_steps for n in self._arrived.values()):
                 return
             left = deadline - time.monotonic()
             if left <= 0:
-                raise TimeoutError(f"motor status for command {wait_for} not received within "
-                                   f"{self.status_timeout_s} s")
+                raise TimeoutError(
+                    f"motor status for command {self._cmd_seq()} (plant step {wait_steps}) "
+                    f"not received within {self.status_timeout_s} s (status frames "
+                    f"arrived per shaft: {self._arrived})")
             msg = self.bus_can.recv(min(left, 0.05))
             if msg is not None:
-                self.cmd.on_message(msg)
+                self._on_status(msg)
+
+    def _on_status(self, msg) -> None:
+        if self.faulty is None:  # no fault layer: every frame arrived as it is
+            self._arrival(msg)
+        self.cmd.on_message(msg)
 
     def volts(self, n_rps: float) -> tuple[list[float], list[bool]]:
         v, sat = [], []
@@ -122,7 +204,9 @@ class MotorOutputTask(Task):
         return v, sat
 
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> dict[str, Any]:
-        self._drain(self.sent_seq if self.mode == "lockstep" else None)
+        self._t = float(tick.time)
+        lockstep = self.mode == "lockstep"
+        self._drain(self._steps if lockstep and self._steps > 0 else None)
         n = inputs["n_cmd"]
         ok = inputs.get("safety_thrust_ok")
         if ok is not None and ok.valid and not ok.value:  # the safety monitor's abort
@@ -131,7 +215,8 @@ class MotorOutputTask(Task):
             v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
         self.sent_seq = self.cmd.send(v)
         self.frames_sent += len(SHAFTS)
-        return {"prop_voltage": v, "volt_saturated": sat, "motor_cmd_seq": self.sent_seq,
+        self._steps += 1
+        return {"prop_voltage": v, "volt_saturated": sat, "motor_cmd_seq": self._cmd_seq(),
                 **self._status()}
 
     def _status(self) -> dict[str, Any]:
@@ -145,9 +230,26 @@ class MotorOutputTask(Task):
             "can_status_lost": sum(c.lost for c in self.cmd.status_seq.values()),
         }
 
+    def stats(self) -> dict[str, Any]:
+        """Cumulative CAN counters: command frames sent (before the faults), status frames
+        arrived (before) and received/lost (after), and the fault layer's counters
+        (``faults``: frames_dropped, bits_flipped, frames_delayed; both directions)."""
+        out: dict[str, Any] = {"frames_sent": self.frames_sent,
+                               "status_arrived": sum(self._arrived.values())}
+        if self.cmd is not None:
+            st = self._status()
+            out.update(status_received=st["can_status_rx"], status_lost=st["can_status_lost"])
+        if self.faulty is not None:
+            out["faults"] = self.faulty.counters
+        return out
+
     def on_stop(self) -> dict[str, Any]:
         if self.cmd is not None:
             self.sent_seq = self.cmd.send([0.0, 0.0])
+            self.frames_sent += len(SHAFTS)
+        if self.stats_path:
+            with open(self.stats_path, "w") as f:
+                json.dump(self.stats(), f)
         return {"prop_voltage": [0.0, 0.0]}
 
     def teardown(self) -> None:
