@@ -18,6 +18,18 @@ seed))``; its counters (frames_dropped, bits_flipped, frames_delayed) are report
 ignored here. In lockstep the wrapper is polled at t_K = K * period like the emulator, so
 the faulted bytes are deterministic per seed.
 
+Plant-link faults (target ``plant_link``: off, slow, intermittent, delayed) act on the truth
+feed, i.e. on what the instruments sense of the world (:class:`TruthLink`, the shared
+decisions of :class:`drivers.fault_injection._Schedule`, generator
+``target_rng("plant_link", seed)``, time = the truth message's sim time): ``off`` - no truth
+reaches the emulators and they put NO bytes on the lines (they keep their ping schedule,
+output discarded, so they resume without a burst; the bridge cannot make up a world);
+``slow`` - only every ``factor``-th truth message is used; ``intermittent`` - each dropped
+with probability ``p``; in both the emulators re-sample the held truth; ``delayed`` - the
+emulators see the truth of t - ``latency_s``. Its counters (frames_dropped = truth messages
+not used, frames_delayed, truth_messages) are the ``plant_link`` entry of ``stats``. In
+lockstep every ``tick K`` is still answered (zero counts while silent).
+
 Control protocol (text lines; the runner starts this process with pipes)::
 
     bridge -> runner   ports {"dvl": "/dev/pts/7", ...}      ptys up (clients may open them)
@@ -99,10 +111,70 @@ def device_stats(dev: Any, **counts: Any) -> dict[str, Any]:
     FaultyDevice) its fault counters."""
     from drivers.fault_injection import FaultyDevice
 
+    if isinstance(dev, LinkGate):
+        dev = dev.inner
     d = {**counts, "frames": dev.frames}
     if isinstance(dev, FaultyDevice):
         d["faults"] = dev.counters
     return d
+
+
+class TruthLink:
+    """The ``plant_link`` faults on the truth feed (module docstring).
+
+    ``faults``: FaultSpecs (or anything with kind/target/params/active; other targets are
+    ignored); ``seed``: the run seed. :meth:`feed` takes each truth message in turn;
+    :attr:`truth` is the world the emulators may measure now (None before the first one
+    got through), :attr:`silent` whether an ``off`` fault acted at the newest message."""
+
+    KINDS = ("off", "slow", "intermittent", "delayed")
+
+    def __init__(self, faults: Sequence[Any], seed: int) -> None:
+        from drivers.fault_injection import _Schedule, target_rng
+
+        self._s = _Schedule(faults, "plant_link", target_rng("plant_link", seed))
+        bad = [f for f in self._s.faults if f.kind not in self.KINDS]
+        if bad:
+            raise ValueError(f"plant_link: kind {bad[0].kind!r} does not act on the plant "
+                             f"link; known: {', '.join(self.KINDS)}")
+        self.truth: Any = None
+        self.silent = False
+        self.messages = 0
+
+    @property
+    def counters(self) -> dict[str, int]:
+        return {**self._s.counters, "truth_messages": self.messages}
+
+    def feed(self, t: float, truth: Any) -> Any:
+        """One truth message at sim time ``t`` (s); returns :attr:`truth` after it."""
+        self.messages += 1
+        self.silent = bool(self._s.active(t, "off"))
+        keep = self._s.keep_frame(t)
+        due = self._s.delay(t, truth if keep else None)
+        if due:
+            self.truth = due[-1]
+        return self.truth
+
+
+class LinkGate:
+    """An emulator (or FaultyDevice) behind the plant link: ``poll`` output is discarded
+    while the link is silent (``off``); ``set_truth(None)`` (no world yet) is ignored;
+    every other attribute is the wrapped device's."""
+
+    def __init__(self, inner: Any, link: TruthLink) -> None:
+        self.inner = inner
+        self.link = link
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def set_truth(self, truth: Any) -> None:
+        if truth is not None:
+            self.inner.set_truth(truth)
+
+    def poll(self, t: float) -> bytes:
+        out = self.inner.poll(t)
+        return b"" if self.link.silent else out
 
 
 def write_all(port: Any, data: bytes, timeout: float = WRITE_TIMEOUT_S) -> None:
@@ -123,9 +195,10 @@ class LockstepPump:
     """Single-threaded lockstep service of the emulators (see module docstring)."""
 
     def __init__(self, devices: Mapping[str, Any], ports: Mapping[str, Any], period: float,
-                 truths: queue.SimpleQueue) -> None:
+                 truths: queue.SimpleQueue, link: TruthLink | None = None) -> None:
         self.devices, self.ports, self.period = dict(devices), dict(ports), period
         self.truths = truths
+        self.link = link if link is not None else TruthLink((), 0)
         self.t = 0.0
         self.bytes_out = {n: 0 for n in devices}
         self.bytes_in = {n: 0 for n in devices}
@@ -159,7 +232,7 @@ class LockstepPump:
 
     def tick(self, k: int) -> list[int]:
         self.t = k * self.period
-        truth = self.truth_for(k) if k >= 1 else None
+        truth = self.link.feed(self.t, self.truth_for(k)) if k >= 1 else None
         counts = []
         for name in self.devices:
             self.serve_input(name)
@@ -174,8 +247,9 @@ class LockstepPump:
         return counts
 
     def stats(self) -> dict[str, Any]:
-        return {n: device_stats(self.devices[n], bytes_out=self.bytes_out[n],
-                                bytes_in=self.bytes_in[n]) for n in self.devices}
+        return {**{n: device_stats(self.devices[n], bytes_out=self.bytes_out[n],
+                                   bytes_in=self.bytes_in[n]) for n in self.devices},
+                "plant_link": self.link.counters}
 
 
 def _say(text: str) -> None:
@@ -190,14 +264,19 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
 
     from drivers.pty import DeviceRunner, PtyPort
     from hil import wire
+    from hil.plant_client import instrument_truth
     from hil.zenoh_config import open_session
     from plant.server import plant_keys
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the runner's business
+    from hil.faults import plan
+
     keys = plant_keys(vehicle)
-    devices = make_devices(settings, seed, faults)
+    link = TruthLink(plan(cli=list(faults)).for_target("plant_link"), seed)
+    devices = {n: LinkGate(d, link) for n, d in make_devices(settings, seed, faults).items()}
+    link_lock = threading.Lock()
     ports = {n: PtyPort() for n in devices}
     truths: queue.SimpleQueue = queue.SimpleQueue()
     latest: dict[str, Any] = {}
@@ -212,7 +291,9 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                 print(f"device bridge: refused truth: {exc}", file=sys.stderr, flush=True)
                 return
             truths.put(msg)
-            latest["msg"] = msg
+            if mode == "realtime":  # lockstep: the pump feeds the link tick by tick
+                with link_lock:
+                    latest["truth"] = link.feed(float(msg["t"]), instrument_truth(msg))
 
         linked = threading.Event()  # linked to the plant: its liveliness token is seen
 
@@ -229,17 +310,14 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
         session, sub, token_sub = dial()
         dialled = time.monotonic()
         if mode == "realtime":
-            from hil.plant_client import instrument_truth
-
             def truth_now(t: float):
-                m = latest.get("msg")
-                return instrument_truth(m) if m is not None else None
+                return latest.get("truth")
 
             runners = [DeviceRunner(devices[n], ports[n], truth=truth_now).start()
                        for n in devices]
         link_deadline = time.monotonic() + wait_s
         announced = False
-        pump = LockstepPump(devices, ports, period, truths)
+        pump = LockstepPump(devices, ports, period, truths, link)
         masters = {p.master: n for n, p in ports.items()} if mode == "lockstep" else {}
         buf = b""
         while not stop.is_set():
@@ -285,10 +363,11 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                     _say(f"bytes {k} " + " ".join(map(str, pump.tick(k))))
                 elif cmd[0] == "stats":
                     st = pump.stats() if mode == "lockstep" else {
-                        n: device_stats(r.device, bytes_out=r.stats.bytes_out,
-                                        bytes_in=r.stats.bytes_in,
-                                        bytes_dropped=r.stats.bytes_dropped)
-                        for n, r in zip(devices, runners, strict=True)}
+                        **{n: device_stats(r.device, bytes_out=r.stats.bytes_out,
+                                           bytes_in=r.stats.bytes_in,
+                                           bytes_dropped=r.stats.bytes_dropped)
+                           for n, r in zip(devices, runners, strict=True)},
+                        "plant_link": link.counters}
                     _say("stats " + json.dumps(st, sort_keys=True))
                 elif cmd[0] == "stop":
                     stop.set()
