@@ -74,11 +74,13 @@ class DrillResult:
 
 
 def lt(text: str, value: float, limit: float, unit: str = "") -> Check:
+    """Check that ``value < limit`` (``text`` gets the limit and unit appended)."""
     return Check(f"{text} < {limit:g}{(' ' + unit) if unit else ''}", float(value),
                  bool(value < limit), unit)
 
 
 def gt(text: str, value: float, limit: float, unit: str = "") -> Check:
+    """Check that ``value > limit`` (``text`` gets the limit and unit appended)."""
     return Check(f"{text} > {limit:g}{(' ' + unit) if unit else ''}", float(value),
                  bool(value > limit), unit)
 
@@ -192,12 +194,14 @@ def window_x(run: Any, t0: float, t1: float) -> np.ndarray:
 
 
 def first_event(events: Sequence[dict[str, Any]], cause: str, action: str, t0: float
-                 ) -> dict[str, Any] | None:
+                ) -> dict[str, Any] | None:
+    """The first safety event (summary dict) of ``cause`` with ``action`` at t >= ``t0`` s."""
     return next((e for e in events if e["cause"] == cause and e["action"] == action
                  and e["t"] >= t0), None)
 
 
 def completed(summary: dict[str, Any], run_s: float) -> Check:
+    """Check that the run ended cleanly (exit 0) after all ``run_s`` s of ticks (8 Hz)."""
     return Check("run completed", float(summary.get("exit_code", 1)),
                  summary.get("exit_code") == 0
                  and summary.get("ticks") == int(round(run_s * 8)))
@@ -211,11 +215,14 @@ def truth_x(run: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def dn_std_series(t: np.ndarray, n: np.ndarray, settle_s: float) -> float:
+    """std of the tick-to-tick change of ``n`` (rev/s) after ``settle_s`` s:
+    propeller activity at the loop rate (what shears shaft pins)."""
     m = t >= settle_s
     return float(np.std(np.diff(n[m])))
 
 
 def sim_value(summary: dict[str, Any], key: str) -> float:
+    """A summary statistic as float (NaN when the run did not produce it)."""
     v = summary.get(key)
     return math.nan if v is None else float(v)
 
@@ -252,7 +259,7 @@ def stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str,
 
 
 def either(stack: Callable[..., DrillResult], inproc: Callable[..., DrillResult]
-            ) -> Callable[..., DrillResult]:
+           ) -> Callable[..., DrillResult]:
     """A drill with both a full-stack and an in-process version: ``mode`` lockstep
     (default) / realtime run the stack, ``inprocess`` the fallback (``extra`` faults: the
     fallback only)."""
