@@ -14,7 +14,9 @@ One code path for both time modes; only the :class:`TimeSource` differs:
 Per tick the clock writes (tick, time, release time) into the bus header, then for each
 stage posts the release semaphore of every task due this tick (``k % divisor == 0``) and
 waits for their done semaphores. In realtime the wait ends at the next deadline (an
-unfinished task is an overrun: the remaining stages are skipped for that tick); in lockstep
+unfinished task is an overrun: the remaining stages are skipped for that tick, and the
+clock's ``msg`` names the task, ``overrun: task 'dcc' not done by the deadline of tick k``,
+for the supervisor's watchdog); in lockstep
 it lasts until the task finishes (the supervisor's watchdog handles a hung task). After the
 last stage it sets ``ticks_done`` and, in lockstep, posts ``tickdone``.
 """
@@ -145,6 +147,9 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
                 rel[n].release()
             for n in due:
                 if not _wait_done(bus, stop, done[n], tstats[n], k, deadline):
+                    if complete and deadline is not None:  # for the watchdog's reason
+                        stats.set(msg=f"overrun: task {n!r} not done by the deadline of "
+                                      f"tick {k}")
                     complete = False
             if not complete:
                 break

@@ -303,8 +303,10 @@ class Executive:
                 period = round(self.plan.period * 1e9)
                 if now - self._last_progress > self.plan.watchdog_periods * period:
                     stuck = self._stuck_tasks()
+                    note = self.bus.stats("clock").get("msg")
                     what = (f"task {stuck[0]!r} not ticking (released, not done)" if stuck
-                            else "clock not ticking")
+                            else "clock not ticking" + (f" (last {note})"
+                                                        if note.startswith("overrun") else ""))
                     reason = (f"{what}: no tick completed for "
                               f"{(now - self._last_progress) * 1e-9:.3f} s (last {done})")
                 else:

@@ -142,6 +142,7 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     safe = {f.name: f.safe_value() for f in bus.schema.fields
             if f.name in spec.produces and f.safe is not None}
     produces = set(spec.produces)
+    realtime = plan.mode == "realtime"
     task: Task | None = None
     code = 0
     try:
@@ -193,7 +194,10 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             if out:
                 bus.write(out, number, t, owner=role)
             end = rt.now_ns()
-            missed = overran or bus.tick >= number + spec.divisor
+            # missed: the next release came (realtime: or its time passed - the clock may
+            # have skipped ahead without releasing yet) before this run completed
+            missed = (overran or bus.tick >= number + spec.divisor
+                      or (realtime and (end - release_ns) * 1e-9 > task.period))
             stats.record(number, (wake - release_ns) * 1e-9, (end - wake) * 1e-9 + added_s,
                          missed, max(skipped, extra))
             last_tick = number

@@ -25,10 +25,13 @@ as the faults' ``start_s``):
   at completion). Several active ``slow`` faults add up.
 
   *realtime*: a real sleep (in slices that still see a stop request): the run completes
-  ``delay_s`` late on the wall clock; the executive's own deadline machinery shows the
-  overrun (the task's ``missed`` count; the clock gives up at its deadline, skips the rest
-  of the tick and the next tick, and the safety monitor's loop-overrun detector sees the
-  tick numbers jump).
+  ``delay_s`` late on the wall clock and the executive's own deadline machinery shows it:
+  the run counts ``missed``; the clock gives up at its deadline, skips the rest of that
+  tick (the later stages do not run) and the next tick. A run that still fits the tick's
+  slack costs nothing. A task that overruns every run it gets leaves no tick complete: the
+  supervisor's watchdog stops the run after ``watchdog_periods``, its reason naming the task
+  (``clock not ticking (last overrun: task 'dcc' not done by the deadline of tick k)``) -
+  the downstream tasks (the motor task) would otherwise never run again.
 
   *lockstep* (deterministic, nothing depends on the wall clock): the run is taken to take
   ``delay_s`` of SIMULATED time (the task's own compute counts as zero: it is wall time).
@@ -43,9 +46,11 @@ as the faults' ``start_s``):
   8 Hz DCC: it runs every second tick (4 Hz) and each command reaches the bus 2 ticks
   (0.25 s) after the inputs it was computed from; the reported execution time includes
   ``delay_s``. The clock does not skip ticks in lockstep (it has no wall-clock deadline), so
-  the other tasks - the safety monitor among them - keep their 8 Hz; only the slowed task
-  overruns. That is the behaviour of a preemptive executive with one process per task
-  (QNX), not of the realtime clock's frame policy above.
+  the other tasks - the safety monitor among them - keep their 8 Hz and read the slowed
+  task's last outputs; only the slowed task overruns. That is the behaviour of a preemptive
+  executive with one process per task (the Phoenix's QNX processes), not of the realtime
+  clock's frame policy above (which starves the later stages): the two modes differ here
+  by design, lockstep being the deterministic one.
 """
 
 from __future__ import annotations
