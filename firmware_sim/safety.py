@@ -18,7 +18,8 @@ Detection (per :class:`Channel`; the defaults are the Phoenix's bus fields,
   ``stuck_s`` (a live instrument's noise exceeds its resolution: the TCM2's ~0.12 deg vs
   0.1 deg, the ADV's ~5 mm/s vs 0.1 mm/s);
 * motor link lost - the status-frame counter (``can_status_rx``) has not grown for
-  ``motor_timeout_s``; plant link lost - no sensor channel has written anything for
+  ``motor_timeout_s`` (timed from the stamp of the sample that grew, not from the tick
+  that saw it); plant link lost - no sensor channel has written anything for
   ``plant_link_s`` (all serial lines silent at once: the harness feeding them is gone);
 * leak - the leak field True; low battery - ``battery_v`` below ``battery_warn_v``
   (warning) / below ``battery_abort_v`` for ``battery_debounce_s`` (abort);
@@ -315,9 +316,9 @@ class SafetyMonitor:
         s = samples.get(p.motor_counter)
         n = int(s.value) if s is not None and _valid(s) else -1
         last, since = self._motor_last
-        if n > last:
-            self._motor_last = (n, t)
-            since = t
+        if n > last:  # it grew at the tick that wrote it (the motor task runs after this
+            since = min(t, float(s.stamp))  # monitor in a tick: its stamp is a tick old)
+            self._motor_last = (n, since)
         if math.isnan(since):
             lost = t - self._t0 >= p.startup_s
             detail = "no status frame ever"

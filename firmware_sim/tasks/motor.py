@@ -131,6 +131,11 @@ class MotorOutputTask(Task):
                 raise TimeoutError(f"no motor controller subscribed to the CAN channel "
                                    f"within {self.peer_timeout_s} s ({self.can_cfg})")
         self.cmd = MotorCommander(self.bus_can)
+        # acceptance filter: this node hears the motor controllers' status frames only (not
+        # other executive nodes' frames on the same bus, e.g. THRUSTER_CMD), so the fault
+        # layer's decisions depend on the status stream alone (deterministic per seed)
+        self.bus_can.set_filters([{"can_id": i, "can_mask": 0x7FF, "extended": False}
+                                  for i in self.cmd.codec.status_ids])
         if self.faults:
             from drivers.fault_injection import FaultyBus, target_rng
 

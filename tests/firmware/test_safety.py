@@ -192,3 +192,17 @@ def test_policy_validation_names_the_field() -> None:
     with pytest.raises(ValueError, match="motor_timeout_s"):
         SafetyPolicy(motor_timeout_s=0.0)
     assert "dvl_valid" in SafetyPolicy().fields() and math.isfinite(SafetyPolicy().startup_s)
+
+
+def test_motor_link_timeout_counts_from_the_stamp_not_from_when_it_was_seen() -> None:
+    """In the executive the motor task runs after the monitor: the monitor sees the counter
+    of tick k at tick k + 1. The timeout runs from the write (tick k), so the abort comes
+    motor_timeout_s after the first missing status, not a tick later."""
+    mon = SafetyMonitor(SafetyPolicy())
+    for k in range(200):
+        t = k * DT
+        written = min(k - 1, 95)  # last status at tick 95 (11.875 s); the link dies at 12 s
+        mon.update(t, {"can_status_rx": Sample(2 * written, written + 1, written,
+                                               written * DT, True)}, k)
+    lost = next(e for e in mon.events if e.cause == "motor_link" and e.action == "abort")
+    assert lost.t == pytest.approx(12.5)
