@@ -13,6 +13,13 @@ Every bus field below has a unit, a writer and a doc string; :func:`phoenix_conf
 the :class:`~firmware_sim.computers.ExecutiveConfig` from plain parameters (the HIL runner
 computes them from a scenario; the firmware never imports the plant).
 
+Heading hold at hover (``phoenix_config(heading=...)``; None, the default, leaves the wiring
+above unchanged): the mission computer adds ``heading_mission`` (the commanded-heading
+schedule) and ``heading`` (firmware_sim.tasks.heading: compass -> gyro-offset correction ->
+PD on the wrapped error -> yaw moment -> lateral tunnel-thruster volts), the execution
+computer ``thrusters`` (firmware_sim.tasks.thrusters: THRUSTER_CMD on the motor CAN bus with
+the tick's counter; 0 V on an abort), with the fields of :data:`HEADING_FIELDS`.
+
 ``link_expect`` is the one field no firmware task writes: the HIL runner writes it before it
 releases a lockstep tick (the number of bytes the device bridge put on each serial line for
 that tick, order :data:`firmware_sim.tasks.serial_sensor.LINK_NAMES`); in realtime it stays
@@ -91,10 +98,63 @@ PHOENIX_FIELDS: tuple[Field, ...] = (
 )
 
 
+HEADING_FIELDS: tuple[Field, ...] = (
+    Field("heading_cmd_deg", "f8", (), "deg", "heading_mission",
+          "commanded heading (true) from the mission's time schedule"),
+    Field("heading_deg_corrected", "f8", (), "deg", "heading",
+          "compass heading with the calibrated gyro offset applied, [0, 360)"),
+    Field("heading_error_deg", "f8", (), "deg", "heading",
+          "command - heading wrapped to (-180, 180]: positive = turn to starboard"),
+    Field("heading_rate_deg_s", "f8", (), "deg/s", "heading",
+          "yaw rate estimated from successive headings (low-passed)"),
+    Field("yaw_moment_cmd_nm", "f8", (), "N m", "heading",
+          "commanded yaw moment, positive bow to starboard"),
+    Field("thruster_cmd_v", "f8", (2,), "V", "heading",
+          "lateral tunnel thruster volts [bow, stern], positive = thrust to starboard"),
+    Field("heading_saturated", "b1", (), "", "heading", "moment or thruster volts limited"),
+    Field("thruster_voltage", "f8", (2,), "V", "thrusters",
+          "THRUSTER_CMD volts sent [bow, stern]", safe=0.0),
+    Field("thruster_cmd_seq", "i4", (), "", "thrusters",
+          "THRUSTER_CMD counter sent this tick (tick mod 256, = motor_cmd_seq)"),
+    Field("thruster_can_sent", "i8", (), "frame", "thrusters",
+          "THRUSTER_CMD frames sent (cumulative)"),
+)
+
+
+def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
+                   ) -> tuple[list[TaskSpec], list[TaskSpec]]:
+    """(mission, execution) TaskSpecs of the heading hold. ``heading``: ``schedule``
+    [[t_s, deg], ...] (required), ``design`` {inertia_kg_m2, damping_n_m_s} (required),
+    optional ``thrusters`` {arms_m, force_ref_n, ref_v, limit_v}, ``wn_rad_s``, ``zeta``,
+    ``offset_deg``, ``offset_sign``, ``rate_tau_s``; the thruster task rides the motor
+    task's CAN bus (``motor["can"]``)."""
+    known = {"schedule", "design", "thrusters", "wn_rad_s", "zeta", "offset_deg",
+             "offset_sign", "rate_tau_s", "peer_timeout_s"}
+    unknown = sorted(set(heading) - known)
+    if unknown:
+        raise ValueError(f"heading: unknown key(s) {unknown}; known: {sorted(known)}")
+    for key in ("schedule", "design"):
+        if key not in heading:
+            raise ValueError(f"heading: {key!r} is required")
+    params = {k: v for k, v in heading.items() if k not in ("schedule", "peer_timeout_s")}
+    th = dict(heading.get("thrusters") or {})
+    thr = {"limit_v": float(th.get("limit_v", 24.0))}
+    if "can" in motor:
+        thr["can"] = dict(motor["can"])
+    if "peer_timeout_s" in heading:
+        thr["peer_timeout_s"] = heading["peer_timeout_s"]
+    mission = [TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
+                        {"schedule": [list(map(float, r)) for r in heading["schedule"]]}),
+               TaskSpec("heading", "firmware_sim.tasks.heading:HeadingTask", params)]
+    execution = [TaskSpec("thrusters", "firmware_sim.tasks.thrusters:ThrusterOutputTask", thr)]
+    return mission, execution
+
+
 def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any],
                    motor: Mapping[str, Any], sensors: Mapping[str, Any] | None = None,
                    nav: Mapping[str, Any] | None = None, log: str | None = None,
                    safety: Mapping[str, Any] | None = None,
+                   heading: Mapping[str, Any] | None = None,
                    configure: bool = True, period: float = 0.125,
                    clock_priority: int | None = None, task_priority: int | None = None,
                    lockstep_timeout: float = 10.0, start_timeout: float = 30.0
@@ -105,7 +165,8 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     ``{"dvl": {...}, "adv": {...}, "compass": {...}, "aux": {...}}`` extra task params (rates,
     ranges). ``nav``: NavigationTask params; ``dcc``: DccTask params; ``motor``:
     MotorOutputTask params (``maps``, ``can``). ``log``: MCAP path (adds the logger).
-    ``safety``: SafetyTask params (``policy``, ``events_path``).
+    ``safety``: SafetyTask params (``policy``, ``events_path``). ``heading``: the heading
+    hold at hover (see :func:`_heading_tasks`; None: not wired, fields not declared).
     ``configure``: set the instruments up through their command mode (False for replay).
     """
     missing = [n for n in LINK_NAMES if n not in ports]
@@ -127,12 +188,18 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
         TaskSpec("safety", "firmware_sim.tasks.safety:SafetyTask", dict(safety or {})),
         TaskSpec("dcc", "firmware_sim.tasks.dcc:DccTask", dict(dcc)),
     ]
-    if log:
-        mission.append(TaskSpec("logger", "firmware_sim.logger:McapLogger", {"path": log}))
     execution = [TaskSpec("motor", "firmware_sim.tasks.motor:MotorOutputTask",
                           {"mode": mode, **dict(motor)})]
+    fields = PHOENIX_FIELDS
+    if heading is not None:
+        h_mission, h_execution = _heading_tasks(heading, motor)
+        mission += h_mission
+        execution += h_execution
+        fields = PHOENIX_FIELDS + HEADING_FIELDS
+    if log:
+        mission.append(TaskSpec("logger", "firmware_sim.logger:McapLogger", {"path": log}))
     return ExecutiveConfig(
-        fields=PHOENIX_FIELDS,
+        fields=fields,
         computers=(Computer("mission", tuple(mission)), Computer("execution", tuple(execution))),
         clock=ClockSpec(period=period, computer="execution", priority=clock_priority),
         mode=mode, task_priority=task_priority, lockstep_timeout=lockstep_timeout,

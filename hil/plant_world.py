@@ -13,6 +13,7 @@ The sea is the same object the in-process study builds for the same seed
 * recorded seas (``sea.kind = "record"``) are not served yet (ValueError).
 
 The steady current is ``current.speed_mps`` toward ``current.direction_to_deg`` (NED).
+``heading.yaw`` turns the plant's yaw on (plant.yaw's hovering model, hil.heading_hold).
 """
 
 from __future__ import annotations
@@ -96,7 +97,9 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
         state, _ = vehicle.holding_state(u_c, params, x=x0)
     else:
         state = vehicle.initial_state(x=x0)
+    from hil.heading_hold import plant_yaw_params
+
     return World(water=water, params=params, initial_state=tuple(map(float, state)),
                  heading_deg=v.heading_deg, north_m=v.north_m, east_m=v.east_m,
                  depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m,
-                 faults=tuple(faults))
+                 faults=tuple(faults), yaw=plant_yaw_params(s))

@@ -172,6 +172,33 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True)
+class HeadingSpec:
+    """Heading hold at hover (``[heading]``). ``yaw``: the plant integrates the yaw on the
+    lateral tunnel thrusters (plant.yaw) and the firmware flies the heading autopilot
+    (firmware_sim.tasks.heading); false (default): the heading stays vehicle.heading_deg
+    and nothing is wired. ``schedule_t_s`` / ``schedule_deg``: the commanded heading
+    (deg true) from each time (s) on, times increasing (empty: hold vehicle.heading_deg).
+    ``offset_deg``, ``offset_sign``: the firmware's calibrated gyro offset and the sign it
+    applies it with (-1 subtracts: right; +1: the sea-trial sign error). ``wn_rad_s``,
+    ``zeta``: the PD's closed-loop design; ``rate_tau_s``: the rate estimate's low-pass."""
+
+    yaw: bool = False
+    schedule_t_s: tuple[float, ...] = ()
+    schedule_deg: tuple[float, ...] = ()
+    offset_deg: float = 0.0
+    offset_sign: int = -1
+    wn_rad_s: float = 0.5
+    zeta: float = 0.9
+    rate_tau_s: float = 0.5
+
+    def schedule(self, initial_deg: float) -> list[tuple[float, float]]:
+        """[(t_s, heading_deg), ...]; the initial heading held if the schedule is empty."""
+        if not self.schedule_t_s:
+            return [(0.0, float(initial_deg))]
+        return list(zip(self.schedule_t_s, self.schedule_deg, strict=True))
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A complete scenario."""
 
@@ -183,6 +210,7 @@ class Scenario:
     vehicle: VehicleSpec = field(default_factory=VehicleSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
+    heading: HeadingSpec = field(default_factory=HeadingSpec)
     source: str = ""
 
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
@@ -249,7 +277,7 @@ def _nested_type(f: dataclasses.Field) -> type | None:
 _NESTED: dict[str, type] = {
     c.__name__: c
     for c in (RunSpec, SeaSpec, CurrentSpec, VehicleSpec, SensorSpec, SMCSpec, LQRSpec,
-              EKFSpec, ControllerSpec)
+              EKFSpec, ControllerSpec, HeadingSpec)
 }
 
 
@@ -328,6 +356,19 @@ def _validated(s: Scenario) -> Scenario:
         raise ValueError("controller.lqr.ar_order: must be >= 1")
     for key in ("r_adv", "r_dvl", "r_nav"):
         pos(getattr(c.ekf, key), f"controller.ekf.{key}")
+    h = s.heading
+    if len(h.schedule_t_s) != len(h.schedule_deg):
+        raise ValueError(f"heading.schedule_deg: {len(h.schedule_deg)} headings for "
+                         f"{len(h.schedule_t_s)} heading.schedule_t_s times")
+    if any(b <= a for a, b in zip(h.schedule_t_s, h.schedule_t_s[1:], strict=False)):
+        raise ValueError(f"heading.schedule_t_s: times must increase, got {h.schedule_t_s}")
+    if h.schedule_t_s and h.schedule_t_s[0] < 0:
+        raise ValueError(f"heading.schedule_t_s: must be >= 0, got {h.schedule_t_s[0]}")
+    if h.offset_sign not in (-1, 1):
+        raise ValueError(f"heading.offset_sign: -1 or +1, got {h.offset_sign}")
+    for key in ("wn_rad_s", "zeta"):
+        pos(getattr(h, key), f"heading.{key}")
+    nonneg(h.rate_tau_s, "heading.rate_tau_s")
     return s
 
 

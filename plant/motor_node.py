@@ -13,6 +13,11 @@ same permanent-magnet DC motor: the back-EMF is n/K (V, K the no-load rev/s per 
 ``I = (V_applied - n/K) / R_a`` with R_a = :data:`ARMATURE_RESISTANCE_OHM` - an ASSUMPTION
 (no motor data in the dissertation; 1 ohm gives a 24 A stall current for the 24 V drive).
 
+Tunnel thrusters (heading hold at hover): with a :class:`plant.thruster_node.ThrusterNode`
+given, every frame that is not a motor command goes to it, and :meth:`MotorNode.has_applied`
+(the plant's lockstep barrier) also waits for the thrusters to have applied that counter.
+Without one (the default) nothing changes.
+
 Sans transport: the node only needs a ``can.BusABC`` (the CAN-over-Zenoh bus of
 :mod:`drivers.can_zenoh` on the desktop, socketcan with real hardware).
 """
@@ -26,6 +31,7 @@ import numpy as np
 
 from drivers.motor_can import SHAFTS, MotorCodec, SequenceCheck
 from plant.propulsion import ShaftFailure, ShaftParams, applied_voltage
+from plant.thruster_node import ThrusterNode
 
 ARMATURE_RESISTANCE_OHM = 1.0
 """Motor armature resistance (ohm) - ASSUMPTION, see the module docstring."""
@@ -53,7 +59,8 @@ class MotorNode:
     """The two motor controllers on one CAN bus (see the module docstring)."""
 
     def __init__(self, bus: can.BusABC, shafts: Sequence[ShaftParams],
-                 codec: MotorCodec | None = None) -> None:
+                 codec: MotorCodec | None = None,
+                 thrusters: ThrusterNode | None = None) -> None:
         if len(shafts) != len(SHAFTS):
             raise ValueError(f"shafts: need {len(SHAFTS)} ShaftParams [port, stbd]")
         self.bus = bus
@@ -65,11 +72,14 @@ class MotorNode:
         self.status_counter = -1
         self.status_sent = 0
         self.frames_ignored = 0
+        self.thrusters = thrusters
 
     def apply(self, msg: can.Message) -> bool:
-        """Apply one received frame; True if it was a motor command."""
+        """Apply one received frame; True if it was a motor (or thruster) command."""
         cmd = self.codec.decode_command(msg)
         if cmd is None:
+            if self.thrusters is not None and self.thrusters.apply(msg):
+                return True
             self.frames_ignored += 1
             return False
         i = SHAFTS.index(cmd.shaft)
@@ -89,8 +99,10 @@ class MotorNode:
         return applied
 
     def has_applied(self, counter: int) -> bool:
-        """True once both shafts' latest command carries ``counter``."""
-        return all(self.cmd_counter[s] == counter for s in SHAFTS)
+        """True once both shafts' latest command carries ``counter`` (and, with thrusters,
+        they have applied it: :meth:`ThrusterNode.has_applied`)."""
+        return all(self.cmd_counter[s] == counter for s in SHAFTS) and (
+            self.thrusters is None or self.thrusters.has_applied(counter))
 
     def last_command_counter(self) -> int | None:
         """The command counter both shafts agree on, or None (none yet / shafts differ)."""
@@ -123,6 +135,11 @@ class MotorNode:
         return amps
 
     def counters(self) -> dict[str, object]:
-        """Commands received/lost/duplicated per shaft, status frames sent, frames ignored."""
-        return {"commands": {s: self.cmd_seq[s].counters() for s in SHAFTS},
-                "status_sent": self.status_sent, "frames_ignored": self.frames_ignored}
+        """Commands received/lost/duplicated per shaft, status frames sent, frames ignored
+        (and ``thruster_commands`` with thrusters)."""
+        out: dict[str, object] = {"commands": {s: self.cmd_seq[s].counters() for s in SHAFTS},
+                                  "status_sent": self.status_sent,
+                                  "frames_ignored": self.frames_ignored}
+        if self.thrusters is not None:
+            out["thruster_commands"] = self.thrusters.counters()
+        return out

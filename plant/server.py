@@ -38,6 +38,18 @@ Time modes:
   carrying ``command_seq`` waits (up to ``barrier_timeout_s``) until the motor node has
   applied that command on both shafts, so a CAN frame in flight is never skipped.
 
+Yaw (optional, ``World.yaw``; off by default, and then nothing below changes): the plant
+also integrates the heading (psi, r) of :func:`plant.yaw.thruster_step` - the lateral tunnel
+thrusters' moment (``THRUSTER_CMD`` on the same CAN bus, :mod:`plant.thruster_node`) at the
+period's starting surge speed u_r, held over the period. Truth ``heading_deg`` is the
+scenario heading + psi in [0, 360); the body-frame velocities of the truth (DVL ground
+velocity, ADV water velocity) are rotated into the yawed hull. ASSUMPTION (stated): the
+surge model stays on the station axis (X, u_r, F and the disturbance u_f along the
+scenario heading; the propellers' thrust is taken along that axis, cos(psi) = 1): valid for
+small heading changes (a 20 deg turn: cos = 0.94); no sway. The lockstep barrier then also
+waits for the thrusters to have applied the step's ``command_seq``. The summary's ``yaw``
+lists the true heading (deg, unwrapped) and the thruster volts of every step.
+
 Water during a period: the world's water field is asked at every RK4 stage time for the
 hull's position at the start of the period (the scenario seas of :mod:`hil.plant_world`
 answer for the fixed scenario point, as the in-process study does).
@@ -62,7 +74,9 @@ from hil import wire
 from hil.zenoh_config import DEFAULT_LEASE_MS, open_session
 from plant import faults as plant_faults
 from plant import vehicle
+from plant import yaw as plant_yaw
 from plant.motor_node import MotorNode
+from plant.thruster_node import ThrusterNode
 from plant.vehicle import VehicleParams
 
 KEY_PREFIX = "phoenix"
@@ -133,7 +147,9 @@ class World:
 
     heading_deg: surge axis (deg true); north_m/east_m: position of X = 0; depth_m: below
     the still-water level; water_depth_m: to the seabed.  temperature_c, salinity_ppt,
-    battery_v: the nominal instrument environment.  faults: scheduled physical faults
+    battery_v: the nominal instrument environment.  yaw: the hovering yaw model's
+    coefficients (:func:`plant.yaw.thrusters`) to integrate the heading, or None (the
+    heading stays ``heading_deg``).  faults: scheduled physical faults
     (objects with ``kind``, ``target``, ``params``, ``active(t)``, e.g.
     :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
     every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
@@ -152,6 +168,7 @@ class World:
     temperature_c: float = 14.0
     salinity_ppt: float = 33.5
     battery_v: float = 24.0
+    yaw: plant_yaw.ThrusterYawParams | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.depth_m < self.water_depth_m:
@@ -178,6 +195,19 @@ class PlantCore:
         self.step_count = 0
         h = math.radians(world.heading_deg)
         self._cos, self._sin = math.cos(h), math.sin(h)
+        self.yaw_state = np.zeros(2)  # (psi rad from heading_deg, unwrapped; r rad/s)
+        self.thruster_voltage = np.zeros(2)
+        self.yaw_trace: list[tuple[float, float, float]] = []  # (heading deg, bow V, stern V)
+        if world.yaw is not None:
+            self.yaw_trace.append((float(world.heading_deg), 0.0, 0.0))
+
+    @property
+    def yaw_enabled(self) -> bool:
+        return self.world.yaw is not None
+
+    def heading_deg(self) -> float:
+        """True heading (deg, NOT wrapped): the scenario heading + psi."""
+        return self.world.heading_deg + math.degrees(float(self.yaw_state[0]))
 
     @property
     def t(self) -> float:
@@ -200,9 +230,16 @@ class PlantCore:
         """Vehicle parameters with the faults at ``t`` applied (buoyancy, battery limit)."""
         return self.faults_at(t).vehicle_params(self.world.params)
 
-    def advance(self, voltages_v) -> np.ndarray:
-        """Integrate one control period with ``voltages_v`` [port, stbd] (V) held."""
+    def advance(self, voltages_v, thruster_v=None) -> np.ndarray:
+        """Integrate one control period with ``voltages_v`` [port, stbd] (V) held, and with
+        yaw the lateral ``thruster_v`` [bow, stern] (V; None = 0 V)."""
         v = np.asarray(voltages_v, dtype=float)
+        if self.world.yaw is not None:
+            tv = np.zeros(2) if thruster_v is None else np.asarray(thruster_v, float)
+            self.yaw_state = plant_yaw.thruster_step(
+                self.yaw_state, tv, float(self.state[vehicle.U_R]), self.period,
+                self.world.yaw, substeps=self.substeps)
+            self.thruster_voltage = tv.copy()
         pos = self.position_ned()
         water = self.world.water
 
@@ -216,7 +253,18 @@ class PlantCore:
                                   substeps=self.substeps, **kwargs)
         self.voltage = v.copy()
         self.step_count += 1
+        if self.world.yaw is not None:
+            self.yaw_trace.append((self.heading_deg(), *map(float, self.thruster_voltage)))
         return self.state
+
+    def _to_hull(self, v_axis: np.ndarray) -> np.ndarray:
+        """A (fwd, stbd, down) vector of the station-axis frame in the yawed hull's body
+        axes (rotation by psi; the identity without yaw)."""
+        if self.world.yaw is None:
+            return v_axis
+        c, s = math.cos(float(self.yaw_state[0])), math.sin(float(self.yaw_state[0]))
+        return np.array([c * v_axis[0] + s * v_axis[1], -s * v_axis[0] + c * v_axis[1],
+                         v_axis[2]])
 
     def truth(self, shaft_current_a=(0.0, 0.0)) -> dict[str, Any]:
         """The wire ``truth`` fields at the current time."""
@@ -228,8 +276,9 @@ class PlantCore:
             [self._cos, self._sin, 0.0])
         u_f = self._along_hull(vel)
         u_g = float(vehicle.ground_velocity(self.state, u_f))
-        particle_body = np.array([u_f, -vel[0] * self._sin + vel[1] * self._cos, vel[2]])
-        ground_body = np.array([u_g, 0.0, 0.0])
+        particle_body = self._to_hull(
+            np.array([u_f, -vel[0] * self._sin + vel[1] * self._cos, vel[2]]))
+        ground_body = self._to_hull(np.array([u_g, 0.0, 0.0]))
         return {
             "t": self.t,
             "step": self.step_count,
@@ -238,7 +287,7 @@ class PlantCore:
             "shaft_current_a": list(map(float, shaft_current_a)),
             "shaft_failure": [f.value for f in pf.failures],
             "position_ned": pos.tolist(),
-            "heading_deg": w.heading_deg % 360.0,
+            "heading_deg": self.heading_deg() % 360.0,
             "pitch_deg": 0.0,
             "roll_deg": 0.0,
             "u_f": u_f,
@@ -328,7 +377,8 @@ class PlantServer:
             self._entities.append(s.declare_queryable(k.step, self._on_step))
             self._entities.append(s.declare_subscriber(k.voltage, self._on_voltage))
             self.bus = ZenohBus(k.can_motor, session=s)
-            self.motor = MotorNode(self.bus, self.core.world.params.shafts)
+            self.motor = MotorNode(self.bus, self.core.world.params.shafts,
+                                   thrusters=ThrusterNode() if self.core.yaw_enabled else None)
             self._publish_truth()
             self._token = s.liveliness().declare_token(k.alive)
         except BaseException:
@@ -430,7 +480,8 @@ class PlantServer:
         """Advance one control period with the latest voltages; publish truth and status."""
         assert self.motor is not None
         volts = self._voltages()
-        self.core.advance(volts)
+        thr = self.motor.thrusters
+        self.core.advance(volts, None if thr is None else thr.voltages())
         n = self.core.state[vehicle.N_PORT:]
         t_prev = self.core.t - self.core.period  # the faults that acted during the period
         pf = self.core.faults_at(t_prev)
@@ -469,9 +520,12 @@ class PlantServer:
         while not self.motor.has_applied(seq):
             left = deadline - time.monotonic()
             if left <= 0 or stop.is_set():
+                thr = self.motor.thrusters
+                extra = "" if thr is None else f", thrusters {thr.cmd_counter}"
                 raise StepRefused("timeout", f"motor command {seq} did not arrive on "
                                   f"{self.keys.can_motor} within {self.barrier_timeout_s} s "
-                                  f"(last applied: {self.motor.cmd_counter})", seq, None)
+                                  f"(last applied: {self.motor.cmd_counter}{extra})", seq,
+                                  None)
             self.motor.poll(min(left, 0.05))
 
     def handle_step(self, query: zenoh.Query, stop: threading.Event) -> None:
@@ -537,6 +591,10 @@ class PlantServer:
         if self.mode == "realtime":
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters
+        if self.core.yaw_enabled:
+            tr = np.asarray(self.core.yaw_trace, float).reshape(-1, 3)
+            out["yaw"] = {"period_s": self.core.period, "heading_deg": tr[:, 0].tolist(),
+                          "thruster_v": tr[:, 1:].tolist()}
         return out
 
     def _can_summary(self) -> dict[str, Any]:

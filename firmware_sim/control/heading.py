@@ -18,6 +18,13 @@ directional-gyro offset doubled the heading error. Hence:
 Units: angles in deg at the interface (the compass/gyro words), rudder in rad, rates in
 deg/s. Gains come from the first-order Nomoto design model T r' + r = K delta
 (:func:`pd_gains`); the firmware never imports plant/.
+
+Hovering (station keeping: no rudder authority at u ~ 0) the same PD commands a yaw
+MOMENT (N m) instead (:class:`MomentGains`, :func:`moment_pd_gains` on the design model
+I r' + d r = N, :func:`moment_step`), which :func:`thruster_volts` allocates to the two
+lateral tunnel thrusters (bow to starboard and stern to port for a positive moment, each
+F = F_ref V|V|/V_ref^2). Without a rate gyro the rate comes from the heading itself
+(:func:`heading_rate_deg_s`: the wrapped difference of two words over their time apart).
 """
 
 from __future__ import annotations
@@ -56,6 +63,35 @@ def corrected_heading_deg(measured_deg: ArrayLike, offset_deg: float, sign: int 
     return np.mod(np.asarray(measured_deg, float) + sign * float(offset_deg), 360.0)
 
 
+def heading_rate_deg_s(previous_deg: float, heading_deg: float, dt_s: float) -> float:
+    """Yaw rate (deg/s, positive to starboard) from two heading words ``dt_s`` s apart: the
+    wrapped difference, so 359 -> 1 deg is +2 deg, not -358."""
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
+    return float(wrap_deg(heading_deg - previous_deg)) / dt_s
+
+
+def _check_gains(obj: object, names: tuple[str, ...], positive: tuple[str, ...]) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if not math.isfinite(v) or v < 0 or (name in positive and v == 0):
+            raise ValueError(f"{type(obj).__name__}.{name} must be finite and positive, "
+                             f"got {v!r}")
+
+
+def _pd(command_deg: float, heading_deg: float, rate_deg_s: float, kp: float, kd: float,
+        limit: float) -> tuple[float, float, bool]:
+    """(output, wrapped error deg, saturated): kp e - kd r, e and r in rad and rad/s,
+    saturated at +/- ``limit``; the one law the rudder and the thrusters share."""
+    for name, v in (("command_deg", command_deg), ("heading_deg", heading_deg),
+                    ("rate_deg_s", rate_deg_s)):
+        if not math.isfinite(v):
+            raise ValueError(f"heading autopilot: {name} must be finite, got {v!r}")
+    e = float(heading_error_deg(command_deg, heading_deg))
+    raw = kp * math.radians(e) - kd * math.radians(rate_deg_s)
+    return min(limit, max(-limit, raw)), e, abs(raw) > limit
+
+
 @dataclass(frozen=True)
 class HeadingGains:
     """kp: rudder rad per rad of heading error; kd: rudder rad per rad/s of yaw rate;
@@ -66,10 +102,7 @@ class HeadingGains:
     rudder_limit_rad: float = 0.4
 
     def __post_init__(self) -> None:
-        for name in ("kp", "kd", "rudder_limit_rad"):
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0 or (name != "kd" and v == 0):
-                raise ValueError(f"HeadingGains.{name} must be finite and positive, got {v!r}")
+        _check_gains(self, ("kp", "kd", "rudder_limit_rad"), ("kp", "rudder_limit_rad"))
 
 
 def pd_gains(k_per_s: float, t_s: float, wn_rad_s: float, zeta: float,
@@ -103,11 +136,93 @@ def step(command_deg: float, heading_deg: float, rate_deg_s: float, gains: Headi
          ) -> RudderCommand:
     """The rudder for one tick: PD on the wrapped heading error and the measured yaw rate
     (deg/s, positive to starboard), saturated at +/- ``gains.rudder_limit_rad``."""
-    for name, v in (("command_deg", command_deg), ("heading_deg", heading_deg),
-                    ("rate_deg_s", rate_deg_s)):
-        if not math.isfinite(v):
-            raise ValueError(f"heading autopilot: {name} must be finite, got {v!r}")
-    e = float(heading_error_deg(command_deg, heading_deg))
-    raw = gains.kp * math.radians(e) - gains.kd * math.radians(rate_deg_s)
-    lim = gains.rudder_limit_rad
-    return RudderCommand(min(lim, max(-lim, raw)), e, abs(raw) > lim)
+    return RudderCommand(*_pd(command_deg, heading_deg, rate_deg_s, gains.kp, gains.kd,
+                              gains.rudder_limit_rad))
+
+
+# ---------------------------------------------------------------- hover: tunnel thrusters
+
+
+@dataclass(frozen=True)
+class MomentGains:
+    """kp: yaw moment N m per rad of heading error; kd: N m per rad/s of yaw rate;
+    limit_nm: the largest moment the thrusters give (both at the voltage limit)."""
+
+    kp: float
+    kd: float
+    limit_nm: float
+
+    def __post_init__(self) -> None:
+        _check_gains(self, ("kp", "kd", "limit_nm"), ("kp", "limit_nm"))
+
+
+def moment_pd_gains(inertia_kg_m2: float, damping_n_m_s: float, wn_rad_s: float,
+                    zeta: float, limit_nm: float) -> MomentGains:
+    """PD gains placing the closed loop of the design model I r' + d r = N,
+    N = kp e - kd r, at I psi'' + (d + kd) psi' + kp psi = kp psi_c: kp = I wn^2,
+    kd = 2 zeta wn I - d. ValueError if that needs a negative kd."""
+    for name, v in (("inertia_kg_m2", inertia_kg_m2), ("wn_rad_s", wn_rad_s),
+                    ("zeta", zeta), ("limit_nm", limit_nm)):
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError(f"moment_pd_gains: {name} must be finite and positive, got {v!r}")
+    if not math.isfinite(damping_n_m_s) or damping_n_m_s < 0:
+        raise ValueError(f"moment_pd_gains: damping_n_m_s must be finite and >= 0, got "
+                         f"{damping_n_m_s!r}")
+    kd = 2.0 * zeta * wn_rad_s * inertia_kg_m2 - damping_n_m_s
+    if kd < 0:
+        raise ValueError(f"moment_pd_gains: wn_rad_s={wn_rad_s!r}, zeta={zeta!r} need kd < 0 "
+                         f"(the hull's damping {damping_n_m_s!r} N m s is already more)")
+    return MomentGains(inertia_kg_m2 * wn_rad_s ** 2, kd, limit_nm)
+
+
+@dataclass(frozen=True)
+class MomentCommand:
+    """One hovering autopilot output: yaw moment (N m, within the limit), the heading error
+    used (deg) and whether the law was saturated."""
+
+    moment_nm: float
+    error_deg: float
+    saturated: bool
+
+
+def moment_step(command_deg: float, heading_deg: float, rate_deg_s: float,
+                gains: MomentGains) -> MomentCommand:
+    """The yaw moment for one tick: the same PD on the wrapped error as :func:`step`."""
+    return MomentCommand(*_pd(command_deg, heading_deg, rate_deg_s, gains.kp, gains.kd,
+                              gains.limit_nm))
+
+
+@dataclass(frozen=True)
+class TunnelThrusters:
+    """The lateral tunnel thrusters as the firmware knows them (vehicle data, not the
+    plant): arms_m = (|x_bow|, |x_stern|) m; force_ref_n (N) at ref_v (V), F = force_ref_n
+    V|V| / ref_v^2 to starboard; limit_v: the battery voltage."""
+
+    arms_m: tuple[float, float] = (0.585, 0.585)
+    force_ref_n: float = 8.9
+    ref_v: float = 24.0
+    limit_v: float = 24.0
+
+    def __post_init__(self) -> None:
+        vals = (*self.arms_m, self.force_ref_n, self.ref_v, self.limit_v)
+        if len(self.arms_m) != 2 or not all(math.isfinite(v) and v > 0 for v in vals):
+            raise ValueError(f"TunnelThrusters: arms_m (2), force_ref_n, ref_v, limit_v must "
+                             f"be finite and > 0, got {self!r}")
+
+    def max_moment_nm(self) -> float:
+        """Moment (N m) of a pure turn with both at the voltage limit."""
+        return self.force_ref_n * (self.limit_v / self.ref_v) ** 2 * sum(self.arms_m)
+
+
+def thruster_volts(moment_nm: float, th: TunnelThrusters) -> tuple[tuple[float, float], bool]:
+    """([bow, stern] volts, saturated) giving the yaw moment ``moment_nm`` (N m, positive
+    bow to starboard) as a pure turn: bow force +F to starboard, stern -F, with
+    F = N / (arm_bow + arm_stern); V = sign(F) ref_v sqrt(|F| / force_ref), saturated at
+    +/- limit_v (reported)."""
+    if not math.isfinite(moment_nm):
+        raise ValueError(f"thruster_volts: moment_nm must be finite, got {moment_nm!r}")
+    f = moment_nm / sum(th.arms_m)
+    v = math.copysign(th.ref_v * math.sqrt(abs(f) / th.force_ref_n), f)
+    sat = abs(v) > th.limit_v
+    v = min(th.limit_v, max(-th.limit_v, v))
+    return (v, -v), sat
