@@ -136,8 +136,11 @@ class RunConfig:
     ``--set``); ``mode``; ``out_dir``: where the MCAP log, plot and JSON go (None: no
     files); ``plant``: external plant endpoint (None: start one on a free loopback port);
     ``status``: live status line on stderr; ``python``: interpreter for the children;
-    ``faults``: ``--fault`` specs handed to the plant process this run starts and to the
-    device bridge (hil.faults; each applies the kinds of its own targets).
+    ``faults``: ``--fault`` specs (hil.faults syntax), added after the scenario TOML's
+    ``[[faults]]`` tables - one :class:`hil.faults.FaultPlan` (:func:`load_run`) routed by
+    target (:func:`route_faults`): physical kinds to the plant this run starts, device
+    kinds to the device bridge, ``task.<name>`` to that executive task (applied by the task
+    itself, firmware_sim.task_faults), ``can`` to the motor task's CAN bus.
     ``override_at_s``: sim time (s) from which the runner - the operator - sets the safety
     task's drive-home override (bus field ``safety_override`` True; None: never).
     """
@@ -157,10 +160,95 @@ class RunConfig:
     override_at_s: float | None = None
 
 
-def load_scenario(cfg: RunConfig) -> Scenario:
-    from hil.scenario import load
+def load_run(cfg: RunConfig):
+    """(Scenario, FaultPlan) of the run: the scenario (its ``[[faults]]`` tables taken out)
+    with the overrides, and its faults followed by ``cfg.faults`` (numbered in that order,
+    as the plant process numbers them). ValueError naming a bad scenario or fault."""
+    from hil.faults import load_scenario as load_with_faults
 
-    return load(cfg.scenario).with_overrides(dict(cfg.overrides))
+    return load_with_faults(cfg.scenario, dict(cfg.overrides), cli=tuple(cfg.faults))
+
+
+def load_scenario(cfg: RunConfig) -> Scenario:
+    """The run's scenario (see :func:`load_run`)."""
+    return load_run(cfg)[0]
+
+
+def fault_arg(f: Any) -> str:
+    """A FaultSpec as a ``--fault KIND:key=value,...`` string (hil.faults.parse_cli reads it
+    back to the same spec): how the run's whole plan reaches the device bridge."""
+    items = [f"target={f.target}", f"start_s={f.start_s!r}"]
+    if f.duration_s is not None:
+        items.append(f"duration_s={f.duration_s!r}")
+    items += [f"{k}={_toml(v)}" for k, v in f.params.items()]
+    return f"{f.kind}:{','.join(items)}"
+
+
+@dataclass(frozen=True)
+class FaultRoutes:
+    """Where each fault of a run goes (:func:`route_faults`): ``plant`` the kinds the plant
+    applies, ``bridge`` everything else as ``--fault`` strings (the device bridge applies
+    the device kinds and ignores the rest), ``tasks`` the ``task.<name>`` faults,
+    ``can`` the ``can`` link's faults (the motor task's FaultyBus)."""
+
+    plant: tuple[Any, ...]
+    bridge: tuple[str, ...]
+    tasks: tuple[Any, ...]
+    can: tuple[Any, ...]
+
+
+def route_faults(fp: Any) -> FaultRoutes:
+    """Split a FaultPlan by where it acts (:class:`FaultRoutes`)."""
+    from firmware_sim.task_faults import TARGET_PREFIX
+    from plant.faults import KINDS as PLANT_KINDS
+
+    faults = tuple(fp)
+    return FaultRoutes(
+        plant=tuple(f for f in faults if f.kind in PLANT_KINDS),
+        bridge=tuple(fault_arg(f) for f in faults if f.kind not in PLANT_KINDS
+                     and not f.target.startswith(TARGET_PREFIX) and f.target != "can"),
+        tasks=tuple(f for f in faults if f.target.startswith(TARGET_PREFIX)),
+        can=tuple(f for f in faults if f.target == "can"))
+
+
+def with_faults(config: Any, routes: FaultRoutes, seed: int, mode: str) -> Any:
+    """The executive configuration with the run's task and CAN faults: ``task.<name>``
+    faults on that TaskSpec (refused, naming the fault: a task that is not configured, e.g.
+    the logger without a log; ``slow`` on a serial sensor task in lockstep, whose byte
+    contract - exactly this tick's bytes - a skipped run would break for good); ``can``
+    faults as the motor task's ``can_faults`` (FaultSpec dicts) with ``fault_seed`` = the
+    run seed (its FaultyBus generator). Uses ``dataclasses.replace`` on the config."""
+    import inspect
+
+    from firmware_sim.computers import ConfigError, class_path, load_class
+    from firmware_sim.tasks.serial_sensor import SerialSensorTask
+
+    specs = {t.name: t for c in config.computers for t in c.tasks}
+    for f in routes.tasks:
+        name = f.target.split(".", 1)[1]
+        spec = specs.get(name)
+        if spec is not None and f.kind == "slow" and mode == "lockstep" and issubclass(
+                load_class(class_path(spec.cls)), SerialSensorTask):
+            raise HilError(f"fault {f.label()}: slow on the serial sensor task {name!r} is "
+                           f"not representable in lockstep (it reads exactly each tick's "
+                           f"bytes; a skipped run would leave them behind for good); run "
+                           f"it in realtime")
+    try:
+        config = config.with_task_faults(routes.tasks)
+    except ConfigError as exc:
+        raise HilError(str(exc)) from None
+    if routes.can:
+        motor = specs.get("motor")
+        if motor is None:
+            raise HilError("can faults: the executive has no motor task")
+        takes = inspect.signature(load_class(class_path(motor.cls))).parameters
+        if "can_faults" not in takes:  # guard: the motor task's FaultyBus (helper A)
+            raise HilError(f"fault {routes.can[0].label()}: this motor task "
+                           f"({class_path(motor.cls)}) takes no can_faults")
+        config = config.with_task("motor", params={
+            **motor.params, "can_faults": [f.as_dict() for f in routes.can],
+            "fault_seed": int(seed)})
+    return config
 
 
 # ------------------------------------------------------------------ firmware parameters
@@ -341,10 +429,12 @@ class HilRun:
     def __init__(self, cfg: RunConfig) -> None:
         if cfg.mode not in MODES:
             raise ValueError(f"mode: {cfg.mode!r} is not one of {MODES}")
-        if cfg.faults and cfg.plant:
-            raise ValueError("faults: an external plant (--plant) takes its own --fault")
         self.cfg = cfg
-        self.s = load_scenario(cfg)
+        self.s, self.fault_plan = load_run(cfg)
+        self.routes = route_faults(self.fault_plan)
+        if self.routes.plant and cfg.plant:
+            raise ValueError(f"faults: an external plant (--plant) takes its own --fault "
+                             f"({self.routes.plant[0].label()})")
         self.period = 1.0 / self.s.run.control_rate_hz
         self.plant: Child | None = None
         self.bridge: Child | None = None
@@ -399,7 +489,7 @@ class HilRun:
             cfg.python, "-m", "hil.device_bridge", "--connect", self.endpoint, "--vehicle",
             cfg.vehicle, "--mode", cfg.mode, "--seed", str(s.run.seed), "--period",
             repr(self.period), "--devices", json.dumps(dev),
-            *[a for f in cfg.faults for a in ("--fault", f)]], stdin=True)
+            *[a for f in self.routes.bridge for a in ("--fault", f)]], stdin=True)
         dcc = dcc_params(s)
         # the executive boots (tasks configure their instruments through the ptys; the
         # motor task waits for the plant's motor node) while the plant finishes its start
@@ -416,6 +506,7 @@ class HilRun:
             log=str(self.log_path) if self.log_path else None, period=self.period,
             safety={"events_path": str(self._events_path)},
             clock_priority=80 if rt else None, task_priority=60 if rt else None)
+        config = with_faults(config, self.routes, s.run.seed, cfg.mode)
         self.exe = Executive(config)
         if rt:  # the clock starts ticking at the end of exe.start(): everything linked first
             self._await_links(own)
@@ -486,12 +577,15 @@ class HilRun:
         return int(round(self.s.run.duration_s / self.period))
 
     def _record_bus(self, k: int) -> int:
+        """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
+        newest command was written at). A task that skipped a run (an injected ``slow``)
+        leaves its last output in force."""
         b = self.exe.bus.read(("n_cmd", "prop_voltage", "motor_cmd_seq", "est_x", "est_u_f"))
         if b["n_cmd"].valid:
-            self.series.cmd[b["n_cmd"].tick] = float(b["n_cmd"].value)
-            self.series.volts[b["n_cmd"].tick] = tuple(map(float, b["prop_voltage"].value))
-            self.series.est[b["n_cmd"].tick] = (float(b["est_x"].value),
-                                                float(b["est_u_f"].value))
+            tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
+            self.series.cmd[tick] = float(b["n_cmd"].value)
+            self.series.volts[tick] = tuple(map(float, b["prop_voltage"].value))
+            self.series.est[tick] = (float(b["est_x"].value), float(b["est_u_f"].value))
         return int(b["motor_cmd_seq"].value)
 
     def run_lockstep(self) -> None:
@@ -750,7 +844,8 @@ class HilRun:
         frames sent, status frames received/lost, and the plant's CAN counters;
         ``commands_digest`` (sha256 of every tick's rpm and volts);
         ``faults``: the plant's injected faults (as its summary lists them), then the
-        device faults given to the bridge;
+        run's other faults (device kinds given to the bridge, ``task.<name>`` faults applied
+        by the executive's tasks, ``can``), in the plan's order;
         ``safety_events``: the safety monitor's events (firmware_sim.tasks.safety; JSON
         lines in DIR/safety_events.jsonl);
         ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
@@ -812,14 +907,12 @@ class HilRun:
         return out
 
     def _faults(self) -> list[dict[str, Any]]:
-        """The plant's injected faults (its summary) then the device bridge's (the
-        ``--fault`` specs of kinds the plant does not apply)."""
-        from hil.faults import plan
+        """The plant's injected faults (its summary) then the run's others (device, task,
+        can: the kinds the plant does not apply), in the plan's order."""
         from plant.faults import KINDS as PLANT_KINDS
 
         out = list(self.plant_summary.get("faults", []))
-        return out + [f.as_dict() for f in plan(cli=list(self.cfg.faults))
-                      if f.kind not in PLANT_KINDS]
+        return out + [f.as_dict() for f in self.fault_plan if f.kind not in PLANT_KINDS]
 
     def _safety_events(self) -> list[dict[str, Any]]:
         from firmware_sim.tasks.safety import read_events
