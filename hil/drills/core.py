@@ -97,9 +97,9 @@ def hil_run(seed: int, duration_s: float, at_tick: int | None = None,
             inject: Callable[[Any], None] | None = None, out_dir=None, mode: str = "lockstep",
             plant_faults: Sequence[str] = (), overrides: dict[str, Any] | None = None,
             settle_s: float = 2.0, faults: Sequence[str] = (),
-            override_at_s: float | None = None
+            override_at_s: float | None = None, scenario: str = "station-keep"
             ) -> Iterator[tuple[dict[str, Any], Any, int]]:
-    """One full-stack run (hil.runner) of station-keep, as a context manager yielding
+    """One full-stack run (hil.runner) of ``scenario``, as a context manager yielding
     (summary, run, inject time ns); ``out_dir`` None: a temporary folder removed when the
     block ends (read the run's log inside it). ``inject(run)`` is called once, at tick
     ``at_tick``, from the runner's per-tick status hook. ``plant_faults``: ``--fault``
@@ -127,7 +127,7 @@ def hil_run(seed: int, duration_s: float, at_tick: int | None = None,
     with contextlib.ExitStack() as stack:
         if out_dir is None:
             out_dir = stack.enter_context(tempfile.TemporaryDirectory())
-        cfg = RunConfig(overrides=ov, mode=mode, out_dir=out_dir, plot=False,
+        cfg = RunConfig(scenario=scenario, overrides=ov, mode=mode, out_dir=out_dir, plot=False,
                         faults=tuple(faults), override_at_s=override_at_s)
         summary, run = _start_and_run(cfg, DrillRun, plant_faults)
         yield summary, run, stamp["ns"]

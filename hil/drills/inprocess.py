@@ -286,18 +286,19 @@ def _events(run: FaultRun, b: int = 0) -> list[dict[str, Any]]:
     return [e.as_dict() for e in run.events[b]]
 
 
-def _scenario(seed: int, **overrides: Any) -> Scenario:
+def _scenario(seed: int, name: str = "station-keep", **overrides: Any) -> Scenario:
     from hil.scenario import load
 
-    s = load("station-keep")
+    s = load(name)
     s = replace(s, run=replace(s.run, seed=int(seed)))
     return s.with_overrides(overrides) if overrides else s
 
 
 def failed_shaft(seed: int = 1, duration_s: float = 600.0,
-                 extra: Sequence[str] = ()) -> DrillResult:
-    """22 Apr 1999 run 3: the starboard shaft stops 50 s into a 10 min station keep."""
-    s = _scenario(seed, **{"run.duration_s": duration_s})
+                 extra: Sequence[str] = (), scenario: str = "station-keep") -> DrillResult:
+    """22 Apr 1999 run 3: the starboard shaft stops 50 s into a 10 min station keep (of
+    ``scenario``; harbor-buoy is the trial's harbour sea)."""
+    s = _scenario(seed, scenario, **{"run.duration_s": duration_s})
     fp = plan(cli=[f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}", *extra])
     both = simulate_faulted(s, plan(cli=extra), [seed])
     one = simulate_faulted(s, fp, [seed])

@@ -288,13 +288,14 @@ def compass_stuck_stack(seed: int = 1, start_s: float = 30.0, duration_s: float 
 
 
 def failed_shaft_stack(seed: int = 1, duration_s: float = 600.0, mode: str = "lockstep",
-                       out_dir=None) -> DrillResult:
-    """failed-shaft through the full stack: the plant process stops the starboard shaft."""
+                       out_dir=None, scenario: str = "station-keep") -> DrillResult:
+    """failed-shaft through the full stack: the plant process stops the starboard shaft
+    (station keep of ``scenario``; harbor-buoy is the trial's harbour sea)."""
 
     spec = f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}"
     fp = plan(cli=[spec])
     with hil_run(seed, duration_s, out_dir=out_dir, mode=mode, plant_faults=[spec],
-                 settle_s=60.0) as (summary, run, _):
+                 settle_s=60.0, scenario=scenario) as (summary, run, _):
         t, n = log_series(run, "shaft_speed_rps")
     tx, x = truth_x(run)
     after = t >= FAILED_SHAFT_AT_S + 2.0
@@ -317,7 +318,7 @@ def failed_shaft_stack(seed: int = 1, duration_s: float = 600.0, mode: str = "lo
             "stbd_rps_after"] / m["stbd_rps_before"], 0.01),
     ]
     return DrillResult("failed-shaft", mode, checks, fp.as_list(), summary.get(
-        "safety_events", []), f"exit_reason: {summary.get('exit_reason')}", m)
+        "safety_events", []), f"{scenario}; exit_reason: {summary.get('exit_reason')}", m)
 
 
 def adv_noise_stack(seed: int = 1, duration_s: float = 300.0, mode: str = "lockstep",
