@@ -28,6 +28,10 @@ motor link, target ``can``): ``off`` / ``intermittent`` / ``slow`` drop frames i
 directions, ``garbage`` flips one bit of a frame's data with probability ``rate`` (a
 corrupt payload that passed the CRC - a faulty node), ``delayed`` holds frames for
 ``latency_s`` of the ``clock()`` given (they leave at the first send/recv after that).
+With ``group`` the frames of one transmission (e.g. both shafts' commands of a control
+period) share one off/slow/intermittent decision; ``on_receive`` / ``on_sent`` see the
+frames before (rx) and after (tx) the faults - what a lockstep harness needs to wait only
+for frames that really travel (firmware_sim.tasks.motor).
 
 Faults are duck-typed (``kind``, ``target``, ``params``, ``active(t)``); :class:`FaultSpec`
 is the one schedule type (hil.faults builds and validates them from TOML / ``--fault``;
