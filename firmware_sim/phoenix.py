@@ -121,22 +121,28 @@ HEADING_FIELDS: tuple[Field, ...] = (
 )
 
 
+HEADING_TASK = "firmware_sim.tasks.heading:HeadingTask"
+"""The heading autopilot task class of :func:`phoenix_config` (``heading["autopilot"]``)."""
+
+
 def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
                    ) -> tuple[list[TaskSpec], list[TaskSpec]]:
     """(mission, execution) TaskSpecs of the heading hold. ``heading``: ``schedule``
     [[t_s, deg], ...] (required), ``design`` {inertia_kg_m2, damping_n_m_s} (required),
     optional ``thrusters`` {arms_m, force_ref_n, ref_v, limit_v}, ``wn_rad_s``, ``zeta``,
-    ``offset_deg``, ``offset_sign``, ``rate_tau_s``; the thruster task rides the motor
-    task's CAN bus (``motor["can"]``)."""
+    ``offset_deg``, ``offset_sign``, ``rate_tau_s``, ``autopilot`` (the task class,
+    default :data:`HEADING_TASK`); the thruster task rides the motor task's CAN bus
+    (``motor["can"]``)."""
     known = {"schedule", "design", "thrusters", "wn_rad_s", "zeta", "offset_deg",
-             "offset_sign", "rate_tau_s", "peer_timeout_s"}
+             "offset_sign", "rate_tau_s", "peer_timeout_s", "autopilot"}
     unknown = sorted(set(heading) - known)
     if unknown:
         raise ValueError(f"heading: unknown key(s) {unknown}; known: {sorted(known)}")
     for key in ("schedule", "design"):
         if key not in heading:
             raise ValueError(f"heading: {key!r} is required")
-    params = {k: v for k, v in heading.items() if k not in ("schedule", "peer_timeout_s")}
+    params = {k: v for k, v in heading.items()
+              if k not in ("schedule", "peer_timeout_s", "autopilot")}
     th = dict(heading.get("thrusters") or {})
     thr = {"limit_v": float(th.get("limit_v", 24.0))}
     if "can" in motor:
@@ -145,7 +151,7 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
         thr["peer_timeout_s"] = heading["peer_timeout_s"]
     mission = [TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
                         {"schedule": [list(map(float, r)) for r in heading["schedule"]]}),
-               TaskSpec("heading", "firmware_sim.tasks.heading:HeadingTask", params)]
+               TaskSpec("heading", heading.get("autopilot", HEADING_TASK), params)]
     execution = [TaskSpec("thrusters", "firmware_sim.tasks.thrusters:ThrusterOutputTask", thr)]
     return mission, execution
 

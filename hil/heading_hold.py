@@ -36,4 +36,5 @@ def heading_params(s: Scenario) -> dict[str, Any] | None:
                           "force_ref_n": p.thruster_force_n, "ref_v": p.thruster_ref_v,
                           "limit_v": p.thruster_limit_v},
             "wn_rad_s": h.wn_rad_s, "zeta": h.zeta, "offset_deg": h.offset_deg,
-            "offset_sign": h.offset_sign, "rate_tau_s": h.rate_tau_s}
+            "offset_sign": h.offset_sign, "rate_tau_s": h.rate_tau_s,
+            "autopilot": h.autopilot}

@@ -180,7 +180,9 @@ class HeadingSpec:
     (deg true) from each time (s) on, times increasing (empty: hold vehicle.heading_deg).
     ``offset_deg``, ``offset_sign``: the firmware's calibrated gyro offset and the sign it
     applies it with (-1 subtracts: right; +1: the sea-trial sign error). ``wn_rad_s``,
-    ``zeta``: the PD's closed-loop design; ``rate_tau_s``: the rate estimate's low-pass."""
+    ``zeta``: the PD's closed-loop design; ``rate_tau_s``: the rate estimate's low-pass.
+    ``autopilot``: the heading task class (``module:Class``; another autopilot, or a
+    drill's deliberately broken one, without a code change)."""
 
     yaw: bool = False
     schedule_t_s: tuple[float, ...] = ()
@@ -190,6 +192,7 @@ class HeadingSpec:
     wn_rad_s: float = 0.5
     zeta: float = 0.9
     rate_tau_s: float = 0.5
+    autopilot: str = "firmware_sim.tasks.heading:HeadingTask"
 
     def schedule(self, initial_deg: float) -> list[tuple[float, float]]:
         """[(t_s, heading_deg), ...]; the initial heading held if the schedule is empty."""
@@ -369,6 +372,8 @@ def _validated(s: Scenario) -> Scenario:
     for key in ("wn_rad_s", "zeta"):
         pos(getattr(h, key), f"heading.{key}")
     nonneg(h.rate_tau_s, "heading.rate_tau_s")
+    if h.autopilot.count(":") != 1 or not all(h.autopilot.split(":")):
+        raise ValueError(f"heading.autopilot: need 'module:Class', got {h.autopilot!r}")
     return s
 
 

@@ -1,7 +1,15 @@
 """heading-shortest-turn: a heading command across north or south turns the short way, and
 the sea trials' gyro-offset sign error doubles the heading error (phoenix-facts sec. 8).
 
-In-process on its own loop (:func:`_heading_run`: plant.yaw, TCM2 emulator bytes through
+Full stack (default, :func:`heading_shortest_turn_stack`; lockstep or realtime): the
+``heading-hold`` scenario with a schedule crossing north both ways - plant yaw on the
+lateral tunnel thrusters -> truth heading -> TCM2 bytes on a pty (the bridge's
+FaultyDevice applies the compass fault) -> compass task -> heading autopilot task (gyro
+offset correction, PD on the wrapped error) -> THRUSTER_CMD on CAN -> plant. Measured on
+the plant's true heading (recorded from every truth message) and the run's MCAP log.
+
+In-process (``mode="inprocess"``, :func:`heading_shortest_turn`) on its own loop
+(:func:`_heading_run`: plant.yaw's rudder model at forward speed, TCM2 emulator bytes through
 FaultyDevice and the heading autopilot of firmware_sim.control.heading).
 """
 
@@ -14,7 +22,7 @@ import numpy as np
 
 from hil.faults import FaultPlan, plan
 
-from .core import FALLBACK, Check, Drill, DrillResult, gt, lt
+from .core import FALLBACK, STACK_MODES, Check, Drill, DrillResult, completed, either, gt, lt
 
 HEADING_TURNS_DEG = ((350.0, 10.0), (10.0, 350.0), (170.0, -170.0))
 """(start, command) pairs of heading-shortest-turn: across north both ways, and across
@@ -70,6 +78,29 @@ def _true_error_deg(heading_deg: Any, command_deg: float) -> np.ndarray:
     return np.degrees(np.angle(z))
 
 
+def _turn_checks(t: np.ndarray, psi: np.ndarray, start: float, cmd: float, r_max: float,
+                 actuator: str, m: dict[str, float]) -> list[Check]:
+    """The two checks of one turn from ``start`` to ``cmd`` (deg) on the true heading
+    ``psi`` (deg, unwrapped) at times ``t`` (s from the command): the excursion into the
+    long arc (backwards past the start, or on past the command) and the time to within
+    :data:`HEADING_TOL_DEG` of the command against the long way at the steady rate
+    ``r_max`` (deg/s, full ``actuator``). Adds its numbers to ``m``."""
+    d = -float(_true_error_deg(start, cmd))  # the short arc, signed
+    prog = math.copysign(1.0, d) * (psi - psi[0]) if psi.size else np.full(1, math.nan)
+    long_arc = float(max(0.0, -prog.min(), prog.max() - abs(d)))  # NaN: no truth
+    inside = np.abs(_true_error_deg(psi, cmd)) <= HEADING_TOL_DEG
+    t_reach = float(t[np.argmax(inside)]) if inside.any() else math.nan
+    t_long = (360.0 - abs(d)) / r_max
+    tag = f"{start:g}->{cmd:g}"
+    m[f"long_arc_excursion_deg_{tag}"] = long_arc
+    m[f"t_reach_s_{tag}"] = t_reach
+    m[f"t_reach_over_short_slew_{tag}"] = t_reach / (abs(d) / r_max)
+    return [lt(f"{tag}: excursion into the long arc", long_arc, HEADING_TOL_DEG, "deg"),
+            Check(f"{tag}: within {HEADING_TOL_DEG:g} deg sooner than the long way at full "
+                  f"{actuator} ({t_long:.0f} s)", t_reach,
+                  bool(math.isfinite(t_reach) and t_reach < t_long), "s")]
+
+
 def heading_shortest_turn(seed: int = 1, bias_deg: float = 5.0, run_s: float = 30.0
                           ) -> DrillResult:
     """Heading commands across north and south turn the short way (phoenix-facts sec. 8:
@@ -94,21 +125,7 @@ def heading_shortest_turn(seed: int = 1, bias_deg: float = 5.0, run_s: float = 3
                            "max_rate_deg_s": r_max}
     for start, cmd in HEADING_TURNS_DEG:
         t, psi, _ = _heading_run(seed, start, cmd, run_s, clean)
-        d = -float(_true_error_deg(start, cmd))  # the short arc, signed
-        prog = math.copysign(1.0, d) * (psi - start)  # progress along the short arc, deg
-        long_arc = float(max(0.0, -prog.min(), prog.max() - abs(d)))
-        inside = np.abs(_true_error_deg(psi, cmd)) <= HEADING_TOL_DEG
-        t_reach = float(t[np.argmax(inside)]) if inside.any() else math.nan
-        t_long = (360.0 - abs(d)) / r_max
-        tag = f"{start:g}->{cmd:g}"
-        m[f"long_arc_excursion_deg_{tag}"] = long_arc
-        m[f"t_reach_s_{tag}"] = t_reach
-        m[f"t_reach_over_short_slew_{tag}"] = t_reach / (abs(d) / r_max)
-        checks.append(lt(f"{tag}: excursion into the long arc", long_arc, HEADING_TOL_DEG,
-                          "deg"))
-        checks.append(Check(f"{tag}: within {HEADING_TOL_DEG:g} deg sooner than the long way "
-                            f"at full rudder ({t_long:.0f} s)", t_reach,
-                            bool(math.isfinite(t_reach) and t_reach < t_long), "s"))
+        checks += _turn_checks(t, psi, start, cmd, r_max, "rudder", m)
     fp = plan(cli=[f"wrong:target=compass,bias={bias_deg:g}"])
     steady = {}
     for case, offset, sign in (("uncorrected", 0.0, -1), ("corrected", bias_deg, -1),
@@ -134,10 +151,222 @@ def heading_shortest_turn(seed: int = 1, bias_deg: float = 5.0, run_s: float = 3
 
 
 
+# ---------------------------------------------------------------- full stack
+
+STACK_TURNS = ((0.0, 350.0), (5.0, 10.0), (25.0, 350.0))
+"""(t_s, heading deg) schedule of the full-stack turn run: hold 350, across north to
+starboard at 5 s, back across north to port at 25 s (the vehicle starts at 350)."""
+STACK_TURN_S = 45.0
+GYRO_RUN_S, GYRO_WINDOW_S = 25.0, 10.0
+"""Gyro-offset runs: hold 350 for 25 s; steady error = mean true error over the last 10 s
+(the biased start settles within ~10 s)."""
+SCENARIO = "heading-hold"
+
+
+def _toml_value(v: Any) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return json.dumps(v)  # numbers; strings (JSON escapes are TOML basic-string escapes)
+
+
+def _dump_toml(data: dict[str, Any], prefix: str = "") -> str:
+    """A scenario table as TOML text (scalars, lists, nested tables)."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines += ["", f"[{prefix}{k}]", _dump_toml(v, f"{prefix}{k}.")]
+    return "\n".join(lines)
+
+
+def scenario_with_schedule(folder: str, schedule: tuple[tuple[float, float], ...],
+                           name: str = "drill") -> str:
+    """The ``heading-hold`` scenario with another heading schedule, written to
+    ``folder/heading-NAME.toml`` (lists cannot travel as ``--set`` overrides to the plant);
+    returns its path. The vehicle starts at the schedule's first heading."""
+    import tomllib
+
+    from hil.scenario import resolve
+
+    data = tomllib.loads(resolve(SCENARIO).read_text())
+    data["name"] = f"{SCENARIO}-{name}"
+    data["vehicle"]["heading_deg"] = float(schedule[0][1])
+    data["heading"].update(schedule_t_s=[float(t) for t, _ in schedule],
+                           schedule_deg=[float(h) for _, h in schedule])
+    path = f"{folder}/heading-{name}.toml"
+    with open(path, "w") as f:
+        f.write(_dump_toml(data) + "\n")
+    return path
+
+
+def _run_class():
+    """A :class:`hil.runner.HilRun` that records the true heading of every truth message
+    (``run.series.heading``: step -> deg in [0, 360)) and passes the scenario's
+    ``[heading]`` to the firmware.
+
+    TEMPORARY SHIM: hil/runner.py does not pass ``heading=heading_params(s)`` to
+    phoenix_config yet (helper B owns it); until it does, :meth:`start` supplies it by
+    wrapping firmware_sim.phoenix.phoenix_config for the duration of the start (an explicit
+    ``heading=`` from the runner wins, so the shim is inert once the runner passes it)."""
+    import functools
+    import inspect
+
+    import firmware_sim.phoenix as phoenix
+    from hil.heading_hold import heading_params
+    from hil.runner import HilRun, Series
+
+    runner_passes_heading = "heading=" in inspect.getsource(HilRun.start)
+
+    class HeadingSeries(Series):
+        def __init__(self) -> None:
+            super().__init__()
+            self.heading: dict[int, tuple[float, float]] = {}
+
+        def add_truth(self, msg: dict[str, Any]) -> None:
+            super().add_truth(msg)
+            self.heading[msg["step"]] = (float(msg["t"]), float(msg["heading_deg"]))
+
+    class HeadingRun(HilRun):
+        def __init__(self, cfg: Any) -> None:
+            super().__init__(cfg)
+            self.series = HeadingSeries()
+
+        def start(self) -> None:
+            if runner_passes_heading:
+                return super().start()
+            original = phoenix.phoenix_config
+            phoenix.phoenix_config = functools.partial(original,
+                                                       heading=heading_params(self.s))
+            try:
+                return super().start()
+            finally:
+                phoenix.phoenix_config = original
+
+    return HeadingRun
+
+
+def _stack_run(seed: int, scenario: str, duration_s: float, mode: str, folder: str,
+               faults: tuple[str, ...] = (), overrides: dict[str, Any] | None = None):
+    """One full-stack run of ``scenario`` (a path); returns (summary, run, t s, true heading
+    deg unwrapped, log) - the log read before ``folder`` goes."""
+    from firmware_sim.logger import read_log
+    from hil.runner import RunConfig
+
+    from .core import _start_and_run
+
+    ov = {"run.duration_s": duration_s, "run.settle_s": min(5.0, 0.5 * duration_s),
+          "run.seed": seed, **(overrides or {})}
+    cfg = RunConfig(scenario=scenario, overrides=ov, mode=mode, out_dir=folder, plot=False,
+                    faults=faults)
+    summary, run = _start_and_run(cfg, _run_class(), ())
+    steps = sorted(run.series.heading)
+    th = np.array([run.series.heading[k] for k in steps], float).reshape(-1, 2)
+    t = th[:, 0] - (th[0, 0] if mode == "realtime" and len(th) else 0.0)
+    psi = np.degrees(np.unwrap(np.radians(th[:, 1])))
+    log = read_log(run.log_path) if run.log_path and run.log_path.exists() else None
+    return summary, run, t, psi, log
+
+
+def _log_values(log: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+    rows = [r[name] for r in (log.ticks if log is not None else []) if name in r]
+    return (np.array([r["time"] for r in rows], float),
+            np.array([r["value"] for r in rows], float))
+
+
+def heading_shortest_turn_stack(seed: int = 1, mode: str = "lockstep", bias_deg: float = 5.0,
+                                parts: tuple[str, ...] = ("turn", "gyro"),
+                                overrides: dict[str, Any] | None = None,
+                                turn_s: float = STACK_TURN_S, gyro_s: float = GYRO_RUN_S
+                                ) -> DrillResult:
+    """heading-shortest-turn through the full stack (module docstring).
+
+    ``turn``: the schedule :data:`STACK_TURNS` (350 -> 10 at 5 s, 10 -> 350 at 25 s); per
+    turn the true heading's excursion into the long arc stays below 2 deg and it comes
+    within 2 deg of the command sooner than the 340 deg long way could be flown at the
+    thrusters' full-moment steady rate (plant.yaw: 14.6 deg/s); the firmware's wrapped
+    error at the command is the short arc (+/-20 deg) and the thrusters worked (|V| > 1).
+    ``gyro``: hold 350 with the compass fault ``wrong:target=compass,bias=<bias_deg>``
+    (the gyro reads true + bias), three runs: no correction (true error -bias), the correct
+    correction (~0) and the sign error (-2 bias). ``overrides``: scenario keys for every
+    run (e.g. ``heading.autopilot``). ``turn_s``, ``gyro_s``: the runs' lengths (s; a turn
+    run cut short leaves its later turns without truth: those checks fail)."""
+    import tempfile
+
+    from plant import yaw
+
+    p = yaw.thrusters()
+    r_max = math.degrees(yaw.thruster_steady_rate(p, p.max_moment_n_m()))
+    m: dict[str, float] = {"max_rate_deg_s": r_max}
+    checks: list[Check] = []
+    faults: list[dict[str, Any]] = []
+    events: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        if "turn" in parts:
+            path = scenario_with_schedule(tmp, STACK_TURNS, "turn")
+            summary, _, t, psi, log = _stack_run(seed, path, turn_s, mode, tmp,
+                                                 overrides=overrides)
+            events += summary.get("safety_events", [])
+            checks.append(completed(summary, turn_s))
+            te, err = _log_values(log, "heading_error_deg")
+            tv, volts = _log_values(log, "thruster_voltage")
+            bounds = [tc for tc, _ in STACK_TURNS[1:]] + [max(turn_s, STACK_TURN_S)]
+            for (tc, cmd), t_end, (_, start) in zip(STACK_TURNS[1:], bounds[1:],
+                                                    STACK_TURNS[:-1], strict=True):
+                seg = (t >= tc - 1e-9) & (t < t_end - 1e-9)
+                checks += _turn_checks(t[seg] - tc, psi[seg], start, cmd, r_max,
+                                       "thrust", m)
+                tag = f"{start:g}->{cmd:g}"
+                e0 = err[np.argmin(np.abs(te - tc))] if te.size else math.nan
+                short = -float(_true_error_deg(start, cmd))
+                m[f"firmware_error_at_command_deg_{tag}"] = float(e0)
+                checks.append(Check(f"{tag}: firmware's error at the command is the short "
+                                    f"arc {short:+g} deg (+/-2)", float(e0),
+                                    bool(abs(e0 - short) <= 2.0), "deg"))
+            in_turn = (tv >= STACK_TURNS[1][0]) & (tv < STACK_TURNS[1][0] + 5.0)
+            peak = float(np.max(np.abs(volts[in_turn]))) if in_turn.any() else 0.0
+            m["thruster_peak_v_first_turn"] = peak
+            checks.append(gt("fault took effect: the thrusters turned the vehicle, peak |V| "
+                             "in the first 5 s of the turn", peak, 1.0, "V"))
+        if "gyro" in parts:
+            spec = f"wrong:target=compass,bias={bias_deg:g}"
+            faults = plan(cli=[spec]).as_list()
+            path = scenario_with_schedule(tmp, ((0.0, 350.0),), "hold")
+            steady = {}
+            for case, offset, sign in (("uncorrected", 0.0, -1), ("corrected", bias_deg, -1),
+                                       ("sign_error", bias_deg, 1)):
+                ov = {**(overrides or {}), "heading.offset_deg": offset,
+                      "heading.offset_sign": sign}
+                summary, _, t, psi, _ = _stack_run(seed, path, gyro_s, mode, tmp,
+                                                   (spec,), ov)
+                events += summary.get("safety_events", [])
+                checks.append(completed(summary, gyro_s))
+                win = t >= gyro_s - GYRO_WINDOW_S - 1e-9
+                steady[case] = float(np.mean(_true_error_deg(psi[win], 350.0)))
+                m[f"steady_error_deg_{case}"] = steady[case]
+            ratio = steady["sign_error"] / steady["uncorrected"]
+            m["sign_error_over_uncorrected"] = ratio
+            checks += [
+                gt("fault took effect: |true heading error| uncorrected / bias",
+                   abs(steady["uncorrected"]) / bias_deg, 0.8),
+                lt("correct-sign offset correction: |true heading error|",
+                   abs(steady["corrected"]), 0.5, "deg"),
+                Check("sign error doubles the heading error: ratio to uncorrected in "
+                      "[1.8, 2.2]", ratio, bool(1.8 <= ratio <= 2.2)),
+            ]
+    return DrillResult("heading-shortest-turn", mode, checks, faults, events,
+                       f"plant yaw on the lateral tunnel thrusters (hover, {r_max:.1f} deg/s "
+                       f"at full moment) -> TCM2 bytes -> compass task -> heading task (PD "
+                       f"on the wrapped error) -> THRUSTER_CMD -> plant", m)
+
+
 ORDER = 20
 """Position of these drills in the registry (hil.drills)."""
 DRILLS = {
     "heading-shortest-turn": Drill(
         "heading commands across north/south turn the short way; gyro-offset sign error "
-        "doubles the error", heading_shortest_turn, ("inprocess",)),
+        "doubles the error", either(heading_shortest_turn_stack, heading_shortest_turn),
+        (*STACK_MODES, "inprocess")),
 }

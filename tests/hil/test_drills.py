@@ -104,7 +104,7 @@ def test_cli_table_json(tmp_path) -> None:
 
 
 def test_heading_shortest_turn_drill() -> None:
-    r = drills.run_drill("heading-shortest-turn")
+    r = drills.run_drill("heading-shortest-turn", mode="inprocess")
     _assert_passed(r)
     m = r.measured
     for start, cmd in drills.HEADING_TURNS_DEG:
@@ -124,7 +124,7 @@ def test_heading_drill_fails_with_the_wrap_removed(monkeypatch) -> None:
     from firmware_sim.control import heading
 
     monkeypatch.setattr(heading, "wrap_deg", lambda a: np.asarray(a, float))
-    r = drills.run_drill("heading-shortest-turn")
+    r = drills.run_drill("heading-shortest-turn", mode="inprocess")
     assert not r.passed
     turn_checks = [c for c in r.checks if "->" in c.expectation]
     assert len(turn_checks) == 6 and not any(c.passed for c in turn_checks)
@@ -136,7 +136,7 @@ def test_heading_drill_fails_when_the_compass_fault_does_not_reach_the_loop(monk
     from drivers.fault_injection import FaultyDevice
 
     monkeypatch.setattr(FaultyDevice, "faulted_truth", lambda self, truth: truth)
-    r = drills.run_drill("heading-shortest-turn")
+    r = drills.run_drill("heading-shortest-turn", mode="inprocess")
     c = _checks(r)
     assert not r.passed
     assert not c["fault took effect: |true heading error| uncorrected / bias > 0.8"].passed
