@@ -48,7 +48,8 @@ surge model stays on the station axis (X, u_r, F and the disturbance u_f along t
 scenario heading; the propellers' thrust is taken along that axis, cos(psi) = 1): valid for
 small heading changes (a 20 deg turn: cos = 0.94); no sway. The lockstep barrier then also
 waits for the thrusters to have applied the step's ``command_seq``. The summary's ``yaw``
-lists the true heading (deg, unwrapped) and the thruster volts of every step.
+gives the final true heading, the range of the unwrapped heading over the run (deg) and the
+last thruster volts (the per-step heading is in the truth messages).
 
 Water during a period: the world's water field is asked at every RK4 stage time for the
 hull's position at the start of the period (the scenario seas of :mod:`hil.plant_world`
@@ -197,9 +198,8 @@ class PlantCore:
         self._cos, self._sin = math.cos(h), math.sin(h)
         self.yaw_state = np.zeros(2)  # (psi rad from heading_deg, unwrapped; r rad/s)
         self.thruster_voltage = np.zeros(2)
-        self.yaw_trace: list[tuple[float, float, float]] = []  # (heading deg, bow V, stern V)
-        if world.yaw is not None:
-            self.yaw_trace.append((float(world.heading_deg), 0.0, 0.0))
+        h0 = float(world.heading_deg)
+        self.heading_range_deg = (h0, h0)  # (min, max) of the unwrapped true heading
 
     @property
     def yaw_enabled(self) -> bool:
@@ -254,7 +254,8 @@ class PlantCore:
         self.voltage = v.copy()
         self.step_count += 1
         if self.world.yaw is not None:
-            self.yaw_trace.append((self.heading_deg(), *map(float, self.thruster_voltage)))
+            h, (lo, hi) = self.heading_deg(), self.heading_range_deg
+            self.heading_range_deg = (min(lo, h), max(hi, h))
         return self.state
 
     def _to_hull(self, v_axis: np.ndarray) -> np.ndarray:
@@ -585,16 +586,18 @@ class PlantServer:
             self.serve_realtime(stop, duration_s)
 
     def summary(self) -> dict[str, Any]:
-        """Counters for the run's summary (steps, refused steps, CAN, timing)."""
+        """Counters for the run's summary (steps, refused steps, CAN, timing; ``yaw`` with
+        yaw on)."""
         out: dict[str, Any] = {"mode": self.mode, "steps": self.core.step_count,
                                "t": self.core.t, "step_errors": len(self.step_errors)}
         if self.mode == "realtime":
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters
         if self.core.yaw_enabled:
-            tr = np.asarray(self.core.yaw_trace, float).reshape(-1, 3)
-            out["yaw"] = {"period_s": self.core.period, "heading_deg": tr[:, 0].tolist(),
-                          "thruster_v": tr[:, 1:].tolist()}
+            lo, hi = self.core.heading_range_deg
+            out["yaw"] = {"heading_deg": self.core.heading_deg() % 360.0,
+                          "heading_min_deg": lo, "heading_max_deg": hi,
+                          "thruster_v": self.core.thruster_voltage.tolist()}
         return out
 
     def _can_summary(self) -> dict[str, Any]:
