@@ -18,6 +18,9 @@ through ``RunConfig.faults``) and applied by the task process itself
   still held; afterwards the task is back at 8 Hz. Realtime: the clock's frame policy
   starves the later stages, no tick completes and the watchdog stops the run naming the
   task (the process-drill checks).
+* safety-overrun - the same slow fault on the safety monitor: its loop-overrun detector
+  (tick numbers that jump) logs each missed tick and aborts - zero thrust - at the time the
+  lockstep model fixes (lockstep only: in realtime the watchdog stops the run first).
 """
 
 from __future__ import annotations
@@ -192,6 +195,66 @@ def _process_drill_slow_realtime(seed: int, spec: str, start_s: float, run_s: fl
                        summary.get("safety_events", []), f"exit_reason: {reason}", m)
 
 
+def expected_overrun_abort_s(start_s: float, delay_s: float, period_s: float,
+                             overrun_abort: int, window_s: float) -> float:
+    """When the safety monitor, itself slowed by ``delay_s`` from ``start_s``, aborts on its
+    own loop overruns (lockstep design): each overrun run is followed by a jump of m - 1
+    missed ticks seen at the next run, m ticks later; the abort comes with the jump that
+    takes the count past ``overrun_abort`` within ``window_s``. NaN if it never does."""
+    m = overrun_ticks(delay_s, period_s)
+    if m == 1:
+        return math.nan
+    n = overrun_abort // (m - 1) + 1  # jumps needed to exceed overrun_abort
+    if (n - 1) * m * period_s > window_s:
+        return math.nan
+    return math.ceil(start_s / period_s - 1e-9) * period_s + n * m * period_s
+
+
+def safety_overrun(seed: int = 1, start_s: float = 4.0, window_s: float = 6.0,
+                   delay_s: float = 0.2, run_s: float = 12.0, out_dir=None,
+                   mode: str = "lockstep") -> DrillResult:
+    """The safety monitor itself runs slow (injected ``slow`` on task.safety): its
+    loop-overrun detector sees its own tick numbers jump, logs every missed tick and aborts
+    (zero thrust) once more than ``overrun_abort`` ticks were missed within
+    ``overrun_window_s`` - at a time fixed by the lockstep overrun model."""
+    from firmware_sim.safety import SafetyPolicy
+
+    from .core import first_event, log_series
+
+    spec = (f"slow:target=task.safety,start_s={start_s:g},duration_s={window_s:g},"
+            f"delay_s={delay_s:g}")
+    fp = plan(cli=[spec])
+    period = 1.0 / RATE_HZ
+    pol = SafetyPolicy()
+    m_ticks = overrun_ticks(delay_s, period)
+    want_t = expected_overrun_abort_s(start_s, delay_s, period, pol.overrun_abort,
+                                      pol.overrun_window_s)
+    with hil_run(seed, run_s, out_dir=out_dir, mode=mode, faults=[spec]) as (summary, run, _):
+        events = summary.get("safety_events", [])
+        abort = first_event(events, "overrun", "abort", start_s)
+        t_abort = float(abort["t"]) if abort else math.nan
+        tv, volts = log_series(run, "prop_voltage")
+    logged = [e for e in events if e["cause"] == "overrun" and e["action"] == "log"]
+    late = tv >= t_abort + (m_ticks + 1) * period  # the held verdict is out, motor ran
+    v_after = float(abs(volts[late]).max()) if late.any() else math.nan
+    m = {"missed": float(summary.get("task_timing", {}).get("safety", {}).get("missed") or 0),
+         "overrun_events": float(len(logged)), "t_abort_s": t_abort,
+         "expected_t_abort_s": want_t, "max_volts_after_abort": v_after}
+    checks = [
+        Check("fault took effect: the safety task's runs overran (missed)", m["missed"],
+              m["missed"] > 0),
+        Check(f"overrun events logged: one per jump, > {pol.overrun_abort} (m = {m_ticks})",
+              m["overrun_events"], m["overrun_events"] > pol.overrun_abort),
+        Check(f"overrun abort at the model's time {want_t:g} s", t_abort,
+              math.isfinite(want_t) and abs(t_abort - want_t) < 1e-6, "s"),
+        Check("zero thrust after the abort (max |V|)", v_after, v_after == 0.0, "V"),
+        completed(summary, run_s),
+    ]
+    return DrillResult("safety-overrun", mode, checks, fp.as_list(), events,
+                       f"safety monitor at {RATE_HZ / m_ticks:g} Hz detects its own loop "
+                       f"overruns", m)
+
+
 ORDER = 31
 """Position of these drills in the registry (hil.drills): after the process drills."""
 DRILLS = {
@@ -199,4 +262,6 @@ DRILLS = {
     "task-hang": Drill("the dcc task stops answering mid-run (injected task_hang)", task_hang),
     "task-slow": Drill("every dcc run 0.2 s longer for 10 s (injected slow): overruns",
                        task_slow),
+    "safety-overrun": Drill("the safety monitor itself slowed: its loop-overrun detector "
+                            "aborts", safety_overrun, ("lockstep",)),
 }

@@ -5,6 +5,7 @@ slow."""
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import pytest
 
 from drivers.fault_injection import FaultSpec
 from hil import drills, faults
-from hil.drills.tasks import expected_overruns, overrun_ticks
+from hil.drills.tasks import expected_overrun_abort_s, expected_overruns, overrun_ticks
 from hil.runner import HilError, RunConfig, fault_arg, route_faults, run, with_faults
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -130,6 +131,9 @@ def test_overrun_model_numbers():
     assert overrun_ticks(0.2, 0.125) == 2 and overrun_ticks(0.3, 0.125) == 3
     assert expected_overruns(10.0, 10.0, 0.2, 0.125) == 40
     assert expected_overruns(10.0, 10.0, 0.1, 0.125) == 0
+    assert expected_overrun_abort_s(4.0, 0.2, 0.125, 8, 8.0) == 6.25
+    assert expected_overrun_abort_s(4.0, 0.3, 0.125, 8, 8.0) == 4.0 + 5 * 3 * 0.125
+    assert math.isnan(expected_overrun_abort_s(4.0, 0.1, 0.125, 8, 8.0))
 
 
 def test_task_slow_drill_short_and_fails_without_an_effect(tmp_path):
@@ -143,6 +147,16 @@ def test_task_slow_drill_short_and_fails_without_an_effect(tmp_path):
     weak = drills.run_drill("task-slow", delay_s=0.1, **kw)
     assert not weak.passed and weak.measured["missed"] == 0
     assert not weak.checks[0].passed
+
+
+def test_safety_overrun_drill_short(tmp_path):
+    """The slowed safety monitor aborts on its own overruns at the model's time: the 9th
+    jump of 1 missed tick, 9 x 2 ticks after the fault's first release (2 s)."""
+    r = drills.run_drill("safety-overrun", start_s=2.0, window_s=4.0, run_s=8.0,
+                         out_dir=tmp_path)
+    assert r.passed, [c for c in r.checks if not c.passed]
+    assert r.measured["t_abort_s"] == 2.0 + 9 * 2 * 0.125
+    assert leftovers(tmp_path) == []
 
 
 @pytest.mark.slow
