@@ -42,7 +42,7 @@ import posix_ipc
 
 from firmware_sim import rt
 from firmware_sim.bus import STATE_STOPPING, Bus, Sample
-from firmware_sim.task_faults import TaskFaults
+from firmware_sim.task_faults import InjectedFault, TaskFaults
 
 # per-role states in the stats block
 TASK_NEW, TASK_READY, TASK_RUNNING, TASK_STOPPED, TASK_FAULT = 0, 1, 2, 3, 4
@@ -205,7 +205,10 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     except BaseException as exc:  # report, then still try to reach the safe state
         code = 1
         stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])
-        traceback.print_exc()
+        if isinstance(exc, InjectedFault):  # scheduled, not a bug: one line, no traceback
+            print(f"task {role}: {exc}", file=sys.stderr)
+        else:
+            traceback.print_exc()
     finally:
         _shutdown(bus, task, role, safe, stats, code)
     return code
