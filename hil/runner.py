@@ -242,7 +242,7 @@ def with_faults(config: Any, routes: FaultRoutes, seed: int, mode: str) -> Any:
         if motor is None:
             raise HilError("can faults: the executive has no motor task")
         takes = inspect.signature(load_class(class_path(motor.cls))).parameters
-        if "can_faults" not in takes:  # guard: the motor task's FaultyBus (helper A)
+        if "can_faults" not in takes:  # a motor task without a CAN fault layer: refused
             raise HilError(f"fault {routes.can[0].label()}: this motor task "
                            f"({class_path(motor.cls)}) takes no can_faults")
         config = config.with_task("motor", params={
