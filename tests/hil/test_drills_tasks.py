@@ -97,14 +97,20 @@ def test_can_faults_go_to_the_motor_task_or_are_refused_naming_it():
 
 
 def test_scenario_toml_faults_take_the_same_path_as_fault_strings(tmp_path):
-    """[[faults]] tables of a scenario file reach the plant (shaft), the bridge (ADV bytes)
-    and the executive (the dcc crashes), like --fault strings; the summary lists them all."""
+    """[[faults]] tables of a scenario file reach the plant (shaft), the bridge (ADV bytes),
+    the executive (the dcc crashes) and the motor task's CAN bus (silenced: the safety
+    monitor aborts on the lost motor link), like --fault strings; the summary lists them."""
+    import inspect
+
+    from firmware_sim.tasks.motor import MotorOutputTask
+
     base = (Path(faults.__file__).parent / "scenarios" / "station-keep.toml").read_text()
     toml = tmp_path / "faulted.toml"
     toml.write_text(base + '\n[[faults]]\nkind = "shaft_stopped"\ntarget = "shaft_stbd"\n'
                     'start_s = 1.0\n\n[[faults]]\nkind = "garbage"\ntarget = "adv"\n'
                     'start_s = 0.5\nrate = 0.05\n\n[[faults]]\nkind = "task_crash"\n'
-                    'target = "task.dcc"\nstart_s = 4.0\n')
+                    'target = "task.dcc"\nstart_s = 4.0\n\n[[faults]]\nkind = "off"\n'
+                    'target = "can"\nstart_s = 2.5\n')
     out = tmp_path / "run"
     s = run(RunConfig(scenario=str(toml), overrides={"run.duration_s": 8.0,
                                                      "run.settle_s": 1.0},
@@ -112,9 +118,15 @@ def test_scenario_toml_faults_take_the_same_path_as_fault_strings(tmp_path):
     assert s["exit_code"] == 1 and "injected fault task_crash@task.dcc at t=4.000 s" in \
         s["exit_reason"], s["exit_reason"]
     assert s["ticks"] == 32  # ticks 0..31 done, the crash at tick 32 (t = 4 s)
+    # the first entry comes from the plant process's own summary: it read the table itself
     assert [(f["kind"], f["target"]) for f in s["faults"]] == [
-        ("shaft_stopped", "shaft_stbd"), ("garbage", "adv"), ("task_crash", "task.dcc")]
+        ("shaft_stopped", "shaft_stbd"), ("garbage", "adv"), ("task_crash", "task.dcc"),
+        ("off", "can")]
     assert s["serial"]["adv"]["faults"]["bits_flipped"] > 0  # the bridge applied it
+    if "can_faults" in inspect.signature(MotorOutputTask).parameters:  # the motor task did
+        lost = [e for e in s["safety_events"] if e["cause"] == "motor_link"
+                and e["action"] == "abort"]
+        assert lost and 2.5 < lost[0]["t"] < 3.5, s["safety_events"]
     assert leftovers(out) == []
 
 
