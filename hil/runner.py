@@ -44,6 +44,14 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    step k for the metrics. Nothing depends on the wall clock: one seed -> the same bytes,
    commands and summary every run.
 
+FAULTS: one :class:`hil.faults.FaultPlan` per run - the scenario TOML's ``[[faults]]``
+tables, then ``RunConfig.faults`` (``--fault`` strings) - routed by target
+(:func:`route_faults`): the plant applies the physical kinds (it reads the same TOML and
+strings through the same :func:`hil.faults.load_scenario`), the device bridge the device and
+plant-link kinds (the plan handed over as ``--fault`` strings, :func:`fault_arg`), each
+executive task its ``task.<name>`` faults (TaskSpec.faults, firmware_sim.task_faults) and
+the motor task the ``can`` faults (its FaultyBus); the summary's ``faults`` lists them all.
+
 REALTIME: the plant paces itself to the wall clock (absolute deadlines), the emulators pace
 their bytes at the baud rate (DeviceRunner threads), the sensor tasks read non-blocking
 whatever arrived, the executive's clock ticks at wall 8 Hz (SCHED_FIFO where permitted),
