@@ -444,6 +444,8 @@ class HilRun:
             raise ValueError(f"faults: an external plant (--plant) takes its own --fault "
                              f"({self.routes.plant[0].label()})")
         self.period = 1.0 / self.s.run.control_rate_hz
+        self.log_path = (Path(cfg.out_dir) / "run.mcap") if cfg.out_dir else None
+        self._check_executive_faults()
         self.plant: Child | None = None
         self.bridge: Child | None = None
         self.client = None
@@ -461,7 +463,6 @@ class HilRun:
         self.plant_summary: dict[str, Any] = {}
         self.exe_summary: dict[str, Any] = {}
         out = cfg.out_dir
-        self.log_path = (Path(out) / "run.mcap") if out else None
         self._plant_json = None
         self._events_path = (Path(out) / "safety_events.jsonl") if out else Path(
             f"/tmp/.phoenix-safety-{os.getpid()}-{id(self)}.jsonl")
@@ -469,6 +470,22 @@ class HilRun:
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
         self._override_sent = False
+
+    def _check_executive_faults(self) -> None:
+        """Refuse (ValueError naming the fault) task and CAN faults this run's executive
+        cannot apply, before any process starts: the same :func:`with_faults` on the wiring
+        with placeholder ports and parameters."""
+        from firmware_sim.phoenix import phoenix_config
+
+        if not (self.routes.tasks or self.routes.can):
+            return
+        wiring = phoenix_config(mode=self.cfg.mode, ports=dict.fromkeys(LINK_NAMES, ""),
+                                dcc={}, motor={}, log=str(self.log_path) if self.log_path
+                                else None)
+        try:
+            with_faults(wiring, self.routes, self.s.run.seed, self.cfg.mode)
+        except HilError as exc:
+            raise ValueError(str(exc)) from None
 
     # -------------------------------------------------------------- start
     def start(self) -> None:

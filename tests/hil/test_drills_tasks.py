@@ -81,6 +81,34 @@ def test_task_faults_reach_their_taskspec_and_bad_ones_are_named():
     assert _spec(with_faults(_phoenix("realtime"), slow_dvl, 1, "realtime"), "dvl").faults
 
 
+def test_run_refuses_task_faults_it_cannot_apply_before_starting_anything():
+    from hil.runner import HilRun
+
+    before = _children()
+    with pytest.raises(ValueError, match=r"task_crash@task\.logger: not an executive task"):
+        HilRun(RunConfig(faults=("task_crash:target=task.logger",)))  # no out_dir: no log
+    with pytest.raises(ValueError, match=r"slow@task\.adv .*not representable in lockstep"):
+        HilRun(RunConfig(faults=("slow:target=task.adv,delay_s=0.5",)))
+    with pytest.raises(ValueError, match=r"unknown target 'task\.nope'"):
+        HilRun(RunConfig(faults=("task_hang:target=task.nope",)))
+    assert _children() == before
+
+
+def _children() -> list[int]:
+    import os
+
+    me = os.getpid()
+    out = []
+    for e in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{e}/stat") as f:
+                if int(f.read().rsplit(")", 1)[1].split()[1]) == me:
+                    out.append(int(e))
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+    return out
+
+
 def test_can_faults_go_to_the_motor_task_or_are_refused_naming_it():
     import inspect
 
