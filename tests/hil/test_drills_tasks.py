@@ -110,27 +110,21 @@ def _children() -> list[int]:
 
 
 def test_can_faults_go_to_the_motor_task_or_are_refused_naming_it():
-    import inspect
-
-    from firmware_sim.tasks.motor import MotorOutputTask
-
     routes = route_faults(faults.plan(cli=["garbage:target=can,rate=0.1,start_s=2"]))
-    if "can_faults" in inspect.signature(MotorOutputTask).parameters:
-        motor = _spec(with_faults(_phoenix(), routes, 7, "lockstep"), "motor")
-        assert motor.params["can_faults"] == [routes.can[0].as_dict()]
-        assert motor.params["fault_seed"] == 7
-    else:  # the motor task cannot apply them yet: refused, never dropped silently
-        with pytest.raises(HilError, match=r"garbage@can .*takes no can_faults"):
-            with_faults(_phoenix(), routes, 7, "lockstep")
+    motor = _spec(with_faults(_phoenix(), routes, 7, "lockstep"), "motor")
+    assert motor.params["can_faults"] == [routes.can[0].as_dict()]
+    assert motor.params["fault_seed"] == 7
+    assert motor.params["maps"] == {}  # the other parameters kept
+    # a motor task without a CAN fault layer: refused, never dropped silently
+    plain = _phoenix().with_task("motor", cls="firmware_sim.demo:DemoMotorOutput", params={})
+    with pytest.raises(HilError, match=r"garbage@can .*DemoMotorOutput\) takes no can_faults"):
+        with_faults(plain, routes, 7, "lockstep")
 
 
 def test_scenario_toml_faults_take_the_same_path_as_fault_strings(tmp_path):
     """[[faults]] tables of a scenario file reach the plant (shaft), the bridge (ADV bytes),
     the executive (the dcc crashes) and the motor task's CAN bus (silenced: the safety
     monitor aborts on the lost motor link), like --fault strings; the summary lists them."""
-    import inspect
-
-    from firmware_sim.tasks.motor import MotorOutputTask
 
     base = (Path(faults.__file__).parent / "scenarios" / "station-keep.toml").read_text()
     toml = tmp_path / "faulted.toml"
@@ -151,10 +145,9 @@ def test_scenario_toml_faults_take_the_same_path_as_fault_strings(tmp_path):
         ("shaft_stopped", "shaft_stbd"), ("garbage", "adv"), ("task_crash", "task.dcc"),
         ("off", "can")]
     assert s["serial"]["adv"]["faults"]["bits_flipped"] > 0  # the bridge applied it
-    if "can_faults" in inspect.signature(MotorOutputTask).parameters:  # the motor task did
-        lost = [e for e in s["safety_events"] if e["cause"] == "motor_link"
-                and e["action"] == "abort"]
-        assert lost and 2.5 < lost[0]["t"] < 3.5, s["safety_events"]
+    lost = [e for e in s["safety_events"] if e["cause"] == "motor_link"
+            and e["action"] == "abort"]  # the motor task's fault layer silenced the link
+    assert lost and 2.5 < lost[0]["t"] < 3.5, s["safety_events"]
     assert leftovers(out) == []
 
 
