@@ -522,11 +522,17 @@ class PlantServer:
             left = deadline - time.monotonic()
             if left <= 0 or stop.is_set():
                 thr = self.motor.thrusters
+                what, hint = "motor command", ""
+                if thr is not None and not thr.has_applied(seq) and all(
+                        c == seq for c in self.motor.cmd_counter.values()):
+                    what = "THRUSTER_CMD"
+                    hint = ("; the plant's yaw is on: is the firmware's heading hold wired "
+                            "(phoenix_config(heading=...))?")
                 extra = "" if thr is None else f", thrusters {thr.cmd_counter}"
-                raise StepRefused("timeout", f"motor command {seq} did not arrive on "
+                raise StepRefused("timeout", f"{what} {seq} did not arrive on "
                                   f"{self.keys.can_motor} within {self.barrier_timeout_s} s "
-                                  f"(last applied: {self.motor.cmd_counter}{extra})", seq,
-                                  None)
+                                  f"(last applied: {self.motor.cmd_counter}{extra}){hint}",
+                                  seq, None)
             self.motor.poll(min(left, 0.05))
 
     def handle_step(self, query: zenoh.Query, stop: threading.Event) -> None:
