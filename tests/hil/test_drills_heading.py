@@ -40,8 +40,8 @@ def test_turn_fails_with_the_wrap_patched_out(monkeypatch) -> None:
     monkeypatch.syspath_prepend(str(HERE))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
         [str(HERE), *filter(None, [os.environ.get("PYTHONPATH")])]))
-    r = drills.run_drill("heading-shortest-turn", parts=("turn",), overrides={
-        "heading.autopilot": "_heading_mutants:NoWrapHeadingTask"})
+    r = drills.run_drill("heading-shortest-turn", parts=("turn",), turn_s=25.0, overrides={
+        "heading.autopilot": "_heading_mutants:NoWrapHeadingTask"})  # the first turn only
     c = _checks(r)
     assert not r.passed
     assert c["run completed"].passed  # the stack ran; the autopilot turned the long way
