@@ -34,10 +34,14 @@ K = 0.50 1/s at the default speed.
 Hovering (station keeping, u ~ 0) the rudders have no authority; heading is held with the
 two LATERAL tunnel thrusters (:func:`thrusters`, :func:`thruster_step`): bow at
 x = +0.585 m, stern at x = -0.585 m (SUBmodel.h lines 165-166, +/-1.92 ft), each pushing
-F = F_24 V|V| / 24^2 to starboard for a command of V volts, F_24 = 2.0 lbf = 8.90 N
-(UUVbody.cc line 1467; phoenix-6dof.md). Yaw moment N = x_bow F_bow + x_stern F_stern
-(a force to starboard ahead of the origin yaws the bow to starboard); a pure turn drives
-them opposite. Equation, u the surge speed through the water (m/s)::
+F = F_24 V|V| / 24^2 to starboard for a command of V volts (the V|V| law of UUVbody.cc
+line 1467; phoenix-6dof.md), F_24 = 5 lbf = 22.25 N, the dissertation's own figure for the
+lateral thrusters (Appendix A table "Bow/Stern Lateral Thruster Force +/-22.25 N";
+phoenix-facts sec. 5). UUVbody.cc writes 2.0 lbf (8.90 N), presumably the smaller 3.5-in
+units of Appendix C; the dissertation's vehicle figure is taken. Yaw moment
+N = x_bow F_bow + x_stern F_stern (a force to starboard ahead of the origin yaws the bow
+to starboard); a pure turn drives them opposite. Equation, u the surge speed through the
+water (m/s)::
 
     (I_z - N_rdot') r' = N - (d_ur |u| + d_r) r - d_rr r |r|
 
@@ -45,8 +49,8 @@ the same coefficients as above at the actual u. ASSUMPTION (stated): the surge-r
 damping uses |u| (the boxy hull's cross-flow damping does not change sign when the water
 comes from astern; the file's N_ur u would give negative damping at u < 0). At u = 0 the
 linear damping is only d_r = 2.6 N m s (time constant I/d_r = 28 s): near hover the yaw
-is a double integrator with quadratic damping; the thrusters' full moment 10.4 N m gives
-a steady rate of 14.6 deg/s. No yaw moment from the waves or the current (not modelled).
+is a double integrator with quadratic damping; the thrusters' full moment 26.0 N m gives
+a steady rate of 23.4 deg/s. No yaw moment from the waves or the current (not modelled).
 """
 
 from __future__ import annotations
@@ -78,8 +82,9 @@ SPEED_MPS = 2.0 * 0.3048
 """Steady forward speed of SUBmodel.h's speed_per_rpm (2 ft/s at 700 rpm), m/s."""
 LATERAL_THRUSTER_X_M = (1.92 * 0.3048, -1.92 * 0.3048)
 """Bow and stern lateral tunnel thruster stations x (m, forward positive; SUBmodel.h)."""
-THRUSTER_FORCE_N = 2.0 * 4.4482216152605
-"""Tunnel thruster force at the reference voltage: 2.0 lbf (UUVbody.cc line 1467), N."""
+THRUSTER_FORCE_N = 22.25
+"""Tunnel thruster force at the reference voltage, N: +/-22.25 N (5 lbf), dissertation
+Appendix A (UUVbody.cc line 1467 has 2.0 lbf = 8.90 N)."""
 THRUSTER_REF_V = 24.0
 """Reference (and battery-limit) voltage of the tunnel thruster force law, V."""
 

@@ -199,7 +199,7 @@ class TunnelThrusters:
     V|V| / ref_v^2 to starboard; limit_v: the battery voltage."""
 
     arms_m: tuple[float, float] = (0.585, 0.585)
-    force_ref_n: float = 8.9
+    force_ref_n: float = 22.25
     ref_v: float = 24.0
     limit_v: float = 24.0
 

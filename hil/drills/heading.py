@@ -286,7 +286,7 @@ def heading_shortest_turn_stack(seed: int = 1, mode: str = "lockstep", bias_deg:
     ``turn``: the schedule :data:`STACK_TURNS` (350 -> 10 at 5 s, 10 -> 350 at 25 s); per
     turn the true heading's excursion into the long arc stays below 2 deg and it comes
     within 2 deg of the command sooner than the 340 deg long way could be flown at the
-    thrusters' full-moment steady rate (plant.yaw: 14.6 deg/s); the firmware's wrapped
+    thrusters' full-moment steady rate (plant.yaw: 23.4 deg/s); the firmware's wrapped
     error at the command is the short arc (+/-20 deg) and the thrusters worked (|V| > 1).
     ``gyro``: hold 350 with the compass fault ``wrong:target=compass,bias=<bias_deg>``
     (the gyro reads true + bias), three runs: no correction (true error -bias), the correct

@@ -28,11 +28,11 @@ def test_turns_across_north_go_the_short_way() -> None:
     for tag, short in (("350->10", 20.0), ("10->350", -20.0)):
         assert m[f"long_arc_excursion_deg_{tag}"] < 0.5  # no backing off, no overshoot
         # a 20 deg turn: within 2 deg after 5-12 s (PD at wn 0.5 rad/s, zeta 0.9, rate
-        # from differenced headings), far inside the 23 s the 340 deg long way needs
+        # from differenced headings), far inside the 15 s the 340 deg long way needs at full moment
         assert 5.0 < m[f"t_reach_s_{tag}"] < 12.0
         assert m[f"firmware_error_at_command_deg_{tag}"] == pytest.approx(short, abs=1.0)
     assert 10.0 < m["thruster_peak_v_first_turn"] <= 24.0
-    assert m["max_rate_deg_s"] == pytest.approx(14.6, abs=0.1)
+    assert m["max_rate_deg_s"] == pytest.approx(23.4, abs=0.1)  # plant.yaw at full moment
 
 
 def test_turn_fails_with_the_wrap_patched_out(monkeypatch) -> None:

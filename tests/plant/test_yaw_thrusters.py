@@ -18,19 +18,20 @@ LBF_N = 4.4482216152605
 def test_thruster_force_law_and_stations() -> None:
     p = yaw.thrusters()
     assert p.thruster_x_m == pytest.approx((0.5852, -0.5852), abs=1e-4)  # +/-1.92 ft
-    assert float(yaw.thruster_force(24.0, p)) == pytest.approx(2.0 * LBF_N)  # 8.90 N
-    assert float(yaw.thruster_force(-12.0, p)) == pytest.approx(-0.25 * 2.0 * LBF_N)  # V|V|
+    # +/-22.25 N = 5 lbf at full command (dissertation Appendix A)
+    assert float(yaw.thruster_force(24.0, p)) == pytest.approx(5.0 * LBF_N, rel=1e-3)
+    assert float(yaw.thruster_force(-12.0, p)) == pytest.approx(-0.25 * 22.25)  # V|V|
     # the drive cannot exceed the battery: 30 V pushes as 24 V
     assert float(yaw.thruster_force(30.0, p)) == float(yaw.thruster_force(24.0, p))
 
 
 def test_pure_turn_and_pure_sway_moments() -> None:
     p = yaw.thrusters()
-    f = 2.0 * LBF_N
+    f = 22.25
     # bow to starboard, stern to port: bow swings to starboard (positive N)
     assert float(yaw.thruster_moment([24.0, -24.0], p)) == pytest.approx(2 * 0.5852 * f,
                                                                          rel=1e-4)
-    assert p.max_moment_n_m() == pytest.approx(10.41, abs=0.01)
+    assert p.max_moment_n_m() == pytest.approx(26.04, abs=0.01)
     assert float(yaw.thruster_moment([24.0, 24.0], p)) == pytest.approx(0.0, abs=1e-12)
     assert float(yaw.thruster_moment([-10.0, 10.0], p)) < 0.0
 
@@ -71,7 +72,10 @@ def test_full_thrust_steady_rate_and_surge_damping() -> None:
         y = yaw.thruster_step(y, [24.0, -24.0], 0.0, 0.125, p)
     r_ss = yaw.thruster_steady_rate(p, p.max_moment_n_m())
     assert y[1] == pytest.approx(r_ss, rel=1e-6)
-    assert math.degrees(r_ss) == pytest.approx(14.6, abs=0.1)
+    # d_r r + d_rr r^2 = N_max at u = 0, solved by hand: 23.4 deg/s
+    d, q, n = p.damping_n_m_s, p.quad_damping_n_m_s2, p.max_moment_n_m()
+    assert r_ss == pytest.approx((-d + math.sqrt(d * d + 4 * q * n)) / (2 * q), rel=1e-9)
+    assert math.degrees(r_ss) == pytest.approx(23.4, abs=0.1)
     # surge adds damping whatever the direction of the flow (|u|)
     fwd = yaw.thruster_steady_rate(p, 5.0, 0.3)
     assert fwd == pytest.approx(yaw.thruster_steady_rate(p, 5.0, -0.3))
