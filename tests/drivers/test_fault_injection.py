@@ -13,6 +13,7 @@ import pytest
 from drivers import adv, aux, pd0, tcm2
 from drivers.adv_device import AdvEmulator
 from drivers.aux_device import DepthEmulator
+from drivers.device import poll_stream
 from drivers.dvl import WorkhorseNavigator
 from drivers.fault_injection import FaultyBus, FaultyDevice, flip_bits
 from drivers.tcm2_device import Tcm2Emulator
@@ -28,14 +29,7 @@ def _truth(t: float) -> InstrumentTruth:
 
 
 def _stream(dev, t1: float, dt: float = 0.01) -> list[tuple[float, bytes]]:
-    out = []
-    for k in range(int(round(t1 / dt)) + 1):
-        t = k * dt
-        dev.set_truth(_truth(t))
-        b = dev.poll(t)
-        if b:
-            out.append((t, b))
-    return out
+    return poll_stream(dev, _truth, t1, dt)
 
 
 def _faulty(cls, specs, seed=0, config=None, emu_seed=1):
