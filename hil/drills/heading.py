@@ -78,6 +78,23 @@ def _true_error_deg(heading_deg: Any, command_deg: float) -> np.ndarray:
     return np.degrees(np.angle(z))
 
 
+def _gyro_checks(steady: dict[str, float], bias_deg: float, m: dict[str, float]
+                 ) -> list[Check]:
+    """The gyro-offset checks on the steady true heading errors (deg) of the three cases
+    (uncorrected, corrected, sign_error) for a compass bias of ``bias_deg``; the ratio goes
+    into ``m``."""
+    ratio = steady["sign_error"] / steady["uncorrected"]
+    m["sign_error_over_uncorrected"] = ratio
+    return [
+        gt("fault took effect: |true heading error| uncorrected / bias",
+           abs(steady["uncorrected"]) / bias_deg, 0.8),
+        lt("correct-sign offset correction: |true heading error|",
+           abs(steady["corrected"]), 0.5, "deg"),
+        Check("sign error doubles the heading error: ratio to uncorrected in [1.8, 2.2]",
+              ratio, bool(1.8 <= ratio <= 2.2)),
+    ]
+
+
 def _turn_checks(t: np.ndarray, psi: np.ndarray, start: float, cmd: float, r_max: float,
                  actuator: str, m: dict[str, float]) -> list[Check]:
     """The two checks of one turn from ``start`` to ``cmd`` (deg) on the true heading
@@ -133,16 +150,7 @@ def heading_shortest_turn(seed: int = 1, bias_deg: float = 5.0, run_s: float = 3
         t, psi, _ = _heading_run(seed, 80.0, 90.0, run_s, fp, offset, sign)
         steady[case] = float(np.mean(_true_error_deg(psi[t >= run_s - 10.0], 90.0)))
         m[f"steady_error_deg_{case}"] = steady[case]
-    ratio = steady["sign_error"] / steady["uncorrected"]
-    m["sign_error_over_uncorrected"] = ratio
-    checks += [
-        gt("fault took effect: |true heading error| uncorrected / bias",
-            abs(steady["uncorrected"]) / bias_deg, 0.8),
-        lt("correct-sign offset correction: |true heading error|",
-            abs(steady["corrected"]), 0.5, "deg"),
-        Check("sign error doubles the heading error: ratio to uncorrected in [1.8, 2.2]",
-              ratio, bool(1.8 <= ratio <= 2.2)),
-    ]
+    checks += _gyro_checks(steady, bias_deg, m)
     return DrillResult("heading-shortest-turn", FALLBACK, checks, fp.as_list(), [],
                        f"plant.yaw (Nomoto K={k:.2f} 1/s, T={tc:.2f} s at "
                        f"{yaw.SPEED_MPS:.2f} m/s) -> TCM2 bytes -> FaultyDevice -> "
@@ -346,16 +354,7 @@ def heading_shortest_turn_stack(seed: int = 1, mode: str = "lockstep", bias_deg:
                 win = t >= gyro_s - GYRO_WINDOW_S - 1e-9
                 steady[case] = float(np.mean(_true_error_deg(psi[win], 350.0)))
                 m[f"steady_error_deg_{case}"] = steady[case]
-            ratio = steady["sign_error"] / steady["uncorrected"]
-            m["sign_error_over_uncorrected"] = ratio
-            checks += [
-                gt("fault took effect: |true heading error| uncorrected / bias",
-                   abs(steady["uncorrected"]) / bias_deg, 0.8),
-                lt("correct-sign offset correction: |true heading error|",
-                   abs(steady["corrected"]), 0.5, "deg"),
-                Check("sign error doubles the heading error: ratio to uncorrected in "
-                      "[1.8, 2.2]", ratio, bool(1.8 <= ratio <= 2.2)),
-            ]
+            checks += _gyro_checks(steady, bias_deg, m)
     return DrillResult("heading-shortest-turn", mode, checks, faults, events,
                        f"plant yaw on the lateral tunnel thrusters (hover, {r_max:.1f} deg/s "
                        f"at full moment) -> TCM2 bytes -> compass task -> heading task (PD "
