@@ -174,32 +174,28 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                 stats.set(last_tick=number)  # answered, not run: the clock goes on
                 done.release()
                 continue
-            held = faults.take_held()
-            if held:  # the overrun completed: its outputs appear now
-                bus.write(held, number, t, owner=role)
+            pending = faults.take_pending()
+            if pending is not None:  # lockstep: an overrun completes now, at this tick
+                _run_hooks(bus, task, role, produces, number, t, *pending)
             faults.before_run(t)
             skipped = max(0, (number - last_tick) // spec.divisor - 1) if last_tick >= 0 else 0
             mail = {n: s for n, s in inputs.items() if s.seq != last_seq.get(n, 0)}
             for n, s in mail.items():
                 last_seq[n] = s.seq
-            if mail:
-                task.on_new_mail(mail)
-            out = task.iterate(Tick(number, t, task.period, release_ns), inputs)
-            if out:
-                bad = [k for k in out if k not in produces]
-                if bad:
-                    raise RuntimeError(f"task {role!r} returned fields it does not produce: "
-                                       f"{bad}")
-            out, added_s, overran = faults.after_run(t, out)
-            if out:
-                bus.write(out, number, t, owner=role)
+            tick = Tick(number, t, task.period, release_ns)
+            added_s = faults.delay(t)
+            overran = faults.defer(t, added_s, (tick, inputs, mail))
+            if not overran:
+                faults.sleep(added_s)  # realtime: a real wait; lockstep: nothing to wait
+                _run_hooks(bus, task, role, produces, number, t, tick, inputs, mail)
             end = rt.now_ns()
             # missed: the next release came (realtime: or its time passed - the clock may
             # have skipped ahead without releasing yet) before this run completed
             missed = (overran or bus.tick >= number + spec.divisor
                       or (realtime and (end - release_ns) * 1e-9 > task.period))
-            stats.record(number, (wake - release_ns) * 1e-9, (end - wake) * 1e-9 + added_s,
-                         missed, max(skipped, extra))
+            stats.record(number, (wake - release_ns) * 1e-9,
+                         (end - wake) * 1e-9 + (0.0 if realtime else added_s), missed,
+                         max(skipped, extra))
             last_tick = number
             done.release()
     except BaseException as exc:  # report, then still try to reach the safe state
@@ -212,6 +208,21 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     finally:
         _shutdown(bus, task, role, safe, stats, code)
     return code
+
+
+def _run_hooks(bus: Bus, task: Task, role: str, produces: set[str], number: int, t: float,
+               tick: Tick, inputs: Mapping[str, Sample], mail: Mapping[str, Sample]) -> None:
+    """One run's hooks on its inputs (``tick``, ``inputs``, ``mail`` as read at its release);
+    its outputs are written stamped with tick ``number`` at time ``t`` (s) - the release
+    itself, or the later tick at which a lockstep overrun completes."""
+    if mail:
+        task.on_new_mail(mail)
+    out = task.iterate(tick, inputs)
+    if out:
+        bad = [k for k in out if k not in produces]
+        if bad:
+            raise RuntimeError(f"task {role!r} returned fields it does not produce: {bad}")
+        bus.write(out, number, t, owner=role)
 
 
 def _shutdown(bus: Bus, task: Task | None, role: str, safe: dict, stats: Any,

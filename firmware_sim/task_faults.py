@@ -20,37 +20,40 @@ as the faults' ``start_s``):
   watchdog names the task (lockstep: the tick not done within ``lockstep_timeout``;
   realtime: released, not done).
 * ``slow`` (param ``delay_s``, s) - every run released while the fault is active takes
-  ``delay_s`` longer, added after ``iterate`` and before its outputs reach the bus (the run's
-  side effects inside ``iterate``, e.g. a CAN frame, happen at the release, its bus outputs
-  at completion). Several active ``slow`` faults add up.
+  ``delay_s`` longer: its inputs are read at the release, its hooks (``on_new_mail``,
+  ``iterate`` and all they do - bus outputs, a CAN frame, an event line) complete
+  ``delay_s`` later. Several active ``slow`` faults add up.
 
-  *realtime*: a real sleep (in slices that still see a stop request): the run completes
-  ``delay_s`` late on the wall clock and the executive's own deadline machinery shows it:
-  the run counts ``missed``; the clock gives up at its deadline, skips the rest of that
-  tick (the later stages do not run) and the next tick. A run that still fits the tick's
-  slack costs nothing. A task that overruns every run it gets leaves no tick complete: the
-  supervisor's watchdog stops the run after ``watchdog_periods``, its reason naming the task
-  (``clock not ticking (last overrun: task 'dcc' not done by the deadline of tick k)``) -
-  the downstream tasks (the motor task) would otherwise never run again.
+  *realtime*: a real wait between reading the inputs and the hooks (in slices that still see
+  a stop request), so the run completes ``delay_s`` late on the wall clock and the
+  executive's own deadline machinery shows it: the run counts ``missed``; the clock gives up
+  at its deadline, skips the rest of that tick (the later stages do not run) and the next
+  tick. A run that still fits the tick's slack costs nothing. A task that overruns every
+  run it gets leaves no tick complete: the supervisor's watchdog stops the run after
+  ``watchdog_periods``, its reason naming the task (``clock not ticking (last overrun: task
+  'dcc' not done by the deadline of tick k)``) - the downstream tasks (the motor task) would
+  otherwise never run again.
 
   *lockstep* (deterministic, nothing depends on the wall clock): the run is taken to take
   ``delay_s`` of SIMULATED time (the task's own compute counts as zero: it is wall time).
-  A run released at ``t`` completes at ``t + delay_s``. If that is within the task's
-  period ``P`` (``delay_s <= P``) the run meets its deadline and its outputs are written at
-  once (no effect, as on a real executive with slack). Otherwise it is an overrun: the run
-  is counted ``missed``, its outputs are held, every later release with ``t_j < t +
-  delay_s`` finds the task still busy (answered at once so the clock goes on, not run,
-  counted as a skipped activation - the ``overruns`` counter of the task's stats at its next
-  run), and the held outputs are written at the first release ``t_j >= t + delay_s``,
-  stamped with that tick, before that release's own run. E.g. ``delay_s = 0.2`` on the
-  8 Hz DCC: it runs every second tick (4 Hz) and each command reaches the bus 2 ticks
-  (0.25 s) after the inputs it was computed from; the reported execution time includes
-  ``delay_s``. The clock does not skip ticks in lockstep (it has no wall-clock deadline), so
-  the other tasks - the safety monitor among them - keep their 8 Hz and read the slowed
-  task's last outputs; only the slowed task overruns. That is the behaviour of a preemptive
+  A run released at ``t`` completes at ``t + delay_s``. If that is within the task's period
+  ``P`` (``delay_s <= P``) the run meets its deadline and runs at once (no effect, as on a
+  real executive with slack). Otherwise it is an overrun: it is counted ``missed`` (its
+  execution time reported as ``delay_s``), every later release with ``t_j < t + delay_s``
+  finds the task still busy (answered at once so the clock goes on, not run: a skipped
+  activation, in the ``overruns`` counter of the task's stats at its next run), and the
+  run's hooks execute - on the inputs and with the Tick of its release - at the first
+  release ``t_j >= t + delay_s``, their outputs stamped with that tick, before that
+  release's own run. E.g. ``delay_s = 0.2`` on the 8 Hz DCC: it runs every second tick
+  (4 Hz) and each command reaches the bus 2 ticks (0.25 s) after the inputs it was computed
+  from. The clock does not skip ticks in lockstep (it has no wall-clock deadline), so the
+  other tasks - the safety monitor among them - keep their 8 Hz and read the slowed task's
+  last outputs; only the slowed task overruns. That is the behaviour of a preemptive
   executive with one process per task (the Phoenix's QNX processes), not of the realtime
-  clock's frame policy above (which starves the later stages): the two modes differ here
-  by design, lockstep being the deterministic one.
+  clock's frame policy above (which starves the later stages): the two modes differ here by
+  design, lockstep being the deterministic one. A task whose ``iterate`` insists on the
+  current tick (the serial sensor tasks read exactly this tick's bytes in lockstep) cannot
+  be slowed in lockstep; the HIL runner refuses that.
 """
 
 from __future__ import annotations
@@ -122,7 +125,7 @@ class TaskFaults:
         self.lockstep = mode == "lockstep"
         self.stopped = stopped
         self.busy_until = -math.inf  # lockstep: sim time (s) the current overrun completes
-        self.held: Mapping[str, Any] | None = None
+        self.pending: Any = None  # lockstep: the overrun run, completed at busy_until
 
     def __bool__(self) -> bool:
         return bool(self.faults)
@@ -135,10 +138,20 @@ class TaskFaults:
         """Lockstep: is the task still inside an overrunning run at release time ``t``?"""
         return t < self.busy_until - 1e-9  # ns tolerance on the k * period grid
 
-    def take_held(self) -> Mapping[str, Any] | None:
-        """The outputs of a completed overrun (to write now), once."""
-        held, self.held = self.held, None
-        return held
+    def defer(self, t: float, delay_s: float, run: Any) -> bool:
+        """Lockstep: a run released at ``t`` taking ``delay_s`` longer than its period is an
+        overrun - keep ``run`` (its tick, inputs and mail) for :meth:`take_pending` and
+        report True. False: run it now (realtime, or it fits its period)."""
+        if not self.lockstep or delay_s <= self.period + 1e-12:
+            return False
+        self.busy_until = t + delay_s
+        self.pending = run
+        return True
+
+    def take_pending(self) -> Any:
+        """The overrun run that completes at this release (once), or None."""
+        run, self.pending = self.pending, None
+        return run
 
     # -- per run ---------------------------------------------------------------------------
     def before_run(self, t: float) -> None:
@@ -155,26 +168,17 @@ class TaskFaults:
                                 f"(hung since t={t:.3f} s) terminated")
 
     def delay(self, t: float) -> float:
-        """Extra execution time (s) of a run released at ``t``."""
+        """Extra execution time (s) of a run released at ``t`` (active ``slow`` faults)."""
         return sum(float(f.params["delay_s"]) for f in self._active(t, "slow"))
 
-    def after_run(self, t: float, out: Mapping[str, Any] | None
-                  ) -> tuple[Mapping[str, Any] | None, float, bool]:
-        """Apply ``slow`` to a run released at ``t`` with outputs ``out``. Returns (outputs
-        to write now, the added execution time s, overran its period)."""
-        d = self.delay(t)
-        if d <= 0.0:
-            return out, 0.0, False
-        if not self.lockstep:
-            end = time.monotonic() + d
-            while not self.stopped():
-                left = end - time.monotonic()
-                if left <= 0:
-                    break
-                time.sleep(min(left, SLEEP_SLICE_S))
-            return out, 0.0, False  # the wall clock measured it; the framework sees a miss
-        if d <= self.period + 1e-12:
-            return out, d, False
-        self.busy_until = t + d
-        self.held = dict(out) if out else None
-        return None, d, True
+    def sleep(self, delay_s: float) -> None:
+        """Realtime: wait ``delay_s`` (in slices that still see a stop request). Lockstep:
+        nothing - simulated time does not pass while a task computes."""
+        if self.lockstep or delay_s <= 0.0:
+            return
+        end = time.monotonic() + delay_s
+        while not self.stopped():
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            time.sleep(min(left, SLEEP_SLICE_S))

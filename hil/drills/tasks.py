@@ -12,12 +12,12 @@ through ``RunConfig.faults``) and applied by the task process itself
   still meanwhile), then the same checks.
 * task-slow - every run of the task takes ``delay_s`` longer during a window. Lockstep (the
   design of :mod:`firmware_sim.task_faults`): a run longer than the task's period is an
-  overrun - counted ``missed``, its outputs held until it completes, the releases while it
-  is busy skipped - so the task runs at 8/m Hz with m = ceil(delay_s / period) and its
-  outputs appear m ticks late; the other tasks (the safety monitor) keep 8 Hz; station is
-  still held; afterwards the task is back at 8 Hz. Realtime: the clock's frame policy
-  starves the later stages, no tick completes and the watchdog stops the run naming the
-  task (the process-drill checks).
+  overrun - counted ``missed``, its hooks (and outputs) complete m ticks after its release
+  on that release's inputs, the releases while it is busy skipped - so the task runs at
+  8/m Hz with m = ceil(delay_s / period) and its outputs appear m ticks late; the other
+  tasks (the safety monitor) keep 8 Hz; station is still held; afterwards the task is back
+  at 8 Hz. Realtime: the clock's frame policy starves the later stages, no tick completes
+  and the watchdog stops the run naming the task (the process-drill checks).
 * safety-overrun - the same slow fault on the safety monitor: its loop-overrun detector
   (tick numbers that jump) logs each missed tick and aborts - zero thrust - at the time the
   lockstep model fixes (lockstep only: in realtime the watchdog stops the run first).

@@ -14,8 +14,8 @@ from firmware_sim.supervisor import Executive, ExecutiveFault
 PERIOD = 0.125
 
 
-def _cfg(*faults, mode="lockstep", **kw):
-    cfg = demo_config(mode=mode, priority=None, task_priority=None)
+def _cfg(*faults, mode="lockstep", sink=None, **kw):
+    cfg = demo_config(mode=mode, priority=None, task_priority=None, sink=sink)
     return dataclasses.replace(cfg.with_task_faults(faults), **kw)
 
 
@@ -127,6 +127,30 @@ def test_slow_in_lockstep_publishes_late_and_skips_runs_deterministically(nothin
     again, _, _ = _history(_cfg(f), 24)
     assert again == rows  # the same every run: sim time only
     nothing_left(s, prefix)
+
+
+def test_slow_run_has_its_side_effects_at_completion_in_lockstep(tmp_path, nothing_left):
+    """The motor driver line of a slowed run (written inside iterate) appears when the run
+    completes, 3 ticks after its release (0.3 s at 8 Hz), with the release's tick and
+    inputs; the releases in between send nothing."""
+    sink = tmp_path / "motor.txt"
+    cfg = _cfg(FaultSpec("slow", "task.motor_output", 1.0, 0.1, {"delay_s": 0.3}),
+               sink=str(sink))
+    ex = Executive(cfg)
+    ex.start()
+    seen = []
+    try:
+        for _ in range(14):
+            ex.step()
+            seen.append([ln.split()[0] for ln in sink.read_text().splitlines()])
+    finally:
+        s = ex.stop("end of run")
+    assert seen[7][-1] == "7"
+    assert seen[8] == seen[9] == seen[10] == seen[7]  # tick 8's run still busy: no line
+    assert seen[11][-2:] == ["8", "11"]  # completes at 11 (its own tick), then 11 runs
+    assert seen[13][-3:] == ["11", "12", "13"]
+    assert s["timing"]["motor_output"]["missed"] == 1
+    nothing_left(s, ex.prefix)
 
 
 def test_slow_within_the_period_meets_its_deadline_in_lockstep():
