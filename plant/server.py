@@ -379,7 +379,8 @@ class PlantServer:
             self._entities.append(s.declare_subscriber(k.voltage, self._on_voltage))
             self.bus = ZenohBus(k.can_motor, session=s)
             self.motor = MotorNode(self.bus, self.core.world.params.shafts,
-                                   thrusters=ThrusterNode() if self.core.yaw_enabled else None)
+                                   thrusters=ThrusterNode() if self.core.yaw_enabled else None,
+                                   clock=lambda: self.core.t)
             self._publish_truth()
             self._token = s.liveliness().declare_token(k.alive)
         except BaseException:
@@ -471,7 +472,7 @@ class PlantServer:
         with self._voltage_lock:
             direct, self._direct_voltage = self._direct_voltage, None
         if direct is not None:
-            self.motor.voltage_v[:] = direct[1]
+            self.motor.set_voltages(direct[1])
         return self.motor.voltages()
 
     def _publish_truth(self, currents=(0.0, 0.0)) -> None:

@@ -4,10 +4,9 @@ HIL stack (lockstep: deterministic per seed).
 * can-loss - ``off:target=can`` for a window: the motor task's FaultyBus drops every
   command and status frame (firmware_sim.tasks.motor). The safety monitor declares "motor
   link lost" once ``can_status_rx`` stops growing for ``motor_timeout_s`` -> abort, 0 V
-  commanded. The plant's motor node (plant.motor_node) has NO command watchdog: it keeps
-  the last command that reached it, so its shafts keep turning through the loss (measured,
-  ``shaft_rps_during_loss``) and spin down only when the link returns and the latched
-  abort's 0 V gets through.
+  commanded - which cannot reach the plant. The plant's motor controllers cut their drive
+  when commands stop for their watchdog (plant.motor_node.COMMAND_WATCHDOG_S), so the
+  shafts spin down inside the loss; when the link returns the latched abort's 0 V arrives.
 * plant-link-off - ``off:target=plant_link`` for a window: the device bridge's truth feed
   is cut (hil.device_bridge.TruthLink): every serial line goes silent, the safety monitor
   declares "plant link lost" after ``plant_link_s`` -> abort, 0 V; the run goes on to its
@@ -28,6 +27,7 @@ import numpy as np
 
 from firmware_sim.safety import SafetyPolicy
 from hil.faults import plan
+from plant.motor_node import COMMAND_WATCHDOG_S
 
 from .core import Check, Drill, DrillResult, completed, first_event, gt, hil_run, log_series, lt
 
@@ -107,26 +107,39 @@ def can_loss(seed: int = 1, start_s: float = 20.0, duration_s: float = 10.0,
     # truth step k (t = k T) integrated the command that reached the plant before step k:
     # in the window (steps with start_s < t <= end) no new command can have arrived
     win = (t > start_s + 1e-9) & (t <= end + 1e-9)
-    dv = float(np.max(np.abs(tr[win, 3:5] - tr[win][0, 3:5]))) if win.any() else math.nan
-    held_rps = float(np.mean(np.abs(tr[win, 1:3]))) if win.any() else math.nan
+    held = win & (t <= start_s + COMMAND_WATCHDOG_S - 1e-9)  # the last command still on
+    dv = float(np.max(np.abs(tr[held, 3:5] - tr[held][0, 3:5]))) if held.any() else math.nan
+    off = win & (t > start_s + COMMAND_WATCHDOG_S + T + 1e-9)
+    v_off = float(np.max(np.abs(tr[off, 3:5]))) if off.any() else math.nan
+    first_rps = float(np.mean(np.abs(tr[win, 1:3][:4]))) if win.any() else math.nan
+    cut = win & (t >= start_s + COMMAND_WATCHDOG_S + 1.0)  # watchdog + 5 motor lags
+    cut_rps = float(np.max(np.abs(tr[cut, 1:3]))) if cut.any() else math.nan
     tail = t >= run_s - 2.0
     tail_rps = float(np.max(np.abs(tr[tail, 1:3]))) if tail.any() else math.nan
     can = summary.get("can") or {}
-    plant_cmds = (can.get("plant") or {}).get("commands", {})
+    plant_can = can.get("plant") or {}
+    plant_cmds = plant_can.get("commands", {})
     gaps = [int(plant_cmds.get(s, {}).get("lost", -1)) for s in ("port", "stbd")]
+    trips = int(plant_can.get("watchdog_trips", -1))
     motor_faults = can.get("faults") or {}
     m.update({"plant_command_gaps_port": gaps[0], "plant_command_gaps_stbd": gaps[1],
-              "applied_volts_change_in_window": dv, "shaft_rps_during_loss": held_rps,
+              "applied_volts_change_before_watchdog": dv,
+              "applied_volts_after_watchdog": v_off, "shaft_rps_loss_start": first_rps,
+              "shaft_rps_after_watchdog": cut_rps, "plant_watchdog_trips": float(trips),
               "shaft_rps_last_2s": tail_rps, "status_lost": float(can.get("status_lost")
                                                                    or 0)})
     checks += [
         Check(f"fault took effect: the plant missed exactly the {window_ticks} command pairs "
               f"of the window (counter gaps per shaft, min)", float(min(gaps)),
               gaps == [window_ticks, window_ticks]),
-        Check("no new command applied by the plant in the window (max |dV| applied)", dv,
-              dv == 0.0, "V"),
-        lt("after the link returns the 0 V arrives: shafts spun down (max |n| in the last "
-           "2 s)", tail_rps, 0.01, "rev/s"),
+        Check("no new command reached the plant: applied voltage unchanged until the "
+              "watchdog (max |dV|)", dv, dv == 0.0, "V"),
+        Check("the plant's motor watchdog cut both drives once (trips), 0 V applied after",
+              float(trips), trips == 2 and v_off == 0.0),
+        lt(f"shafts spun down inside the loss ({COMMAND_WATCHDOG_S:g} s watchdog + 1 s): "
+           f"max |n| (from {first_rps:.2f} rev/s)", cut_rps, 0.05, "rev/s"),
+        lt("after the link returns the abort's 0 V holds them: max |n| in the last 2 s",
+           tail_rps, 0.01, "rev/s"),
     ]
     if motor_faults:  # the motor task's FaultyBus counters, where the runner lists them
         dropped = motor_faults.get("frames_dropped", 0)
@@ -135,8 +148,8 @@ def can_loss(seed: int = 1, start_s: float = 20.0, duration_s: float = 10.0,
                             float(dropped), dropped == 4 * window_ticks))
     checks.append(completed(summary, run_s))
     return DrillResult("can-loss", mode, checks, fp.as_list(), summary.get("safety_events", []),
-                       "plant.motor_node has no command watchdog: the shafts keep the last "
-                       f"command through the loss ({held_rps:.2f} rev/s mean)", m)
+                       f"the motor controllers' {COMMAND_WATCHDOG_S:g} s command watchdog stops "
+                       f"the shafts inside the loss", m)
 
 
 def _line_bytes(ticks: list[dict[str, Any]], t0: float, t1: float) -> float:

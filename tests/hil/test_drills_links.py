@@ -1,6 +1,6 @@
 """The link drills (hil.drills.links) on the full lockstep stack: CAN motor link off ->
-motor link lost abort, 0 V, the plant gets no command (no watchdog: its shafts keep the
-last one) and spins down when the link returns; plant link off -> every line silent,
+motor link lost abort, 0 V, the plant gets no command and its motor controllers' command
+watchdog stops the shafts inside the loss; plant link off -> every line silent,
 plant link lost abort; plant link delayed -> position std vs the clean run. A fault with
 no effect fails its drill; faulted runs are deterministic per seed."""
 
@@ -28,8 +28,9 @@ def test_can_loss_drill_on_the_stack():
     assert 0.0 <= m["abort_after_s"] <= 0.5  # SafetyPolicy.motor_timeout_s
     assert m["plant_command_gaps_port"] == m["plant_command_gaps_stbd"] == 80
     assert m["status_lost"] == 160  # both shafts' status of the 80 steps
-    assert m["applied_volts_change_in_window"] == 0.0
-    assert m["shaft_rps_during_loss"] > 0.5  # no watchdog: the last command keeps turning
+    assert m["applied_volts_change_before_watchdog"] == 0.0  # the last command held 1 s
+    assert m["applied_volts_after_watchdog"] == 0.0 and m["plant_watchdog_trips"] == 2
+    assert m["shaft_rps_loss_start"] > 0.5 > 0.05 > m["shaft_rps_after_watchdog"]
     assert m["shaft_rps_last_2s"] < 0.01
     aborts = [e for e in r.safety_events if e["action"] == "abort"]
     assert [e["cause"] for e in aborts] == ["motor_link"]
