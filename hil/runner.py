@@ -406,10 +406,13 @@ def plant_argv(cfg: RunConfig, s: Scenario, listen: str, json_path: Path) -> lis
 
 
 def _toml(v: Any) -> str:
+    """A TOML literal of an override value (bool, number, list of those, or a string)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int | float):
         return repr(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
     return json.dumps(str(v))
 
 
@@ -418,9 +421,11 @@ def _toml(v: Any) -> str:
 
 @dataclass
 class Series:
-    """Per-tick records: truth (t, X, u_r, F, u_f, u_g) by plant step, commands by tick."""
+    """Per-tick records: truth (t, X, u_r, F, u_f, u_g) and (t, heading deg) by plant step,
+    commands by tick."""
 
     truth: dict[int, tuple[float, ...]] = field(default_factory=dict)
+    heading: dict[int, tuple[float, float]] = field(default_factory=dict)
     cmd: dict[int, float] = field(default_factory=dict)
     volts: dict[int, tuple[float, float]] = field(default_factory=dict)
     est: dict[int, tuple[float, ...]] = field(default_factory=dict)
@@ -429,6 +434,7 @@ class Series:
         st = msg["state"]
         self.truth[msg["step"]] = (msg["t"], st[0], st[1], st[2], msg["u_f"],
                                    msg["ground_velocity_body"][0])
+        self.heading[msg["step"]] = (msg["t"], msg["heading_deg"])
 
 
 class HilRun:
@@ -462,10 +468,13 @@ class HilRun:
         self.bridge_stats: dict[str, Any] = {}
         self.plant_summary: dict[str, Any] = {}
         self.exe_summary: dict[str, Any] = {}
+        self.motor_stats: dict[str, Any] = {}
         out = cfg.out_dir
         self._plant_json = None
         self._events_path = (Path(out) / "safety_events.jsonl") if out else Path(
             f"/tmp/.phoenix-safety-{os.getpid()}-{id(self)}.jsonl")
+        self._motor_stats = (Path(out) / "motor_stats.json") if out else Path(
+            f"/tmp/.phoenix-motor-{os.getpid()}-{id(self)}.json")
         self._last_fields: dict[str, int] = {}
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
@@ -491,6 +500,7 @@ class HilRun:
     def start(self) -> None:
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
+        from hil.heading_hold import heading_params
         from hil.zenoh_config import loopback_endpoint
         from plant.server import plant_keys
 
@@ -525,7 +535,9 @@ class HilRun:
             mode=cfg.mode, ports=ports, dcc=dcc,
             motor={"maps": motor_maps(s), "can": {"interface": "zenoh",
                                                   "channel": keys.can_motor,
-                                                  "connect": [self.endpoint]}},
+                                                  "connect": [self.endpoint]},
+                   "stats_path": str(self._motor_stats)},
+            heading=heading_params(s),
             sensors=sensor_params(s),
             nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
             log=str(self.log_path) if self.log_path else None, period=self.period,
@@ -776,6 +788,7 @@ class HilRun:
                 self.exe_summary = self.exe.stop(self.exit_reason, fault=self.fault)
             except Exception as exc:
                 self.exe_summary = {"error": repr(exc)}
+            self.motor_stats = self._read_motor_stats()
         if self.bridge is not None:
             try:
                 if self.bridge.proc.poll() is None:
@@ -866,7 +879,10 @@ class HilRun:
         tasks during the ticks) and bytes_written (by the bridge, set-up dialogue
         included), plus ``faults`` (the bridge's FaultyDevice counters: frames_dropped,
         bits_flipped, frames_delayed) on a line with device faults; ``can``: command
-        frames sent, status frames received/lost, and the plant's CAN counters;
+        frames sent, status frames received/lost, ``faults`` (the motor task's CAN fault
+        layer: frames_dropped, bits_flipped, frames_delayed; None without CAN faults) and
+        the plant's CAN counters; ``plant_link``: the device bridge's truth-feed counters
+        (truth messages used; dropped/delayed by plant-link faults);
         ``commands_digest`` (sha256 of every tick's rpm and volts);
         ``faults``: the plant's injected faults (as its summary lists them), then the
         run's other faults (device kinds given to the bridge, ``task.<name>`` faults applied
@@ -914,7 +930,9 @@ class HilRun:
             "can": {"frames_sent": motor.get("can_sent"),
                     "status_received": motor.get("can_status_rx"),
                     "status_lost": motor.get("can_status_lost"),
+                    "faults": self.motor_stats.get("faults"),
                     "plant": plant_can},
+            "plant_link": self.bridge_stats.get("plant_link"),
             "commands_digest": self.commands_digest(),
             "faults": self._faults(),
             "safety_events": self._safety_events(),
@@ -930,6 +948,17 @@ class HilRun:
             "log": str(self.log_path) if self.log_path else None,
         }
         return out
+
+    def _read_motor_stats(self) -> dict[str, Any]:
+        """What the motor task wrote at its stop (CAN counters incl. its fault layer's), or
+        {}; the temporary file of a run without an output folder is removed."""
+        try:
+            return json.loads(self._motor_stats.read_text())
+        except (OSError, ValueError):
+            return {}
+        finally:
+            if not self.cfg.out_dir:
+                self._motor_stats.unlink(missing_ok=True)
 
     def _faults(self) -> list[dict[str, Any]]:
         """The plant's injected faults (its summary) then the run's others (device, task,
@@ -957,9 +986,10 @@ class HilRun:
         return h.hexdigest()[:16]
 
 
-def run(cfg: RunConfig) -> dict[str, Any]:
-    """Run the stack once; write the JSON summary, plot and log into ``cfg.out_dir``."""
-    r = HilRun(cfg)
+def run(cfg: RunConfig, hil_run: HilRun | None = None) -> dict[str, Any]:
+    """Run the stack once (``hil_run``: an already configured :class:`HilRun` of ``cfg``);
+    write the JSON summary, plot and log into ``cfg.out_dir``."""
+    r = hil_run or HilRun(cfg)
     summary = r.run()
     if cfg.out_dir:
         out = Path(cfg.out_dir)

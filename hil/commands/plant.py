@@ -24,7 +24,6 @@ from hil.cli import (
     add_json_argument,
     add_scenario_argument,
     positive_float,
-    scenario_argument,
     write_json,
 )
 from hil.scenario import DEFAULT_SCENARIO
@@ -52,25 +51,12 @@ def _substeps(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil import faults as hil_faults
-    from hil.commands.sim import overrides_from_args, scenario_from_args
+    from hil.commands.sim import scenario_and_faults_from_args
     from hil.plant_world import world_from_scenario
     from plant.faults import KINDS as PLANT_FAULT_KINDS
     from plant.server import PlantCore, PlantServer, plant_keys
 
-    name = scenario_argument(args)
-    try:  # the scenario may carry [[faults]]; --fault strings follow them
-        scenario, plan = hil_faults.load_scenario(name, None, cli=args.fault or ())
-    except ValueError as exc:
-        raise UsageError(str(exc) if str(exc).startswith("--fault") else
-                         f"--scenario: {exc}") from None
-    if not plan:  # plain scenario: the shared override flags with their error attribution
-        scenario = scenario_from_args(args)
-    else:
-        try:
-            scenario = scenario.with_overrides(overrides_from_args(args))
-        except ValueError as exc:
-            raise UsageError(f"--set: {exc}") from None
+    scenario, plan = scenario_and_faults_from_args(args)  # [[faults]], then --fault
     plant_side = tuple(f for f in plan if f.kind in PLANT_FAULT_KINDS)
     try:
         plant_keys(args.vehicle)

@@ -32,13 +32,15 @@ PRINTED = ("position_std_m", "ground_velocity_std_mps", "fluid_velocity_std_mps"
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.commands.sim import overrides_from_args, scenario_from_args
-    from hil.runner import RunConfig
+    from hil.commands.sim import overrides_from_args, scenario_and_faults_from_args
+    from hil.runner import HilRun, RunConfig
     from hil.runner import run as run_hil
     from hil.scenario import DEFAULT_SCENARIO as default
     from hil.zenoh_config import parse_endpoint
 
-    scenario_from_args(args)  # unknown scenario / bad override -> exit 2 naming it
+    # unknown scenario, bad override or bad fault (the file's [[faults]] or --fault) -> exit 2
+    # naming it, before any process starts
+    scenario_and_faults_from_args(args)
     from hil.cli import scenario_argument
 
     name = scenario_argument(args) or default
@@ -57,7 +59,11 @@ def run(args: argparse.Namespace) -> int:
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
                     status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot,
                     override_at_s=args.override_at)
-    summary = run_hil(cfg)
+    try:  # the run's configuration (fault routing included) is checked before any process
+        configured = HilRun(cfg)
+    except ValueError as exc:
+        raise UsageError(str(exc) if str(exc).startswith("--") else f"--fault: {exc}") from None
+    summary = run_hil(cfg, configured)
     for key in PRINTED:
         v = summary.get(key)
         print(f"{key:26s} {v:.5g}" if isinstance(v, float) else f"{key:26s} {v}")

@@ -89,6 +89,26 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None) -> Sce
         raise UsageError(f"{flag or '--set'}: {exc}") from None
 
 
+def scenario_and_faults_from_args(args: argparse.Namespace):
+    """(Scenario, FaultPlan) of the scenario argument - a TOML file may carry ``[[faults]]``
+    - with the command-line overrides and ``--fault`` strings (after the file's); a bad
+    scenario, override or fault is a UsageError naming it (exit 2)."""
+    from hil import faults as hil_faults
+
+    try:
+        scenario, plan = hil_faults.load_scenario(scenario_argument(args), None,
+                                                  cli=getattr(args, "fault", None) or ())
+    except ValueError as exc:
+        raise UsageError(str(exc) if str(exc).startswith("--fault") else
+                         f"--scenario: {exc}") from None
+    if not plan:  # plain scenario: the shared override flags with their error attribution
+        return scenario_from_args(args), plan
+    try:
+        return scenario.with_overrides(overrides_from_args(args)), plan
+    except ValueError as exc:
+        raise UsageError(f"--set: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from hil import study  # heavy imports only when a run happens
 

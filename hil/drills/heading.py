@@ -22,7 +22,18 @@ import numpy as np
 
 from hil.faults import FaultPlan, plan
 
-from .core import FALLBACK, STACK_MODES, Check, Drill, DrillResult, completed, either, gt, lt
+from .core import (
+    FALLBACK,
+    STACK_MODES,
+    Check,
+    Drill,
+    DrillResult,
+    completed,
+    either,
+    gt,
+    hil_run,
+    lt,
+)
 
 HEADING_TURNS_DEG = ((350.0, 10.0), (10.0, 350.0), (170.0, -170.0))
 """(start, command) pairs of heading-shortest-turn: across north both ways, and across
@@ -171,111 +182,30 @@ GYRO_RUN_S, GYRO_WINDOW_S = 25.0, 10.0
 SCENARIO = "heading-hold"
 
 
-def _toml_value(v: Any) -> str:
-    import json
-
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return json.dumps(v)  # numbers; strings (JSON escapes are TOML basic-string escapes)
+def schedule_overrides(schedule: tuple[tuple[float, float], ...]) -> dict[str, Any]:
+    """Scenario overrides flying ``schedule`` ((t s, heading deg), ...) on heading-hold,
+    the vehicle starting at its first heading (lists travel to the plant as TOML)."""
+    return {"heading.schedule_t_s": [float(t) for t, _ in schedule],
+            "heading.schedule_deg": [float(h) for _, h in schedule],
+            "vehicle.heading_deg": float(schedule[0][1])}
 
 
-def _dump_toml(data: dict[str, Any], prefix: str = "") -> str:
-    """A scenario table as TOML text (scalars, lists, nested tables)."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines += ["", f"[{prefix}{k}]", _dump_toml(v, f"{prefix}{k}.")]
-    return "\n".join(lines)
-
-
-def scenario_with_schedule(folder: str, schedule: tuple[tuple[float, float], ...],
-                           name: str = "drill") -> str:
-    """The ``heading-hold`` scenario with another heading schedule, written to
-    ``folder/heading-NAME.toml`` (lists cannot travel as ``--set`` overrides to the plant);
-    returns its path. The vehicle starts at the schedule's first heading."""
-    import tomllib
-
-    from hil.scenario import resolve
-
-    data = tomllib.loads(resolve(SCENARIO).read_text())
-    data["name"] = f"{SCENARIO}-{name}"
-    data["vehicle"]["heading_deg"] = float(schedule[0][1])
-    data["heading"].update(schedule_t_s=[float(t) for t, _ in schedule],
-                           schedule_deg=[float(h) for _, h in schedule])
-    path = f"{folder}/heading-{name}.toml"
-    with open(path, "w") as f:
-        f.write(_dump_toml(data) + "\n")
-    return path
-
-
-def _run_class():
-    """A :class:`hil.runner.HilRun` that records the true heading of every truth message
-    (``run.series.heading``: step -> deg in [0, 360)) and passes the scenario's
-    ``[heading]`` to the firmware.
-
-    TEMPORARY SHIM: hil/runner.py does not pass ``heading=heading_params(s)`` to
-    phoenix_config yet (helper B owns it); until it does, :meth:`start` supplies it by
-    wrapping firmware_sim.phoenix.phoenix_config for the duration of the start (an explicit
-    ``heading=`` from the runner wins, so the shim is inert once the runner passes it)."""
-    import functools
-    import inspect
-
-    import firmware_sim.phoenix as phoenix
-    from hil.heading_hold import heading_params
-    from hil.runner import HilRun, Series
-
-    runner_passes_heading = "heading=" in inspect.getsource(HilRun.start)
-
-    class HeadingSeries(Series):
-        def __init__(self) -> None:
-            super().__init__()
-            self.heading: dict[int, tuple[float, float]] = {}
-
-        def add_truth(self, msg: dict[str, Any]) -> None:
-            super().add_truth(msg)
-            self.heading[msg["step"]] = (float(msg["t"]), float(msg["heading_deg"]))
-
-    class HeadingRun(HilRun):
-        def __init__(self, cfg: Any) -> None:
-            super().__init__(cfg)
-            self.series = HeadingSeries()
-
-        def start(self) -> None:
-            if runner_passes_heading:
-                return super().start()
-            original = phoenix.phoenix_config
-            phoenix.phoenix_config = functools.partial(original,
-                                                       heading=heading_params(self.s))
-            try:
-                return super().start()
-            finally:
-                phoenix.phoenix_config = original
-
-    return HeadingRun
-
-
-def _stack_run(seed: int, scenario: str, duration_s: float, mode: str, folder: str,
-               faults: tuple[str, ...] = (), overrides: dict[str, Any] | None = None):
-    """One full-stack run of ``scenario`` (a path); returns (summary, run, t s, true heading
-    deg unwrapped, log) - the log read before ``folder`` goes."""
+def _stack_run(seed: int, schedule: tuple[tuple[float, float], ...], duration_s: float,
+               mode: str, faults: tuple[str, ...] = (),
+               overrides: dict[str, Any] | None = None):
+    """One full-stack run of heading-hold flying ``schedule``; returns (summary, t s, true
+    heading deg unwrapped, log) - the log read while the run's folder exists."""
     from firmware_sim.logger import read_log
-    from hil.runner import RunConfig
 
-    from .core import _start_and_run
-
-    ov = {"run.duration_s": duration_s, "run.settle_s": min(5.0, 0.5 * duration_s),
-          "run.seed": seed, **(overrides or {})}
-    cfg = RunConfig(scenario=scenario, overrides=ov, mode=mode, out_dir=folder, plot=False,
-                    faults=faults)
-    summary, run = _start_and_run(cfg, _run_class(), ())
+    ov = {**schedule_overrides(schedule), **(overrides or {})}
+    with hil_run(seed, duration_s, mode=mode, overrides=ov, faults=faults,
+                 settle_s=min(5.0, 0.5 * duration_s), scenario=SCENARIO) as (summary, run, _):
+        log = read_log(run.log_path) if run.log_path and run.log_path.exists() else None
     steps = sorted(run.series.heading)
     th = np.array([run.series.heading[k] for k in steps], float).reshape(-1, 2)
     t = th[:, 0] - (th[0, 0] if mode == "realtime" and len(th) else 0.0)
     psi = np.degrees(np.unwrap(np.radians(th[:, 1])))
-    log = read_log(run.log_path) if run.log_path and run.log_path.exists() else None
-    return summary, run, t, psi, log
+    return summary, t, psi, log
 
 
 def _log_values(log: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -301,8 +231,6 @@ def heading_shortest_turn_stack(seed: int = 1, mode: str = "lockstep", bias_deg:
     correction (~0) and the sign error (-2 bias). ``overrides``: scenario keys for every
     run (e.g. ``heading.autopilot``). ``turn_s``, ``gyro_s``: the runs' lengths (s; a turn
     run cut short leaves its later turns without truth: those checks fail)."""
-    import tempfile
-
     from plant import yaw
 
     p = yaw.thrusters()
@@ -311,50 +239,47 @@ def heading_shortest_turn_stack(seed: int = 1, mode: str = "lockstep", bias_deg:
     checks: list[Check] = []
     faults: list[dict[str, Any]] = []
     events: list[dict[str, Any]] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        if "turn" in parts:
-            path = scenario_with_schedule(tmp, STACK_TURNS, "turn")
-            summary, _, t, psi, log = _stack_run(seed, path, turn_s, mode, tmp,
-                                                 overrides=overrides)
+    if "turn" in parts:
+        summary, t, psi, log = _stack_run(seed, STACK_TURNS, turn_s, mode,
+                                          overrides=overrides)
+        events += summary.get("safety_events", [])
+        checks.append(completed(summary, turn_s))
+        te, err = _log_values(log, "heading_error_deg")
+        tv, volts = _log_values(log, "thruster_voltage")
+        bounds = [tc for tc, _ in STACK_TURNS[1:]] + [max(turn_s, STACK_TURN_S)]
+        for (tc, cmd), t_end, (_, start) in zip(STACK_TURNS[1:], bounds[1:],
+                                                STACK_TURNS[:-1], strict=True):
+            seg = (t >= tc - 1e-9) & (t < t_end - 1e-9)
+            checks += _turn_checks(t[seg] - tc, psi[seg], start, cmd, r_max,
+                                   "thrust", m)
+            tag = f"{start:g}->{cmd:g}"
+            e0 = err[np.argmin(np.abs(te - tc))] if te.size else math.nan
+            short = -float(_true_error_deg(start, cmd))
+            m[f"firmware_error_at_command_deg_{tag}"] = float(e0)
+            checks.append(Check(f"{tag}: firmware's error at the command is the short "
+                                f"arc {short:+g} deg (+/-2)", float(e0),
+                                bool(abs(e0 - short) <= 2.0), "deg"))
+        in_turn = (tv >= STACK_TURNS[1][0]) & (tv < STACK_TURNS[1][0] + 5.0)
+        peak = float(np.max(np.abs(volts[in_turn]))) if in_turn.any() else 0.0
+        m["thruster_peak_v_first_turn"] = peak
+        checks.append(gt("fault took effect: the thrusters turned the vehicle, peak |V| "
+                         "in the first 5 s of the turn", peak, 1.0, "V"))
+    if "gyro" in parts:
+        spec = f"wrong:target=compass,bias={bias_deg:g}"
+        faults = plan(cli=[spec]).as_list()
+        steady = {}
+        for case, offset, sign in (("uncorrected", 0.0, -1), ("corrected", bias_deg, -1),
+                                   ("sign_error", bias_deg, 1)):
+            ov = {**(overrides or {}), "heading.offset_deg": offset,
+                  "heading.offset_sign": sign}
+            summary, t, psi, _ = _stack_run(seed, ((0.0, 350.0),), gyro_s, mode,
+                                            (spec,), ov)
             events += summary.get("safety_events", [])
-            checks.append(completed(summary, turn_s))
-            te, err = _log_values(log, "heading_error_deg")
-            tv, volts = _log_values(log, "thruster_voltage")
-            bounds = [tc for tc, _ in STACK_TURNS[1:]] + [max(turn_s, STACK_TURN_S)]
-            for (tc, cmd), t_end, (_, start) in zip(STACK_TURNS[1:], bounds[1:],
-                                                    STACK_TURNS[:-1], strict=True):
-                seg = (t >= tc - 1e-9) & (t < t_end - 1e-9)
-                checks += _turn_checks(t[seg] - tc, psi[seg], start, cmd, r_max,
-                                       "thrust", m)
-                tag = f"{start:g}->{cmd:g}"
-                e0 = err[np.argmin(np.abs(te - tc))] if te.size else math.nan
-                short = -float(_true_error_deg(start, cmd))
-                m[f"firmware_error_at_command_deg_{tag}"] = float(e0)
-                checks.append(Check(f"{tag}: firmware's error at the command is the short "
-                                    f"arc {short:+g} deg (+/-2)", float(e0),
-                                    bool(abs(e0 - short) <= 2.0), "deg"))
-            in_turn = (tv >= STACK_TURNS[1][0]) & (tv < STACK_TURNS[1][0] + 5.0)
-            peak = float(np.max(np.abs(volts[in_turn]))) if in_turn.any() else 0.0
-            m["thruster_peak_v_first_turn"] = peak
-            checks.append(gt("fault took effect: the thrusters turned the vehicle, peak |V| "
-                             "in the first 5 s of the turn", peak, 1.0, "V"))
-        if "gyro" in parts:
-            spec = f"wrong:target=compass,bias={bias_deg:g}"
-            faults = plan(cli=[spec]).as_list()
-            path = scenario_with_schedule(tmp, ((0.0, 350.0),), "hold")
-            steady = {}
-            for case, offset, sign in (("uncorrected", 0.0, -1), ("corrected", bias_deg, -1),
-                                       ("sign_error", bias_deg, 1)):
-                ov = {**(overrides or {}), "heading.offset_deg": offset,
-                      "heading.offset_sign": sign}
-                summary, _, t, psi, _ = _stack_run(seed, path, gyro_s, mode, tmp,
-                                                   (spec,), ov)
-                events += summary.get("safety_events", [])
-                checks.append(completed(summary, gyro_s))
-                win = t >= gyro_s - GYRO_WINDOW_S - 1e-9
-                steady[case] = float(np.mean(_true_error_deg(psi[win], 350.0)))
-                m[f"steady_error_deg_{case}"] = steady[case]
-            checks += _gyro_checks(steady, bias_deg, m)
+            checks.append(completed(summary, gyro_s))
+            win = t >= gyro_s - GYRO_WINDOW_S - 1e-9
+            steady[case] = float(np.mean(_true_error_deg(psi[win], 350.0)))
+            m[f"steady_error_deg_{case}"] = steady[case]
+        checks += _gyro_checks(steady, bias_deg, m)
     return DrillResult("heading-shortest-turn", mode, checks, faults, events,
                        f"plant yaw on the lateral tunnel thrusters (hover, {r_max:.1f} deg/s "
                        f"at full moment) -> TCM2 bytes -> compass task -> heading task (PD "

@@ -61,13 +61,15 @@ def test_gyro_offset_sign_error_doubles_the_error() -> None:
     assert (r.faults[0]["kind"], r.faults[0]["target"]) == ("wrong", "compass")
 
 
-def test_scenario_with_schedule_round_trips(tmp_path) -> None:
+def test_schedule_overrides_fly_the_schedule() -> None:
+    from hil.heading_hold import heading_params
     from hil.scenario import load
 
-    path = hd.scenario_with_schedule(str(tmp_path), ((0.0, 170.0), (3.0, -170.0)), "x")
-    s, base = load(path), load("heading-hold")
+    base = load("heading-hold")
+    s = base.with_overrides(hd.schedule_overrides(((0.0, 170.0), (3.0, -170.0))))
     assert s.heading.schedule(s.vehicle.heading_deg) == [(0.0, 170.0), (3.0, -170.0)]
     assert s.vehicle.heading_deg == 170.0 and s.heading.yaw
+    assert heading_params(s)["schedule"] == [[0.0, 170.0], [3.0, -170.0]]
     assert (s.sea, s.current, s.controller, s.run) == (base.sea, base.current,
                                                        base.controller, base.run)
 
