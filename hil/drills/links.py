@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from firmware_sim.safety import SafetyPolicy
+from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.faults import plan
 from plant.motor_node import COMMAND_WATCHDOG_S
 
@@ -33,9 +34,8 @@ from .core import Check, Drill, DrillResult, completed, first_event, gt, hil_run
 
 T = 0.125
 """s: the control period of station-keep (8 Hz)."""
-LINES = ("dvl", "adv", "tcm2", "depth", "leak", "battery")
-"""Serial lines (firmware_sim.tasks.serial_sensor.LINK_NAMES) whose ``*_bytes`` counters
-the plant-link drill reads from the log."""
+LINES = LINK_NAMES
+"""Serial lines whose ``*_bytes`` counters the plant-link drill reads from the log."""
 
 
 def record_truth(store: dict[int, tuple[float, ...]]):
@@ -141,11 +141,10 @@ def can_loss(seed: int = 1, start_s: float = 20.0, duration_s: float = 10.0,
         lt("after the link returns the abort's 0 V holds them: max |n| in the last 2 s",
            tail_rps, 0.01, "rev/s"),
     ]
-    if motor_faults:  # the motor task's FaultyBus counters, where the runner lists them
-        dropped = motor_faults.get("frames_dropped", 0)
-        m["frames_dropped"] = float(dropped)
-        checks.append(Check("FaultyBus frames_dropped = commands + status of the window",
-                            float(dropped), dropped == 4 * window_ticks))
+    dropped = int(motor_faults.get("frames_dropped", -1))  # the motor task's FaultyBus
+    m["frames_dropped"] = float(dropped)
+    checks.append(Check("FaultyBus frames_dropped = commands + status of the window",
+                        float(dropped), dropped == 4 * window_ticks))
     checks.append(completed(summary, run_s))
     return DrillResult("can-loss", mode, checks, fp.as_list(), summary.get("safety_events", []),
                        f"the motor controllers' {COMMAND_WATCHDOG_S:g} s command watchdog stops "
