@@ -20,13 +20,20 @@ Counters advance by 1 mod 256 per frame; :class:`SequenceCheck` counts the frame
 between two received ones (a repeated counter is a duplicate).  Values outside a
 signal's range raise (cantools strict encoding): nothing is silently clipped.
 
+Command frames (:meth:`MotorCodec.is_command_frame`): MOTOR_CMD_PORT, MOTOR_CMD_STBD and
+THRUSTER_CMD - every frame the execution side sends, recognised by id alone (a frame whose
+data a bit flip corrupted is still a command frame). The HIL lockstep barrier counts them.
+
 Shafts are ordered ``("port", "stbd")`` everywhere (as in :mod:`plant.surge`).
 """
 
 from __future__ import annotations
 
+import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import can
 import cantools
@@ -89,11 +96,22 @@ class MotorCodec:
         self._thr = self.db.get_message_by_name(THRUSTER_NAME)
         self._cmd_ids = {m.frame_id: s for s, m in self._cmd.items()}
         self._status_ids = {m.frame_id: s for s, m in self._status.items()}
+        self._command_frame_ids = frozenset(self._cmd_ids) | {self._thr.frame_id}
 
     @property
     def command_ids(self) -> dict[int, str]:
         """Arbitration id -> shaft of the command frames."""
         return dict(self._cmd_ids)
+
+    @property
+    def command_frame_ids(self) -> frozenset[int]:
+        """Arbitration ids of every command frame: both MOTOR_CMD_* and THRUSTER_CMD."""
+        return self._command_frame_ids
+
+    def is_command_frame(self, msg: can.Message) -> bool:
+        """True for a standard data frame with a command frame's id, whatever its data."""
+        return (msg.arbitration_id in self._command_frame_ids and not msg.is_extended_id
+                and not msg.is_remote_frame and not msg.is_error_frame)
 
     @property
     def status_ids(self) -> dict[int, str]:
@@ -195,8 +213,34 @@ class SequenceCheck:
         return {"received": self.received, "lost": self.lost, "duplicates": self.duplicates}
 
 
+def open_can_bus(cfg: Mapping[str, Any], peer_timeout_s: float) -> can.BusABC:
+    """A python-can bus from ``cfg`` (``can.Bus(**cfg)``); on a bus with ``wait_for_peers``
+    (CAN over Zenoh) wait up to ``peer_timeout_s`` (s) for a subscriber - a frame nobody
+    hears yet is dropped - dialling afresh each second rather than waiting out the growing
+    retry period of a dial made before the peer listened. TimeoutError (naming ``cfg``)
+    when nobody subscribes in time."""
+    deadline = time.monotonic() + peer_timeout_s
+    while True:
+        try:
+            bus = can.Bus(**cfg)
+        except can.CanInitializationError:  # e.g. a client session with nobody there
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.2)
+            continue
+        wait = getattr(bus, "wait_for_peers", None)
+        if wait is None or wait(min(1.0, max(0.0, deadline - time.monotonic()))):
+            return bus
+        bus.shutdown()
+        if time.monotonic() >= deadline:
+            raise TimeoutError(f"no node subscribed to the CAN channel within "
+                               f"{peer_timeout_s} s ({dict(cfg)})")
+
+
 class MotorCommander:
-    """Execution-side motor driver: sends both shafts' voltages with one shared counter."""
+    """Execution-side actuator driver: sends both shafts' voltages with one shared counter
+    (+1 per :meth:`send`) and, with the heading hold, the tunnel thrusters' frame of the
+    same period with that counter (:meth:`send_thrusters`)."""
 
     def __init__(self, bus: can.BusABC, codec: MotorCodec | None = None) -> None:
         self.bus = bus
@@ -214,6 +258,14 @@ class MotorCommander:
         for shaft, v in zip(SHAFTS, voltages_v, strict=True):
             self.bus.send(self.codec.encode_command(shaft, v, self.counter, enable))
         return self.counter
+
+    def send_thrusters(self, voltages_v: tuple[float, float] | list[float],
+                       enable: bool = True) -> int:
+        """Send THRUSTER_CMD [bow, stern] (V) with the counter of the last :meth:`send`
+        (the same period's motor pair; 0 before any); return that counter."""
+        counter = max(self.counter, 0)
+        self.bus.send(self.codec.encode_thruster(voltages_v, counter, enable))
+        return counter
 
     def on_message(self, msg: can.Message) -> MotorStatus | None:
         """Feed a received frame (e.g. from a Notifier); returns the status if it was one."""

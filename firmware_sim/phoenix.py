@@ -16,9 +16,10 @@ computes them from a scenario; the firmware never imports the plant).
 Heading hold at hover (``phoenix_config(heading=...)``; None, the default, leaves the wiring
 above unchanged): the mission computer adds ``heading_mission`` (the commanded-heading
 schedule) and ``heading`` (firmware_sim.tasks.heading: compass -> gyro-offset correction ->
-PD on the wrapped error -> yaw moment -> lateral tunnel-thruster volts), the execution
-computer ``thrusters`` (firmware_sim.tasks.thrusters: THRUSTER_CMD on the motor CAN bus with
-the tick's counter; 0 V on an abort), with the fields of :data:`HEADING_FIELDS`.
+PD on the wrapped error -> yaw moment -> lateral tunnel-thruster volts ``thruster_cmd_v``),
+and the execution computer's ``motor`` task sends them too (``thrusters=True``: THRUSTER_CMD
+on its CAN bus, in the same transmission and with the same counter as the motor pair; 0 V
+on an abort), with the fields of :data:`HEADING_FIELDS`.
 
 ``link_expect`` is the one field no firmware task writes: the HIL runner writes it before it
 releases a lockstep tick (the number of bytes the device bridge put on each serial line for
@@ -33,6 +34,7 @@ from typing import Any
 
 from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
 from firmware_sim.schema import Field
+from firmware_sim.tasks.motor import MotorOutputTask
 from firmware_sim.tasks.safety import OVERRIDE, SAFETY_FIELDS
 from firmware_sim.tasks.sensors import CAPACITY
 from firmware_sim.tasks.serial_sensor import LINK_EXPECT, LINK_NAMES
@@ -88,9 +90,14 @@ PHOENIX_FIELDS: tuple[Field, ...] = (
           safe=0.0),
     Field("volt_saturated", "b1", (2,), "", "motor", "voltage map hit the 24 V limit"),
     Field("motor_cmd_seq", "i4", (), "", "motor", "CAN command counter sent this tick"),
+    Field("can_cmd_frames", "i8", (), "frame", "motor",
+          "CAN command frames (MOTOR_CMD_*, THRUSTER_CMD) that left the CAN fault layer, "
+          "cumulative (= can_sent without CAN faults): the plant's lockstep barrier waits "
+          "until it has received this many"),
     Field("shaft_speed_rps", "f8", (2,), "rev/s", "motor", "motor status: shaft speed"),
     Field("shaft_current_a", "f8", (2,), "A", "motor", "motor status: armature current"),
-    Field("can_sent", "i8", (), "frame", "motor", "CAN command frames sent (cumulative)"),
+    Field("can_sent", "i8", (), "frame", "motor",
+          "CAN command frames sent (cumulative, before the CAN fault layer)"),
     Field("can_status_rx", "i8", (), "frame", "motor", "CAN status frames received"),
     Field("can_status_lost", "i8", (), "frame", "motor", "CAN status frames lost (gaps)"),
     *SAFETY_FIELDS,
@@ -112,29 +119,27 @@ HEADING_FIELDS: tuple[Field, ...] = (
     Field("thruster_cmd_v", "f8", (2,), "V", "heading",
           "lateral tunnel thruster volts [bow, stern], positive = thrust to starboard"),
     Field("heading_saturated", "b1", (), "", "heading", "moment or thruster volts limited"),
-    Field("thruster_voltage", "f8", (2,), "V", "thrusters",
-          "THRUSTER_CMD volts sent [bow, stern]", safe=0.0),
-    Field("thruster_cmd_seq", "i4", (), "", "thrusters",
-          "THRUSTER_CMD counter sent this tick (tick mod 256, = motor_cmd_seq)"),
-    Field("thruster_can_sent", "i8", (), "frame", "thrusters",
-          "THRUSTER_CMD frames sent (cumulative)"),
+    Field("thruster_voltage", "f8", (2,), "V", "motor",
+          "THRUSTER_CMD volts sent [bow, stern] (counter = motor_cmd_seq)", safe=0.0),
 )
 
 
+MOTOR_TASK = "firmware_sim.tasks.motor:MotorOutputTask"
 HEADING_TASK = "firmware_sim.tasks.heading:HeadingTask"
 """The heading autopilot task class of :func:`phoenix_config` (``heading["autopilot"]``)."""
 
 
 def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
-                   ) -> tuple[list[TaskSpec], list[TaskSpec]]:
-    """(mission, execution) TaskSpecs of the heading hold. ``heading``: ``schedule``
+                   ) -> tuple[list[TaskSpec], TaskSpec]:
+    """The mission TaskSpecs of the heading hold and the motor task's TaskSpec with the
+    thrusters (``motor``: its params). ``heading``: ``schedule``
     [[t_s, deg], ...] (required), ``design`` {inertia_kg_m2, damping_n_m_s} (required),
     optional ``thrusters`` {arms_m, force_ref_n, ref_v, limit_v}, ``wn_rad_s``, ``zeta``,
     ``offset_deg``, ``offset_sign``, ``rate_tau_s``, ``autopilot`` (the task class,
-    default :data:`HEADING_TASK`); the thruster task rides the motor task's CAN bus
-    (``motor["can"]``)."""
+    default :data:`HEADING_TASK`); the thruster volts go out through the motor task (see
+    :func:`phoenix_config`)."""
     known = {"schedule", "design", "thrusters", "wn_rad_s", "zeta", "offset_deg",
-             "offset_sign", "rate_tau_s", "peer_timeout_s", "autopilot"}
+             "offset_sign", "rate_tau_s", "autopilot"}
     unknown = sorted(set(heading) - known)
     if unknown:
         raise ValueError(f"heading: unknown key(s) {unknown}; known: {sorted(known)}")
@@ -142,18 +147,18 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
         if key not in heading:
             raise ValueError(f"heading: {key!r} is required")
     params = {k: v for k, v in heading.items()
-              if k not in ("schedule", "peer_timeout_s", "autopilot")}
+              if k not in ("schedule", "autopilot")}
     th = dict(heading.get("thrusters") or {})
-    thr = {"limit_v": float(th.get("limit_v", 24.0))}
-    if "can" in motor:
-        thr["can"] = dict(motor["can"])
-    if "peer_timeout_s" in heading:
-        thr["peer_timeout_s"] = heading["peer_timeout_s"]
     mission = [TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
                         {"schedule": [list(map(float, r)) for r in heading["schedule"]]}),
                TaskSpec("heading", heading.get("autopilot", HEADING_TASK), params)]
-    execution = [TaskSpec("thrusters", "firmware_sim.tasks.thrusters:ThrusterOutputTask", thr)]
-    return mission, execution
+    task = MotorOutputTask
+    motor_spec = TaskSpec("motor", MOTOR_TASK,
+                          {**dict(motor), "thrusters": True,
+                           "thruster_limit_v": float(th.get("limit_v", 24.0))},
+                          consumes=task.consumes + task.THRUSTER_CONSUMES,
+                          produces=task.produces + task.THRUSTER_PRODUCES)
+    return mission, motor_spec
 
 
 def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any],
@@ -194,13 +199,12 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
         TaskSpec("safety", "firmware_sim.tasks.safety:SafetyTask", dict(safety or {})),
         TaskSpec("dcc", "firmware_sim.tasks.dcc:DccTask", dict(dcc)),
     ]
-    execution = [TaskSpec("motor", "firmware_sim.tasks.motor:MotorOutputTask",
-                          {"mode": mode, **dict(motor)})]
+    motor_params = {"mode": mode, **dict(motor)}
+    execution = [TaskSpec("motor", MOTOR_TASK, motor_params)]
     fields = PHOENIX_FIELDS
     if heading is not None:
-        h_mission, h_execution = _heading_tasks(heading, motor)
+        h_mission, execution[0] = _heading_tasks(heading, motor_params)
         mission += h_mission
-        execution += h_execution
         fields = PHOENIX_FIELDS + HEADING_FIELDS
     if log:
         mission.append(TaskSpec("logger", "firmware_sim.logger:McapLogger", {"path": log}))

@@ -7,7 +7,8 @@ its ``hello``; an endpoint where no plant answers raises :class:`PlantUnreachabl
 speaking another payload version raises :class:`hil.wire.WireVersionError` naming both.
 
 Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
-and returns the plant's ``step_reply``; a refused request (duplicate, skipped number,
+with the number of CAN command frames the plant must have received first, and returns the
+plant's ``step_reply``; a refused request (duplicate, skipped number,
 barrier timeout, version) raises :class:`StepError` with the plant's code, expected and
 received numbers; a reply for another step number also raises.  A plant that dies while
 we wait raises :class:`PlantLost` (its liveliness token vanished).
@@ -256,15 +257,18 @@ class PlantClient:
             self._waiters.discard(done)
         return replies[0] if replies else None
 
-    def step(self, number: int | None = None, command_seq: int | None = None) -> dict[str, Any]:
+    def step(self, number: int | None = None,
+             command_frames: int | None = None) -> dict[str, Any]:
         """Ask the plant (lockstep) to perform step ``number`` (default last + 1).
 
-        ``command_seq``: the counter of the motor command sent for this step (the plant
-        waits until it has applied it).  Returns the ``step_reply`` fields.
+        ``command_frames``: the cumulative number of CAN command frames the execution side
+        has put on the bus (after its fault layer) before this step; the plant waits until
+        its CAN node has received that many (None: no wait).  Returns the ``step_reply``
+        fields.
         """
         assert self.session is not None, "PlantClient is not open"
         number = self.last_step + 1 if number is None else int(number)
-        payload = wire.encode("step_request", {"step": number, "command_seq": command_seq},
+        payload = wire.encode("step_request", {"step": number, "command_frames": command_frames},
                               version=self.wire_version)
         reply = self._request(self.keys.step, payload)
         if reply is None:

@@ -25,9 +25,11 @@ lists every process, pty, the bus prefix and the endpoint of the run.
 LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k = k T):
 
 1. ``k >= 1``: the runner asks the plant for step k (:meth:`PlantClient.step`, wire
-   ``step_request`` with ``command_seq`` = the CAN counter the motor task sent at tick
-   k-1). The plant waits until its motor node has applied that command on both shafts
-   (so a frame still in flight is never skipped), integrates [t_{k-1}, t_k] with it,
+   ``step_request`` with ``command_frames`` = the cumulative number of CAN command frames
+   that had left the motor task's CAN fault layer by tick k-1). The plant waits until its
+   CAN node has received that many command frames, whatever their content (so a frame
+   still in flight is never skipped, and a lost or bit-flipped one never blocks the
+   step), integrates [t_{k-1}, t_k] with the newest command,
    publishes truth (step k), sends MOTOR_STATUS frames, and replies. A lost, duplicated
    or late step is refused by number (StepError), never absorbed.
 2. The runner sends ``tick k`` to the bridge (pipe; sent just before the step request of
@@ -39,8 +41,9 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    releases executive tick k (:meth:`Executive.step`). The sensor tasks read exactly
    those counts (blocking, timeout), decode, write; navigation and the DCC run; the motor
    task waits for the status frames echoing command k-1, maps rpm -> volts and sends the
-   CAN pair with counter k mod 256 (bus ``motor_cmd_seq``); the logger writes the tick.
-4. The runner reads ``motor_cmd_seq`` and the commanded rpm for tick k, and the truth of
+   CAN pair (with the heading hold also THRUSTER_CMD) with counter k mod 256 (bus
+   ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger writes the tick.
+4. The runner reads ``can_cmd_frames`` and the commanded rpm for tick k, and the truth of
    step k for the metrics. Nothing depends on the wall clock: one seed -> the same bytes,
    commands and summary every run.
 
@@ -617,17 +620,17 @@ class HilRun:
         """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
         newest command was written at). A task that skipped a run (an injected ``slow``)
         leaves its last output in force."""
-        b = self.exe.bus.read(("n_cmd", "prop_voltage", "motor_cmd_seq", "est_x", "est_u_f"))
+        b = self.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f"))
         if b["n_cmd"].valid:
             tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
             self.series.cmd[tick] = float(b["n_cmd"].value)
             self.series.volts[tick] = tuple(map(float, b["prop_voltage"].value))
             self.series.est[tick] = (float(b["est_x"].value), float(b["est_u_f"].value))
-        return int(b["motor_cmd_seq"].value)
+        return int(b["can_cmd_frames"].value)
 
     def run_lockstep(self) -> None:
         n = self.n_ticks()
-        seq = None
+        frames = None
         clock = time.perf_counter_ns
         for k in range(n):
             if self._signal:
@@ -636,7 +639,7 @@ class HilRun:
             t0 = clock()
             self.bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
             if k >= 1:
-                self._step(k, seq)
+                self._step(k, frames)
             t1 = clock()
             got = self.bridge.expect(f"bytes {k}", 10.0).split()
             counts = [int(x) for x in got]
@@ -653,7 +656,7 @@ class HilRun:
                 self.exit_reason = self._signal
                 return
             t3 = clock()
-            seq = self._record_bus(k)
+            frames = self._record_bus(k)
             if k >= 1:
                 self._truth_until(k)
             self.ticks = k + 1
@@ -663,12 +666,12 @@ class HilRun:
                 self.phase_ns[key] += dt
             self._status(k)
 
-    def _step(self, k: int, seq: int | None) -> None:
+    def _step(self, k: int, frames: int | None) -> None:
         """Plant step k; a plant that vanished is named as such (not as a timeout)."""
         from hil.plant_client import PlantLost, StepError
 
         try:
-            self.client.step(k, command_seq=seq)
+            self.client.step(k, command_frames=frames)
         except (StepError, PlantLost) as exc:
             self._check_plant_process()
             if not self.client.plant_alive or self.client.wait_lost(1.0):

@@ -3,18 +3,20 @@
 Encoding: one UTF-8 JSON object per Zenoh payload (RFC 8259; NaN and infinities are
 refused, so every number on the wire is finite).  Every object carries an envelope::
 
-    {"schema": "phoenix-hil", "v": 1, "kind": "<kind>", <fields of that kind>}
+    {"schema": "phoenix-hil", "v": 2, "kind": "<kind>", <fields of that kind>}
 
 ``v`` is :data:`WIRE_VERSION`.  A payload with another ``v`` is refused with
 :class:`WireVersionError`, whose message names both versions ("peer speaks payload
-version 2, this side speaks version 1"); the plant answers such a request with an
+version 1, this side speaks version 2"); the plant answers such a request with an
 ``error`` message of code ``version`` so the peer learns it too.  Within one version the
 field set of each kind is exact: a missing or unknown field, or a value of the wrong type,
 raises :class:`WireError` naming the kind and the field.  Any change of fields bumps the
 version.  (Not pickle: a peer on another host or language can decode it, and decoding
 cannot execute code.)
 
-Kinds and fields (version 1).  Units SI unless the name says otherwise; frames: NED is
+Kinds and fields (version 2; version 1 had ``command_seq``, an 8-bit CAN counter, in
+``step_request`` where version 2 has ``command_frames``, and no ``command_frames`` in
+``step_reply``).  Units SI unless the name says otherwise; frames: NED is
 north-east-down about the seabed origin of the scenario; body is x forward (surge),
 y starboard, z down; angles in degrees, heading true, nautical "to" direction of the bow.
 
@@ -27,12 +29,16 @@ y starboard, z down; angles in degrees, heading true, nautical "to" direction of
     so a client sees the link to it close).
 ``step_request`` (runner -> plant, payload of a get on ``step``)
     step (int, the number this request asks for: plant's last step + 1),
-    command_seq (int | null: the 8-bit counter of the last motor command the execution side
-    sent before this step; the plant waits until its motor node has applied it, so a CAN
-    frame still in flight cannot slip past the step; null: no wait).
+    command_frames (int | null: the cumulative number of CAN command frames - MOTOR_CMD_*
+    and THRUSTER_CMD - that left the execution side's CAN fault layer before this step; the
+    plant waits until its CAN node has received at least that many, whatever their content,
+    so a frame still in flight cannot slip past the step while a frame the link lost or a
+    corrupted one never blocks it; null: no wait).
 ``step_reply`` (plant -> runner)
     step (int, the step just completed), t (float, s, sim time after it),
-    command_seq (int | null: counter of the last command applied during it).
+    command_frames (int: command frames the plant's CAN node had received when it stepped),
+    command_seq (int | null: the counter of the motor command applied during the step, if
+    both shafts' latest commands carry the same one; diagnostics only).
 ``truth`` (plant -> subscribers, published on ``truth`` every control period)
     t (float, s), step (int), state (float[5]: X m, u_r m/s, F m/s^2, n_port rev/s,
     n_stbd rev/s), voltage_v (float[2]: applied port/stbd shaft voltage, V),
@@ -60,7 +66,7 @@ from collections.abc import Mapping
 from typing import Any
 
 SCHEMA_NAME = "phoenix-hil"
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 """Payload version spoken by this build. Bump on any change of kinds or fields."""
 
 ENVELOPE = ("schema", "v", "kind")
@@ -80,8 +86,8 @@ KINDS: dict[str, dict[str, str]] = {
         "seed": "int",
         "zid": "str",
     },
-    "step_request": {"step": "int", "command_seq": "int?"},
-    "step_reply": {"step": "int", "t": "float", "command_seq": "int?"},
+    "step_request": {"step": "int", "command_frames": "int?"},
+    "step_reply": {"step": "int", "t": "float", "command_frames": "int", "command_seq": "int?"},
     "truth": {
         "t": "float",
         "step": "int",

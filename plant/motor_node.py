@@ -19,10 +19,16 @@ a shaft without a command for more than ``watchdog_s`` (default
 :data:`COMMAND_WATCHDOG_S`) gets 0 V until the next command (``watchdog_trips`` counts the
 cut-offs). Without a clock (unit tests of the codec path) the last command is kept.
 
+Command frames received (the plant's lockstep barrier): the node counts every command
+frame that reaches it (:meth:`drivers.motor_can.MotorCodec.is_command_frame`: MOTOR_CMD_*
+and THRUSTER_CMD, recognised by id - a frame whose data a bit flip corrupted counts as
+well, and is applied as it came), ``command_frames``; :meth:`MotorNode.has_received` is
+the barrier's test. Frames of one sender arrive in order, so once ``n`` frames are in,
+every command the execution side sent up to its ``n``-th frame has been applied.
+
 Tunnel thrusters (heading hold at hover): with a :class:`plant.thruster_node.ThrusterNode`
-given, every frame that is not a motor command goes to it, and :meth:`MotorNode.has_applied`
-(the plant's lockstep barrier) also waits for the thrusters to have applied that counter.
-Without one (the default) nothing changes.
+given, every frame that is not a motor command goes to it. Without one (the default), a
+THRUSTER_CMD frame is counted as a command frame and otherwise ignored.
 
 Sans transport: the node only needs a ``can.BusABC`` (the CAN-over-Zenoh bus of
 :mod:`drivers.can_zenoh` on the desktop, socketcan with real hardware).
@@ -92,10 +98,13 @@ class MotorNode:
         self.status_counter = -1
         self.status_sent = 0
         self.frames_ignored = 0
+        self.command_frames = 0
         self.thrusters = thrusters
 
     def apply(self, msg: can.Message) -> bool:
         """Apply one received frame; True if it was a motor (or thruster) command."""
+        if self.codec.is_command_frame(msg):
+            self.command_frames += 1
         cmd = self.codec.decode_command(msg)
         if cmd is None:
             if self.thrusters is not None and self.thrusters.apply(msg):
@@ -119,11 +128,10 @@ class MotorNode:
             msg = self.bus.recv(0.0)
         return applied
 
-    def has_applied(self, counter: int) -> bool:
-        """True once both shafts' latest command carries ``counter`` (and, with thrusters,
-        they have applied it: :meth:`ThrusterNode.has_applied`)."""
-        return all(self.cmd_counter[s] == counter for s in SHAFTS) and (
-            self.thrusters is None or self.thrusters.has_applied(counter))
+    def has_received(self, frames: int) -> bool:
+        """True once at least ``frames`` command frames (cumulative, any content) have been
+        received and applied - the lockstep barrier (module docstring)."""
+        return self.command_frames >= int(frames)
 
     def last_command_counter(self) -> int | None:
         """The command counter both shafts agree on, or None (none yet / shafts differ)."""
@@ -178,9 +186,11 @@ class MotorNode:
         return amps
 
     def counters(self) -> dict[str, object]:
-        """Commands received/lost/duplicated per shaft, status frames sent, frames ignored,
-        watchdog cut-offs (and ``thruster_commands`` with thrusters)."""
+        """Commands received/lost/duplicated per shaft (by their counters), command frames
+        received (all kinds, cumulative), status frames sent, frames ignored, watchdog
+        cut-offs (and ``thruster_commands`` with thrusters)."""
         out: dict[str, object] = {"commands": {s: self.cmd_seq[s].counters() for s in SHAFTS},
+                                  "command_frames": self.command_frames,
                                   "status_sent": self.status_sent,
                                   "frames_ignored": self.frames_ignored,
                                   "watchdog_trips": self.watchdog_trips}

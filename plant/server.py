@@ -35,8 +35,11 @@ Time modes:
   when done.  Requests are numbered: step k must follow step k-1.  A repeated number
   (duplicate) or a jump (a lost request) is refused with an ``error`` reply of code
   ``step`` naming the expected and received numbers; the plant does not move.  A request
-  carrying ``command_seq`` waits (up to ``barrier_timeout_s``) until the motor node has
-  applied that command on both shafts, so a CAN frame in flight is never skipped.
+  carrying ``command_frames`` waits (up to ``barrier_timeout_s``) until the CAN node has
+  received at least that many command frames (MOTOR_CMD_*, THRUSTER_CMD; cumulative, any
+  content: :meth:`plant.motor_node.MotorNode.has_received`), so a CAN frame in flight is
+  never skipped, while a frame the link lost (not counted by the sender) or one a bit flip
+  corrupted (counted on both sides) never blocks the step.
 
 Yaw (optional, ``World.yaw``; off by default, and then nothing below changes): the plant
 also integrates the heading (psi, r) of :func:`plant.yaw.thruster_step` - the lateral tunnel
@@ -46,8 +49,8 @@ scenario heading + psi in [0, 360); the body-frame velocities of the truth (DVL 
 velocity, ADV water velocity) are rotated into the yawed hull. ASSUMPTION (stated): the
 surge model stays on the station axis (X, u_r, F and the disturbance u_f along the
 scenario heading; the propellers' thrust is taken along that axis, cos(psi) = 1): valid for
-small heading changes (a 20 deg turn: cos = 0.94); no sway. The lockstep barrier then also
-waits for the thrusters to have applied the step's ``command_seq``. The summary's ``yaw``
+small heading changes (a 20 deg turn: cos = 0.94); no sway. THRUSTER_CMD frames are
+command frames: the lockstep barrier's count covers them. The summary's ``yaw``
 gives the final true heading, the range of the unwrapped heading over the run (deg) and the
 last thruster volts (the per-step heading is in the truth messages).
 
@@ -443,17 +446,17 @@ class PlantServer:
             self._queries.put(query)
 
     def _command_ready(self, query: zenoh.Query) -> bool:
-        """True unless the request names a motor command the node has not applied yet."""
+        """True unless the request names more command frames than the node has received."""
         try:
             req = wire.decode(query.payload.to_bytes(), "step_request")
         except (AttributeError, wire.WireError):
             return True  # handle_step refuses it with the reason
-        seq = req["command_seq"]
-        if seq is None:
+        frames = req["command_frames"]
+        if frames is None:
             return True
         assert self.motor is not None
         self.motor.poll(0.0)
-        return self.motor.has_applied(seq)
+        return self.motor.has_received(frames)
 
     def _on_voltage(self, sample: zenoh.Sample) -> None:
         try:
@@ -514,36 +517,37 @@ class PlantServer:
             lost = f"step {expected}" if got == expected + 1 else f"steps {expected}..{got - 1}"
             raise StepRefused("step", f"step {got} skips ahead: the plant expects step "
                               f"{expected} ({lost} lost?)", expected, got)
+        if req["command_frames"] is not None and req["command_frames"] < 0:
+            raise StepRefused("schema", f"step_request.command_frames: must be >= 0 (a "
+                              f"count of CAN frames), got {req['command_frames']}")
         return req
 
-    def _await_command(self, seq: int, stop: threading.Event) -> None:
+    def _await_command(self, frames: int, stop: threading.Event) -> None:
+        """Wait until the CAN node has received ``frames`` command frames (StepRefused
+        ``timeout`` after ``barrier_timeout_s``, naming both counts)."""
         assert self.motor is not None
         deadline = time.monotonic() + self.barrier_timeout_s
-        while not self.motor.has_applied(seq):
+        while not self.motor.has_received(frames):
             left = deadline - time.monotonic()
             if left <= 0 or stop.is_set():
-                thr = self.motor.thrusters
-                what, hint = "motor command", ""
-                if thr is not None and not thr.has_applied(seq) and all(
-                        c == seq for c in self.motor.cmd_counter.values()):
-                    what = "THRUSTER_CMD"
-                    hint = ("; the plant's yaw is on: is the firmware's heading hold wired "
-                            "(phoenix_config(heading=...))?")
-                extra = "" if thr is None else f", thrusters {thr.cmd_counter}"
-                raise StepRefused("timeout", f"{what} {seq} did not arrive on "
+                m = self.motor
+                thr = "" if m.thrusters is None else f", thrusters {m.thrusters.cmd_counter}"
+                raise StepRefused("timeout", f"command frame {frames} did not arrive on "
                                   f"{self.keys.can_motor} within {self.barrier_timeout_s} s "
-                                  f"(last applied: {self.motor.cmd_counter}{extra}){hint}",
-                                  seq, None)
+                                  f"({m.command_frames} command frames received; last "
+                                  f"counters: {m.cmd_counter}{thr})",
+                                  frames, m.command_frames)
             self.motor.poll(min(left, 0.05))
 
     def handle_step(self, query: zenoh.Query, stop: threading.Event) -> None:
         """Serve one step request (reply or error reply; never raises for a bad request)."""
         try:
             req = self._check_request(query)
-            if req["command_seq"] is not None:
-                self._await_command(req["command_seq"], stop)
+            if req["command_frames"] is not None:
+                self._await_command(req["command_frames"], stop)
             self.period_step()
             reply = {"step": self.core.step_count, "t": self.core.t,
+                     "command_frames": self.motor.command_frames,
                      "command_seq": self.motor.last_command_counter()}
             query.reply(self.keys.step, wire.encode("step_reply", reply))
         except StepRefused as exc:

@@ -6,11 +6,10 @@ the latest voltages (``Enable = 0`` is 0 V) for :func:`plant.yaw.thruster_step`.
 status frame (the Phoenix's tunnel thrusters report nothing).
 
 It shares the motor CAN bus: :class:`plant.motor_node.MotorNode` hands it every frame that
-is not a motor command (one reader drains the bus), and its lockstep barrier asks
-:meth:`has_applied` too, since the execution side stamps THRUSTER_CMD with the counter of
-the tick's MOTOR_CMD pair. "Applied" means the newest thruster counter is the one asked
-for or later (mod 256, within half the range), so a command already applied never blocks a
-step, whatever the motor link's own counter does.
+is not a motor command (one reader drains the bus). The execution side sends THRUSTER_CMD
+in the same transmission as the period's MOTOR_CMD pair, with its counter; the plant's
+lockstep barrier counts the command frames received (:meth:`MotorNode.has_received`), so
+this node keeps no window of its own - its counter is for the gap/duplicate statistics.
 """
 
 from __future__ import annotations
@@ -39,10 +38,6 @@ class ThrusterNode:
         self.cmd_counter = cmd.counter
         self.cmd_seq.update(cmd.counter)
         return True
-
-    def has_applied(self, counter: int) -> bool:
-        """True once the newest command carries ``counter`` or a later one (mod 256)."""
-        return self.cmd_counter >= 0 and (self.cmd_counter - int(counter)) % 256 < 128
 
     def voltages(self) -> np.ndarray:
         """Commanded [bow, stern] volts (V, positive = thrust to starboard)."""

@@ -5,8 +5,8 @@ heading autopilot (phoenix-facts sec. 8: always the shortest turn; the gyro-offs
 ``[(t_s, heading_deg), ...]`` (the mission's "time-based runs at a commanded heading"): the
 heading of the last entry whose time has come (before the first: the first).
 
-:class:`HeadingTask` (after the compass task, before the execution side's thruster task)
-each tick:
+:class:`HeadingTask` (after the compass task, before the execution side's motor task, which
+sends its thruster volts on CAN) each tick:
 
 1. takes the newest TCM2 word ``compass_heading_deg`` and applies the calibrated
    directional-gyro offset, :func:`firmware_sim.control.heading.corrected_heading_deg`

@@ -1,53 +1,61 @@
 """The motor-output task (OS-9 execution side): commanded propeller speed -> per-shaft motor
-voltage (cubic :class:`firmware_sim.control.voltage_map.VoltageMap`) -> CAN frames.
+voltage (cubic :class:`firmware_sim.control.voltage_map.VoltageMap`) -> CAN frames; with the
+heading hold also the lateral tunnel thrusters' volts -> THRUSTER_CMD (the execution
+computer's one CAN node drives every actuator, as the GESPAC did).
 
 The maps are fitted in ``__init__`` from (voltage, shaft speed) pairs handed in through the
 configuration (``maps = {"port": {"voltages": [...], "speeds": [...]}, "stbd": ...}``; the
 firmware never imports the plant - the HIL side measures the pairs), as the dissertation
 fitted them with polyfit from bench data (IV.E). Each tick the task sends one
 ``MOTOR_CMD_PORT``/``MOTOR_CMD_STBD`` pair (drivers/motor.dbc, :class:`MotorCommander`,
-one shared 8-bit counter, +1 per tick) on a python-can bus built from ``can`` (default the
-CAN-over-Zenoh interface ``zenoh``; ``{"interface": "socketcan", "channel": "can0"}`` drives
-real hardware; on the Zenoh bus ``setup`` waits up to ``peer_timeout_s`` until the motor
-controllers subscribe, since a frame nobody hears yet is dropped). It then reads the motor
-controllers' status frames: in ``lockstep`` it waits (``status_timeout_s``) until both
-shafts' status frames of the plant step that just ended have arrived (one per shaft per
-step; the step used the previous tick's command), so the status fields are the same in
+one shared 8-bit counter, +1 per tick) and, with ``thrusters=True``, one ``THRUSTER_CMD``
+([bow, stern] V from the heading autopilot's ``thruster_cmd_v``, same counter) on a
+python-can bus built from ``can`` (default the CAN-over-Zenoh interface ``zenoh``;
+``{"interface": "socketcan", "channel": "can0"}`` drives real hardware; on the Zenoh bus
+``setup`` waits up to ``peer_timeout_s`` until the motor controllers subscribe, since a
+frame nobody hears yet is dropped: :func:`drivers.motor_can.open_can_bus`). It then reads
+the motor controllers' status frames: in ``lockstep`` it waits (``status_timeout_s``) until
+both shafts' status frames of the plant step that just ended have arrived (one per shaft
+per step; the step used the previous tick's command), so the status fields are the same in
 every run; in ``realtime`` it takes what has arrived.
 
-An abort of the safety monitor (``safety_thrust_ok`` False) commands 0 V on both shafts.
+An abort of the safety monitor (``safety_thrust_ok`` False) commands 0 V on both shafts and
+both thrusters; so does a thruster command that is not there (invalid, NaN); a thruster
+command beyond ``thruster_limit_v`` is an error of the autopilot (ValueError), not clipped.
+On stop the task sends 0 V on every actuator.
 
 Link faults (target ``can``, :mod:`hil.faults`): ``can_faults`` (``FaultSpec.as_dict()``
 dicts) wrap the task's bus in :class:`drivers.fault_injection.FaultyBus` with the generator
 ``target_rng("can", fault_seed)`` and the tick's sim time (s) as its clock: commands out and
-status frames in are both faulted, deterministically per seed. Both shafts' frames of one
-period (same counter) are one transmission - kept, dropped or delayed together - since the
-plant's lockstep barrier takes one counter for both shafts. Lockstep stays deadlock-free:
+status frames in are both faulted, deterministically per seed. All command frames of one
+period (same counter: the motor pair and the thruster frame) are one transmission - kept,
+dropped or delayed together; ``garbage`` flips bits per frame. Lockstep stays
+deadlock-free because the plant's barrier counts frames, not counters:
 
-* ``motor_cmd_seq`` is the counter of the newest command that LEFT the fault layer
-  (decoded from the frames handed to the real bus): a dropped pair leaves the previous
-  value, which the plant has applied already (its barrier, equality on both shafts,
-  passes at once); a delayed pair counts when it is released; -1 before any command left
-  (the plant motor node's initial counter, so its barrier passes too);
+* ``can_cmd_frames`` is the cumulative number of command frames that LEFT the fault layer
+  (handed to the real bus; a delayed frame counts when it is released, a dropped one never).
+  The runner sends it with the step request; the plant waits until its CAN node has
+  received that many command frames, whatever their content - a bit flip in a Counter or
+  Voltage byte leaves the count intact (the plant applies the corrupted command as it came,
+  and its counter statistics show the damage);
 * the status wait counts the status frames that ARRIVED at the transceiver (before the
   faults), so it never waits for frames its own fault layer dropped or holds back, nor for
   an echo of a command that never went out.
 
-Known gap: a ``garbage`` flip in a command frame's Counter byte leaves the plant's two
-shafts with different counters; no single ``motor_cmd_seq`` satisfies the plant's barrier
-then (it refuses the step after its timeout, naming both counters).
-
 Bus: ``prop_voltage`` V [port, stbd] (safe value 0: on stop the task commands 0 V on the
-wire too), ``volt_saturated`` [2] (the 24 V limit clipped), ``motor_cmd_seq`` (above),
-``shaft_speed_rps`` / ``shaft_current_a`` [2] from the status frames, ``can_sent``
-(command frames the task sent, before the faults), ``can_status_rx`` (status frames
-received after the faults), ``can_status_lost`` (counter gaps). :meth:`stats` (also written
-as JSON to ``stats_path`` at stop, for the run summary) adds the fault layer's counters.
+wire too), ``volt_saturated`` [2] (the 24 V limit clipped), ``motor_cmd_seq`` (the counter
+this tick's commands carry), ``can_cmd_frames`` (above), ``shaft_speed_rps`` /
+``shaft_current_a`` [2] from the status frames, ``can_sent`` (command frames the task sent,
+before the faults), ``can_status_rx`` (status frames received after the faults),
+``can_status_lost`` (counter gaps); with thrusters ``thruster_voltage`` [bow, stern] V sent
+(safe 0). :meth:`stats` (also written as JSON to ``stats_path`` at stop, for the run
+summary) adds the fault layer's counters.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -67,14 +75,20 @@ class MotorOutputTask(Task):
     """rpm -> volts -> CAN (module docstring)."""
 
     consumes = ("n_cmd", "safety_thrust_ok")
-    produces = ("prop_voltage", "volt_saturated", "motor_cmd_seq", "shaft_speed_rps",
-                "shaft_current_a", "can_sent", "can_status_rx", "can_status_lost")
+    produces = ("prop_voltage", "volt_saturated", "motor_cmd_seq", "can_cmd_frames",
+                "shaft_speed_rps", "shaft_current_a", "can_sent", "can_status_rx",
+                "can_status_lost")
+    THRUSTER_CONSUMES = ("thruster_cmd_v",)
+    """What a task with ``thrusters=True`` reads besides :attr:`consumes`."""
+    THRUSTER_PRODUCES = ("thruster_voltage",)
+    """What a task with ``thrusters=True`` writes besides :attr:`produces`."""
 
     def __init__(self, maps: Mapping[str, Mapping[str, Any]], can: Mapping[str, Any] | None = None,
                  mode: str = "realtime", degree: int = 3, v_limit: float = 24.0,
                  status_timeout_s: float = 2.0, peer_timeout_s: float = 60.0,
                  can_faults: Sequence[Mapping[str, Any]] = (), fault_seed: int = 0,
-                 stats_path: str | None = None) -> None:
+                 stats_path: str | None = None, thrusters: bool = False,
+                 thruster_limit_v: float = 24.0) -> None:
         from drivers.fault_injection import FaultSpec
         from firmware_sim.control.voltage_map import VoltageMap
 
@@ -96,44 +110,31 @@ class MotorOutputTask(Task):
                                  f"can, kinds {', '.join(CAN_KINDS)})")
         self.fault_seed = int(fault_seed)
         self.stats_path = stats_path
+        if not isinstance(thrusters, bool):
+            raise ValueError(f"thrusters: true or false, got {thrusters!r}")
+        if not (math.isfinite(thruster_limit_v) and 0 < thruster_limit_v <= 30.0):
+            raise ValueError(f"thruster_limit_v: must be in (0, 30] V (the frame's range), "
+                             f"got {thruster_limit_v!r}")
+        self.thrusters = thrusters
+        self.thruster_limit_v = float(thruster_limit_v)
         self.bus_can = None
         self.faulty = None
         self.cmd = None
         self.sent_seq: int | None = None
-        self.frames_sent = 0
+        self.frames_sent = 0  # command frames handed to the fault layer (or the bus)
+        self.frames_out = 0  # command frames that left the fault layer (the barrier's count)
         self._t = 0.0  # sim time of the current tick (s): the fault layer's clock
-        self._left: dict[str, int] = {}  # shaft -> counter of the newest command that left
         self._arrived = dict.fromkeys(SHAFTS, 0)  # status frames at the transceiver
         self._steps = 0  # lockstep: plant steps that ended before this tick
 
     def setup(self) -> None:
-        import can
+        from drivers.motor_can import MotorCommander, open_can_bus
 
-        from drivers.motor_can import MotorCommander
-
-        deadline = time.monotonic() + self.peer_timeout_s
-        while True:
-            try:
-                self.bus_can = can.Bus(**self.can_cfg)
-            except can.CanInitializationError:  # e.g. a client session with nobody there
-                if time.monotonic() >= deadline:
-                    raise
-                time.sleep(0.2)
-                continue
-            wait = getattr(self.bus_can, "wait_for_peers", None)
-            if wait is None or wait(min(1.0, max(0.0, deadline - time.monotonic()))):
-                break
-            # nobody yet (zenoh drops unheard frames): dial afresh rather than wait out the
-            # growing retry period of a dial made before the plant listened
-            self.bus_can.shutdown()
-            self.bus_can = None
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f"no motor controller subscribed to the CAN channel "
-                                   f"within {self.peer_timeout_s} s ({self.can_cfg})")
+        self.bus_can = open_can_bus(self.can_cfg, self.peer_timeout_s)
         self.cmd = MotorCommander(self.bus_can)
         # acceptance filter: this node hears the motor controllers' status frames only (not
-        # other executive nodes' frames on the same bus, e.g. THRUSTER_CMD), so the fault
-        # layer's decisions depend on the status stream alone (deterministic per seed)
+        # any other node's frames on the same bus), so the fault layer's decisions depend
+        # on the status stream alone (deterministic per seed)
         self.bus_can.set_filters([{"can_id": i, "can_mask": 0x7FF, "extended": False}
                                   for i in self.cmd.codec.status_ids])
         if self.faults:
@@ -148,10 +149,11 @@ class MotorOutputTask(Task):
 
     # -- what crossed the fault layer ---------------------------------------------------------
     def _transmission(self, msg) -> tuple[str, int] | None:
-        """Both shafts' frames of one period share a counter: one transmission."""
+        """The command frames of one period share a counter: one transmission (so do both
+        shafts' status frames of one plant step)."""
         c = self.cmd.codec
-        cmd = c.decode_command(msg) if msg.arbitration_id in c.command_ids else None
-        if cmd is not None:
+        if c.is_command_frame(msg):
+            cmd = c.decode_command(msg) or c.decode_thruster(msg)
             return ("cmd", cmd.counter)
         st = c.decode_status(msg) if msg.arbitration_id in c.status_ids else None
         return ("status", st.counter) if st is not None else None
@@ -162,16 +164,8 @@ class MotorOutputTask(Task):
             self._arrived[shaft] += 1
 
     def _left_layer(self, msg) -> None:
-        cmd = self.cmd.codec.decode_command(msg)
-        if cmd is not None:
-            self._left[cmd.shaft] = cmd.counter
-
-    def _cmd_seq(self) -> int:
-        """Counter of the newest command that left the fault layer (-1: none yet; the
-        starboard counter if a garbled Counter byte made the shafts differ)."""
-        if self.faulty is None:
-            return -1 if self.sent_seq is None else self.sent_seq
-        return self._left.get("stbd", self._left.get("port", -1))
+        if self.cmd.codec.is_command_frame(msg):
+            self.frames_out += 1
 
     # -- status ------------------------------------------------------------------------------
     def _drain(self, wait_steps: int | None) -> None:
@@ -188,7 +182,7 @@ class MotorOutputTask(Task):
             left = deadline - time.monotonic()
             if left <= 0:
                 raise TimeoutError(
-                    f"motor status for command {self._cmd_seq()} (plant step {wait_steps}) "
+                    f"motor status for command {self.sent_seq} (plant step {wait_steps}) "
                     f"not received within {self.status_timeout_s} s (status frames "
                     f"arrived per shaft: {self._arrived})")
             msg = self.bus_can.recv(min(left, 0.05))
@@ -208,6 +202,31 @@ class MotorOutputTask(Task):
             sat.append(bool(ss))
         return v, sat
 
+    def thruster_volts(self, cmd: Sample, ok: Sample | None) -> list[float]:
+        """The [bow, stern] volts to send: 0 V on an abort or without a finite command;
+        a command beyond ``thruster_limit_v`` is an error of the autopilot (ValueError)."""
+        if (ok is not None and ok.valid and not ok.value) or not cmd.valid:
+            return [0.0, 0.0]
+        v = [float(x) for x in cmd.value]
+        if not all(math.isfinite(x) for x in v):
+            return [0.0, 0.0]
+        if any(abs(x) > self.thruster_limit_v + 1e-9 for x in v):
+            raise ValueError(f"thruster_cmd_v {v} V beyond the +/-{self.thruster_limit_v:g} V "
+                             f"limit")
+        return v
+
+    def _send(self, volts: list[float], thruster_v: list[float] | None) -> None:
+        """One transmission: the motor pair, then (with thrusters) THRUSTER_CMD, one
+        counter."""
+        self.sent_seq = self.cmd.send(volts)
+        n = len(SHAFTS)
+        if thruster_v is not None:
+            self.cmd.send_thrusters(thruster_v)
+            n += 1
+        self.frames_sent += n
+        if self.faulty is None:  # nothing between the task and the bus
+            self.frames_out += n
+
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> dict[str, Any]:
         self._t = float(tick.time)
         lockstep = self.mode == "lockstep"
@@ -218,11 +237,14 @@ class MotorOutputTask(Task):
             v, sat = [0.0, 0.0], [False, False]
         else:
             v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
-        self.sent_seq = self.cmd.send(v)
-        self.frames_sent += len(SHAFTS)
+        tv = self.thruster_volts(inputs["thruster_cmd_v"], ok) if self.thrusters else None
+        self._send(v, tv)
         self._steps += 1
-        return {"prop_voltage": v, "volt_saturated": sat, "motor_cmd_seq": self._cmd_seq(),
-                **self._status()}
+        out = {"prop_voltage": v, "volt_saturated": sat, "motor_cmd_seq": self.sent_seq,
+               "can_cmd_frames": self.frames_out, **self._status()}
+        if tv is not None:
+            out["thruster_voltage"] = tv
+        return out
 
     def _status(self) -> dict[str, Any]:
         st = self.cmd.last_status
@@ -236,10 +258,12 @@ class MotorOutputTask(Task):
         }
 
     def stats(self) -> dict[str, Any]:
-        """Cumulative CAN counters: command frames sent (before the faults), status frames
-        arrived (before) and received/lost (after), and the fault layer's counters
+        """Cumulative CAN counters: command frames sent (before the faults) and out (after),
+        status frames arrived (before) and received/lost (after), and the fault layer's
+        counters
         (``faults``: frames_dropped, bits_flipped, frames_delayed; both directions)."""
         out: dict[str, Any] = {"frames_sent": self.frames_sent,
+                               "command_frames_out": self.frames_out,
                                "status_arrived": sum(self._arrived.values())}
         if self.cmd is not None:
             st = self._status()
@@ -250,12 +274,14 @@ class MotorOutputTask(Task):
 
     def on_stop(self) -> dict[str, Any]:
         if self.cmd is not None:
-            self.sent_seq = self.cmd.send([0.0, 0.0])
-            self.frames_sent += len(SHAFTS)
+            self._send([0.0, 0.0], [0.0, 0.0] if self.thrusters else None)
         if self.stats_path:
             with open(self.stats_path, "w") as f:
                 json.dump(self.stats(), f)
-        return {"prop_voltage": [0.0, 0.0]}
+        out = {"prop_voltage": [0.0, 0.0]}
+        if self.thrusters:
+            out["thruster_voltage"] = [0.0, 0.0]
+        return out
 
     def teardown(self) -> None:
         if self.bus_can is not None:

@@ -74,7 +74,7 @@ def test_motor_node_applies_commands_and_reports():
         seq = cmd.send([20.0, -12.0])
         assert node.poll(1.0) >= 1
         node.poll(0.2)
-        assert node.has_applied(seq)
+        assert node.has_received(2) and node.last_command_counter() == seq
         np.testing.assert_allclose(node.voltages(), [20.0, -12.0], atol=1e-3)
         n_ss = [float(propulsion.steady_shaft_speed(v, s))
                 for v, s in zip([20.0, -12.0], shafts, strict=True)]

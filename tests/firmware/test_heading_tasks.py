@@ -1,6 +1,7 @@
 """Heading hold at hover, firmware side: the moment PD and thruster allocation of
 firmware_sim.control.heading, the schedule / autopilot tasks (wrap across north, gyro-offset
-sign, compass degraded -> 0), the thruster output task's frames on a virtual CAN bus, and
+sign, compass degraded -> 0), the motor task's THRUSTER_CMD frames on a virtual CAN bus (one
+transmission with the motor pair, same counter, counted for the plant's barrier), and
 phoenix_config wiring them only when asked."""
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from firmware_sim.bus import Sample
 from firmware_sim.control import heading as ap
 from firmware_sim.task import Tick
 from firmware_sim.tasks.heading import HeadingMissionTask, HeadingTask, commanded_heading_deg
-from firmware_sim.tasks.thrusters import ThrusterOutputTask
+from firmware_sim.tasks.motor import MotorOutputTask
 
 DESIGN = {"inertia_kg_m2": 73.84, "damping_n_m_s": 2.61}
 TH = ap.TunnelThrusters(arms_m=(0.585, 0.585), force_ref_n=8.9, ref_v=24.0, limit_v=24.0)
@@ -118,38 +119,97 @@ def test_bad_params_name_them() -> None:
         HeadingTask({"inertia_kg_m2": 1.0})
 
 
-def _task_on_virtual_bus(channel: str) -> tuple[ThrusterOutputTask, can.BusABC]:
-    task = ThrusterOutputTask(can={"interface": "virtual", "channel": channel})
+def _motor_maps():
+    from hil.runner import motor_maps
+    from hil.scenario import load
+
+    return motor_maps(load("station-keep"))
+
+
+def _task_on_virtual_bus(channel: str, **kw) -> tuple[MotorOutputTask, can.BusABC]:
+    task = MotorOutputTask(_motor_maps(), can={"interface": "virtual", "channel": channel},
+                           thrusters=True, **kw)
     task.setup()
     return task, can.Bus(interface="virtual", channel=channel)
 
 
-def test_thruster_task_frames_counter_and_abort() -> None:
+def _frames(node: can.BusABC, n: int) -> list[can.Message]:
+    return [node.recv(1.0) for _ in range(n)]
+
+
+def test_motor_task_sends_thruster_frame_with_the_pair_counter_and_abort() -> None:
     task, node = _task_on_virtual_bus("thr-test-1")
     codec = MotorCodec()
     try:
         ok = _s(True, 0)
-        for k, volts in ((0, [3.0, -3.0]), (1, [-24.0, 24.0]), (257, [1.0, -1.0])):
-            out = task.iterate(Tick(k, k * 0.125, 0.125, 0),
-                               {"thruster_cmd_v": _s(volts, k), "safety_thrust_ok": ok})
-            cmd = codec.decode_thruster(node.recv(1.0))
-            assert cmd.voltages_v == tuple(volts) and cmd.counter == k % 256 and cmd.enable
-            assert out["thruster_cmd_seq"] == k % 256 and out["thruster_voltage"] == volts
-        out = task.iterate(Tick(258, 0.0, 0.125, 0), {"thruster_cmd_v": _s([5.0, -5.0], 258),
-                                                      "safety_thrust_ok": _s(False, 258)})
-        assert codec.decode_thruster(node.recv(1.0)).voltages_v == (0.0, 0.0)
-        out = task.iterate(Tick(259, 0.0, 0.125, 0), {
-            "thruster_cmd_v": _s([math.nan, 1.0], 259), "safety_thrust_ok": ok})
+        for k, volts in enumerate(([3.0, -3.0], [-24.0, 24.0], [1.0, -1.0])):
+            out = task.iterate(Tick(k, k * 0.125, 0.125, 0), {
+                "n_cmd": _s(4.0, k), "thruster_cmd_v": _s(volts, k), "safety_thrust_ok": ok})
+            port, stbd, thr = _frames(node, 3)  # one transmission: pair, then thrusters
+            assert [codec.decode_command(m).counter for m in (port, stbd)] == [k, k]
+            cmd = codec.decode_thruster(thr)
+            assert cmd.voltages_v == tuple(volts) and cmd.counter == k and cmd.enable
+            assert out["motor_cmd_seq"] == k and out["thruster_voltage"] == volts
+            assert out["can_cmd_frames"] == out["can_sent"] == 3 * (k + 1)
+        out = task.iterate(Tick(3, 0.375, 0.125, 0), {
+            "n_cmd": _s(4.0, 3), "thruster_cmd_v": _s([5.0, -5.0], 3),
+            "safety_thrust_ok": _s(False, 3)})
+        got = _frames(node, 3)
+        assert codec.decode_thruster(got[2]).voltages_v == (0.0, 0.0)
+        assert [codec.decode_command(m).voltage_v for m in got[:2]] == [0.0, 0.0]
+        out = task.iterate(Tick(4, 0.5, 0.125, 0), {
+            "n_cmd": _s(4.0, 4), "thruster_cmd_v": _s([math.nan, 1.0], 4),
+            "safety_thrust_ok": ok})
         assert out["thruster_voltage"] == [0.0, 0.0]
+        _frames(node, 3)
         with pytest.raises(ValueError, match="limit"):
-            task.iterate(Tick(260, 0.0, 0.125, 0), {"thruster_cmd_v": _s([25.0, 0.0], 260),
-                                                    "safety_thrust_ok": ok})
-        task.on_stop()
-        assert codec.decode_thruster(node.recv(1.0)).voltages_v == (0.0, 0.0)
-        assert task.frames_sent == 6
+            task.iterate(Tick(5, 0.625, 0.125, 0), {
+                "n_cmd": _s(4.0, 5), "thruster_cmd_v": _s([25.0, 0.0], 5),
+                "safety_thrust_ok": ok})
+        stop = task.on_stop()
+        assert stop["thruster_voltage"] == [0.0, 0.0]
+        thr = [codec.decode_thruster(m) for m in _frames(node, 3)][2]
+        assert thr.voltages_v == (0.0, 0.0) and thr.counter == 5
+        assert task.frames_sent == task.frames_out == 3 * 6
     finally:
         task.teardown()
         node.shutdown()
+
+
+def test_can_faults_drop_the_thruster_frame_with_its_pair() -> None:
+    """off from 0.25 s to 0.5 s: ticks 2 and 3 send nothing - neither pair nor thrusters -
+    and the frame count that left the layer stops with them."""
+    from hil.faults import make
+
+    off = make({"kind": "off", "target": "can", "start_s": 0.25, "duration_s": 0.25})
+    task, node = _task_on_virtual_bus("thr-test-2", can_faults=[off.as_dict()])
+    codec = MotorCodec()
+    try:
+        left = []
+        for k in range(6):
+            out = task.iterate(Tick(k, k * 0.125, 0.125, 0), {
+                "n_cmd": _s(4.0, k), "thruster_cmd_v": _s([2.0, -2.0], k),
+                "safety_thrust_ok": _s(True, k)})
+            left.append(out["can_cmd_frames"])
+        assert left == [3, 6, 6, 6, 9, 12] and task.frames_sent == 18
+        got = []
+        while (m := node.recv(0.2)) is not None:
+            got.append(m)
+        ids = [m.arbitration_id for m in got]
+        assert ids == [0x101, 0x102, 0x103] * 4
+        counters = [(codec.decode_command(m) or codec.decode_thruster(m)).counter for m in got]
+        assert counters == [0] * 3 + [1] * 3 + [4] * 3 + [5] * 3
+        assert task.stats()["faults"]["frames_dropped"] == 6
+    finally:
+        task.teardown()
+        node.shutdown()
+
+
+def test_motor_task_thruster_params_are_checked() -> None:
+    with pytest.raises(ValueError, match="thruster_limit_v"):
+        MotorOutputTask(_motor_maps(), thrusters=True, thruster_limit_v=31.0)
+    with pytest.raises(ValueError, match="thrusters"):
+        MotorOutputTask(_motor_maps(), thrusters="yes")
 
 
 def test_phoenix_config_wires_heading_only_when_asked() -> None:
@@ -167,13 +227,16 @@ def test_phoenix_config_wires_heading_only_when_asked() -> None:
         "schedule": [[0, 350], [20, 10]], "design": DESIGN, "offset_sign": 1})
     names = {c.name: [t.name for t in c.tasks] for c in cfg.computers}
     assert names["mission"][-3:] == ["heading_mission", "heading", "logger"]
-    assert names["execution"] == ["motor", "thrusters"]
+    assert names["execution"] == ["motor"]  # one CAN node drives every actuator
     assert cfg.fields == PHOENIX_FIELDS + HEADING_FIELDS
-    thr = next(t for c in cfg.computers for t in c.tasks if t.name == "thrusters")
-    assert thr.params["can"] == {"x": 1}  # rides the motor link's bus
-    p = plan(cfg)  # data flow: compass -> heading -> thrusters, checked at start-up
+    motor = next(t for c in cfg.computers for t in c.tasks if t.name == "motor")
+    assert motor.params["can"] == {"x": 1} and motor.params["thrusters"] is True
+    assert "thruster_cmd_v" in motor.consumes and "thruster_voltage" in motor.produces
+    plain_motor = plain.computers[1].tasks[0]
+    assert "thrusters" not in plain_motor.params and plain_motor.consumes is None
+    p = plan(cfg)  # data flow: compass -> heading -> motor, checked at start-up
     st = {t.name: t.stage for t in p.tasks}
-    assert st["compass"] < st["heading"] < st["thrusters"]
+    assert st["compass"] < st["heading"] < st["motor"]
     assert st["heading_mission"] < st["heading"]
     with pytest.raises(ValueError, match="unknown key"):
         phoenix_config(**base, heading={"schedule": [[0, 1]], "design": DESIGN, "kp": 1})

@@ -162,8 +162,8 @@ def test_motor_task_sends_can_frames_and_reads_status():
         task.setup()
         node = MotorNode(node_bus, (PORT, STARBOARD))
         out = task.iterate(tick(0), {"n_cmd": sample(5.0, 0)})
-        assert out["motor_cmd_seq"] == 0 and out["can_sent"] == 2
-        assert node.poll(1.0) == 2 and node.has_applied(0)
+        assert out["motor_cmd_seq"] == 0 and out["can_sent"] == out["can_cmd_frames"] == 2
+        assert node.poll(1.0) == 2 and node.has_received(2) and node.last_command_counter() == 0
         assert np.allclose(node.voltages(), out["prop_voltage"], atol=1e-3)  # 1 mV LSB
         node.report([4.9, 4.8])
         out = task.iterate(tick(1), {"n_cmd": sample(-3.0, 1)})

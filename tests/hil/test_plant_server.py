@@ -86,8 +86,8 @@ def test_duplicate_and_skipped_steps_are_refused(plant):
 
 def test_client_with_other_payload_version_is_refused_naming_versions(plant):
     _, ep = plant
-    with PlantClient(ep, wire_version=2) as c:
-        with pytest.raises(StepError, match=r"version 2, this side speaks version 1") as e:
+    with PlantClient(ep, wire_version=1) as c:  # a version-1 runner (8-bit command_seq)
+        with pytest.raises(StepError, match=r"version 1, this side speaks version 2") as e:
             c.step()
         assert e.value.code == "version"
 
@@ -104,7 +104,7 @@ def test_plant_with_other_payload_version_is_refused_naming_versions():
             keys.info, wire.encode("hello", hello, version=99)))
         tok = s.liveliness().declare_token(keys.alive)
         try:
-            with pytest.raises(wire.WireVersionError, match="version 99.*version 1"):
+            with pytest.raises(wire.WireVersionError, match="version 99.*version 2"):
                 PlantClient(ep).open()
         finally:
             tok.undeclare()
@@ -129,10 +129,10 @@ def test_motor_can_barrier_and_steady_speed(plant):
         # frames put before the plant's subscriber is known would be dropped: wait for it
         assert bus.wait_for_peers(5.0)
         status = []
-        for _ in range(40):  # 5 s = 25 motor time constants
+        for k in range(40):  # 5 s = 25 motor time constants
             seq = cmd.send(volts)
-            r = c.step(command_seq=seq)
-            assert r["command_seq"] == seq
+            r = c.step(command_frames=2 * (k + 1))  # the pair sent so far
+            assert r["command_seq"] == seq and r["command_frames"] == 2 * (k + 1)
         deadline = time.monotonic() + 5
         while len(status) < 2 and time.monotonic() < deadline:
             m = bus.recv(0.5)
@@ -142,9 +142,14 @@ def test_motor_can_barrier_and_steady_speed(plant):
             if st is not None and st.counter == 39:
                 status.append(st)
         # a command that never comes: the barrier times out with a clear error
-        with pytest.raises(StepError, match="motor command 77 did not arrive") as e:
-            c.step(command_seq=77)
-        assert e.value.code == "timeout"
+        with pytest.raises(StepError, match="command frame 81 did not arrive.*80 command "
+                                            "frames received") as e:
+            c.step(command_frames=81)
+        assert e.value.code == "timeout" and (e.value.expected, e.value.got) == (81, 80)
+        # a negative count is no count: refused by name, the plant does not move
+        with pytest.raises(StepError, match="command_frames: must be >= 0") as e:
+            c.step(41, command_frames=-1)
+        assert e.value.code == "schema" and server.core.step_count == 40
     assert {s.shaft for s in status} == {"port", "stbd"}
     for st in status:
         shaft = propulsion.PORT if st.shaft == "port" else propulsion.STARBOARD
@@ -230,7 +235,8 @@ def test_stopped_shaft_reported_on_can(plant):
     with PlantClient(ep) as c, ZenohBus(server.keys.can_motor, connect=[ep]) as bus:
         cmd = MotorCommander(bus)
         assert bus.wait_for_peers(5.0)
-        c.step(command_seq=cmd.send([10.0, 10.0]))
+        cmd.send([10.0, 10.0])
+        c.step(command_frames=2)
         got = {}
         deadline = time.monotonic() + 5
         while len(got) < 2 and time.monotonic() < deadline:

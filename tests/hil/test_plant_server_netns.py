@@ -72,7 +72,8 @@ def test_plant_in_another_namespace(netns):
                 cmd = MotorCommander(bus)
                 assert bus.wait_for_peers(10.0)
                 for k in range(1, 25):
-                    assert c.step(command_seq=cmd.send([12.0, 12.0]))["step"] == k
+                    cmd.send([12.0, 12.0])
+                    assert c.step(command_frames=2 * k)["step"] == k
                 status = None
                 while status is None or status.counter != 23:
                     m = bus.recv(5.0)

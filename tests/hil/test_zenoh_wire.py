@@ -25,8 +25,8 @@ def _truth():
 def test_round_trip_every_kind_is_json_with_envelope():
     samples = {
         "truth": _truth(),
-        "step_request": {"step": 3, "command_seq": None},
-        "step_reply": {"step": 3, "t": 0.375, "command_seq": 7},
+        "step_request": {"step": 3, "command_frames": None},
+        "step_reply": {"step": 3, "t": 0.375, "command_frames": 8, "command_seq": 7},
         "voltage": {"voltage_v": [1.0, -2.0], "seq": 4},
         "error": {"code": "step", "message": "x", "expected": 4, "got": 6},
         "hello": {"vehicle": "phoenix", "mode": "lockstep", "pid": 1, "control_period_s": 0.125,
@@ -44,10 +44,27 @@ def test_round_trip_every_kind_is_json_with_envelope():
 
 
 def test_other_version_refused_naming_both():
-    payload = wire.encode("step_request", {"step": 1, "command_seq": None}, version=7)
-    with pytest.raises(wire.WireVersionError, match=r"version 7.*version 1") as e:
+    payload = wire.encode("step_request", {"step": 1, "command_frames": None}, version=7)
+    with pytest.raises(wire.WireVersionError, match=r"version 7.*version 2") as e:
         wire.decode(payload)
     assert e.value.peer_version == 7 and e.value.local_version == wire.WIRE_VERSION
+
+
+def test_version_1_step_request_is_refused_by_version_and_its_field_by_name():
+    """Version 2 replaced the 8-bit ``command_seq`` of a step request with the frame count
+    ``command_frames``: a version-1 peer is refused for its version (not misread), and the
+    old field under version 2 is an unknown field, named."""
+    assert wire.WIRE_VERSION == 2
+    v1 = json.dumps({"schema": "phoenix-hil", "v": 1, "kind": "step_request", "step": 1,
+                     "command_seq": 0}).encode()
+    with pytest.raises(wire.WireVersionError, match=r"version 1.*version 2"):
+        wire.decode(v1)
+    with pytest.raises(wire.WireError, match="step_request: missing field.*command_frames"):
+        wire.decode(v1.replace(b'"v":1', b'"v":2').replace(b'"v": 1', b'"v": 2'))
+    with pytest.raises(wire.WireError, match=r"step_request\.command_frames.*integer"):
+        wire.encode("step_request", {"step": 1, "command_frames": 2.5})
+    with pytest.raises(wire.WireError, match="step_reply: missing field.*command_frames"):
+        wire.encode("step_reply", {"step": 1, "t": 0.125, "command_seq": None})
 
 
 def test_field_errors_name_kind_and_field():
@@ -62,7 +79,7 @@ def test_field_errors_name_kind_and_field():
     with pytest.raises(wire.WireError, match=r"truth\.state\[2\].*finite"):
         wire.encode("truth", {**_truth(), "state": [0, 0, math.nan, 0, 0]})
     with pytest.raises(wire.WireError, match=r"step_request\.step.*integer"):
-        wire.encode("step_request", {"step": True, "command_seq": None})
+        wire.encode("step_request", {"step": True, "command_frames": None})
     with pytest.raises(wire.WireError, match="expected a 'truth' message"):
         wire.decode(wire.encode("voltage", {"voltage_v": [0, 0], "seq": 1}), "truth")
 

@@ -84,7 +84,7 @@ def _bus_pair(channel: str):
             can.Bus(interface="virtual", channel=channel))
 
 
-def test_barrier_waits_for_motor_pair_and_thrusters() -> None:
+def test_barrier_counts_the_pair_and_the_thruster_frame() -> None:
     exec_bus, plant_bus = _bus_pair("yaw-barrier-1")
     codec = MotorCodec()
     node = MotorNode(plant_bus, VehicleParams().shafts, thrusters=ThrusterNode())
@@ -92,31 +92,27 @@ def test_barrier_waits_for_motor_pair_and_thrusters() -> None:
         cmd = MotorCommander(exec_bus)
         seq = cmd.send([3.0, 3.0])  # counter 0
         node.poll(0.5)
-        assert not node.has_applied(seq)  # the thrusters' frame of this tick is missing
-        exec_bus.send(codec.encode_thruster([5.0, -5.0], seq))
+        assert node.has_received(2) and not node.has_received(3)  # thrusters' frame missing
+        assert cmd.send_thrusters([5.0, -5.0]) == seq
         node.poll(0.5)
-        assert node.has_applied(seq) and node.thrusters.voltages().tolist() == [5.0, -5.0]
-        # an already applied (older) counter never blocks: thrusters one ahead
-        exec_bus.send(codec.encode_thruster([1.0, -1.0], seq + 1))
-        node.poll(0.5)
-        assert node.has_applied(seq)
+        assert node.has_received(3) and node.thrusters.voltages().tolist() == [5.0, -5.0]
+        # 200 periods of thruster frames alone: the count knows no counter window
+        for k in range(200):
+            exec_bus.send(codec.encode_thruster([1.0, -1.0], (seq + 1 + k) % 256))
+        while node.poll(0.2):
+            pass
+        assert node.command_frames == 203 and node.has_received(203)
+        assert not node.has_received(204)
         # a disabled frame is 0 V
-        exec_bus.send(codec.encode_thruster([9.0, 9.0], seq + 2, enable=False))
+        exec_bus.send(codec.encode_thruster([9.0, 9.0], 201, enable=False))
         node.poll(0.5)
         assert node.thrusters.voltages().tolist() == [0.0, 0.0]
         c = node.counters()
-        assert c["thruster_commands"] == {"received": 3, "lost": 0, "duplicates": 0}
-        assert c["frames_ignored"] == 0
+        assert c["thruster_commands"] == {"received": 202, "lost": 0, "duplicates": 0}
+        assert c["frames_ignored"] == 0 and c["command_frames"] == 204
     finally:
         exec_bus.shutdown()
         plant_bus.shutdown()
-
-
-def test_thruster_has_applied_wraps_mod_256() -> None:
-    th = ThrusterNode()
-    assert not th.has_applied(0)  # nothing yet
-    th.cmd_counter = 2
-    assert th.has_applied(255) and th.has_applied(2) and not th.has_applied(3)
 
 
 def test_without_thrusters_the_frame_is_ignored_as_before() -> None:
@@ -126,7 +122,9 @@ def test_without_thrusters_the_frame_is_ignored_as_before() -> None:
         exec_bus.send(MotorCodec().encode_thruster([5.0, -5.0], 0))
         MotorCommander(exec_bus).send([1.0, 1.0])
         node.poll(0.5)
-        assert node.has_applied(0) and node.frames_ignored == 1
+        # the frame is still a command frame of the execution side: counted for the barrier
+        assert node.has_received(3) and node.frames_ignored == 1
+        assert node.last_command_counter() == 0
         assert "thruster_commands" not in node.counters()
     finally:
         exec_bus.shutdown()
