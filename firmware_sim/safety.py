@@ -21,6 +21,9 @@ Detection (per :class:`Channel`; the defaults are the Phoenix's bus fields,
   ``motor_timeout_s`` (timed from the stamp of the sample that grew, not from the tick
   that saw it); plant link lost - no sensor channel has written anything for
   ``plant_link_s`` (all serial lines silent at once: the harness feeding them is gone);
+  controller silent - the controller's command (``command_field``, the DCC's ``n_cmd``) not
+  rewritten for ``command_timeout_s`` (the motor task would otherwise keep flying the
+  last command of a dead or hung controller);
 * leak - the leak field True; low battery - ``battery_v`` below ``battery_warn_v``
   (warning) / below ``battery_abort_v`` for ``battery_debounce_s`` (abort);
 * loop overruns - tick numbers that jump (ticks the monitor did not see); more than
@@ -33,7 +36,7 @@ Policy (:data:`ACTIONS`; ASSUMPTION where the dissertation gives no number, see 
   False, e.g. DVL dropped -> the EKF dead-reckons on its model + ADV + nav; the state
   returns to nominal when the channel recovers (event ``recovered``);
 * abort - zero thrust and surface (``thrust_ok`` False, ``surface`` True), LATCHED: motor
-  link lost, plant link lost, leak, low battery, too many overruns, depth beyond
+  link lost, plant link lost, controller silent, leak, low battery, too many overruns, depth beyond
   ``max_depth_m``;
 * leak (and low battery) override - :meth:`SafetyMonitor.set_override` (operator) lifts an
   abort whose causes are all in :data:`OVERRIDABLE`: mode DRIVE_HOME, thrust allowed so the
@@ -59,7 +62,7 @@ MODE_NAMES = {NOMINAL: "nominal", DEGRADED: "degraded", ABORT: "abort",
               DRIVE_HOME: "drive_home"}
 #: cause -> bit in :attr:`SafetyOutput.causes`
 CAUSES = ("dvl", "adv", "compass", "depth", "battery_sensor", "leak", "low_battery",
-          "motor_link", "plant_link", "overrun", "depth_limit")
+          "motor_link", "plant_link", "overrun", "depth_limit", "controller")
 CAUSE_BIT = {c: 1 << i for i, c in enumerate(CAUSES)}
 OVERRIDABLE = frozenset({"leak", "low_battery"})
 ACTIONS = ("degrade", "abort", "warn", "log", "recovered", "override", "drive_home")
@@ -107,6 +110,8 @@ class SafetyPolicy:
     battery_debounce_s: float = 2.0
     motor_counter: str | None = "can_status_rx"
     motor_timeout_s: float = 0.5
+    command_field: str | None = "n_cmd"
+    command_timeout_s: float = 1.0
     plant_link_s: float = 1.0
     max_depth_m: float = 50.0
     overrun_window_s: float = 8.0
@@ -114,7 +119,7 @@ class SafetyPolicy:
 
     def __post_init__(self) -> None:
         for name in ("startup_s", "battery_debounce_s", "motor_timeout_s", "plant_link_s",
-                     "overrun_window_s"):
+                     "overrun_window_s", "command_timeout_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"SafetyPolicy.{name}: must be > 0, got {v!r}")
@@ -137,6 +142,8 @@ class SafetyPolicy:
         out += [self.leak_field, self.battery_field]
         if self.motor_counter:
             out.append(self.motor_counter)
+        if self.command_field:
+            out.append(self.command_field)
         return tuple(dict.fromkeys(out))
 
 
@@ -231,6 +238,7 @@ class SafetyMonitor:
         self._check_leak(t, samples)
         self._check_battery(t, samples)
         self._check_motor(t, samples)
+        self._check_command(t, samples)
         self._check_overrun(t, tick)
         depth = samples.get(self._depth_field) if self._depth_field else None
         deep = depth is not None and _valid(depth) and _finite(depth.value) \
@@ -326,6 +334,22 @@ class SafetyMonitor:
             lost = t - since > p.motor_timeout_s
             detail = f"no status frame for {t - since:.2f} s"
         self._transition(t, "motor_link", "lost" if lost else "", detail, abort=True)
+
+    def _check_command(self, t: float, samples: Mapping[str, Any]) -> None:
+        """Controller silent: its command not rewritten for ``command_timeout_s`` (its stamp
+        is the tick that wrote it; the controller runs after this monitor in a tick, so a
+        live one is one tick old); never written counts once ``startup_s`` have passed."""
+        p = self.policy
+        if not p.command_field:
+            return
+        s = samples.get(p.command_field)
+        if s is not None and _valid(s):
+            age = t - float(s.stamp)
+            silent, detail = age > p.command_timeout_s, f"no command for {age:.2f} s"
+        else:
+            silent = t - self._t0 >= p.startup_s
+            detail = "no command ever"
+        self._transition(t, "controller", "silent" if silent else "", detail, abort=True)
 
     def _check_overrun(self, t: float, tick: int | None) -> None:
         p = self.policy

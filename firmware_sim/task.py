@@ -20,8 +20,9 @@ Write a task by subclassing :class:`Task`::
 
 The framework does all bus I/O: it waits for the clock's release, reads ``consumes`` in
 one consistent snapshot, calls the hooks, writes what ``iterate`` returned (only fields in
-``produces``), records lateness/execution time, and signals completion; it also applies the task's
-injected faults (crash, hang, slow: :mod:`firmware_sim.task_faults`). ``setup`` runs
+``produces``), records lateness/execution time, and signals completion; it also applies the
+task's injected faults (crash, hang, slow, off, stuck, delayed:
+:mod:`firmware_sim.task_faults`). ``setup`` runs
 once in the task's own process before the first tick (open drivers there), ``on_stop``
 at shutdown (command actuators to a safe state there; the framework then writes the
 ``safe`` value of every produced field that declares one), ``teardown`` last.
@@ -176,7 +177,8 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                 continue
             pending = faults.take_pending()
             if pending is not None:  # lockstep: an overrun completes now, at this tick
-                _run_hooks(bus, task, role, produces, number, t, *pending)
+                _write(bus, role, number, t, faults.outputs(
+                    t, _run_hooks(task, role, produces, *pending)))
             faults.before_run(t)
             skipped = max(0, (number - last_tick) // spec.divisor - 1) if last_tick >= 0 else 0
             mail = {n: s for n, s in inputs.items() if s.seq != last_seq.get(n, 0)}
@@ -187,7 +189,8 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             overran = faults.defer(t, added_s, (tick, inputs, mail))
             if not overran:
                 faults.sleep(added_s)  # realtime: a real wait; lockstep: nothing to wait
-                _run_hooks(bus, task, role, produces, number, t, tick, inputs, mail)
+                _write(bus, role, number, t, faults.outputs(
+                    t, _run_hooks(task, role, produces, tick, inputs, mail)))
             end = rt.now_ns()
             # missed: the next release came (realtime: or its time passed - the clock may
             # have skipped ahead without releasing yet) before this run completed
@@ -210,11 +213,10 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     return code
 
 
-def _run_hooks(bus: Bus, task: Task, role: str, produces: set[str], number: int, t: float,
-               tick: Tick, inputs: Mapping[str, Sample], mail: Mapping[str, Sample]) -> None:
-    """One run's hooks on its inputs (``tick``, ``inputs``, ``mail`` as read at its release);
-    its outputs are written stamped with tick ``number`` at time ``t`` (s) - the release
-    itself, or the later tick at which a lockstep overrun completes."""
+def _run_hooks(task: Task, role: str, produces: set[str], tick: Tick,
+               inputs: Mapping[str, Sample], mail: Mapping[str, Sample]) -> dict | None:
+    """One run's hooks on its inputs (``tick``, ``inputs``, ``mail`` as read at its
+    release); returns its outputs (checked against ``produces``)."""
     if mail:
         task.on_new_mail(mail)
     out = task.iterate(tick, inputs)
@@ -222,6 +224,13 @@ def _run_hooks(bus: Bus, task: Task, role: str, produces: set[str], number: int,
         bad = [k for k in out if k not in produces]
         if bad:
             raise RuntimeError(f"task {role!r} returned fields it does not produce: {bad}")
+    return out
+
+
+def _write(bus: Bus, role: str, number: int, t: float, out: Mapping[str, Any]) -> None:
+    """Write a run's outputs stamped with tick ``number`` at time ``t`` (s) - the release
+    itself, or the later tick at which a lockstep overrun or a delayed output completes."""
+    if out:
         bus.write(out, number, t, owner=role)
 
 

@@ -1,6 +1,6 @@
 """Executive-task faults applied by the task process itself (targets ``task.<name>``).
 
-The fault model (:mod:`hil.faults`) schedules three kinds on an executive task; the
+The fault model (:mod:`hil.faults`) schedules six kinds on an executive task; the
 supervisor hands them to the task with the plan (:attr:`firmware_sim.computers.TaskSpec.faults`,
 :meth:`drivers.fault_injection.FaultSpec.as_dict` dicts) and :func:`firmware_sim.task.run_task`
 asks one :class:`TaskFaults` per process, at each release, with the tick's executive time
@@ -54,6 +54,20 @@ as the faults' ``start_s``):
   design, lockstep being the deterministic one. A task whose ``iterate`` insists on the
   current tick (the serial sensor tasks read exactly this tick's bytes in lockstep) cannot
   be slowed in lockstep; the HIL runner refuses that.
+
+Output faults - the task runs (and answers the clock) but what it writes to the bus is
+wrong in time; :meth:`TaskFaults.outputs` filters each run's outputs:
+
+* ``off`` - nothing is written while active (the fields keep their last values and stamps:
+  the readers see them go stale - a controller that stopped publishing);
+* ``stuck`` - the outputs of the first run inside the fault are written again on every
+  later run (fresh stamps and seq, frozen values: a computation hung on old data that keeps
+  publishing);
+* ``delayed`` (param ``latency_s``, s) - each run's outputs are held and written at the
+  first release at or after ``t + latency_s`` (stamped with that release), in order;
+  outputs held when the fault ends are still written when due.
+
+All six are deterministic (no random draws): in lockstep a faulted run repeats bit for bit.
 """
 
 from __future__ import annotations
@@ -65,7 +79,7 @@ from typing import Any
 
 from drivers.fault_injection import FaultSpec
 
-KINDS = ("task_crash", "task_hang", "slow")
+KINDS = ("task_crash", "task_hang", "slow", "off", "stuck", "delayed")
 """Fault kinds an executive task applies to itself."""
 TARGET_PREFIX = "task."
 HANG_POLL_S = 0.05  # s: how often a hung task looks at its stop flag (the only way out)
@@ -97,11 +111,12 @@ def check_faults(role: str, faults: Iterable[Mapping[str, Any]]) -> tuple[dict[s
             raise ValueError(f"{where}: start_s must be >= 0, got {f.start_s!r}")
         if f.duration_s is not None and not (math.isfinite(f.duration_s) and f.duration_s > 0):
             raise ValueError(f"{where}: duration_s must be > 0 or None, got {f.duration_s!r}")
-        if f.kind == "slow":
-            delay = f.params.get("delay_s")
-            if isinstance(delay, bool) or not isinstance(delay, int | float) \
-                    or not (math.isfinite(delay) and delay > 0):
-                raise ValueError(f"{where}: slow needs delay_s > 0 (s), got {delay!r}")
+        needs = {"slow": "delay_s", "delayed": "latency_s"}.get(f.kind)
+        if needs:
+            v = f.params.get(needs)
+            if isinstance(v, bool) or not isinstance(v, int | float) \
+                    or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{where}: {f.kind} needs {needs} > 0 (s), got {v!r}")
         elif f.params:
             raise ValueError(f"{where}: {f.kind} takes no parameters, got {dict(f.params)}")
         out.append(f.as_dict())
@@ -126,6 +141,8 @@ class TaskFaults:
         self.stopped = stopped
         self.busy_until = -math.inf  # lockstep: sim time (s) the current overrun completes
         self.pending: Any = None  # lockstep: the overrun run, completed at busy_until
+        self._frozen: dict[int, dict[str, Any]] = {}  # stuck fault index -> frozen outputs
+        self._held: list[tuple[float, dict[str, Any]]] = []  # delayed: (due s, outputs)
 
     def __bool__(self) -> bool:
         return bool(self.faults)
@@ -166,6 +183,25 @@ class TaskFaults:
                 time.sleep(HANG_POLL_S)
             raise InjectedFault(f"injected fault {hang[0].kind}@{hang[0].target} "
                                 f"(hung since t={t:.3f} s) terminated")
+
+    def outputs(self, t: float, out: Mapping[str, Any] | None) -> dict[str, Any]:
+        """The outputs to write at release ``t`` (s) for a run that returned ``out``:
+        ``off`` drops them, ``stuck`` replaces them with the fault's first run's, ``delayed``
+        holds them ``latency_s``; due held outputs come first (later values win)."""
+        cur: dict[str, Any] = dict(out or {})
+        for f in self._active(t, "stuck"):
+            cur = dict(self._frozen.setdefault(f.index, cur))
+        if self._active(t, "off"):
+            cur = {}
+        lat = max((float(f.params["latency_s"]) for f in self._active(t, "delayed")),
+                  default=0.0)
+        if cur and (lat > 0.0 or self._held):
+            self._held.append((t + lat, cur))
+            cur = {}
+        due: dict[str, Any] = {}
+        while self._held and self._held[0][0] <= t + 1e-9:  # ns tolerance on the tick grid
+            due.update(self._held.pop(0)[1])
+        return {**due, **cur}
 
     def delay(self, t: float) -> float:
         """Extra execution time (s) of a run released at ``t`` (active ``slow`` faults)."""

@@ -27,8 +27,9 @@ Kinds x targets (parameters with their defaults):
 ====================  ==========================================  ==================================
 kind                  targets                                     params
 ====================  ==========================================  ==================================
-off                   dvl adv compass depth can plant_link        -  (silent: no bytes / frames)
-stuck                 dvl adv compass depth                       -  (frozen at the value at start)
+off                   dvl adv compass depth can plant_link,       -  (silent: no bytes / frames;
+                      task.<name>                                 a task writes no outputs)
+stuck                 dvl adv compass depth, task.<name>          -  (frozen at the value at start)
 garbage               dvl adv compass depth can                   rate=0.01 (fraction of bytes
                                                                   with a bit flipped; of frames
                                                                   for can)
@@ -38,7 +39,8 @@ wrong                 dvl adv compass depth                       bias=0, scale=
 slow                  dvl adv compass depth can plant_link,       factor=2 (devices/links: keep 1
                       task.<name>                                 frame in factor); tasks:
                                                                   delay_s=0.2 added per run
-delayed               dvl adv compass depth can plant_link        latency_s=0.5
+delayed               dvl adv compass depth can plant_link,       latency_s=0.5
+                      task.<name>
 intermittent          dvl adv compass depth can plant_link        p=0.5 (dropout probability per
                                                                   frame)
 shaft_stopped         shaft_port shaft_stbd                       -  (does not turn, no thrust)
@@ -97,12 +99,12 @@ TASKS = "<task>"  # placeholder in the table: any executive task name
 
 #: kind -> (targets, {param: default}); TASKS stands for every task name
 KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
-    "off": (DEVICES + LINKS, {}),
-    "stuck": (DEVICES, {}),
+    "off": (DEVICES + LINKS + (TASKS,), {}),
+    "stuck": (DEVICES + (TASKS,), {}),
     "garbage": (DEVICES + ("can",), {"rate": 0.01}),
     "wrong": (DEVICES, {"bias": 0.0, "scale": 1.0, "sign": False}),
     "slow": (DEVICES + LINKS + (TASKS,), {"factor": 2, "delay_s": 0.2}),
-    "delayed": (DEVICES + LINKS, {"latency_s": 0.5}),
+    "delayed": (DEVICES + LINKS + (TASKS,), {"latency_s": 0.5}),
     "intermittent": (DEVICES + LINKS, {"p": 0.5}),
     "shaft_stopped": (SHAFTS, {}),
     "shaft_freewheel": (SHAFTS, {}),
@@ -125,7 +127,7 @@ PLANT_KINDS = ("shaft_stopped", "shaft_freewheel", "thrust_loss", "current_step"
 """Kinds the plant applies (plant.faults)."""
 SENSOR_PHYSICS_KINDS = ("adv_noise", "dvl_bottom_lock_lost")
 """Physical kinds the instrument emulators apply (the world seen by the sensor)."""
-TASK_KINDS = ("task_hang", "task_crash", "slow")
+TASK_KINDS = ("task_hang", "task_crash", "slow", "off", "stuck", "delayed")
 
 COMMON_KEYS = ("kind", "target", "start_s", "duration_s")
 

@@ -144,12 +144,13 @@ def check_inprocess(faults: FaultPlan, where: str = "faults") -> None:
 
 def _policy(s: Scenario):
     """The safety policy of the in-process loop: the Phoenix thresholds on the channels the
-    study simulates (DVL, ADV, battery); no compass, depth cell or motor status there."""
+    study simulates (DVL, ADV, battery); no compass, depth cell, motor status or command
+    field there (the loop's controller is called every tick)."""
     from firmware_sim.safety import PHOENIX_CHANNELS, SafetyPolicy
 
     keep = ("dvl", "adv", "battery_sensor")
     return SafetyPolicy(channels=tuple(c for c in PHOENIX_CHANNELS if c.name in keep),
-                        motor_counter=None)
+                        motor_counter=None, command_field=None)
 
 
 class _FaultHooks(LoopHooks):
@@ -504,10 +505,11 @@ def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
         return (0.2 + 0.15 * math.sin(2 * math.pi * t / 8.0), 0.0, 0.0)
 
     stream = poll_stream(dev, lambda t: InstrumentTruth(t, water_velocity_body=water(t)),
-                            start_s + duration_s + 10.0)
+                         start_s + duration_s + 10.0)
     dec = adv.AdvDecoder(emu.velocity_scale)
     mon = SafetyMonitor(SafetyPolicy(channels=tuple(c for c in PHOENIX_CHANNELS
-                                                    if c.name == "adv"), motor_counter=None))
+                                                    if c.name == "adv"), motor_counter=None,
+                                     command_field=None))
     errs, seq, last = [], 0, {}
     frames_in_window = 0
     tick = 0.0
@@ -555,9 +557,9 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
     emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
     dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
     stream = poll_stream(dev, lambda t: InstrumentTruth(t, heading_deg=0.5), start_s +
-                            duration_s + 20.0)
+                         duration_s + 20.0)
     ch = next(c for c in PHOENIX_CHANNELS if c.name == "compass")
-    mon = SafetyMonitor(SafetyPolicy(channels=(ch,), motor_counter=None))
+    mon = SafetyMonitor(SafetyPolicy(channels=(ch,), motor_counter=None, command_field=None))
     dec = tcm2.Tcm2Decoder()
     seq, last, tick = 0, {}, 0.0
     for t, b in stream:

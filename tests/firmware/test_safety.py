@@ -15,7 +15,7 @@ from firmware_sim.safety import ABORT, DEGRADED, DRIVE_HOME, NOMINAL, SafetyMoni
 DT = 0.125
 RATES = {"dvl_vel_body": 2.0, "adv_vel_body": 6.0, "compass_heading_deg": 8.0,
          "depth_m": 8.0, "battery_v": 1.0, "leak": 1.0, "dvl_valid": 2.0,
-         "can_status_rx": 8.0}
+         "can_status_rx": 8.0, "n_cmd": 8.0}
 
 
 class History:
@@ -33,7 +33,7 @@ class History:
         return {"dvl_vel_body": r.normal(0, 0.01, 3), "adv_vel_body": r.normal(0, 0.01, 3),
                 "compass_heading_deg": 90.0 + round(r.normal(0, 0.15), 1),
                 "depth_m": 10.0 + r.normal(0, 0.01), "battery_v": 24.0, "leak": False,
-                "dvl_valid": True}[name]
+                "dvl_valid": True, "n_cmd": r.normal(0, 0.5)}[name]
 
     def tick(self, k: int, mods=lambda t, name, v: v) -> dict[str, Sample]:
         t = k * DT
@@ -206,3 +206,28 @@ def test_motor_link_timeout_counts_from_the_stamp_not_from_when_it_was_seen() ->
                                                written * DT, True)}, k)
     lost = next(e for e in mon.events if e.cause == "motor_link" and e.action == "abort")
     assert lost.t == pytest.approx(12.5)
+
+
+def test_a_silent_controller_aborts_after_command_timeout():
+    """The DCC's n_cmd not rewritten from 3 s on: abort (cause controller) once it is older
+    than command_timeout_s; nothing before; latched when the commands return at 6 s."""
+    pol = SafetyPolicy()
+    def silent(t, name, v):
+        return None if name == "n_cmd" and 3.0 <= t < 6.0 else v
+
+    mon, _ = run(8.0, silent)
+    ev = [(e.t, e.cause, e.action) for e in mon.events]
+    first = [e for e in ev if e[1] == "controller"]
+    assert first and first[0][2] == "abort"
+    # last command at t = 2.875 s; abort at the first tick more than 1 s after it
+    assert first[0][0] == pytest.approx(2.875 + pol.command_timeout_s + DT)
+    assert all(e[1] == "controller" for e in ev)
+    assert mon.mode == ABORT  # latched
+    # a controller that never wrote aborts once startup_s has passed
+    mon, _ = run(7.0, lambda t, name, v: None if name == "n_cmd" else v)
+    c = [e for e in mon.events if e.cause == "controller"]
+    assert c and c[0].t == pytest.approx(pol.startup_s)
+    with pytest.raises(ValueError, match="command_timeout_s"):
+        SafetyPolicy(command_timeout_s=0.0)
+    assert "n_cmd" in SafetyPolicy().fields()
+    assert "n_cmd" not in SafetyPolicy(command_field=None).fields()

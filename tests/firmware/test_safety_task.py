@@ -27,6 +27,7 @@ SENSOR_FIELDS = (
     Field("battery_v", "f8", (), "V", "sensors"),
     Field("leak", "b1", (), "", "sensors"),
     Field("can_status_rx", "i8", (), "frame", "sensors"),
+    Field("n_cmd", "f8", (), "rev/s", "sensors"),
 )
 
 
@@ -43,7 +44,7 @@ class ScriptedSensors(Task):
         out: dict[str, Any] = {"adv_vel_body": r.normal(0, 0.01, 3),
                                "compass_heading_deg": 90.0 + round(r.normal(0, 0.15), 1),
                                "depth_m": 10.0 + r.normal(0, 0.01), "can_status_rx": 2 * k,
-                               "battery_v": 24.0, "leak": t >= 6.0}
+                               "battery_v": 24.0, "leak": t >= 6.0, "n_cmd": 0.0}
         if k % 4 == 0 and t < 3.0:
             out.update(dvl_vel_body=r.normal(0, 0.01, 3), dvl_valid=True)
         return out

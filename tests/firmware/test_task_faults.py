@@ -44,7 +44,9 @@ def test_faults_travel_with_the_plan_and_bad_ones_are_refused():
         _cfg(FaultSpec("task_crash", "task.nope"))
     with pytest.raises(ConfigError, match=r"task 'nope': no such task"):
         _cfg().with_task("nope", faults=())
-    bad = [({"kind": "stuck", "target": "task.dcc"}, "not a task fault"),
+    bad = [({"kind": "garbage", "target": "task.dcc"}, "not a task fault"),
+           ({"kind": "delayed", "target": "task.dcc", "params": {}}, "latency_s > 0"),
+           ({"kind": "off", "target": "task.dcc", "params": {"p": 1}}, "takes no param"),
            ({"kind": "slow", "target": "task.dcc", "params": {}}, "delay_s > 0"),
            ({"kind": "slow", "target": "task.dcc", "params": {"delay_s": -1}}, "delay_s > 0"),
            ({"kind": "task_crash", "target": "task.navigation"}, "is not this task"),
@@ -175,3 +177,34 @@ def test_slow_in_realtime_overruns_on_the_wall_clock(nothing_left):
     assert s["timing"]["clock"]["missed"] >= 1
     assert s["safe_state"]["prop_voltage"]["value"] == 0.0
     nothing_left(s, ex.prefix)
+
+
+def test_output_faults_off_stuck_delayed_on_the_bus(nothing_left):
+    """From t = 1 s (tick 8) for 1 s: ``off`` - rpm_cmd not written (tick and value held
+    from tick 7); ``stuck`` - written every tick with tick 8's value; ``delayed`` 0.25 s -
+    each value appears 2 ticks after it was computed. After the window all is as clean."""
+    ref, _, _ = _history(_cfg(), 24)
+    off, s, prefix = _history(_cfg(FaultSpec("off", "task.dcc", 1.0, 1.0)), 24)
+    assert [r["rpm_cmd"][0] for r in off[8:16]] == [7] * 8
+    assert all(r["rpm_cmd"][2] == ref[7]["rpm_cmd"][2] for r in off[8:16])
+    assert [r["rpm_cmd"][0] for r in off[16:]] == list(range(16, 24))
+    assert s["timing"]["dcc"]["runs"] == 24 and s["timing"]["dcc"]["missed"] == 0
+    nothing_left(s, prefix)
+
+    stuck, _, _ = _history(_cfg(FaultSpec("stuck", "task.dcc", 1.0, 1.0)), 24)
+    assert [r["rpm_cmd"][0] for r in stuck[8:16]] == list(range(8, 16))  # fresh stamps
+    assert {r["rpm_cmd"][2] for r in stuck[8:16]} == {ref[8]["rpm_cmd"][2]}  # frozen value
+    assert len({r["rpm_cmd"][2] for r in ref[8:16]}) > 1  # (the clean value moves)
+    assert stuck[17]["rpm_cmd"][2] == ref[17]["rpm_cmd"][2]
+
+    f = FaultSpec("delayed", "task.dcc", 1.0, 1.0, {"latency_s": 0.25})
+    late, _, _ = _history(_cfg(f), 24)
+    assert [r["rpm_cmd"][0] for r in late[8:10]] == [7, 7]  # nothing due yet
+    for k in range(10, 17):  # tick k shows the value computed at tick k - 2
+        assert late[k]["rpm_cmd"][0] == k and late[k]["rpm_cmd"][2] == ref[k - 2]["rpm_cmd"][2]
+    # the fault ended at tick 16: its output queues behind the held ones (no overtaking);
+    # at tick 17 the last held one is due and everything queued goes out, the newest winning
+    assert late[17]["rpm_cmd"][2] == ref[17]["rpm_cmd"][2]
+    assert late[18]["rpm_cmd"][2] == ref[18]["rpm_cmd"][2]
+    again, _, _ = _history(_cfg(f), 24)
+    assert again == late  # deterministic
