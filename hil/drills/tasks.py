@@ -18,6 +18,10 @@ through ``RunConfig.faults``) and applied by the task process itself
   tasks (the safety monitor) keep 8 Hz; station is still held; afterwards the task is back
   at 8 Hz. Realtime: the clock's frame policy starves the later stages, no tick completes
   and the watchdog stops the run naming the task (the process-drill checks).
+* controller-off - the DCC runs but publishes nothing for a window (injected ``off`` on
+  task.dcc): its ``n_cmd`` goes stale, the motor task would keep flying the last command;
+  the safety monitor's controller watchdog aborts within ``command_timeout_s`` (+ 1 tick)
+  and 0 V is commanded from then on (latched).
 * safety-overrun - the same slow fault on the safety monitor: its loop-overrun detector
   (tick numbers that jump) logs each missed tick and aborts - zero thrust - at the time the
   lockstep model fixes (lockstep only: in realtime the watchdog stops the run first).
@@ -255,6 +259,46 @@ def safety_overrun(seed: int = 1, start_s: float = 4.0, window_s: float = 6.0,
                        f"overruns", m)
 
 
+def controller_off(seed: int = 1, start_s: float = 10.0, window_s: float = 10.0,
+                   run_s: float = 30.0, out_dir=None, mode: str = "lockstep") -> DrillResult:
+    """The DCC publishes nothing for ``window_s`` from ``start_s`` (injected ``off`` on
+    task.dcc): controller-silent abort within ``command_timeout_s`` + 1 tick, 0 V after."""
+    from firmware_sim.safety import SafetyPolicy
+
+    from .core import first_event, log_series
+
+    spec = f"off:target=task.dcc,start_s={start_s:g},duration_s={window_s:g}"
+    fp = plan(cli=[spec])
+    period = 1.0 / RATE_HZ
+    limit = SafetyPolicy().command_timeout_s + period
+    with hil_run(seed, run_s, out_dir=out_dir, mode=mode, faults=[spec]) as (summary, run, _):
+        t, seq, _ = log_seq(run, "n_cmd")
+        n_in = new_samples(t, seq, start_s + period, start_s + window_s)
+        n_before = new_samples(t, seq, start_s - window_s, start_s)
+        tv, volts = log_series(run, "prop_voltage")
+    events = summary.get("safety_events", [])
+    early = [e for e in events if e["t"] < start_s]
+    ab = first_event(events, "controller", "abort", start_s)
+    delay = ab["t"] - start_s if ab else math.nan
+    after = tv >= (ab["t"] + period if ab else math.inf) - 1e-9
+    v_after = float(abs(volts[after]).max()) if after.any() else math.nan
+    m = {"abort_after_s": delay, "n_cmd_samples_in_window": float(n_in),
+         "n_cmd_samples_before": float(n_before), "max_volts_after_abort": v_after}
+    checks = [
+        Check(f"fault took effect: no new n_cmd in the window (before: {n_before})",
+              float(n_in), n_in == 0 and n_before >= window_s * RATE_HZ - 1),
+        Check("no safety event before the fault", float(len(early)), not early),
+        Check(f"controller-silent abort within {limit:g} s", delay,
+              ab is not None and 0.0 < delay <= limit + 1e-9, "s"),
+        Check("0 V commanded from the tick after the abort on (max |V|, latched)", v_after,
+              v_after == 0.0, "V"),
+        completed(summary, run_s),
+    ]
+    return DrillResult("controller-off", mode, checks, fp.as_list(), events,
+                       "the DCC computes but publishes nothing: the motor task would fly its "
+                       "last command; the safety monitor's controller watchdog stops it", m)
+
+
 ORDER = 31
 """Position of these drills in the registry (hil.drills): after the process drills."""
 DRILLS = {
@@ -262,6 +306,8 @@ DRILLS = {
     "task-hang": Drill("the dcc task stops answering mid-run (injected task_hang)", task_hang),
     "task-slow": Drill("every dcc run 0.2 s longer for 10 s (injected slow): overruns",
                        task_slow),
+    "controller-off": Drill("the dcc publishes nothing for 10 s (injected off): the "
+                            "controller watchdog aborts", controller_off),
     "safety-overrun": Drill("the safety monitor itself slowed: its loop-overrun detector "
                             "aborts", safety_overrun, ("lockstep",)),
 }

@@ -192,6 +192,20 @@ def test_safety_overrun_drill_short(tmp_path):
     assert leftovers(tmp_path) == []
 
 
+def test_controller_off_drill_short_and_fails_when_the_gap_is_too_short(tmp_path):
+    """The DCC publishes nothing from 4 s: the controller watchdog aborts 1 s after its last
+    command (a tick before the fault: abort at 5.0 s), 0 V after; a 0.5 s gap is within
+    the watchdog, nothing aborts, the drill fails."""
+    r = drills.run_drill("controller-off", start_s=4.0, window_s=4.0, run_s=10.0,
+                         out_dir=tmp_path / "off")
+    assert r.passed, [c for c in r.checks if not c.passed]
+    assert r.measured["abort_after_s"] == 1.0
+    assert [e["cause"] for e in r.safety_events if e["action"] == "abort"] == ["controller"]
+    assert leftovers(tmp_path / "off") == []
+    weak = drills.run_drill("controller-off", start_s=4.0, window_s=0.5, run_s=10.0)
+    assert not weak.passed and math.isnan(weak.measured["abort_after_s"])
+
+
 @pytest.mark.slow
 def test_task_hang_drill(tmp_path):
     r = drills.run_drill("task-hang", at_s=4.0, duration_s=20.0, out_dir=tmp_path)
