@@ -13,9 +13,9 @@ same permanent-magnet DC motor: the back-EMF is n/K (V, K the no-load rev/s per 
 ``I = (V_applied - n/K) / R_a`` with R_a = :data:`ARMATURE_RESISTANCE_OHM` - an ASSUMPTION
 (no motor data in the dissertation; 1 ohm gives a 24 A stall current for the 24 V drive).
 
-Command watchdog: a motor controller whose commands stop coming cuts its drive. With a
-``clock`` (the plant's sim time, s) the node notes when each shaft's last command arrived;
-a shaft without a command for more than ``watchdog_s`` (default
+Command watchdog: a motor controller whose commands stop coming cuts its drive
+(:class:`plant.command_watchdog.CommandWatchdog`, one channel per shaft). With a ``clock``
+(the plant's sim time, s) a shaft without a command for more than ``watchdog_s`` (default
 :data:`COMMAND_WATCHDOG_S`) gets 0 V until the next command (``watchdog_trips`` counts the
 cut-offs). Without a clock (unit tests of the codec path) the last command is kept.
 
@@ -36,22 +36,18 @@ Sans transport: the node only needs a ``can.BusABC`` (the CAN-over-Zenoh bus of
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 
 import can
 import numpy as np
 
 from drivers.motor_can import SHAFTS, MotorCodec, SequenceCheck
+from plant.command_watchdog import COMMAND_WATCHDOG_S, CommandWatchdog
 from plant.propulsion import ShaftFailure, ShaftParams, applied_voltage
 from plant.thruster_node import ThrusterNode
 
 ARMATURE_RESISTANCE_OHM = 1.0
 """Motor armature resistance (ohm) - ASSUMPTION, see the module docstring."""
-COMMAND_WATCHDOG_S = 1.0
-"""s without a command after which a motor controller cuts its drive to 0 V - ASSUMPTION
-(the dissertation names none; 1 s is the usual default of CAN motor controllers' command
-timeouts, eight 8 Hz periods)."""
 
 
 def armature_current(voltage_v, speed_rps, shaft: ShaftParams,
@@ -82,13 +78,8 @@ class MotorNode:
                  watchdog_s: float = COMMAND_WATCHDOG_S) -> None:
         if len(shafts) != len(SHAFTS):
             raise ValueError(f"shafts: need {len(SHAFTS)} ShaftParams [port, stbd]")
-        if not watchdog_s > 0:
-            raise ValueError(f"watchdog_s: must be > 0 s, got {watchdog_s!r}")
         self.clock = clock
-        self.watchdog_s = float(watchdog_s)
-        self.t_command = [-np.inf] * len(SHAFTS)
-        self._cut = [False] * len(SHAFTS)
-        self.watchdog_trips = 0
+        self.watchdog = CommandWatchdog(len(SHAFTS), clock, watchdog_s)
         self.bus = bus
         self.codec = codec or MotorCodec()
         self.shafts = tuple(shafts)
@@ -113,7 +104,7 @@ class MotorNode:
             return False
         i = SHAFTS.index(cmd.shaft)
         self.voltage_v[i] = cmd.voltage_v if cmd.enable else 0.0
-        self._arrived(i)
+        self.watchdog.arrived(i)
         self.cmd_counter[cmd.shaft] = cmd.counter
         self.cmd_seq[cmd.shaft].update(cmd.counter)
         return True
@@ -138,31 +129,22 @@ class MotorNode:
         c = {self.cmd_counter[s] for s in SHAFTS}
         return c.pop() if len(c) == 1 and -1 not in c else None
 
-    def _arrived(self, i: int) -> None:
-        if self.clock is not None:
-            self.t_command[i] = self.clock()
-            self._cut[i] = False
-
     def set_voltages(self, volts) -> None:
         """Command both shafts directly (V [port, stbd]; the plant's ``voltage`` message,
         no CAN): counts as a command for the watchdog."""
         self.voltage_v[:] = np.asarray(volts, dtype=float)
         for i in range(len(SHAFTS)):
-            self._arrived(i)
+            self.watchdog.arrived(i)
 
     def voltages(self) -> np.ndarray:
         """Voltages [port, stbd] (V) for the propulsion model: the latest commands, 0 V on a
         shaft whose command is older than ``watchdog_s`` (with a clock)."""
-        v = self.voltage_v.copy()
-        if self.clock is not None:
-            now = self.clock()
-            for i, t in enumerate(self.t_command):
-                if now - t > self.watchdog_s + 1e-9:
-                    v[i] = 0.0
-                    if not self._cut[i] and math.isfinite(t):  # commanded once, then silent
-                        self.watchdog_trips += 1
-                    self._cut[i] = True
-        return v
+        return self.watchdog.gate(self.voltage_v)
+
+    @property
+    def watchdog_trips(self) -> int:
+        """Watchdog cut-offs of the shafts so far."""
+        return self.watchdog.trips
 
     def currents(self, shaft_speeds_rps,
                  shafts: Sequence[ShaftParams] | None = None) -> np.ndarray:

@@ -381,15 +381,19 @@ class PlantServer:
             self._entities.append(s.declare_queryable(k.step, self._on_step))
             self._entities.append(s.declare_subscriber(k.voltage, self._on_voltage))
             self.bus = ZenohBus(k.can_motor, session=s)
+            clock = self._sim_time  # the drives' command watchdogs run on sim time
             self.motor = MotorNode(self.bus, self.core.world.params.shafts,
-                                   thrusters=ThrusterNode() if self.core.yaw_enabled else None,
-                                   clock=lambda: self.core.t)
+                                   thrusters=ThrusterNode(clock=clock)
+                                   if self.core.yaw_enabled else None, clock=clock)
             self._publish_truth()
             self._token = s.liveliness().declare_token(k.alive)
         except BaseException:
             self.close()
             raise
         return self
+
+    def _sim_time(self) -> float:
+        return self.core.t
 
     def close(self) -> None:
         """Undeclare the token, then everything else, then close the session."""

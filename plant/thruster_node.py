@@ -10,21 +10,33 @@ is not a motor command (one reader drains the bus). The execution side sends THR
 in the same transmission as the period's MOTOR_CMD pair, with its counter; the plant's
 lockstep barrier counts the command frames received (:meth:`MotorNode.has_received`), so
 this node keeps no window of its own - its counter is for the gap/duplicate statistics.
+
+Command watchdog: like the motor controllers, the thruster drive cuts both thrusters to
+0 V when no THRUSTER_CMD arrived for more than ``watchdog_s`` of the plant's sim time
+(``clock``; :class:`plant.command_watchdog.CommandWatchdog`, one channel: one frame carries
+both thrusters) - ASSUMPTION: the same 1 s as the motor controllers (the dissertation
+names no thruster timeout). Without a clock the last command is kept.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import can
 import numpy as np
 
 from drivers.motor_can import THRUSTERS, MotorCodec, SequenceCheck
+from plant.command_watchdog import COMMAND_WATCHDOG_S, CommandWatchdog
 
 
 class ThrusterNode:
     """The lateral tunnel-thruster drives (module docstring)."""
 
-    def __init__(self, codec: MotorCodec | None = None) -> None:
+    def __init__(self, codec: MotorCodec | None = None,
+                 clock: Callable[[], float] | None = None,
+                 watchdog_s: float = COMMAND_WATCHDOG_S) -> None:
         self.codec = codec or MotorCodec()
+        self.watchdog = CommandWatchdog(1, clock, watchdog_s)
         self.voltage_v = np.zeros(len(THRUSTERS))
         self.cmd_counter = -1
         self.cmd_seq = SequenceCheck()
@@ -35,14 +47,17 @@ class ThrusterNode:
         if cmd is None:
             return False
         self.voltage_v[:] = cmd.voltages_v if cmd.enable else (0.0, 0.0)
+        self.watchdog.arrived(0)
         self.cmd_counter = cmd.counter
         self.cmd_seq.update(cmd.counter)
         return True
 
     def voltages(self) -> np.ndarray:
-        """Commanded [bow, stern] volts (V, positive = thrust to starboard)."""
-        return self.voltage_v.copy()
+        """Commanded [bow, stern] volts (V, positive = thrust to starboard); 0 V once the
+        last command is older than ``watchdog_s`` (with a clock)."""
+        return np.zeros(len(THRUSTERS)) if self.watchdog.expired(0) else self.voltage_v.copy()
 
     def counters(self) -> dict[str, int]:
-        """Thruster commands received / lost (counter gaps) / duplicated."""
-        return self.cmd_seq.counters()
+        """Thruster commands received / lost (counter gaps) / duplicated, watchdog
+        cut-offs."""
+        return {**self.cmd_seq.counters(), "watchdog_trips": self.watchdog.trips}

@@ -7,8 +7,9 @@ instead of comparing 8-bit counters - on the full lockstep stack:
   show the corruption, and the run is the same per seed;
 * ``off`` on the CAN link for 20 s (160 ticks, more than half the 8-bit counter range) on
   the heading-hold scenario with the plant's yaw on: THRUSTER_CMD goes through the motor
-  task's fault layer with the motor pair, so the thrusters get no frame in the window, and
-  the barrier does not stall when the link comes back.
+  task's fault layer with the motor pair, so the thrusters get no frame in the window (their
+  drive's command watchdog cuts them), and the barrier does not stall when the link comes
+  back.
 """
 
 from __future__ import annotations
@@ -60,9 +61,12 @@ def test_can_off_20_s_with_yaw_cuts_the_thrusters_and_never_stalls():
     assert can["faults"]["frames_dropped"] == 3 * window + 2 * window
     plant = can["plant"]
     thr = plant["thruster_commands"]
-    # no THRUSTER_CMD in the window: one gap of exactly the window's ticks
-    assert thr == {"received": TICKS - 1 - window, "lost": window, "duplicates": 0}
+    # no THRUSTER_CMD in the window: one gap of exactly the window's ticks, and the thruster
+    # drive's command watchdog cut both thrusters once (as the motor controllers' did)
+    assert thr == {"received": TICKS - 1 - window, "lost": window, "duplicates": 0,
+                   "watchdog_trips": 1}
     assert plant["commands"]["port"]["lost"] == plant["commands"]["stbd"]["lost"] == window
+    assert plant["watchdog_trips"] == 2
     assert plant["command_frames"] == 3 * (TICKS - 1 - window)
     assert sorted(heading) == list(range(1, TICKS))  # the plant stepped (yawing) throughout
     aborts = [e for e in s["safety_events"] if e["action"] == "abort"]

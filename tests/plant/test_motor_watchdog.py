@@ -1,5 +1,6 @@
-"""The motor controllers' command watchdog (plant.motor_node): commands that stop coming
-cut the drive to 0 V after watchdog_s of plant time; the next command restores it."""
+"""The drives' command watchdog (plant.command_watchdog, in plant.motor_node and
+plant.thruster_node): commands that stop coming cut the drive to 0 V after watchdog_s of
+plant time; the next command restores it."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from drivers.motor_can import MotorCodec
 from plant import propulsion
 from plant.motor_node import COMMAND_WATCHDOG_S, MotorNode
+from plant.thruster_node import ThrusterNode
 
 SHAFTS = (propulsion.PORT, propulsion.STARBOARD)
 
@@ -60,3 +62,21 @@ def test_without_a_clock_the_last_command_is_kept_and_bad_timeouts_refused() -> 
         assert COMMAND_WATCHDOG_S == 1.0
         with pytest.raises(ValueError, match="watchdog_s"):
             MotorNode(bus, SHAFTS, watchdog_s=0.0)
+
+
+def test_thruster_drive_cuts_both_thrusters_when_thruster_cmd_stops() -> None:
+    clock = {"t": 0.0}
+    codec = MotorCodec()
+    th = ThrusterNode(clock=lambda: clock["t"])
+    assert th.voltages().tolist() == [0.0, 0.0] and th.counters()["watchdog_trips"] == 0
+    th.apply(codec.encode_thruster([6.0, -6.0], 0))
+    clock["t"] = COMMAND_WATCHDOG_S  # the last command still holds at the limit
+    assert th.voltages().tolist() == [6.0, -6.0]
+    clock["t"] = COMMAND_WATCHDOG_S + 0.125  # one period past it: both cut, one trip
+    assert th.voltages().tolist() == [0.0, 0.0] and th.voltages().tolist() == [0.0, 0.0]
+    assert th.counters()["watchdog_trips"] == 1
+    th.apply(codec.encode_thruster([2.0, -2.0], 9))  # the link returns
+    assert th.voltages().tolist() == [2.0, -2.0]
+    assert th.counters() == {"received": 2, "lost": 8, "duplicates": 0, "watchdog_trips": 1}
+    with pytest.raises(ValueError, match="watchdog_s"):
+        ThrusterNode(watchdog_s=-1.0)

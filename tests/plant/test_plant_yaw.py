@@ -108,7 +108,8 @@ def test_barrier_counts_the_pair_and_the_thruster_frame() -> None:
         node.poll(0.5)
         assert node.thrusters.voltages().tolist() == [0.0, 0.0]
         c = node.counters()
-        assert c["thruster_commands"] == {"received": 202, "lost": 0, "duplicates": 0}
+        assert c["thruster_commands"] == {"received": 202, "lost": 0, "duplicates": 0,
+                                          "watchdog_trips": 0}  # no clock: no watchdog
         assert c["frames_ignored"] == 0 and c["command_frames"] == 204
     finally:
         exec_bus.shutdown()
