@@ -10,7 +10,10 @@ The sea is the same object the in-process study builds for the same seed
   centimetres of surge;
 * the propulsion is always the flown voltage chain (plant.vehicle: voltage -> motor lag
   -> shaft speed -> thrust), since the HIL link carries motor voltages;
-* recorded seas (``sea.kind = "record"``) are not served yet (ValueError).
+* a recorded sea (``sea.kind = "record"``, e.g. harbor-buoy) is the record's NED velocity
+  and acceleration at the vehicle depth (hil.study's FFT depth transfer of the scaled buoy
+  displacements), as a cubic Hermite interpolant started at the same seed-drawn offset
+  inside the record as the study's (:class:`RecordWater`).
 
 The steady current is ``current.speed_mps`` toward ``current.direction_to_deg`` (NED).
 ``heading.yaw`` turns the plant's yaw on (plant.yaw's hovering model, hil.heading_hold).
@@ -68,6 +71,32 @@ class GridWater:
         return self._vel[i].copy(), self._acc[i].copy()
 
 
+class RecordWater:
+    """Water field of a recorded sea plus a steady current: the record's NED velocity
+    (m/s) and acceleration (m/s^2) at the scenario point, interpolated in time (cubic
+    Hermite, the acceleration record as the derivative), from ``t0`` s into the record.
+    Position-independent, like the study's (the hull moves centimetres)."""
+
+    def __init__(self, s: Scenario, current: np.ndarray, rng: np.random.Generator,
+                 duration_s: float) -> None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        from hil import study
+
+        tr, vel, acc = study.record_kinematics(s)
+        span = tr[-1] - duration_s
+        if span < 0:
+            raise ValueError(f"run.duration_s: {duration_s:.0f} s is longer than the "
+                             f"recorded sea ({tr[-1]:.0f} s)")
+        self.t0 = float(rng.uniform(0.0, span))  # the draw hil.study makes for this seed
+        self.current = np.asarray(current, float)
+        self._spline = CubicHermiteSpline(tr, vel, acc, axis=0)
+
+    def __call__(self, t: float, north: float, east: float, depth: float):
+        tt = self.t0 + t
+        return self._spline(tt) + self.current, self._spline(tt, 1)
+
+
 def world_from_scenario(s: Scenario, seed: int | None = None,
                         substeps: int | None = None, faults: tuple = ()) -> World:
     """The plant's world for scenario ``s`` (seed default ``s.run.seed``; ``substeps``:
@@ -85,9 +114,12 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
         grid = 1.0 / (s.run.control_rate_hz * 2 * (substeps or s.run.plant_substeps))
         water = GridWater(study.build_seaway(s, rng), cur,
                           (s.vehicle.north_m, s.vehicle.east_m, s.vehicle.depth_m), grid)
+    elif s.sea.kind == "record":
+        rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0])
+        water = RecordWater(s, cur, rng, s.run.duration_s)
     else:
-        raise ValueError(f"sea.kind: {s.sea.kind!r} is not served by the plant process yet "
-                         f"(supported: none, regular, spectrum)")
+        raise ValueError(f"sea.kind: {s.sea.kind!r} is not served by the plant process "
+                         f"(supported: none, regular, spectrum, record)")
     params = vehicle.VehicleParams(surge=surge_params(s))
     v = s.vehicle
     x0 = s.run.initial_position_m

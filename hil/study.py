@@ -102,7 +102,7 @@ def record_scale(s: Scenario) -> float:
     return s.sea.record_scale
 
 
-def _record_kinematics(s: Scenario):
+def record_kinematics(s: Scenario):
     """(t (N,), velocity (N, 3), acceleration (N, 3)) NED at the vehicle depth of the scaled
     record, by the plant's FFT depth transfer (chapter III.E)."""
     from plant.seaway.record import sample_rate, velocity_from_displacements
@@ -175,7 +175,7 @@ def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], dt: float, n_ticks:
     if s.sea.kind == "record":
         from scipy.interpolate import CubicHermiteSpline
 
-        tr, vel, acc = _record_kinematics(s)
+        tr, vel, acc = record_kinematics(s)
         spline = CubicHermiteSpline(tr, vel @ axis, acc @ axis)
         span = tr[-1] - t[-1]
         if span < 0:
