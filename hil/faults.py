@@ -53,7 +53,8 @@ current_step          sea                                         delta_mps=0.1 
 buoyancy_change       hull                                        delta_n=-8.9 (N, + = buoyant)
 leak                  hull                                        -  (leak detector wet)
 low_battery           battery                                     voltage_v=20.0 (V, in (0, 24])
-lost_comms            comms                                       -  (operator link down)
+lost_comms            comms                                       -  (operator radio link down: the
+                                                                  drive-home override waits)
 task_hang             task.<name>                                 -  (stops answering the clock)
 task_crash            task.<name>                                 -  (raises, process exits 1)
 ====================  ==========================================  ==================================

@@ -200,12 +200,15 @@ class FaultRoutes:
     """Where each fault of a run goes (:func:`route_faults`): ``plant`` the kinds the plant
     applies, ``bridge`` everything else as ``--fault`` strings (the device bridge applies
     the device kinds and ignores the rest), ``tasks`` the ``task.<name>`` faults,
-    ``can`` the ``can`` link's faults (the motor task's FaultyBus)."""
+    ``can`` the ``can`` link's faults (the motor task's FaultyBus), ``operator`` the
+    ``comms`` faults (lost_comms: the runner, playing the operator's station over the radio
+    modem, cannot reach the vehicle while one is active)."""
 
     plant: tuple[Any, ...]
     bridge: tuple[str, ...]
     tasks: tuple[Any, ...]
     can: tuple[Any, ...]
+    operator: tuple[Any, ...] = ()
 
 
 def route_faults(fp: Any) -> FaultRoutes:
@@ -217,9 +220,11 @@ def route_faults(fp: Any) -> FaultRoutes:
     return FaultRoutes(
         plant=tuple(f for f in faults if f.kind in PLANT_KINDS),
         bridge=tuple(fault_arg(f) for f in faults if f.kind not in PLANT_KINDS
-                     and not f.target.startswith(TARGET_PREFIX) and f.target != "can"),
+                     and not f.target.startswith(TARGET_PREFIX)
+                     and f.target not in ("can", "comms")),
         tasks=tuple(f for f in faults if f.target.startswith(TARGET_PREFIX)),
-        can=tuple(f for f in faults if f.target == "can"))
+        can=tuple(f for f in faults if f.target == "can"),
+        operator=tuple(f for f in faults if f.target == "comms"))
 
 
 def with_faults(config: Any, routes: FaultRoutes, seed: int, mode: str) -> Any:
@@ -482,6 +487,8 @@ class HilRun:
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
         self._override_sent = False
+        self.override_sent_s: float | None = None
+        self.operator_blocked_ticks = 0
 
     def _check_executive_faults(self) -> None:
         """Refuse (ValueError naming the fault) task and CAN faults this run's executive
@@ -740,14 +747,20 @@ class HilRun:
 
     def _operator(self, k: int) -> None:
         """The operator's drive-home override: ``safety_override`` True, written once at
-        the first tick k with k * period >= ``cfg.override_at_s`` (the field keeps it)."""
+        the first tick k with k * period >= ``cfg.override_at_s`` at which the operator's
+        radio link is up (no ``lost_comms`` active; a deferred override is counted in
+        ``operator_blocked_ticks``); the field keeps it."""
         from firmware_sim.tasks.safety import OVERRIDE_FIELD
 
-        at = self.cfg.override_at_s
-        if at is None or self._override_sent or k * self.period < at - 1e-9:
+        at, t = self.cfg.override_at_s, k * self.period
+        if at is None or self._override_sent or t < at - 1e-9:
             return
-        self.exe.bus.write({OVERRIDE_FIELD: True}, k, k * self.period)
+        if any(f.active(t) for f in self.routes.operator):
+            self.operator_blocked_ticks += 1
+            return
+        self.exe.bus.write({OVERRIDE_FIELD: True}, k, t)
         self._override_sent = True
+        self.override_sent_s = t
 
     def _status(self, k: int) -> None:
         if not self.cfg.status or (k % 8 and self.cfg.mode == "lockstep"):
@@ -885,7 +898,8 @@ class HilRun:
         frames sent, status frames received/lost, ``faults`` (the motor task's CAN fault
         layer: frames_dropped, bits_flipped, frames_delayed; None without CAN faults) and
         the plant's CAN counters; ``plant_link``: the device bridge's truth-feed counters
-        (truth messages used; dropped/delayed by plant-link faults);
+        (truth messages used; dropped/delayed by plant-link faults); ``operator``: when the
+        drive-home override was asked for and sent, ticks it waited for lost comms;
         ``commands_digest`` (sha256 of every tick's rpm and volts);
         ``faults``: the plant's injected faults (as its summary lists them), then the
         run's other faults (device kinds given to the bridge, ``task.<name>`` faults applied
@@ -936,6 +950,9 @@ class HilRun:
                     "faults": self.motor_stats.get("faults"),
                     "plant": plant_can},
             "plant_link": self.bridge_stats.get("plant_link"),
+            "operator": {"override_at_s": self.cfg.override_at_s,
+                         "override_sent_s": self.override_sent_s,
+                         "blocked_ticks": self.operator_blocked_ticks},
             "commands_digest": self.commands_digest(),
             "faults": self._faults(),
             "safety_events": self._safety_events(),
