@@ -58,8 +58,10 @@ def report(label: str, s: dict, fifo: bool) -> bool:
         print(f"  {role:14s} {t['runs']:6d} {t['missed']:6d} {t['overruns']:7d} "
               f"{t['late_p50_ms']:9.3f} {t['late_p99_ms']:8.3f} {t['late_max_ms']:8.3f} "
               f"{t['exec_p99_ms']:9.3f}")
+    steal = s.get("host_steal_ms")
     print(f"  clock lateness p99 {c['late_p99_ms']:.3f} ms vs goal <= {goal} ms; "
-          f"missed+overruns {missed}: {'OK' if ok else 'MISS'}")
+          f"missed+overruns {missed}: {'OK' if ok else 'MISS'}; host steal during the run "
+          f"{'n/a' if steal is None else f'{steal:.0f} ms'}")
     return ok
 
 

@@ -43,6 +43,22 @@ def now_ns() -> int:
     return time.monotonic_ns()
 
 
+def host_steal_ns() -> int | None:
+    """CPU time the hypervisor took from this virtual machine's CPUs (the ``steal`` column
+    of /proc/stat, all CPUs, ns), or None where it cannot be read. A deadline miss under
+    SCHED_FIFO that coincides with steal is the host's, not the executive's: on this kind of
+    VM the SCHED_OTHER stalls of 20-40 ms under load are CFS contention (FIFO removes them),
+    the rare residual ~10 ms ones under FIFO came with steal."""
+    try:
+        with open("/proc/stat") as f:
+            cols = f.readline().split()
+        hz = os.sysconf("SC_CLK_TCK")
+        return int(cols[8]) * 1_000_000_000 // hz if cols[0] == "cpu" and len(cols) > 8 \
+            else None
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def sleep_until(deadline_ns: int, spin_ns: int = 0) -> int:
     """Sleep until CLOCK_MONOTONIC reaches ``deadline_ns``; return the wake time (ns).
 

@@ -190,6 +190,7 @@ class Executive:
         self.reason: str | None = None
         self.summary: dict | None = None
         self.noticed_ns: int | None = None
+        self._steal0: int | None = None
         self._signal: str | None = None
         self._last_progress = 0
         self._last_done = -1
@@ -232,6 +233,7 @@ class Executive:
             self._wait_ready(["clock"])
             bus.set_state(STATE_RUNNING)
             self._start_ns = self._last_progress = rt.now_ns()
+            self._steal0 = rt.host_steal_ns()
             bus.sem("go").release()
         except BaseException as exc:
             self.stop(f"start-up failed: {exc}", fault=True)
@@ -411,6 +413,7 @@ class Executive:
         if self.summary is not None:
             return self.summary
         t_stop = rt.now_ns()
+        steal = rt.host_steal_ns()
         bus = self.bus
         safe_report: dict[str, Any] = {}
         timing: dict[str, Any] = {}
@@ -448,6 +451,8 @@ class Executive:
             "lock_recoveries": header.get("recoveries", 0),
             "torn_repairs": header.get("torn_repairs", 0),
             "timing": timing,
+            "host_steal_ms": (steal - self._steal0) / 1e6
+            if steal is not None and self._steal0 is not None else None,
             "children": {c.role: {"pid": c.proc.pid, "computer": c.computer,
                                   "exit": c.proc.returncode} for c in self.children},
             "unlinked_at_stop": left,

@@ -891,23 +891,24 @@ class HilRun:
         executive clock's and the tasks' missed deadlines); ``lateness_*_ms`` of the
         executive clock (realtime: wake - deadline; lockstep: wake - step request);
         ``plant_timing`` (realtime: the plant process's own pacing over its whole life,
-        start-up included); ``serial`` per line: frames_ok, frames_bad, bytes (read by the
-        tasks during the ticks) and bytes_written (by the bridge, set-up dialogue
-        included), plus ``faults`` (the bridge's FaultyDevice counters: frames_dropped,
-        bits_flipped, frames_delayed) on a line with device faults; ``can``: command
-        frames sent, status frames received/lost, ``faults`` (the motor task's CAN fault
-        layer: frames_dropped, bits_flipped, frames_delayed; None without CAN faults) and
-        the plant's CAN counters; ``plant_link``: the device bridge's truth-feed counters
-        (truth messages used; dropped/delayed by plant-link faults); ``operator``: when the
-        drive-home override was asked for and sent, ticks it waited for lost comms;
-        ``commands_digest`` (sha256 of every tick's rpm and volts);
-        ``faults``: the plant's injected faults (as its summary lists them), then the
-        run's other faults (device kinds given to the bridge, ``task.<name>`` faults applied
-        by the executive's tasks, ``can``), in the plan's order;
-        ``safety_events``: the safety monitor's events (firmware_sim.tasks.safety; JSON
-        lines in DIR/safety_events.jsonl);
-        ``exit_reason``/``exit_code``; ``phases_ms_per_tick``
-        (lockstep); ``task_timing`` per executive role.
+        start-up included); ``host_steal_ms``: CPU time the hypervisor took from this VM
+        while the executive ran (firmware_sim.rt.host_steal_ns; None off Linux) - a miss
+        that coincides with steal is the host's; ``serial`` per line: frames_ok, frames_bad,
+        bytes (read by the tasks during the ticks) and bytes_written (by the bridge, set-up
+        dialogue included), plus ``faults`` (the bridge's FaultyDevice counters:
+        frames_dropped, bits_flipped, frames_delayed) on a line with device faults; ``can``:
+        command frames sent, status frames received/lost, ``faults`` (the motor task's CAN
+        fault layer: frames_dropped, bits_flipped, frames_delayed; None without CAN faults)
+        and the plant's CAN counters; ``plant_link``: the device bridge's truth-feed
+        counters (truth messages used; dropped/delayed by plant-link faults); ``operator``:
+        when the drive-home override was asked for and sent, ticks it waited for lost comms;
+        ``commands_digest`` (sha256 of every tick's rpm and volts); ``faults``: the plant's
+        injected faults (as its summary lists them), then the run's other faults (device
+        kinds given to the bridge, ``task.<name>`` faults applied by the executive's tasks,
+        ``can``), in the plan's order; ``safety_events``: the safety monitor's events
+        (firmware_sim.tasks.safety; JSON lines in DIR/safety_events.jsonl);
+        ``exit_reason``/``exit_code``; ``phases_ms_per_tick`` (lockstep); ``task_timing``
+        per executive role.
         """
         s = self.s
         res = self.result()
@@ -943,6 +944,7 @@ class HilRun:
                 "deadline_misses", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms")}
             if self.cfg.mode == "realtime" else {},
             "realtime_notes": self.rt_notes,
+            "host_steal_ms": self.exe_summary.get("host_steal_ms"),
             "serial": self._serial(),
             "can": {"frames_sent": motor.get("can_sent"),
                     "status_received": motor.get("can_status_rx"),

@@ -99,3 +99,19 @@ def test_bus_dump_shows_live_fields(tmp_path):
         assert unit in line.split() and writer in line.split()
     assert any(ln.startswith("clock") and "SCHED" in ln for ln in out.splitlines())
     assert s["exit_code"] == 0
+
+
+def test_host_steal_is_read_and_reported(nothing_left):
+    from firmware_sim import rt
+
+    a = rt.host_steal_ns()
+    assert a is None or a >= 0
+    ex = Executive(demo_config(mode="lockstep"))
+    ex.start()
+    ex.step(3)
+    s = ex.stop("end of test")
+    nothing_left(s, ex.prefix)
+    if a is None:  # not Linux: reported as unknown, never made up
+        assert s["host_steal_ms"] is None
+    else:
+        assert s["host_steal_ms"] >= 0.0 and rt.host_steal_ns() >= a
