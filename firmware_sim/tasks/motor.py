@@ -260,8 +260,8 @@ class MotorOutputTask(Task):
     def stats(self) -> dict[str, Any]:
         """Cumulative CAN counters: command frames sent (before the faults) and out (after),
         status frames arrived (before) and received/lost (after), and the fault layer's
-        counters
-        (``faults``: frames_dropped, bits_flipped, frames_delayed; both directions)."""
+        counters (``faults``: frames_dropped, bits_flipped, frames_delayed; both
+        directions)."""
         out: dict[str, Any] = {"frames_sent": self.frames_sent,
                                "command_frames_out": self.frames_out,
                                "status_arrived": sum(self._arrived.values())}
