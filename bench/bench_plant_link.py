@@ -87,8 +87,14 @@ def link(scenario: str, n: int) -> dict[str, float]:
             cmd = MotorCommander(bus)
             bus.wait_for_peers(10.0)
             out["lockstep step (no CAN)"] = _per_tick(c.step, n)
-            out["lockstep step + CAN command/barrier"] = _per_tick(
-                lambda: c.step(command_seq=cmd.send([8.0, 8.0])), n)
+            sent = {"frames": 0}
+
+            def step_after_command():  # one pair on CAN, then the step waits for both frames
+                cmd.send([8.0, 8.0])
+                sent["frames"] += 2
+                return c.step(command_frames=sent["frames"])
+
+            out["lockstep step + CAN command/barrier"] = _per_tick(step_after_command, n)
         proc.send_signal(signal.SIGINT)
         proc.wait(30)
     finally:
