@@ -4,9 +4,9 @@ Processes and links (all on loopback unless ``plant`` names another host)::
 
     plant (phoenix-hil plant)  --truth-->  device bridge (hil.device_bridge) --ptys-->
         ^       Zenoh tcp/127.0.0.1:P                                      sensor tasks
-        |                                                                   (executive,
+        |                                                                  (mission side)
         +-- CAN over Zenoh (MOTOR_CMD_*, THRUSTER_CMD, MOTOR_STATUS_*) <-- motor task
-                                                                    (execution side)
+                                                                           (execution side)
     runner (this module, the executive's supervisor) <-> plant: steps (lockstep), truth
 
 Start order: the plant (``phoenix-hil plant --lockstep|--realtime --listen
