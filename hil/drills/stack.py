@@ -318,7 +318,10 @@ def failed_shaft_stack(seed: int = 1, duration_s: float = 600.0, mode: str = "lo
             "stbd_rps_after"] / m["stbd_rps_before"], 0.01),
     ]
     return DrillResult("failed-shaft", mode, checks, fp.as_list(), summary.get(
-        "safety_events", []), f"{scenario}; exit_reason: {summary.get('exit_reason')}", m)
+        "safety_events", []), f"{scenario}; exit_reason: {summary.get('exit_reason')}"
+        + ("; DRR >= 0.8: this reconstruction's DCC gives DRR > 1 with both shafts too (the "
+           "published gains read as the SMC's switching gain are too slow for the swell; "
+           "phoenix-hil validate --only dcc drills)" if not m["drr"] < 0.8 else ""), m)
 
 
 def adv_noise_stack(seed: int = 1, duration_s: float = 300.0, mode: str = "lockstep",
