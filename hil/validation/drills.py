@@ -33,7 +33,7 @@ def _drill():
 def rows() -> list[Row]:
     r = _drill()
     m = r.measured
-    ctx = r.mode + ("; " + r.note if r.note else "")
+    ctx = f"{r.mode}; {SCENARIO}"
     drr_note = ctx + ("; this reconstruction's DCC gives DRR > 1 on the healthy run too "
                       "(validate --only dcc: the published gain labels read as the SMC's "
                       "switching gain give a surface rate of ~1.2 /s, too slow to reject the "
