@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--inprocess and --realtime exclude each other")
     if args.list:
         for n in known:
-            text = drills.DRILLS[n].description if n in drills.DRILLS else \
+            d = drills.DRILLS.get(n)
+            text = f"{d.description} [{', '.join(d.modes)}]" if d else \
                 f"NOT IMPLEMENTED: {drills.MISSING[n]}"
             print(f"{n:22s} {text}")
         return 0
@@ -52,8 +53,8 @@ def run(args: argparse.Namespace) -> int:
         kw: dict = {}
         if args.inprocess and name in drills.BOTH:
             kw["mode"] = "inprocess"
-        elif args.realtime and name in drills.STACK_DRILLS:
-            kw["mode"] = "realtime"
+        elif args.realtime and name in drills.DRILLS and "realtime" in drills.DRILLS[name].modes:
+            kw["mode"] = "realtime"  # lockstep-only drills keep lockstep (their mode column)
         if args.fault:
             kw["extra"] = list(args.fault)
         try:
@@ -91,10 +92,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "any drill fails.")
     p.add_argument("names", nargs="*", metavar="NAME", help="drills to run (default: all)")
     p.add_argument("--realtime", action="store_true",
-                   help="full-stack drills at wall-clock 8 Hz instead of lockstep")
+                   help="full-stack drills at wall-clock 8 Hz instead of lockstep (those that "
+                   "are lockstep-only - their timing is defined in sim time - stay lockstep)")
     p.add_argument("--inprocess", action="store_true",
-                   help="run failed-shaft, adv-noise and current-step in the in-process "
-                   "fallback instead of the full stack")
+                   help="run the drills that have one in their fallback (the in-process loop, "
+                   "or device level for adv-garbage and compass-stuck) instead of the full "
+                   "stack; --list shows the modes of each")
     p.add_argument("--seed", type=int, default=1, help="run seed (default 1)")
     p.add_argument("--list", action="store_true", help="list the drills and exit")
     add_fault_argument(p)

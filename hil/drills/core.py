@@ -201,10 +201,12 @@ def first_event(events: Sequence[dict[str, Any]], cause: str, action: str, t0: f
 
 
 def completed(summary: dict[str, Any], run_s: float) -> Check:
-    """Check that the run ended cleanly (exit 0) after all ``run_s`` s of ticks (8 Hz)."""
+    """Check that the run ended cleanly (exit 0) after all ``run_s`` s of ticks (8 Hz;
+    realtime: within 2 ticks - the wall clock decides where the last one falls)."""
+    want, got = int(round(run_s * 8)), int(summary.get("ticks") or 0)
+    slack = 2 if summary.get("mode") == "realtime" else 0
     return Check("run completed", float(summary.get("exit_code", 1)),
-                 summary.get("exit_code") == 0
-                 and summary.get("ticks") == int(round(run_s * 8)))
+                 summary.get("exit_code") == 0 and abs(got - want) <= slack)
 
 
 def truth_x(run: Any) -> tuple[np.ndarray, np.ndarray]:
