@@ -10,6 +10,7 @@ MCAP log, pids.json) lives until the ``with`` block ends, so the log can be read
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import tempfile
@@ -161,12 +162,23 @@ def _start_and_run(cfg: Any, run_class: type, plant_faults: Sequence[str]
     return summary, run
 
 
-def log_series(run: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
-    """(t s, values) of bus field ``name`` per tick from the run's MCAP log."""
+@functools.lru_cache(maxsize=1)  # the run being read; a new one evicts it
+def _log_ticks(path: str, mtime_ns: int, size: int) -> tuple[dict[str, Any], ...]:
+    """The tick rows of the MCAP log at ``path`` (cached by path, mtime and size: a drill
+    reading several fields parses the file once)."""
     from firmware_sim.logger import read_log
 
-    log = read_log(run.log_path)
-    rows = [r for r in log.ticks if name in r]
+    return tuple(read_log(path).ticks)
+
+
+def _ticks(run: Any) -> tuple[dict[str, Any], ...]:
+    st = os.stat(run.log_path)
+    return _log_ticks(str(run.log_path), st.st_mtime_ns, st.st_size)
+
+
+def log_series(run: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t s, values) of bus field ``name`` per tick from the run's MCAP log."""
+    rows = [r for r in _ticks(run) if name in r]
     t = np.array([r[name]["stamp"] for r in rows], float)
     return t, np.array([r[name]["value"] for r in rows], float)
 
@@ -174,9 +186,7 @@ def log_series(run: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
 def log_seq(run: Any, name: str) -> tuple[np.ndarray, np.ndarray, list[Any]]:
     """(tick time s, bus write seq, values) of field ``name`` per tick from the run's log:
     a seq that moved from one tick to the next means a new sample reached the bus."""
-    from firmware_sim.logger import read_log
-
-    rows = [r[name] for r in read_log(run.log_path).ticks if name in r]
+    rows = [r[name] for r in _ticks(run) if name in r]
     return (np.array([r["time"] for r in rows], float), np.array([r["seq"] for r in rows]),
             [r["value"] for r in rows])
 

@@ -170,28 +170,19 @@ def test_adv_garbage_stack_fails_when_its_fault_does_nothing() -> None:
                           "counters) > 0"].passed
 
 
-def test_compass_stuck_stack_short() -> None:
-    r = drills.run_drill("compass-stuck", start_s=15.0, duration_s=15.0)
+@pytest.mark.parametrize("name, kw, events", [
+    ("compass-stuck", {"start_s": 15.0, "duration_s": 15.0},
+     [("compass", "degrade"), ("compass", "recovered")]),
+    ("leak", {"at_s": 15.0, "override_s": 45.0, "run_s": 90.0},
+     [("leak", "abort"), ("leak", "override"), ("leak", "drive_home")]),
+    ("low-battery", {"at_s": 15.0, "run_s": 40.0},
+     [("low_battery", "warn"), ("low_battery", "abort")]),
+])
+def test_stack_drill_short(name: str, kw: dict, events: list) -> None:
+    r = drills.run_drill(name, **kw)
     assert r.mode == "lockstep"
     _assert_passed(r)
-    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
-        ("compass", "degrade"), ("compass", "recovered")]
-
-
-def test_leak_stack_short() -> None:
-    r = drills.run_drill("leak", at_s=15.0, override_s=45.0, run_s=90.0)
-    assert r.mode == "lockstep"
-    _assert_passed(r)
-    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
-        ("leak", "abort"), ("leak", "override"), ("leak", "drive_home")]
-
-
-def test_low_battery_stack_short() -> None:
-    r = drills.run_drill("low-battery", at_s=15.0, run_s=40.0)
-    assert r.mode == "lockstep"
-    _assert_passed(r)
-    assert [(e["cause"], e["action"]) for e in r.safety_events] == [
-        ("low_battery", "warn"), ("low_battery", "abort")]
+    assert [(e["cause"], e["action"]) for e in r.safety_events] == events
 
 
 # ---------------------------------------------------------------- slow (600 s runs, stack)
