@@ -48,7 +48,7 @@ class SeaSpec:
 
     kind: ``none`` (still water), ``regular`` (one Airy wave of ``height_m``, ``period_s``),
     ``spectrum`` (random-phase synthesis of ``spectrum`` with ``hs_m``/``tp_s``) or
-    ``record`` (a buoy displacement record, ``record_file``; ``buoy`` means the shared
+    ``record`` (a buoy displacement record, ``record_file``; ``buoy`` means the shipped
     record :data:`hil.data.BUOY_RECORD`), whose elevation is multiplied by ``record_scale``
     (``record_hs_m`` > 0 instead sets the scale so that 4 std(z) equals it).
     ``water_depth_m``: still-water depth. Directions nautical "from" (deg true).
@@ -321,6 +321,7 @@ def _validated(s: Scenario) -> Scenario:
         pos(sea.record_scale, "sea.record_scale")
         nonneg(sea.record_hs_m, "sea.record_hs_m")
         pos(sea.record_cutoff_hz, "sea.record_cutoff_hz")
+        record_path(sea)
     nonneg(s.current.speed_mps, "current.speed_mps")
     v = s.vehicle
     nonneg(v.depth_m, "vehicle.depth_m")
@@ -375,6 +376,25 @@ def _validated(s: Scenario) -> Scenario:
     if h.autopilot.count(":") != 1 or not all(h.autopilot.split(":")):
         raise ValueError(f"heading.autopilot: need 'module:Class', got {h.autopilot!r}")
     return s
+
+
+def record_path(sea: SeaSpec) -> Path:
+    """The displacement record file of a ``record`` sea: ``buoy`` is the shipped buoy record
+    (:data:`hil.data.BUOY_RECORD`), anything else a path (relative to the working directory).
+
+    ValueError naming ``sea.record_file`` and the reason if the file cannot be found.
+    """
+    from hil.data import BUOY_RECORD, data_file
+
+    if sea.record_file == "buoy":
+        try:
+            return data_file(BUOY_RECORD)
+        except FileNotFoundError as exc:
+            raise ValueError(f"sea.record_file: 'buoy': {exc}") from None
+    path = Path(sea.record_file)
+    if not path.is_file():
+        raise ValueError(f"sea.record_file: {sea.record_file!r} is not a file")
+    return path
 
 
 def from_dict(data: dict[str, Any], source: str = "") -> Scenario:

@@ -85,11 +85,10 @@ def current_along_hull(s: Scenario) -> float:
 
 def _record(s: Scenario):
     """(t_s, x_east, y_north, z_up) of the scenario's displacement record."""
-    from hil.data import BUOY_RECORD, shared_file
+    from hil.scenario import record_path
     from plant.seaway.record import load_spotter_csv
 
-    path = shared_file(BUOY_RECORD) if s.sea.record_file == "buoy" else s.sea.record_file
-    return load_spotter_csv(path)
+    return load_spotter_csv(record_path(s.sea))
 
 
 def record_scale(s: Scenario) -> float:

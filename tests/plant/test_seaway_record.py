@@ -16,7 +16,7 @@ BUOY_DEPTH = 45.0  # the record's water depth is not given; 45 m as in the Monte
 
 @pytest.fixture(scope="module")
 def buoy():
-    t, x, y, z = rec.load_spotter_csv(data.shared_file(data.BUOY_RECORD))
+    t, x, y, z = rec.load_spotter_csv(data.data_file(data.BUOY_RECORD))
     return t, x, y, z, rec.sample_rate(t)
 
 
