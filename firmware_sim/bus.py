@@ -576,6 +576,9 @@ class RoleStats:
             "overruns": self.get("overruns"), "missed": self.get("missed"),
             "late_max_ms": self.get("late_max") * 1e3,
             "exec_max_ms": self.get("exec_max") * 1e3,
+            "gc_collections": self.get("gc_n"), "gc_max_ms": self.get("gc_max") * 1e3,
+            "missed_host": self.get("missed_host"),
+            "steal_in_missed_ms": self.get("steal_missed") * 1e3,
             "msg": self.get("msg"),
         }
         for key, arr in (("late", late), ("exec", ex)):

@@ -124,6 +124,9 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     stages = plan.stages
     go = bus.sem("go")
     tickdone = bus.sem("tickdone")
+    gcw = rt.GcWatch().install()
+    if plan.gc_freeze:
+        rt.freeze_heap()
     while not wait_sem(go, WAIT_SLICE):
         if stop or bus.state >= STATE_STOPPING:
             return 0
@@ -132,6 +135,8 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     bus.set_header(t0_ns=getattr(source, "t0", start), period_ns=period_ns)
     stats.set(state=TASK_RUNNING)
     k = 0
+    realtime = plan.mode == "realtime"
+    steal_mark = rt.host_steal_ns() if realtime else None
     while not stop and bus.state < STATE_STOPPING:
         got = source.wait(k)
         if got is None or stop or bus.state >= STATE_STOPPING:
@@ -161,9 +166,25 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         nxt = source.after(k, end)
         missed = (not complete) or (deadline is not None and end > deadline)
         stats.record(k, (wake - ref) * 1e-9, (end - wake) * 1e-9, missed, nxt - k - 1)
+        if realtime:
+            steal_mark = _attribute_miss(stats, missed, steal_mark)
+        if gcw.collections != stats.get("gc_n"):
+            stats.set(gc_n=gcw.collections, gc_max=gcw.max_s)
         k = nxt
     stats.set(state=TASK_STOPPED)
     return 0
+
+
+def _attribute_miss(stats, missed: bool, mark: int | None) -> int | None:
+    """Host steal since ``mark`` (the previous tick's end, ns): a missed tick during which
+    the hypervisor took at least :data:`rt.HOST_MISS_STEAL_NS` is counted the host's
+    (``missed_host``, with the steal summed in ``steal_missed``). Returns the new mark."""
+    now = rt.host_steal_ns()
+    if missed and now is not None and mark is not None and \
+            now - mark >= rt.HOST_MISS_STEAL_NS:
+        stats.set(missed_host=stats.get("missed_host") + 1,
+                  steal_missed=stats.get("steal_missed") + (now - mark) * 1e-9)
+    return now
 
 
 def _wait_done(bus: Bus, stop: StopFlag, sem, tstats, k: int, deadline: int | None) -> bool:

@@ -80,7 +80,9 @@ class ExecutiveConfig:
     safe values itself (e.g. it was killed). ``task_priority``: SCHED_FIFO priority of
     every task that does not set its own (None: SCHED_OTHER); keep it below the clock's.
     ``watchdog_periods``: realtime, a fault if no tick completes for this many periods
-    (a dead process is noticed at once, through its pidfd, whatever this is)."""
+    (a dead process is noticed at once, through its pidfd, whatever this is).
+    ``gc_freeze``: every executive process freezes its heap after start-up
+    (:func:`firmware_sim.rt.freeze_heap`); False only to measure what that prevents."""
 
     fields: tuple[Field, ...]
     computers: tuple[Computer, ...]
@@ -91,6 +93,7 @@ class ExecutiveConfig:
     start_timeout: float = 20.0
     lockstep_timeout: float = 5.0
     watchdog_periods: float = 2.5
+    gc_freeze: bool = True
 
     def task_names(self) -> tuple[str, ...]:
         """Every configured task name, computer by computer."""
@@ -157,6 +160,7 @@ class Plan:
     start_timeout: float
     lockstep_timeout: float
     watchdog_periods: float = 2.5
+    gc_freeze: bool = True
     notes: tuple[str, ...] = ()
 
     @property
@@ -350,7 +354,8 @@ def plan(config: ExecutiveConfig) -> Plan:
                 safe_hook=None if config.safe_hook is None else class_path(config.safe_hook),
                 start_timeout=float(config.start_timeout),
                 lockstep_timeout=float(config.lockstep_timeout),
-                watchdog_periods=float(config.watchdog_periods), notes=tuple(notes))
+                watchdog_periods=float(config.watchdog_periods),
+                gc_freeze=bool(config.gc_freeze), notes=tuple(notes))
 
 
 def bus_schema(config: ExecutiveConfig, p: Plan) -> Schema:

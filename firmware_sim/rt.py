@@ -5,6 +5,13 @@
   SCHED_OTHER with a note when not (no privilege, container, non-Linux).
   :func:`reset_policy` is called first thing in every child: a process never keeps a
   policy it inherited and was not configured for.
+* :class:`GcWatch` times the cyclic garbage collector's runs in this process and
+  :func:`freeze_heap` moves everything start-up allocated into the permanent generation.
+  A full (generation-2) collection of a process that imported numpy, scipy, filterpy,
+  matplotlib and zenoh walks ~10^5 objects and takes 60-200 ms on this kind of machine: that
+  was the realtime run's rare 61-125 ms stall. Frozen, a full collection walks only what the
+  loop allocated since (microseconds), so every executive, plant and runner process freezes
+  its heap once start-up is over.
 * :func:`sleep_until` sleeps to an absolute CLOCK_MONOTONIC deadline with
   ``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`` through ctypes (Python 3.11 has no
   binding), so periods never accumulate drift; optionally it wakes ``spin_ns`` early and
@@ -16,10 +23,12 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import errno
+import gc
 import os
 import signal
+import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
@@ -59,6 +68,11 @@ def host_steal_ns() -> int | None:
         return None
 
 
+HOST_MISS_STEAL_NS = 1_000_000
+"""A missed tick is the host's when the hypervisor stole at least this much CPU time (ns,
+all CPUs) between the previous tick's wake-up and the miss (see :func:`host_steal_ns`)."""
+
+
 def sleep_until(deadline_ns: int, spin_ns: int = 0) -> int:
     """Sleep until CLOCK_MONOTONIC reaches ``deadline_ns``; return the wake time (ns).
 
@@ -79,6 +93,56 @@ def sleep_until(deadline_ns: int, spin_ns: int = 0) -> int:
         while t < deadline_ns:
             t = time.monotonic_ns()
     return t
+
+
+def freeze_heap() -> None:
+    """Collect once, then freeze every surviving object (``gc.freeze``): later collections
+    no longer walk what start-up allocated. Call when a process's start-up is over (a
+    forked child inherits the frozen heap, and its pages stay shared)."""
+    gc.collect()
+    gc.freeze()
+
+
+@dataclass
+class GcWatch:
+    """Counts and times this process's garbage collections (``gc.callbacks``).
+
+    ``count[g]``: collections of generation g since :meth:`install`; ``max_s``: the longest
+    pause (s) of any generation, ``max_gen``: its generation; ``total_s``: all pauses.
+    """
+
+    count: list[int] = field(default_factory=lambda: [0, 0, 0])
+    max_s: float = 0.0
+    max_gen: int = -1
+    total_s: float = 0.0
+    _t0: int = 0
+
+    def install(self) -> GcWatch:
+        """Start timing (idempotent); returns self."""
+        if self._callback not in gc.callbacks:
+            gc.callbacks.append(self._callback)
+        return self
+
+    def remove(self) -> None:
+        """Stop timing."""
+        if self._callback in gc.callbacks:
+            gc.callbacks.remove(self._callback)
+
+    @property
+    def collections(self) -> int:
+        """Collections of every generation."""
+        return sum(self.count)
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter_ns()
+            return
+        dt = (time.perf_counter_ns() - self._t0) * 1e-9
+        gen = int(info.get("generation", 0))
+        self.count[gen] += 1
+        self.total_s += dt
+        if dt > self.max_s:
+            self.max_s, self.max_gen = dt, gen
 
 
 @dataclass(frozen=True)
@@ -118,11 +182,50 @@ def set_policy(priority: int | None) -> PolicyResult:
         os.sched_setscheduler(0, policy | getattr(os, "SCHED_RESET_ON_FORK", 0),
                               os.sched_param(priority))
     except PermissionError:
-        return PolicyResult("other", 0, "SCHED_FIFO not permitted (needs root or "
-                            "CAP_SYS_NICE / rtprio limit); running SCHED_OTHER")
+        return PolicyResult("other", 0, f"SCHED_FIFO {priority} not permitted "
+                            f"({fifo_privilege_hint(priority)}); running SCHED_OTHER")
     except OSError as exc:
         return PolicyResult("other", 0, f"SCHED_FIFO refused ({exc}); running SCHED_OTHER")
     return PolicyResult("fifo", priority, f"SCHED_FIFO priority {priority}")
+
+
+CAP_SYS_NICE = 23  # capability bit (linux/capability.h)
+
+
+def _has_cap_sys_nice() -> bool | None:
+    """Whether this process's effective capabilities include CAP_SYS_NICE (None: unknown)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("CapEff:"):
+                    return bool(int(line.split()[1], 16) >> CAP_SYS_NICE & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def fifo_privilege_hint(priority: int) -> str:
+    """What this process lacks to run SCHED_FIFO at ``priority``, and how to grant it
+    without root; "" if nothing is missing (root, CAP_SYS_NICE or a high enough
+    RLIMIT_RTPRIO)."""
+    import pwd
+    import resource
+
+    if _has_cap_sys_nice():
+        return ""
+    soft, _hard = resource.getrlimit(resource.RLIMIT_RTPRIO)
+    if soft == resource.RLIM_INFINITY or soft >= priority:
+        return ""
+    who = ("root without CAP_SYS_NICE (a container?)" if os.geteuid() == 0
+           else "not root, no CAP_SYS_NICE")
+    try:
+        user = pwd.getpwuid(os.getuid()).pw_name
+    except KeyError:
+        user = str(os.getuid())
+    return (f"{who}, RLIMIT_RTPRIO {soft} < {priority}. Grant it without root: a line "
+            f"'{user} - rtprio 95' in /etc/security/limits.d/phoenix-hil.conf (pam_limits; "
+            f"log in again, 'ulimit -r' then shows 95), or the capability on the "
+            f"interpreter: sudo setcap cap_sys_nice+ep $(readlink -f {sys.executable})")
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:

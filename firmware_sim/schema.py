@@ -67,6 +67,10 @@ STATS_DTYPE = np.dtype(
         ("exec_max", "<f8"),  # s
         ("late", "<f4", (STATS_RING,)),  # s, wake - release (clock: wake - deadline)
         ("exec", "<f4", (STATS_RING,)),  # s, time spent in the hooks + bus I/O
+        ("gc_n", "<u8"),  # garbage collections in the loop (rt.GcWatch), all generations
+        ("gc_max", "<f8"),  # s, the longest of them
+        ("missed_host", "<u8"),  # clock: missed ticks with host steal (rt.HOST_MISS_STEAL_NS)
+        ("steal_missed", "<f8"),  # s, clock: host steal during those ticks, summed
         ("msg", f"S{STATS_MSG}"),
     ],
     align=True,

@@ -152,6 +152,9 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
         task = load_class(spec.cls)(**spec.params)
         task.name, task.period, task.bus = role, plan.period * spec.divisor, bus
         task.setup()
+        gcw = rt.GcWatch().install()
+        if plan.gc_freeze:
+            rt.freeze_heap()
         stats.set(state=TASK_READY)
         last_seq: dict[str, int] = {}
         last_tick = -1
@@ -200,6 +203,8 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                          (end - wake) * 1e-9 + (0.0 if realtime else added_s), missed,
                          max(skipped, extra))
             last_tick = number
+            if gcw.collections != stats.get("gc_n"):
+                stats.set(gc_n=gcw.collections, gc_max=gcw.max_s)
             done.release()
     except BaseException as exc:  # report, then still try to reach the safe state
         code = 1
@@ -298,6 +303,8 @@ def spawner_main(prefix: str) -> int:
     bus.close()
     for t in plan.tasks:
         load_class(t.cls)
+    if plan.gc_freeze:
+        rt.freeze_heap()  # what the children inherit: imported once, frozen once
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_w, False)
     signal.signal(signal.SIGCHLD, lambda *_: None)

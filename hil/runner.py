@@ -96,6 +96,7 @@ from typing import Any
 import numpy as np
 import posix_ipc
 
+from firmware_sim.rt import fifo_privilege_hint, freeze_heap
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.scenario import Scenario
 
@@ -107,6 +108,7 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
             "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr", "rpm_std_norm",
             "rpm_max_abs", "pct_time_saturated")
 STARTUP_TIMEOUT_S = 60.0
+EXEC_CLOCK_PRIORITY, EXEC_TASK_PRIORITY = 80, 60  # SCHED_FIFO, realtime runs (where permitted)
 
 
 def _surge_params(s):
@@ -553,7 +555,8 @@ class HilRun:
             nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
             log=str(self.log_path) if self.log_path else None, period=self.period,
             safety={"events_path": str(self._events_path)},
-            clock_priority=80 if rt else None, task_priority=60 if rt else None)
+            clock_priority=EXEC_CLOCK_PRIORITY if rt else None,
+            task_priority=EXEC_TASK_PRIORITY if rt else None)
         config = with_faults(config, self.routes, s.run.seed, cfg.mode)
         self.exe = Executive(config)
         if rt:  # the clock starts ticking at the end of exe.start(): everything linked first
@@ -776,9 +779,12 @@ class HilRun:
 
     def run(self) -> dict[str, Any]:
         old = {sg: signal.signal(sg, self._on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
+        if self.cfg.mode == "realtime":
+            self._say_privilege()
         try:
             try:
                 self.start()
+                freeze_heap()  # start-up is over: a full collection would walk it
                 if self.cfg.mode == "lockstep":
                     self.run_lockstep()
                 else:
@@ -795,6 +801,15 @@ class HilRun:
             if self.cfg.status:
                 sys.stderr.write("\n")
         return self.summary()
+
+    def _say_privilege(self) -> None:
+        """A realtime run says at start-up which real-time privilege it lacks, and how to
+        grant it without root (the run goes on under SCHED_OTHER)."""
+        hint = fifo_privilege_hint(EXEC_CLOCK_PRIORITY)
+        if hint:
+            note = f"realtime without SCHED_FIFO: {hint}"
+            self.rt_notes.append(note)
+            print(f"phoenix-hil: {note}", file=sys.stderr, flush=True)
 
     # -------------------------------------------------------------- stopping
     def stop(self) -> None:
@@ -938,6 +953,10 @@ class HilRun:
             "ticks": self.ticks,
             "deadline_misses": int(clock.get("missed", 0) or 0) + sum(
                 int(t.get("missed", 0) or 0) for r, t in timing.items() if r != "clock"),
+            "deadline_misses_host": int(clock.get("missed_host", 0) or 0),
+            "steal_in_missed_ms": clock.get("steal_in_missed_ms"),
+            "gc_max_ms": max((float(t.get("gc_max_ms") or 0.0) for t in timing.values()),
+                             default=0.0),
             "lateness_p50_ms": clock.get("late_p50_ms"),
             "lateness_p99_ms": clock.get("late_p99_ms"),
             "lateness_max_ms": clock.get("late_max_ms"),

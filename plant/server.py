@@ -595,6 +595,9 @@ class PlantServer:
 
     def serve(self, stop: threading.Event, duration_s: float | None = None) -> None:
         """Run until ``stop`` is set (or, realtime, until ``duration_s`` of sim time)."""
+        from firmware_sim.rt import freeze_heap
+
+        freeze_heap()  # start-up is over: a full collection would walk it for ~100 ms
         if self.mode == "lockstep":
             self.serve_lockstep(stop)
         else:

@@ -93,3 +93,59 @@ def test_one_code_path_realtime_and_lockstep_log_the_same_values(tmp_path):
     a, b = read_log(rt_log).ticks, read_log(ls_log).ticks
     assert len(a) >= 16 and len(b) == 16
     assert a[:16] == b
+
+
+_UNPRIVILEGED_PROBE = """
+from firmware_sim import rt
+r = rt.set_policy(80)
+print(r.policy)
+print(r.note)
+print(rt.fifo_privilege_hint(80))
+"""
+
+
+def test_without_cap_sys_nice_the_refusal_says_how_to_grant_it():
+    """A process without CAP_SYS_NICE (setpriv drops it) and RLIMIT_RTPRIO 0 falls back to
+    SCHED_OTHER and names both ways to get FIFO without root."""
+    import shutil
+
+    if shutil.which("setpriv") is None:
+        pytest.skip("setpriv (util-linux) not installed")
+    import resource
+
+    if resource.getrlimit(resource.RLIMIT_RTPRIO)[0] != 0:
+        pytest.skip("RLIMIT_RTPRIO is raised here: FIFO would be permitted without the cap")
+    out = subprocess.run(["setpriv", "--inh-caps=-sys_nice", "--bounding-set=-sys_nice",
+                          sys.executable, "-c", _UNPRIVILEGED_PROBE], capture_output=True,
+                         text=True, timeout=30)
+    if out.returncode != 0 and "setpriv" in out.stderr:
+        pytest.skip(f"setpriv cannot drop capabilities here: {out.stderr.strip()}")
+    policy, note, hint = out.stdout.splitlines()
+    assert policy == "other"
+    assert "RLIMIT_RTPRIO 0 < 80" in hint and hint in note
+    assert "rtprio 95" in hint and "/etc/security/limits.d" in hint  # pam_limits
+    assert "setcap cap_sys_nice+ep" in hint  # or the capability
+
+
+def test_privileged_process_has_no_hint():
+    if rt.set_policy(10).policy != "fifo":
+        pytest.skip("SCHED_FIFO not permitted here")
+    rt.reset_policy()
+    assert rt.fifo_privilege_hint(80) == ""
+
+
+def test_gc_watch_times_collections_and_freeze_empties_the_old_generation():
+    import gc
+
+    w = rt.GcWatch().install()
+    try:
+        junk = [[i] for i in range(50_000)]  # something for a full collection to walk
+        gc.collect()
+        assert w.count[2] >= 1 and w.max_s > 0.0 and w.max_gen == 2
+        assert w.total_s >= w.max_s
+        rt.freeze_heap()
+        assert gc.get_freeze_count() >= len(junk)  # start-up's objects left the generations
+    finally:
+        w.remove()
+        gc.unfreeze()
+    assert w._callback not in gc.callbacks
