@@ -124,9 +124,9 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     stages = plan.stages
     go = bus.sem("go")
     tickdone = bus.sem("tickdone")
-    gcw = rt.GcWatch().install()
     if plan.gc_freeze:
         rt.freeze_heap()
+    gcw = rt.GcWatch().install()  # the loop's collections, not start-up's
     while not wait_sem(go, WAIT_SLICE):
         if stop or bus.state >= STATE_STOPPING:
             return 0

@@ -5,13 +5,14 @@
   SCHED_OTHER with a note when not (no privilege, container, non-Linux).
   :func:`reset_policy` is called first thing in every child: a process never keeps a
   policy it inherited and was not configured for.
-* :class:`GcWatch` times the cyclic garbage collector's runs in this process and
+* :class:`GcWatch` times the cyclic garbage collector's runs in this process, and
   :func:`freeze_heap` moves everything start-up allocated into the permanent generation.
   A full (generation-2) collection of a process that imported numpy, scipy, filterpy,
-  matplotlib and zenoh walks ~10^5 objects and takes 60-200 ms on this kind of machine: that
-  was the realtime run's rare 61-125 ms stall. Frozen, a full collection walks only what the
-  loop allocated since (microseconds), so every executive, plant and runner process freezes
-  its heap once start-up is over.
+  matplotlib and zenoh walks ~10^5 objects and takes 100-270 ms on this kind of machine
+  (bench/bench_gc.py). Such a collection comes once the objects that survive the loop
+  (log indexes, histories) grow by a quarter of the old generation - rarely in a minute,
+  surely in an hour - so every executive, plant and runner process freezes its heap once
+  start-up is over, and each role reports its collections and longest pause.
 * :func:`sleep_until` sleeps to an absolute CLOCK_MONOTONIC deadline with
   ``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`` through ctypes (Python 3.11 has no
   binding), so periods never accumulate drift; optionally it wakes ``spin_ns`` early and

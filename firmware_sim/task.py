@@ -152,9 +152,9 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
         task = load_class(spec.cls)(**spec.params)
         task.name, task.period, task.bus = role, plan.period * spec.divisor, bus
         task.setup()
-        gcw = rt.GcWatch().install()
         if plan.gc_freeze:
             rt.freeze_heap()
+        gcw = rt.GcWatch().install()  # the loop's collections, not start-up's
         stats.set(state=TASK_READY)
         last_seq: dict[str, int] = {}
         last_tick = -1

@@ -89,14 +89,14 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import posix_ipc
 
-from firmware_sim.rt import fifo_privilege_hint, freeze_heap
+from firmware_sim.rt import GcWatch, fifo_privilege_hint, freeze_heap
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.scenario import Scenario
 
@@ -157,6 +157,9 @@ class RunConfig:
     itself, firmware_sim.task_faults), ``can`` to the motor task's CAN bus.
     ``override_at_s``: sim time (s) from which the runner - the operator - sets the safety
     task's drive-home override (bus field ``safety_override`` True; None: never).
+    ``gc_freeze``: the executive's processes and the runner freeze their heaps after
+    start-up (firmware_sim.rt.freeze_heap); False only to measure the stalls it prevents
+    (bench/bench_gc.py).
     """
 
     scenario: str | None = None
@@ -172,6 +175,7 @@ class RunConfig:
     faults: tuple[str, ...] = ()
     step_timeout_s: float = 3.0
     override_at_s: float | None = None
+    gc_freeze: bool = True
 
 
 def load_run(cfg: RunConfig):
@@ -455,6 +459,7 @@ class HilRun:
         if cfg.mode not in MODES:
             raise ValueError(f"mode: {cfg.mode!r} is not one of {MODES}")
         self.cfg = cfg
+        self.gc_watch = GcWatch()  # the runner's own collections, installed once started
         self.s, self.fault_plan = load_run(cfg)
         self.routes = route_faults(self.fault_plan)
         if self.routes.plant and cfg.plant:
@@ -557,7 +562,8 @@ class HilRun:
             safety={"events_path": str(self._events_path)},
             clock_priority=EXEC_CLOCK_PRIORITY if rt else None,
             task_priority=EXEC_TASK_PRIORITY if rt else None)
-        config = with_faults(config, self.routes, s.run.seed, cfg.mode)
+        config = replace(with_faults(config, self.routes, s.run.seed, cfg.mode),
+                         gc_freeze=cfg.gc_freeze)
         self.exe = Executive(config)
         if rt:  # the clock starts ticking at the end of exe.start(): everything linked first
             self._await_links(own)
@@ -784,7 +790,9 @@ class HilRun:
         try:
             try:
                 self.start()
-                freeze_heap()  # start-up is over: a full collection would walk it
+                if self.cfg.gc_freeze:
+                    freeze_heap()  # start-up is over: a full collection would walk it
+                self.gc_watch.install()
                 if self.cfg.mode == "lockstep":
                     self.run_lockstep()
                 else:
@@ -794,6 +802,7 @@ class HilRun:
                 self.exit_reason = f"{type(exc).__name__}: {exc}"
             finally:
                 self.t_end = time.monotonic()
+                self.gc_watch.remove()
                 self.stop()
         finally:
             for sg, h in old.items():
@@ -980,11 +989,14 @@ class HilRun:
             "safety_events": self._safety_events(),
             "exit_reason": self.exit_reason,
             "exit_code": 1 if self.fault else 0,
+            "runner_gc": {"collections": self.gc_watch.count,
+                          "max_ms": self.gc_watch.max_s * 1e3},
             "phases_ms_per_tick": {k: v / 1e6 / max(self.ticks, 1)
                                    for k, v in self.phase_ns.items()}
             if self.cfg.mode == "lockstep" else {},
             "task_timing": {r: {k: t.get(k) for k in ("runs", "missed", "late_p99_ms",
-                                                      "exec_p50_ms", "exec_p99_ms")}
+                                                      "exec_p50_ms", "exec_p99_ms",
+                                                      "gc_collections", "gc_max_ms")}
                             for r, t in timing.items()},
             "leftover_names": self.exe_summary.get("leftover_names", []),
             "log": str(self.log_path) if self.log_path else None,
