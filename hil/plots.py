@@ -61,39 +61,63 @@ def plot_run(result, path: Path, index: int = 0, title: str = "") -> Path:
     return _save(fig, path)
 
 
-TABLE_8_1 = (  # published experiment (DRR, sigma_n/n_max, gain) - Table 8.1, for comparison
-    (0.4312, 0.265, "high"), (0.5090, 0.285, "high"), (0.5508, 0.108, "high, one shaft"),
-    (0.3620, 0.192, "medium-high"), (0.3978, 0.126, "medium-low"), (0.4957, 0.083, "low"),
-    (0.3587, 0.202, "medium-high"), (0.4276, 0.144, "medium-low"),
-)
-"""Table 8.1 rows with a sigma_n/n_max in the stated unit (the 2.96 and 3.08 entries of the
-4/2/99 runs 4-5 are not normalised and are left out)."""
-
-
 def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
-               published: bool = True) -> Path:
-    """DRR vs sigma_n/n_max, one marker per gain (mean with the seed spread as error bars),
-    the free-drift point at zero input; ``published`` adds Table 8.1's experimental points
-    as in Fig. 8.9. ``points``: dicts with label, input, drr, input_sd, drr_sd."""
-    fig, ax = plt.subplots(figsize=(7, 5))
+               published: bool = True, one_shaft: Sequence[dict] | None = None) -> Path:
+    """Fig. 8.9: DRR vs sigma_n/n_max, one marker per gain (mean with the seed spread as
+    error bars), the free-drift point at zero input; ``one_shaft``: the same sweep with the
+    starboard shaft stopped (dashed). ``published`` superimposes each Table 8.1 run
+    (:data:`hil.table81.TABLE_8_1`) labelled with its gain, joined by a dotted line to the
+    simulated point of that gain (and of one shaft for the single-shaft run); short runs
+    are triangles, the single-shaft run a square, the ADV-noise runs crosses; the two runs
+    whose sigma_n/n_max unit is unclear are drawn hollow at the simulated input of their
+    gain. ``points``: dicts with label, eta, input, drr, input_sd, drr_sd."""
+    from hil.table81 import TABLE_8_1
+
+    fig, ax = plt.subplots(figsize=(8, 6))
+    curves = [(points, "k", "-", "simulation, both shafts")]
+    if one_shaft:
+        curves.append((one_shaft, "tab:blue", "--", "simulation, starboard shaft stopped"))
+    sim: dict[tuple[bool, float], dict] = {}
+    for pts, color, ls, label in curves:
+        if not pts:
+            continue
+        ax.plot([p["input"] for p in pts], [p["drr"] for p in pts], color=color, ls=ls, lw=0.8,
+                label=label)
+        for p in pts:
+            sim[(pts is one_shaft, p["eta"])] = p
+            ax.errorbar(p["input"], p["drr"], xerr=p.get("input_sd", 0),
+                        yerr=p.get("drr_sd", 0), fmt="o", color=color, ms=4, capsize=2)
+            ax.annotate(p["label"], (p["input"], p["drr"]), textcoords="offset points",
+                        xytext=(5, -10 if pts is one_shaft else 5), fontsize=8, color=color)
     if published:
-        ax.plot([p[1] for p in TABLE_8_1], [p[0] for p in TABLE_8_1], "x", color="0.45",
-                label="Table 8.1 (Monterey Harbor 1999)")
-    xs = [p["input"] for p in points]
-    ys = [p["drr"] for p in points]
-    ax.plot(xs, ys, "k-", lw=0.8, label="simulation (this study)")
-    for p in points:
-        ax.errorbar(p["input"], p["drr"], xerr=p.get("input_sd", 0), yerr=p.get("drr_sd", 0),
-                    fmt="o", color="k", ms=4, capsize=2)
-        ax.annotate(p["label"], (p["input"], p["drr"]), textcoords="offset points",
-                    xytext=(5, 5), fontsize=9)
+        seen: set[str] = set()
+        for r in TABLE_8_1:
+            ref = sim.get((r.single_shaft and bool(one_shaft), r.eta))
+            x = r.rpm_std_norm if r.rpm_std_norm is not None else (
+                ref["input"] if ref else None)
+            if x is None:
+                continue
+            kind = ("short run (4 min)" if r.short else "single shaft" if r.single_shaft
+                    else "ADV noise problem")
+            marker = {"short run (4 min)": "^", "single shaft": "s",
+                      "ADV noise problem": "x"}[kind]
+            hollow = r.rpm_std_norm is None
+            ax.plot(x, r.drr, marker, color="tab:red", ms=7,
+                    mfc="none" if hollow or marker == "^" else "tab:red",
+                    label=None if kind in seen else f"Table 8.1: {kind}")
+            seen.add(kind)
+            ax.annotate(r.gain + (" (sigma_n unit?)" if hollow else ""), (x, r.drr),
+                        textcoords="offset points", xytext=(6, 2), fontsize=7,
+                        color="tab:red")
+            if ref:
+                ax.plot([x, ref["input"]], [r.drr, ref["drr"]], ":", color="tab:red", lw=0.6)
     ax.axhline(1.0, color="0.5", lw=0.6, ls=":")
     ax.set_xlabel("normalized input  ($\\sigma_n / n_{max}$)")
     ax.set_ylabel("disturbance rejection ratio  ($\\sigma_{u_g}/\\sigma_{u_f}$)")
     ax.set_xlim(left=0)
     ax.set_ylim(bottom=0)
     ax.grid(True, lw=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=7)
     if title:
         ax.set_title(title)
     return _save(fig, path)

@@ -445,11 +445,12 @@ def with_controller(s: Scenario, name: str, **overrides: Any) -> Scenario:
 
 def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
               progress: Callable[[int], object] | None = None,
-              ekf: str = "batch") -> list[dict[str, Any]]:
+              ekf: str = "batch", hooks: LoopHooks | None = None) -> list[dict[str, Any]]:
     """Figure 8.9: for each SMC gain eta, the seed-mean DRR and sigma_n/n_max (with their
     seed standard deviations) of ``s``'s controller (smc or dcc), plus the free-drift point
     (zero input) on the same seas. All gains x seeds and the free-drift runs form one batch
-    (one loop, one sea per seed)."""
+    (one loop, one sea per seed); ``hooks`` changes the loop for all of them (e.g. a
+    stopped shaft, :class:`hil.harbour.PlantFaultHooks`)."""
     etas = [float(e) for e in etas]
     seeds = [int(x) for x in seeds]
     ns, ng = len(seeds), len(etas)
@@ -457,7 +458,7 @@ def drr_sweep(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
     eta = np.concatenate([np.repeat(etas, ns), np.full(ns, etas[0])])
     free = np.concatenate([np.zeros(ng * ns, bool), np.ones(ns, bool)])
     st = simulate(s, seeds=run_seeds, gains={"eta": eta, "free": free}, ekf=ekf,
-                  progress=progress).stats()
+                  progress=progress, hooks=hooks).stats()
     points = [_point("free drift", float("nan"), st, slice(ng * ns, None))]
     for i, e in enumerate(etas):
         points.append(_point(f"eta={e:g}", e, st, slice(i * ns, (i + 1) * ns)))

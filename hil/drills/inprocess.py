@@ -296,9 +296,9 @@ def _scenario(seed: int, name: str = "station-keep", **overrides: Any) -> Scenar
 
 
 def failed_shaft(seed: int = 1, duration_s: float = 600.0,
-                 extra: Sequence[str] = (), scenario: str = "station-keep") -> DrillResult:
+                 extra: Sequence[str] = (), scenario: str = "harbor") -> DrillResult:
     """22 Apr 1999 run 3: the starboard shaft stops 50 s into a 10 min station keep (of
-    ``scenario``; harbor-buoy is the trial's harbour sea)."""
+    ``scenario``; default ``harbor``, the harbour sea fitted to this run, hil.harbour)."""
     s = _scenario(seed, scenario, **{"run.duration_s": duration_s})
     fp = plan(cli=[f"shaft_stopped:target=shaft_stbd,start_s={FAILED_SHAFT_AT_S:g}", *extra])
     both = simulate_faulted(s, plan(cli=extra), [seed])
