@@ -18,9 +18,12 @@ Guza & Seymour 1993, "Excitation of seiche observed in a small harbor", J. Geoph
 Engineering, ch. 9). In 10 m of water such waves are shallow-water waves: their particle
 velocity is nearly uniform over depth, so the vehicle at 3 m sees the whole band. The two
 parameters are fitted to the two targets; the third published number of run 3 that could
-be fitted, sigma_n/n_max, is left out so that it stays a check (a third parameter, e.g. a
-swell band's height, would only be identified by it). The peak enhancement 3.3 is the
-JONSWAP default, not fitted.
+be fitted, sigma_n/n_max, is left out so that it stays a check: a third parameter (e.g.
+the height of an 8.5 s swell band) would only be identified by it, and no such band can
+supply it, since the swell that gives run 3's sigma_n/n_max 0.108 in this loop (Hs ~0.25 m)
+makes DRR ~1.3 and position / ground-velocity ~1.3 s, contradicting both targets (the
+numbers are recomputed in the sigma_n notes of ``validate --only trial``). The peak
+enhancement 3.3 is the JONSWAP default, not fitted.
 
 The fit (:func:`fit`) simulates the in-process study loop (:mod:`hil.study`: the DCC's EKF
 on the simulated asynchronous sensors + SMC, the flown motor chain) for :data:`FIT_SEEDS`

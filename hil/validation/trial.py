@@ -49,6 +49,10 @@ DRR_TOL = 0.15
 SN_FACTOR = 2.0
 SRC_RUN3 = "dissertation Table 8.1 (4/22/99, run 3), chapter VIII.A; phoenix-facts sec. 4"
 
+SWELL_CONTRAST = {"sea.hs_m": 0.25, "sea.tp_s": 8.5}
+"""The contrast of the sigma_n notes: run 3 flown on an 8.5 s swell (the open-bay buoy
+record's period) of the height that gives about the trial's propeller activity."""
+
 Condition = tuple[float, bool, bool]
 """(minutes, excess ADV noise, single shaft)."""
 
@@ -85,24 +89,56 @@ def predictions() -> dict[Condition, dict[float, dict[str, Any]]]:
     return out
 
 
-def _drr_why(p: dict[str, Any], pub: float) -> str:
-    if p["drr"] < pub:
-        return ("the fitted sea (its water-velocity std and position / ground-velocity "
-                "ratio matched to run 3) puts the water motion near 50 s, where the "
-                "simulated DCC rejects it more than the vehicle did: the simulated loop "
-                "is stiffer at these periods than the flown one")
-    return ("the simulated DCC follows the fitted long-period water motion more than the "
-            "vehicle did")
+def _run3() -> dict[str, Any]:
+    """The simulated run 3 (one shaft, eta 100, 10 min) that the notes compare against."""
+    return predictions()[condition(RUN_3)][RUN_3.eta]
+
+
+def _drr_why(run: TrialRun, p: dict[str, Any]) -> str:
+    r3 = _run3()
+    if p["drr"] > run.drr:
+        return "the simulated DCC follows the fitted long-period water motion more than the " \
+               "vehicle did"
+    why = (f"with the water-velocity std and the position / ground-velocity ratio of run 3 "
+           f"matched, the simulated vehicle moves less than the flown one at the same water "
+           f"motion (run 3 simulated: position std {100 * r3['position_std_m']:.1f} cm, "
+           f"ground-velocity std {100 * r3['ground_velocity_std_mps']:.2f} cm/s, published "
+           f"{100 * RUN_3_POSITION_STD_M:.1f} cm, {100 * RUN_3_GROUND_VELOCITY_STD_MPS:.1f} "
+           f"cm/s): the reconstructed loop rejects the ~55 s water motion harder than the "
+           f"flown one did")
+    if run.short:
+        why += ("; and a 4 min run holds ~3 periods of that motion (the seed sd above is the "
+                "scatter this gives; the text itself says the short runs 'would move closer "
+                "to the curve' if extended)")
+    if "physically disturbed" in run.comment:
+        why += "; this run was also disturbed by something other than the water (the text)"
+    return why
+
+
+@cache
+def _swell() -> dict[str, Any]:
+    """Run 3 (one shaft, eta 100) on :data:`SWELL_CONTRAST` instead of the fitted sea."""
+    s = load(SCENARIO, SWELL_CONTRAST)
+    p = harbour.predict(s, [RUN_3.eta], SEEDS, failed_shaft=True)[1]
+    p["ratio_s"] = p["position_std_m"] / p["ground_velocity_std_mps"]
+    return p
 
 
 def _sn_why(p: dict[str, Any], pub: float) -> str:
-    if p["input"] < pub:
-        return ("the simulated propellers move with the fitted 2.7 cm/s long-period water "
-                "motion and the simulated sensor noise only; the trial's propeller activity "
-                "is several times larger. A sea that would give it (a 5 cm/s band of 8.5 s "
-                "swell: sigma_n/n_max 0.12) contradicts run 3's water statistics (DRR 1.3, "
-                "position / ground-velocity 1.3 s; hil.harbour docstring)")
-    return "the simulated propellers move more than the trial's"
+    if p["input"] > pub:
+        return "the simulated propellers move more than the trial's"
+    sw = _swell()
+    return ("the simulated propellers follow the fitted 2.7 cm/s, ~55 s water motion and the "
+            "simulated sensor noise (x10 ADV noise on 5/25/99 changes sigma_n little behind "
+            "R_ADV = 100), so sigma_n/n_max stays 0.025-0.045 at every gain, in the "
+            "published order (rising with the gain) but 2.5-8x below the table. A sea "
+            "giving the trial's activity contradicts run 3's own water statistics: "
+            f"{100 * sw['fluid_velocity_std_mps']:.1f} cm/s of 8.5 s swell (Hs "
+            f"{SWELL_CONTRAST['sea.hs_m']:g} m) gives run 3 sigma_n/n_max {sw['input']:.3f} "
+            f"but DRR {sw['drr']:.2f} and position / ground-velocity {sw['ratio_s']:.1f} s "
+            "instead of 0.55 and 6.4 s. Unmodelled propeller "
+            "activity of the flown vehicle (or a different normalisation of the published "
+            "sigma_n) is the likely cause; the fitted sea is not changed to rescue it")
 
 
 def _run_rows(run: TrialRun) -> list[Row]:
@@ -118,7 +154,7 @@ def _run_rows(run: TrialRun) -> list[Row]:
     if not drr.ok:
         off = abs(p["drr"] - run.drr) - DRR_TOL
         rows[0] = Row(drr.claim, drr.seed, drr.reproduced, drr.band, drr.unit, drr.source,
-                      f"{ctx}. MISS by {off:.3f} beyond the band: {_drr_why(p, run.drr)}")
+                      f"{ctx}. MISS by {off:.3f} beyond the band: {_drr_why(run, p)}")
     if run.rpm_std_norm is None:
         rows[0] = Row(rows[0].claim, rows[0].seed, rows[0].reproduced, rows[0].band, "",
                       SOURCE, rows[0].note + f"; DRR only: the published sigma_n/n_max "
@@ -151,7 +187,7 @@ def _failed_shaft_rows() -> list[Row]:
     r = _drill()
     m = r.measured
     ctx = f"failed-shaft drill, {r.mode}, {SCENARIO}, seed 1"
-    return [
+    out = [
         row_within("failed shaft: position std (one shaft from 50 s)",
                    100 * RUN_3_POSITION_STD_M, 100 * m["position_std_m"], 0.5, unit="cm",
                    source=SRC_RUN3, note=ctx),
@@ -162,6 +198,13 @@ def _failed_shaft_rows() -> list[Row]:
         row_within("failed shaft: sigma_n/n_max", RUN_3.rpm_std_norm, m["rpm_std_norm"], 0.5,
                    source=SRC_RUN3, note=ctx),
     ]
+    for i, r in enumerate(out):
+        if not r.ok:
+            why = (_sn_why({"input": m["rpm_std_norm"]}, RUN_3.rpm_std_norm)
+                   if "sigma_n" in r.claim else _drr_why(RUN_3, {"drr": m["drr"]}))
+            out[i] = Row(r.claim, r.seed, r.reproduced, r.band, r.unit, r.source,
+                         f"{ctx}. MISS ({r.reproduced:.3g} vs {r.seed:.3g} {r.unit}): {why}")
+    return out
 
 
 def rows() -> list[Row]:

@@ -92,10 +92,13 @@ def test_trial_rows_are_computed_from_the_predictions(monkeypatch):
         free = {"label": "free drift", "eta": float("nan"), "drr": 1.0, "drr_sd": 0.0,
                 "input": 0.0, "input_sd": 0.0}
         return [free] + [{"label": f"eta={e:g}", "eta": e, "drr": base + e / 1000,
-                          "drr_sd": 0.01, "input": e / 500, "input_sd": 0.001} for e in etas]
+                          "drr_sd": 0.01, "input": e / 500, "input_sd": 0.001,
+                          "position_std_m": 0.05, "ground_velocity_std_mps": 0.01,
+                          "fluid_velocity_std_mps": 0.03} for e in etas]
 
     monkeypatch.setattr(harbour, "predict", fake_predict)
     trial.predictions.cache_clear()
+    trial._swell.cache_clear()
     monkeypatch.setattr(trial, "_drill", lambda: type("R", (), {"mode": "lockstep", "measured": {
         "position_std_m": 0.05, "ground_velocity_std_mps": 0.01, "drr": 0.4,
         "rpm_std_norm": 0.04}})())
@@ -103,6 +106,7 @@ def test_trial_rows_are_computed_from_the_predictions(monkeypatch):
         rows = trial.rows()
     finally:
         trial.predictions.cache_clear()
+        trial._swell.cache_clear()
     assert (240.0, 1.0, False, (100.0,)) in calls
     assert (600.0, trial.ADV_NOISE_FACTOR, False, (10.0, 25.0, 50.0)) in calls
     assert (600.0, 1.0, True, (100.0,)) in calls
@@ -146,3 +150,14 @@ def test_sweep_bad_shafts_exits_2(capsys):
         main(["sweep", "harbor", "--shafts", "three"])
     assert exc.value.code == 2
     assert "--shafts" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["fit-harbour", "no-such-scenario"],
+                                  ["fit-harbour", "chapter5-pm"], ["fit-harbour", "--seeds", "0"]])
+def test_fit_harbour_bad_input_exits_2_before_fitting(argv, monkeypatch, capsys):
+    monkeypatch.setattr(harbour, "fit", lambda *a, **k: pytest.fail("the fit ran"))
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert ("SCENARIO" in err) or ("--seeds" in err)

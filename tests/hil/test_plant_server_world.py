@@ -13,7 +13,7 @@ from plant import vehicle
 from plant.server import PlantCore
 
 
-@pytest.mark.parametrize("name", ["station-keep", "chapter5-sine", "harbor-buoy"])
+@pytest.mark.parametrize("name", ["station-keep", "chapter5-sine", "harbor-buoy", "harbor"])
 def test_plant_core_tracks_the_study_plant(name):
     s = load(name).with_overrides({"run.duration_s": 60.0, "run.settle_s": 10.0})
     dt = 1.0 / s.run.control_rate_hz

@@ -7,7 +7,7 @@ from hil.scenario import DEFAULT_SCENARIO, builtin_names, from_dict, load, parse
 
 def test_builtins_present_and_load():
     names = builtin_names()
-    for required in ("station-keep", "chapter5-sine", "chapter5-pm", "harbor-buoy"):
+    for required in ("station-keep", "chapter5-sine", "chapter5-pm", "harbor-buoy", "harbor"):
         assert required in names
     assert DEFAULT_SCENARIO == "station-keep"
     for n in names:
