@@ -71,7 +71,7 @@ def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
     are triangles, the single-shaft run a square, the ADV-noise runs crosses; the two runs
     whose sigma_n/n_max unit is unclear are drawn hollow at the simulated input of their
     gain. ``points``: dicts with label, eta, input, drr, input_sd, drr_sd."""
-    from hil.table81 import TABLE_8_1
+    from hil.table81 import ETA_OF_GAIN, TABLE_8_1
 
     fig, ax = plt.subplots(figsize=(8, 6))
     curves = [(points, "k", "-", "simulation, both shafts")]
@@ -87,7 +87,9 @@ def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
             sim[(pts is one_shaft, p["eta"])] = p
             ax.errorbar(p["input"], p["drr"], xerr=p.get("input_sd", 0),
                         yerr=p.get("drr_sd", 0), fmt="o", color=color, ms=4, capsize=2)
-            ax.annotate(p["label"], (p["input"], p["drr"]), textcoords="offset points",
+            gain = next((g for g, e in ETA_OF_GAIN.items() if e == p["eta"]), None)
+            ax.annotate(f"{gain} ({p['label']})" if gain else p["label"],
+                        (p["input"], p["drr"]), textcoords="offset points",
                         xytext=(5, -10 if pts is one_shaft else 5), fontsize=8, color=color)
     if published:
         seen: set[str] = set()
