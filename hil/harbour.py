@@ -289,8 +289,8 @@ def write_scenario(params: dict[str, float], path: Path = SCENARIO_FILE) -> None
     path.write_text(text)
 
 
-def reproduces(fitted: dict[str, float], shipped: dict[str, float],
-               tol: float = TOLERANCE) -> dict[str, float]:
-    """Relative difference of each fitted parameter from the shipped one; raises nothing,
-    the caller compares with ``tol``."""
-    return {k: abs(fitted[k] / shipped[k] - 1.0) for k in shipped if math.isfinite(fitted[k])}
+def reproduces(fitted: dict[str, float], shipped: dict[str, float]) -> dict[str, float]:
+    """|fitted / shipped - 1| of each parameter (NaN for a non-finite fit); a rerun
+    reproduces the shipped scenario when every value is <= :data:`TOLERANCE`."""
+    return {k: abs(fitted[k] / shipped[k] - 1.0) if math.isfinite(fitted[k]) else math.nan
+            for k in shipped}
