@@ -172,8 +172,8 @@ def predict(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
              ) -> list[dict[str, Any]]:
     """:func:`hil.study.drr_sweep` of ``s`` (the free-drift point first, then one point per
     eta), both shafts or the starboard shaft stopped from 50 s: the held-out predictions."""
-    faults = failed_shaft_plan() if failed_shaft else plan(cli=[])
-    return study.drr_sweep(s, etas, seeds, progress=progress, hooks=PlantFaultHooks(faults))
+    hooks = PlantFaultHooks(failed_shaft_plan()) if failed_shaft else None
+    return study.drr_sweep(s, etas, seeds, progress=progress, hooks=hooks)
 
 
 def sea_of(base: Scenario, theta: Sequence[float]) -> Scenario:

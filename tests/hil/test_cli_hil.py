@@ -53,7 +53,7 @@ def test_sweep_writes_csv_png_json(tmp_path, capsys):
     out = {k: tmp_path / f"s.{k}" for k in ("csv", "png", "json")}
     assert main(["sweep", "chapter5-pm-10m", "--controller", "smc", "--gains", "10,100",
                  "--seeds", "2", "--duration", "60", "--settle", "10", "-q",
-                 "--csv", str(out["csv"]), "--png", str(out["png"]),
+                 "--shafts", "both", "--csv", str(out["csv"]), "--png", str(out["png"]),
                  "--json", str(out["json"])]) == 0
     rows = list(csv.DictReader(out["csv"].open()))
     assert [r["label"] for r in rows] == ["free drift", "eta=10", "eta=100"]
