@@ -128,10 +128,14 @@ def _sn_why(p: dict[str, Any], pub: float) -> str:
     if p["input"] > pub:
         return "the simulated propellers move more than the trial's"
     sw = _swell()
+    sim = [q["input"] for pts in predictions().values() for e, q in pts.items() if e > 0]
+    ratios = [r.rpm_std_norm / predictions()[condition(r)][r.eta]["input"]
+              for r in TABLE_8_1 if r.rpm_std_norm is not None]
     return ("the simulated propellers follow the fitted 2.7 cm/s, ~55 s water motion and the "
             "simulated sensor noise (x10 ADV noise on 5/25/99 changes sigma_n little behind "
-            "R_ADV = 100), so sigma_n/n_max stays 0.025-0.045 at every gain, in the "
-            "published order (rising with the gain) but 2.5-8x below the table. A sea "
+            f"R_ADV = 100), so sigma_n/n_max stays {min(sim):.3f}-{max(sim):.3f} at every "
+            "gain and condition, in the published order (rising with the gain) but "
+            f"{min(ratios):.1f}-{max(ratios):.1f}x below the table. A sea "
             "giving the trial's activity contradicts run 3's own water statistics: "
             f"{100 * sw['fluid_velocity_std_mps']:.1f} cm/s of 8.5 s swell (Hs "
             f"{SWELL_CONTRAST['sea.hs_m']:g} m) gives run 3 sigma_n/n_max {sw['input']:.3f} "
