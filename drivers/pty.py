@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.device import DeviceEmulator
+from drivers.serial_link import DevicePort
 from drivers.truth import InstrumentTruth
 
 _SPEEDS = {getattr(termios, f"B{b}"): b for b in (
@@ -75,6 +76,12 @@ class PtyPort:
             if exc.errno == errno.EIO:
                 return 0
             raise
+
+    def wait(self, timeout: float, write: bool = False) -> None:
+        """Return when the client wrote something (room for output if ``write``) or after
+        ``timeout`` s."""
+        select.select([] if write else [self.master], [self.master] if write else [], [],
+                      max(0.0, timeout))
 
     def client_baud(self) -> int | None:
         """The output baud rate the client set on the slave (termios), None if unknown."""
@@ -174,7 +181,9 @@ class RunnerStats:
 
 
 class DeviceRunner:
-    """Pumps one :class:`DeviceEmulator` on one :class:`PtyPort` in a thread.
+    """Pumps one :class:`DeviceEmulator` on one port in a thread: a :class:`PtyPort` or any
+    :class:`drivers.serial_link.DevicePort` (:class:`drivers.serial_link.SerialPort`: a real
+    serial port or a pyserial URL).
 
     Every ``tick`` s (or as soon as the client writes): bytes from the client go to
     ``device.receive``; ``truth(t)`` (if given) goes to ``device.set_truth``; ``device.poll``'s
@@ -191,7 +200,7 @@ class DeviceRunner:
     def __init__(
         self,
         device: DeviceEmulator,
-        port: PtyPort,
+        port: DevicePort,
         *,
         truth: Callable[[float], InstrumentTruth] | None = None,
         tick: float = 0.005,
@@ -299,6 +308,6 @@ class DeviceRunner:
                 if ne is not None:
                     wait = min(wait, max(0.0, ne - self.now()))
                 if wait > 0:
-                    select.select([port.master], [], [], wait)
+                    port.wait(wait)
         except BaseException as exc:  # reported by the owner (serve prints it)
             self.error = exc

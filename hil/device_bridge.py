@@ -83,6 +83,60 @@ class BridgeError(RuntimeError):
     """A broken contract (truth missing, pty stuck)."""
 
 
+class PortError(ValueError):
+    """A device's port could not be opened (absent, busy, a URL pyserial cannot open);
+    the message names the device and the port."""
+
+
+def parse_port_specs(specs: Sequence[str]) -> dict[str, str]:
+    """``["dvl=/dev/ttyUSB0", "adv=tcplisten://127.0.0.1:4001"]`` -> {device: URL};
+    ValueError naming the bad item (no ``=``, unknown or repeated device, empty URL)."""
+    out: dict[str, str] = {}
+    for spec in specs:
+        name, sep, url = spec.partition("=")
+        name, url = name.strip(), url.strip()
+        if not sep or not url:
+            raise ValueError(f"--port {spec!r}: expected DEVICE=URL, e.g. dvl=/dev/ttyUSB0")
+        if name not in DEVICES:
+            raise ValueError(f"--port {spec!r}: unknown device {name!r}; known: "
+                             f"{', '.join(DEVICES)}")
+        if name in out:
+            raise ValueError(f"--port {spec!r}: device {name!r} given twice")
+        out[name] = url
+    return out
+
+
+def open_ports(devices: Mapping[str, Any], urls: Mapping[str, str],
+               log: Any = None) -> dict[str, Any]:
+    """One port per device, in ``devices`` order: a :class:`drivers.serial_link.SerialPort`
+    at the device's baud rate and framing for those named in ``urls``, a
+    :class:`drivers.pty.PtyPort` for the others. :class:`PortError` naming the device and
+    the port if one cannot be opened (the ports opened before it are closed again)."""
+    import serial
+
+    from drivers.pty import PtyPort
+    from drivers.serial_link import SerialPort
+
+    ports: dict[str, Any] = {}
+    try:
+        for n, dev in devices.items():
+            url = urls.get(n)
+            if url is None:
+                ports[n] = PtyPort()
+                continue
+            try:
+                ports[n] = SerialPort(url, dev.baud, dev.settings["framing"],
+                                      log=None if log is None else
+                                      (lambda text, n=n: log(f"{n}: {text}")))
+            except (serial.SerialException, OSError, ValueError) as exc:
+                raise PortError(f"--port {n}={url}: cannot open {url!r}: {exc}") from None
+    except BaseException:
+        for p in ports.values():
+            p.close()
+        raise
+    return ports
+
+
 def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
                  faults: Sequence[str] = ()) -> dict[str, Any]:
     """The emulators, in :data:`DEVICES` order, with their seeded generators; those with
@@ -188,7 +242,7 @@ def write_all(port: Any, data: bytes, timeout: float = WRITE_TIMEOUT_S) -> None:
             if time.monotonic() > end:
                 raise BridgeError(f"pty {port.path}: {len(view)} bytes not taken within "
                                   f"{timeout} s (client not reading)")
-            select.select([], [port.master], [], 0.01)
+            port.wait(0.01, write=True)
 
 
 class LockstepPump:
@@ -257,27 +311,47 @@ def _say(text: str) -> None:
     sys.stdout.flush()
 
 
+def _log(text: str) -> None:
+    print(f"device bridge: {text}", file=sys.stderr, flush=True)
+
+
 def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
         settings: Mapping[str, Mapping[str, Any]], wait_s: float = 60.0,
-        faults: Sequence[str] = ()) -> int:
+        faults: Sequence[str] = (), urls: Mapping[str, str] | None = None,
+        control: bool = True) -> int:
+    """Serve the emulators until stopped (module docstring); returns the exit code.
+
+    ``urls``: device -> pyserial URL for the devices on real ports (realtime only; the
+    others on ptys). ``control``: speak the runner's protocol on stdin/stdout (stop on
+    ``stop`` or EOF; SIGINT ignored); False (``phoenix-hil bridge``): stdin is not read,
+    SIGINT or SIGTERM stops, and the final ``stats`` line is printed at the end.
+    :class:`PortError` (before anything else starts) when a port cannot be opened."""
     import zenoh
 
-    from drivers.pty import DeviceRunner, PtyPort
+    from drivers.pty import DeviceRunner
+    from drivers.serial_link import SerialPort
     from hil import wire
     from hil.plant_client import instrument_truth
     from hil.zenoh_config import open_session
     from plant.server import plant_keys
 
     stop = threading.Event()
+    urls = dict(urls or {})
+    if urls and mode != "realtime":
+        raise PortError(f"--port {sorted(urls)[0]}: devices on real ports run in realtime "
+                        f"only (lockstep writes each tick's bytes to ptys, unpaced)")
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the runner's business
+    if control:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the runner's business
+    else:
+        signal.signal(signal.SIGINT, lambda *_: stop.set())
     from hil.faults import plan
 
     keys = plant_keys(vehicle)
     link = TruthLink(plan(cli=list(faults)).for_target("plant_link"), seed)
     devices = {n: LinkGate(d, link) for n, d in make_devices(settings, seed, faults).items()}
     link_lock = threading.Lock()
-    ports = {n: PtyPort() for n in devices}
+    ports = open_ports(devices, urls, _log)
     truths: queue.SimpleQueue = queue.SimpleQueue()
     latest: dict[str, Any] = {}
     session = sub = token_sub = None
@@ -294,6 +368,28 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
             if mode == "realtime":  # lockstep: the pump feeds the link tick by tick
                 with link_lock:
                     latest["truth"] = link.feed(float(msg["t"]), instrument_truth(msg))
+
+        def realtime_stats() -> dict[str, Any]:
+            out = {}
+            for n, r in zip(devices, runners, strict=True):
+                port = {"port": ports[n].path}
+                if isinstance(ports[n], SerialPort):
+                    port.update(port_losses=ports[n].losses, port_reopens=ports[n].reopens)
+                out[n] = device_stats(r.device, bytes_out=r.stats.bytes_out,
+                                      bytes_in=r.stats.bytes_in,
+                                      bytes_dropped=r.stats.bytes_dropped, **port)
+            return {**out, "plant_link": link.counters}
+
+        def check_mode(ses) -> None:
+            """The plant's ``hello`` names our time mode (a realtime bridge on a lockstep
+            plant would never see truth between steps)."""
+            for reply in ses.get(keys.info, timeout=5.0):
+                if reply.ok is not None:
+                    hello = wire.decode(reply.ok.payload.to_bytes(), "hello")
+                    if hello["mode"] != mode:
+                        raise BridgeError(f"the plant at {', '.join(endpoint)} runs in "
+                                          f"{hello['mode']} mode, the bridge in {mode}")
+                    return
 
         linked = threading.Event()  # linked to the plant: its liveliness token is seen
 
@@ -325,6 +421,7 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                 if linked.is_set():  # plant listened may back off for a while)
                     token_sub.undeclare()
                     token_sub = None
+                    check_mode(session)
                     announced = True
                     _say("ready " + json.dumps({n: p.path for n, p in ports.items()}))
                 elif time.monotonic() > link_deadline:
@@ -338,7 +435,8 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                     session, sub, token_sub = dial()
                     dialled = time.monotonic()
             try:
-                ready, _, _ = select.select([0, *masters], [], [], 0.25 if announced else 0.02)
+                ready, _, _ = select.select([0, *masters] if control else [*masters], [], [],
+                                            0.25 if announced else 0.02)
             except InterruptedError:
                 continue
             for fd in ready:
@@ -362,18 +460,15 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                     k = int(cmd[1])
                     _say(f"bytes {k} " + " ".join(map(str, pump.tick(k))))
                 elif cmd[0] == "stats":
-                    st = pump.stats() if mode == "lockstep" else {
-                        **{n: device_stats(r.device, bytes_out=r.stats.bytes_out,
-                                           bytes_in=r.stats.bytes_in,
-                                           bytes_dropped=r.stats.bytes_dropped)
-                           for n, r in zip(devices, runners, strict=True)},
-                        "plant_link": link.counters}
+                    st = pump.stats() if mode == "lockstep" else realtime_stats()
                     _say("stats " + json.dumps(st, sort_keys=True))
                 elif cmd[0] == "stop":
                     stop.set()
                     break
                 else:
                     raise BridgeError(f"unknown command {line!r} in {mode} mode")
+        if not control and runners:
+            _say("stats " + json.dumps(realtime_stats(), sort_keys=True))
     except BaseException as exc:  # reported to the runner, then clean up
         if not isinstance(exc, KeyboardInterrupt | SystemExit):
             _say(f"error {type(exc).__name__}: {exc}")
@@ -408,12 +503,18 @@ def main(argv: list[str] | None = None) -> int:
                    help="how long to wait for the plant's liveliness token (s)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND:key=value,...",
                    help="schedule a device fault (hil.faults syntax, repeatable)")
+    p.add_argument("--port", action="append", default=[], metavar="DEVICE=URL",
+                   help="put DEVICE on this serial port / pyserial URL (realtime; repeatable)")
     a = p.parse_args(argv)
     from firmware_sim import rt
 
     rt.die_with_parent(signal.SIGTERM)
-    return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices), a.wait,
-               a.fault)
+    try:
+        return run(a.connect, a.vehicle, a.mode, a.seed, a.period, json.loads(a.devices),
+                   a.wait, a.fault, parse_port_specs(a.port))
+    except (PortError, ValueError) as exc:
+        _say(f"error {exc}")
+        return 2
 
 
 if __name__ == "__main__":
