@@ -274,3 +274,75 @@ class MotorCommander:
             self.status_seq[st.shaft].update(st.counter)
             self.last_status[st.shaft] = st
         return st
+
+
+class CanSpecError(ValueError):
+    """A CAN bus specification that is malformed, names an unknown interface, or cannot be
+    opened; the message names the specification."""
+
+
+def _spec_value(text: str) -> Any:
+    """A ``key=value`` value of a CAN spec: int, float, true/false, else the string."""
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_can_spec(spec: str) -> dict[str, Any]:
+    """``INTERFACE:CHANNEL[,key=value,...]`` -> the keyword arguments of ``can.Bus``.
+
+    python-can's own names: ``socketcan:can0``, ``pcan:PCAN_USBBUS1,bitrate=500000``,
+    ``virtual:bench``, ``zenoh:phoenix/phoenix/can/motor,connect=tcp/127.0.0.1:7447``
+    (a key given twice becomes a list, e.g. two ``connect`` endpoints). The interface must
+    be one python-can knows (``can.interfaces.VALID_INTERFACES``, entry points included);
+    :class:`CanSpecError` naming the spec otherwise."""
+    interface, sep, rest = spec.partition(":")
+    interface = interface.strip()
+    if not sep or not interface:
+        raise CanSpecError(f"--can {spec!r}: expected INTERFACE:CHANNEL[,key=value...], e.g. "
+                           f"socketcan:can0")
+    known = sorted(can.interfaces.VALID_INTERFACES)
+    if interface not in known:
+        raise CanSpecError(f"--can {spec!r}: unknown CAN interface {interface!r}; python-can "
+                           f"knows: {', '.join(known)}")
+    channel, *items = rest.split(",")
+    cfg: dict[str, Any] = {"interface": interface}
+    if channel.strip():
+        cfg["channel"] = channel.strip()
+    for item in items:
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key or key in ("interface", "channel"):
+            raise CanSpecError(f"--can {spec!r}: {item!r} is not a key=value option")
+        v = _spec_value(value.strip())
+        if key in cfg:
+            cfg[key] = [*(cfg[key] if isinstance(cfg[key], list) else [cfg[key]]), v]
+        else:
+            cfg[key] = v
+    return cfg
+
+
+def can_spec_text(cfg: Mapping[str, Any]) -> str:
+    """The ``INTERFACE:CHANNEL[,key=value...]`` text of a :func:`parse_can_spec` result."""
+    items = [f"{cfg['interface']}:{cfg.get('channel', '')}"]
+    for k, v in cfg.items():
+        if k not in ("interface", "channel"):
+            for x in (v if isinstance(v, list) else [v]):
+                items.append(f"{k}={str(x).lower() if isinstance(x, bool) else x}")
+    return ",".join(items)
+
+
+def open_can_spec(cfg: Mapping[str, Any]) -> can.BusABC:
+    """``can.Bus(**cfg)``; :class:`CanSpecError` naming the bus when it cannot be opened
+    (no such device, a missing vendor library, ...)."""
+    try:
+        return can.Bus(**cfg)
+    except (can.CanError, OSError, ImportError, ValueError, TypeError) as exc:
+        raise CanSpecError(f"--can {can_spec_text(cfg)}: cannot open the bus: "
+                           f"{type(exc).__name__}: {exc}") from None

@@ -155,6 +155,10 @@ class RunConfig:
     itself, firmware_sim.task_faults), ``can`` to the motor task's CAN bus.
     ``override_at_s``: sim time (s) from which the runner - the operator - sets the safety
     task's drive-home override (bus field ``safety_override`` True; None: never).
+    ``can``: the python-can bus of the motor task and of the plant this run starts
+    (``can.Bus`` keywords, :func:`drivers.motor_can.parse_can_spec`; None: CAN over Zenoh
+    on the plant's can/motor key). ``serial``: line name -> pyserial URL of a real
+    instrument the sensor task reads instead of the bridge's emulator (realtime only).
     """
 
     scenario: str | None = None
@@ -170,6 +174,8 @@ class RunConfig:
     faults: tuple[str, ...] = ()
     step_timeout_s: float = 3.0
     override_at_s: float | None = None
+    can: dict[str, Any] | None = None
+    serial: dict[str, str] = field(default_factory=dict)
 
 
 def load_run(cfg: RunConfig):
@@ -411,6 +417,10 @@ def plant_argv(cfg: RunConfig, s: Scenario, listen: str, json_path: Path) -> lis
         argv += ["--set", f"{k}={_toml(v)}"]
     for f in cfg.faults:
         argv += ["--fault", f]
+    if cfg.can is not None:
+        from drivers.motor_can import can_spec_text
+
+        argv += ["--can", can_spec_text(cfg.can)]
     return argv
 
 
@@ -455,6 +465,10 @@ class HilRun:
         self.cfg = cfg
         self.s, self.fault_plan = load_run(cfg)
         self.routes = route_faults(self.fault_plan)
+        if cfg.serial and cfg.mode != "realtime":
+            raise ValueError(f"--serial {sorted(cfg.serial)[0]}: a real instrument works in "
+                             f"realtime only (lockstep reads exactly the bytes the device "
+                             f"bridge reports writing); add --realtime")
         if self.routes.plant and cfg.plant:
             raise ValueError(f"faults: an external plant (--plant) takes its own --fault "
                              f"({self.routes.plant[0].label()})")
@@ -542,11 +556,11 @@ class HilRun:
         ports = json.loads(self.bridge.expect("ports", STARTUP_TIMEOUT_S))
         rt = cfg.mode == "realtime"
         keys = plant_keys(cfg.vehicle)
-        config = phoenix_config(
-            mode=cfg.mode, ports=ports, dcc=dcc,
-            motor={"maps": motor_maps(s), "can": {"interface": "zenoh",
-                                                  "channel": keys.can_motor,
-                                                  "connect": [self.endpoint]},
+        can_bus = cfg.can if cfg.can is not None else {
+            "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint]}
+        config = phoenix_config(  # --serial: those sensor tasks read the real instruments
+            mode=cfg.mode, ports={**ports, **cfg.serial}, dcc=dcc,
+            motor={"maps": motor_maps(s), "can": can_bus,
                    "stats_path": str(self._motor_stats)},
             heading=heading_params(s),
             sensors=sensor_params(s),
@@ -933,6 +947,7 @@ class HilRun:
             "scenario": s.name, "controller": s.controller.name, "seed": s.run.seed,
             "duration_s": float(s.run.duration_s), "settle_s": float(s.run.settle_s),
             "mode": self.cfg.mode, "plant_endpoint": self.endpoint,
+            "serial_urls": dict(self.cfg.serial),
             "wall_s": wall, "startup_s": (self.t_ticking - self.t_start) if self.t_ticking
             else None, "sim_s": sim_s, "speedup": sim_s / wall if wall else 0.0,
             "ticks": self.ticks,

@@ -23,7 +23,8 @@ key                            entity       payload / meaning
                                             start, step 0)
 ``phoenix/<v>/cmd/voltage``    subscriber   wire ``voltage``: shaft voltages without CAN
 ``phoenix/<v>/can/motor``      CAN bus      drivers/motor.dbc frames: MOTOR_CMD_* in,
-                                            MOTOR_STATUS_* out after every period
+                                            MOTOR_STATUS_* out after every period (or
+                                            any python-can bus: ``can_bus``, ``--can``)
 =============================  ===========  ==============================================
 
 Time modes:
@@ -66,14 +67,16 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import can
 import numpy as np
 import zenoh
 
 from drivers.can_zenoh import ZenohBus
+from drivers.motor_can import can_spec_text, open_can_spec
 from hil import wire
 from hil.zenoh_config import DEFAULT_LEASE_MS, open_session
 from plant import faults as plant_faults
@@ -342,7 +345,8 @@ class PlantServer:
     def __init__(self, core: PlantCore, *, mode: str = "lockstep", vehicle_name: str = "phoenix",
                  listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
                  session_mode: str = "peer", lease_ms: int = DEFAULT_LEASE_MS,
-                 barrier_timeout_s: float = 2.0, scenario: str = "", seed: int = 0) -> None:
+                 barrier_timeout_s: float = 2.0, scenario: str = "", seed: int = 0,
+                 can_bus: Mapping[str, Any] | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: {mode!r} is not one of {', '.join(MODES)}")
         self.core = core
@@ -352,6 +356,9 @@ class PlantServer:
         self.session_mode, self.lease_ms = session_mode, lease_ms
         self.barrier_timeout_s = barrier_timeout_s
         self.scenario, self.seed = scenario, int(seed)
+        # the motor controllers' bus: ``can.Bus(**can_bus)`` (drivers.motor_can
+        # parse_can_spec, e.g. socketcan can0); None: CAN over Zenoh on can/motor
+        self.can_bus = None if can_bus is None else dict(can_bus)
         self.timing = TimingStats()
         self.step_errors: list[dict[str, Any]] = []
         self.session: zenoh.Session | None = None
@@ -361,7 +368,7 @@ class PlantServer:
         self._no_stop = threading.Event()
         self._direct_voltage: tuple[int, np.ndarray] | None = None
         self._voltage_lock = threading.Lock()
-        self.bus: ZenohBus | None = None
+        self.bus: can.BusABC | None = None
         self.motor: MotorNode | None = None
         self._token = None
         self._truth_pub = None
@@ -380,7 +387,8 @@ class PlantServer:
             self._entities.append(s.declare_queryable(k.info, self._on_info))
             self._entities.append(s.declare_queryable(k.step, self._on_step))
             self._entities.append(s.declare_subscriber(k.voltage, self._on_voltage))
-            self.bus = ZenohBus(k.can_motor, session=s)
+            self.bus = ZenohBus(k.can_motor, session=s) if self.can_bus is None else \
+                open_can_spec(self.can_bus)
             clock = self._sim_time  # the drives' command watchdogs run on sim time
             self.motor = MotorNode(self.bus, self.core.world.params.shafts,
                                    thrusters=ThrusterNode(clock=clock)
@@ -430,7 +438,8 @@ class PlantServer:
                 "control_period_s": self.core.period,
                 "internal_dt_s": self.core.period / self.core.substeps,
                 "step": self.core.step_count, "t": self.core.t,
-                "can_channel": self.keys.can_motor, "scenario": self.scenario,
+                "can_channel": self.keys.can_motor if self.can_bus is None else
+                can_spec_text(self.can_bus), "scenario": self.scenario,
                 "seed": self.seed, "zid": str(self.session.zid()) if self.session else ""}
 
     def _on_info(self, query: zenoh.Query) -> None:
@@ -617,4 +626,5 @@ class PlantServer:
 
     def _can_summary(self) -> dict[str, Any]:
         assert self.bus is not None and self.motor is not None
-        return {**self.bus.counters(), **self.motor.counters()}
+        counters = getattr(self.bus, "counters", None)  # ZenohBus counts its frames
+        return {**(counters() if counters else {}), **self.motor.counters()}

@@ -50,7 +50,24 @@ def _substeps(text: str) -> int:
     return v
 
 
+def can_spec(text: str) -> dict:
+    """argparse ``type=`` of ``--can``: :func:`drivers.motor_can.parse_can_spec`."""
+    from drivers.motor_can import CanSpecError, parse_can_spec
+
+    try:
+        return parse_can_spec(text)
+    except CanSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+CAN_HELP = ("python-can bus of the motor controllers as INTERFACE:CHANNEL[,key=value...] "
+            "(python-can's interface names), e.g. socketcan:can0, "
+            "pcan:PCAN_USBBUS1,bitrate=500000, zenoh:KEY,listen=tcp/127.0.0.1:7450; default: "
+            "CAN over Zenoh on phoenix/<vehicle>/can/motor of the plant's own session")
+
+
 def run(args: argparse.Namespace) -> int:
+    from drivers.motor_can import CanSpecError
     from hil.commands.sim import scenario_and_faults_from_args
     from hil.plant_world import world_from_scenario
     from plant.faults import KINDS as PLANT_FAULT_KINDS
@@ -77,9 +94,11 @@ def run(args: argparse.Namespace) -> int:
         server = PlantServer(core, mode=mode, vehicle_name=args.vehicle, listen=listen,
                              connect=tuple(args.connect or ()), session_mode=args.session_mode,
                              lease_ms=args.lease_ms, scenario=scenario.name,
-                             seed=scenario.run.seed)
+                             seed=scenario.run.seed, can_bus=args.can)
         try:
             server.open()
+        except CanSpecError as exc:  # named, and nothing left open (open() closes first)
+            raise UsageError(str(exc)) from None
         except OSError as exc:
             print(f"phoenix-hil plant: error: {exc}", file=sys.stderr)
             return 1
@@ -145,6 +164,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "shaft_stopped:target=shaft_stbd,start_s=50; the plant applies the physical "
                    "kinds (shaft_*, thrust_loss, current_step, buoyancy_change, low_battery, "
                    "leak) and ignores the others")
+    p.add_argument("--can", type=can_spec, metavar="INTERFACE:CHANNEL", help=CAN_HELP)
     p.add_argument("--lease-ms", type=int, default=DEFAULT_LEASE_MS, metavar="MS",
                    help=f"zenoh link lease (default {DEFAULT_LEASE_MS} ms)")
     p.add_argument("--duration", dest="plant_duration", type=positive_float("--duration"),

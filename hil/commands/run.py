@@ -31,6 +31,40 @@ PRINTED = ("position_std_m", "ground_velocity_std_mps", "fluid_velocity_std_mps"
            "deadline_misses", "lateness_p99_ms", "exit_reason")
 
 
+SERIAL_LINKS = {"dvl": "dvl", "adv": "adv", "compass": "tcm2", "tcm2": "tcm2",
+                "depth": "depth", "leak": "leak", "battery": "battery"}
+"""``--serial`` names (sensor or line) -> the line (:data:`LINK_NAMES` order)."""
+
+
+def serial_from_args(args: argparse.Namespace) -> dict[str, str]:
+    """``--serial LINE=URL`` -> {line: URL}, each URL opened once and closed to check it
+    (UsageError naming it: absent, busy, a URL pyserial cannot open); realtime only."""
+    import serial
+
+    from drivers.serial_link import open_serial
+
+    out: dict[str, str] = {}
+    for spec in args.serial or []:
+        name, sep, url = spec.partition("=")
+        line = SERIAL_LINKS.get(name.strip())
+        if not sep or not url.strip() or line is None:
+            raise UsageError(f"--serial {spec!r}: expected LINE=URL with LINE one of "
+                             f"{', '.join(SERIAL_LINKS)}, e.g. dvl=/dev/ttyUSB0")
+        if line in out:
+            raise UsageError(f"--serial {spec!r}: {name} given twice")
+        out[line] = url.strip()
+    if out and not args.realtime:
+        raise UsageError(f"--serial {next(iter(out))}: a real instrument works in realtime "
+                         f"only (lockstep reads exactly the bytes the device bridge reports "
+                         f"writing); add --realtime")
+    for line, url in out.items():
+        try:
+            open_serial(url, timeout=0, exclusive=True).close()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise UsageError(f"--serial {line}={url}: cannot open {url!r}: {exc}") from None
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from hil.commands.sim import overrides_from_args, scenario_and_faults_from_args
     from hil.runner import HilRun, RunConfig
@@ -52,13 +86,21 @@ def run(args: argparse.Namespace) -> int:
     if args.fault and args.plant is not None:
         raise UsageError("--fault: faults go to the plant this run starts; give them to the "
                          "external plant (phoenix-hil plant --fault ...) instead")
+    serial_urls = serial_from_args(args)
+    if args.can is not None and args.can["interface"] != "zenoh":  # named now (exit 2), not
+        from drivers.motor_can import CanSpecError, open_can_spec  # by a child at boot
+
+        try:
+            open_can_spec(args.can).shutdown()
+        except CanSpecError as exc:
+            raise UsageError(str(exc)) from None
     out_dir = args.out if args.out is not None else Path("out") / f"run-{Path(name).stem}"
     cfg = RunConfig(scenario=name, overrides=overrides_from_args(args), faults=tuple(
                     args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
                     status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot,
-                    override_at_s=args.override_at)
+                    override_at_s=args.override_at, can=args.can, serial=serial_urls)
     try:  # the run's configuration (fault routing included) is checked before any process
         configured = HilRun(cfg)
     except ValueError as exc:
@@ -75,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from hil.commands.plant import CAN_HELP, can_spec
     from hil.commands.sim import add_override_arguments
 
     p = sub.add_parser(
@@ -104,6 +147,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--override-at", type=positive_float, metavar="S",
                    help="operator's drive-home override of a leak/low-battery abort from S s "
                    "of sim time on (safety_override)")
+    p.add_argument("--can", type=can_spec, metavar="INTERFACE:CHANNEL",
+                   help="the motor task's python-can bus (and the plant's, when this run "
+                   "starts the plant): " + CAN_HELP.split(" as ", 1)[1])
+    p.add_argument("--serial", action="append", metavar="LINE=URL",
+                   help="realtime only: the sensor task of LINE (dvl, adv, compass, depth, "
+                   "leak, battery) reads the real instrument at this serial port / pyserial "
+                   "URL instead of the emulator, configured through the same command "
+                   "dialogue (repeatable); refused in lockstep (exit 2)")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     add_override_arguments(p)
