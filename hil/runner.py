@@ -535,6 +535,8 @@ class HilRun:
             dcc_params(s)
         dev = device_settings(s)
         own = self.endpoint is None
+        if cfg.out_dir:  # the safety events and motor stats go there (an external plant too)
+            Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
         if not own:  # an external plant: fail fast (< 5 s) before starting anything
             self._connect()
         else:
@@ -889,7 +891,8 @@ class HilRun:
         last = self._last_fields
         for n in LINK_NAMES:
             d = {k: last.get(f"{n}_{k}") for k in ("frames_ok", "frames_bad", "bytes")}
-            d["bytes_written"] = self.bridge_stats.get(n, {}).get("bytes_out")
+            d["bytes_written"] = None if n in self.cfg.serial else \
+                self.bridge_stats.get(n, {}).get("bytes_out")  # --serial: not the bridge's
             if "faults" in self.bridge_stats.get(n, {}):
                 d["faults"] = self.bridge_stats[n]["faults"]
             out[n] = d

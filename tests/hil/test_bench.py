@@ -335,3 +335,27 @@ def test_can_dump_decodes_live_frames_with_the_dbc(plant, tmp_path):
     assert len(lines) >= 5 and "ShaftSpeed=" in lines[0] and "CmdCounter=" in lines[0]
     summary = json.loads((tmp_path / "d.json").read_text())
     assert summary["frames"] == 6
+
+
+@pytest.mark.slow
+def test_run_serial_reads_a_real_instrument_in_realtime(plant, tmp_path):
+    """``run --realtime --serial dvl=URL --can SPEC``: the DVL task configures and reads
+    the instrument at URL (here the DVL of a standalone bridge on the same plant, on a pty:
+    to the firmware a real instrument), the other lines stay on the run's emulators; the
+    motor task drives the plant's controllers on the bus of the spec."""
+    with bridge(plant["endpoint"]) as (b, paths):
+        p = _refused("run", "--realtime", "--plant", plant["endpoint"], "--can", plant["can"],
+                     "--serial",
+                     f"dvl={paths['dvl']}", "--duration", "15", "--settle", "2", "--quiet",
+                     "--no-plot", "--out", str(tmp_path / "run"), "--json",
+                     str(tmp_path / "s.json"))
+        assert p.returncode == 0, p.stderr[-2000:]
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["serial_urls"] == {"dvl": paths["dvl"]}
+    dvl = s["serial"]["dvl"]
+    assert dvl["frames_ok"] >= 0.8 * 2 * 15 and dvl["frames_bad"] == 0
+    assert dvl["bytes_written"] is None  # not the run's emulator
+    assert s["can"]["frames_sent"] > 100 and s["can"]["status_received"] > 100  # --can bus
+    outside = json.loads(next(x for x in b.out if x.startswith("stats "))[6:])["dvl"]
+    assert outside["bytes_in"] > 0  # the set-up dialogue went to the instrument at URL
+    assert outside["bytes_out"] >= dvl["bytes"]
