@@ -1,4 +1,5 @@
-"""The device bridge process: the plant's truth over Zenoh -> instrument emulators on ptys.
+"""The device bridge process: the plant's truth over Zenoh -> instrument emulators on ptys
+or real serial ports.
 
 It runs on the firmware's host (the ptys must be local to the sensor tasks; the plant may be
 elsewhere). It opens a Zenoh session connecting to the plant's endpoint, subscribes to
@@ -8,6 +9,14 @@ elsewhere). It opens a Zenoh session connecting to the plant's endpoint, subscri
 its own :class:`drivers.pty.PtyPort`. Emulator noise: one generator per device, from
 ``SeedSequence(seed)`` child 2 (children 0 and 1 are the sea and the study's sensor noise),
 spawned per device in :data:`DEVICES` order.
+
+Real ports (``--port DEVICE=URL``, realtime only; ``phoenix-hil bridge``): the named
+devices run on a :class:`drivers.serial_link.SerialPort` - a serial port or any pyserial
+URL, at the device's baud rate and framing, reopened after a loss - instead of a pty,
+through the same :class:`drivers.pty.DeviceRunner` (:func:`open_ports`); a port that cannot
+be opened is a :class:`PortError` before anything else starts (exit 2). Standalone
+(``control=False``) the bridge reads no stdin: SIGINT/SIGTERM stop it and it prints a last
+``stats`` line. In realtime the plant's ``hello`` must say realtime too.
 
 Device faults (``--fault KIND:key=value,...``, repeatable, :mod:`hil.faults` syntax - the
 same strings the runner hands the plant): each emulator with a fault target
