@@ -400,6 +400,12 @@ class PlantServer:
             raise
         return self
 
+    @property
+    def can_bus_text(self) -> str:
+        """The motor controllers' bus as ``INTERFACE:CHANNEL[,key=value...]``."""
+        return f"zenoh:{self.keys.can_motor}" if self.can_bus is None else \
+            can_spec_text(self.can_bus)
+
     def _sim_time(self) -> float:
         return self.core.t
 
@@ -438,8 +444,7 @@ class PlantServer:
                 "control_period_s": self.core.period,
                 "internal_dt_s": self.core.period / self.core.substeps,
                 "step": self.core.step_count, "t": self.core.t,
-                "can_channel": self.keys.can_motor if self.can_bus is None else
-                can_spec_text(self.can_bus), "scenario": self.scenario,
+                "can_channel": self.keys.can_motor, "scenario": self.scenario,
                 "seed": self.seed, "zid": str(self.session.zid()) if self.session else ""}
 
     def _on_info(self, query: zenoh.Query) -> None:
@@ -617,6 +622,7 @@ class PlantServer:
         if self.mode == "realtime":
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters
+        out["can_bus"] = self.can_bus_text
         if self.core.yaw_enabled:
             lo, hi = self.core.heading_range_deg
             out["yaw"] = {"heading_deg": self.core.heading_deg() % 360.0,

@@ -111,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
             where = ", ".join([f"listen {e}" for e in listen] +
                               [f"connect {e}" for e in args.connect or ()])
             print(f"phoenix-hil plant: ready vehicle={args.vehicle} mode={mode} {where} "
-                  f"scenario={scenario.name} seed={scenario.run.seed}", flush=True)
+                  f"scenario={scenario.name} seed={scenario.run.seed} "
+                  f"can={server.can_bus_text}", flush=True)
             duration = args.plant_duration if args.realtime else None
             server.serve(stop, duration)
         finally:

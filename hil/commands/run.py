@@ -87,6 +87,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--fault: faults go to the plant this run starts; give them to the "
                          "external plant (phoenix-hil plant --fault ...) instead")
     serial_urls = serial_from_args(args)
+    if args.can is not None and args.plant is None and args.can["interface"] in (
+            "virtual", "zenoh"):
+        raise UsageError(f"--can {args.can['interface']}: the plant this run starts is "
+                         f"another process (virtual is in-process only; two zenoh buses of "
+                         f"one spec would both listen or both dial): start the plant with "
+                         f"its own --can and give --plant ENDPOINT")
     if args.can is not None and args.can["interface"] != "zenoh":  # named now (exit 2), not
         from drivers.motor_can import CanSpecError, open_can_spec  # by a child at boot
 

@@ -302,6 +302,7 @@ def test_busy_ports_exit_2_naming_them():
     (("can", "dump", "--can", "nosuchbus:can0"), "unknown CAN interface 'nosuchbus'"),
     (("plant", "--can", "socketcan:phoenixnope0"), "--can socketcan:phoenixnope0"),
     (("run", "--can", "socketcan:phoenixnope0"), "--can socketcan:phoenixnope0"),
+    (("run", "--can", "virtual:bench"), "--can virtual: the plant this run starts"),
     (("run", "--serial", "dvl=/dev/null"), "realtime only"),
     (("bridge", "--port", "sonar=/dev/null"), "unknown device 'sonar'"),
 ])
