@@ -18,6 +18,7 @@ reads give nothing and writes are dropped (counted by the runner as bytes droppe
 from __future__ import annotations
 
 import select
+import socket
 import sys
 import time
 from collections.abc import Callable
@@ -95,8 +96,12 @@ class SerialPort:
         self._ser: serial.SerialBase | None = self._open()
 
     def _open(self) -> serial.SerialBase:
-        return open_serial(self.path, self.baud, self.framing, timeout=0, write_timeout=0,
-                           exclusive=True)
+        ser = open_serial(self.path, self.baud, self.framing, timeout=0, write_timeout=0,
+                          exclusive=True)
+        sock = getattr(ser, "_socket", None)  # socket:// (pyserial sets no TCP_NODELAY):
+        if isinstance(sock, socket.socket):  # paced bytes go out in small writes, which
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)  # Nagle would hold
+        return ser
 
     @property
     def connected(self) -> bool:

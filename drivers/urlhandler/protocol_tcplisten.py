@@ -65,6 +65,8 @@ class Serial(protocol_socket.Serial):
             except (BlockingIOError, InterruptedError):
                 return None
             conn.setblocking(False)
+            # paced bytes go out in small writes: no Nagle wait for the peer's delayed ACK
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             self._socket = conn
         return self._socket
 
