@@ -9,6 +9,7 @@ Examples::
     phoenix-hil plant --lockstep                         # loopback tcp/127.0.0.1:7447
     phoenix-hil plant --realtime --listen tcp/0.0.0.0:7447   # reachable from other hosts
     phoenix-hil plant --connect tcp/ROUTER:7447          # through a zenoh router
+    phoenix-hil plant --realtime --can socketcan:can0    # motor controllers on a real bus
 """
 
 from __future__ import annotations

@@ -7,6 +7,12 @@ deterministic) or realtime (wall clock, 8 Hz), then stops everything (also on Ct
 writes DIR/run.mcap (every bus field every tick), DIR/run.png and DIR/summary.json (or
 ``--json FILE``). Protocol and processes: :mod:`hil.runner`.
 
+On the bench (README "On the bench"): ``--can INTERFACE:CHANNEL`` puts the motor task on
+any python-can bus (with ``--plant``: the plant started with its own ``--can``; a
+non-Zenoh bus is opened once first, so a bus that cannot open exits 2 naming it);
+``--realtime --serial LINE=URL`` makes that sensor task configure and read the real
+instrument at URL instead of the bridge's emulator (refused in lockstep, exit 2).
+
 Exit codes: 0 run completed (or stopped by Ctrl-C), 1 a part failed (the reason is printed
 and in ``exit_reason``), 2 bad usage (names the option).
 """
