@@ -25,7 +25,7 @@ from typing import Any
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 DEFAULT_SCENARIO = "station-keep"
-CONTROLLERS = ("none", "lqr", "lqr-ar", "smc", "dcc")
+CONTROLLERS = ("none", "lqr", "lqr-ar", "smc", "dcc", "open-loop")
 SEA_KINDS = ("none", "regular", "spectrum", "record")
 
 
@@ -158,6 +158,19 @@ class EKFSpec:
 
 
 @dataclass(frozen=True)
+class ExciteSpec:
+    """The open-loop identification input of ``controller.name = "open-loop"`` (chapter
+    IV.D.1, :mod:`hil.excite`): square waves of ``periods_s`` (s), ``cycles`` of each, the
+    cycles' amplitudes ``amplitude_rps`` (rev/s) times ``levels`` in turn; repeated if the
+    run is longer."""
+
+    amplitude_rps: float = 10.0
+    periods_s: tuple[float, ...] = (20.0, 16.0, 12.5, 40.0, 8.0, 4.0)
+    cycles: tuple[float, ...] = (5, 6, 6, 1, 3, 5)
+    levels: tuple[float, ...] = (1.0, 0.7, 0.45)
+
+
+@dataclass(frozen=True)
 class ControllerSpec:
     """Which controller and its parameters. ``design_seed``: seed of the design record (a
     realisation of the scenario's sea, independent of the runs' seeds) to which the AR
@@ -169,6 +182,7 @@ class ControllerSpec:
     smc: SMCSpec = field(default_factory=SMCSpec)
     lqr: LQRSpec = field(default_factory=LQRSpec)
     ekf: EKFSpec = field(default_factory=EKFSpec)
+    excite: ExciteSpec = field(default_factory=ExciteSpec)
 
 
 @dataclass(frozen=True)
@@ -280,7 +294,7 @@ def _nested_type(f: dataclasses.Field) -> type | None:
 _NESTED: dict[str, type] = {
     c.__name__: c
     for c in (RunSpec, SeaSpec, CurrentSpec, VehicleSpec, SensorSpec, SMCSpec, LQRSpec,
-              EKFSpec, ControllerSpec, HeadingSpec)
+              EKFSpec, ExciteSpec, ControllerSpec, HeadingSpec)
 }
 
 
@@ -346,6 +360,10 @@ def _validated(s: Scenario) -> Scenario:
         raise ValueError(f"controller.name: unknown {c.name!r}; known: {', '.join(CONTROLLERS)}")
     for key in ("eta", "phi", "lam", "n_max_rpm"):
         pos(getattr(c.smc, key), f"controller.smc.{key}")
+    if c.name == "open-loop":
+        from hil.excite import design_from_spec
+
+        design_from_spec(c.excite, r.control_rate_hz)  # ValueError naming controller.excite.*
     if c.smc.eta_acts_on not in ("n_abs_n", "sigma_dot"):
         raise ValueError(f"controller.smc.eta_acts_on: unknown {c.smc.eta_acts_on!r}; "
                          "known: n_abs_n, sigma_dot")

@@ -247,6 +247,10 @@ def make_controller(s: Scenario, batch: int, gains: dict[str, np.ndarray] | None
         return sc.LQRTrue(s, batch, gains, ar=False)
     if name == "lqr-ar":
         return sc.LQRTrue(s, batch, gains, ar=True)
+    if name == "open-loop":
+        from hil.excite import OpenLoopStudy
+
+        return OpenLoopStudy(s, batch)
     raise ValueError(f"controller.name: unknown {name!r}")
 
 
