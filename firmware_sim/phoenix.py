@@ -166,6 +166,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                    nav: Mapping[str, Any] | None = None, log: str | None = None,
                    safety: Mapping[str, Any] | None = None,
                    heading: Mapping[str, Any] | None = None,
+                   dcc_task: str = "firmware_sim.tasks.dcc:DccTask",
                    configure: bool = True, period: float = 0.125,
                    clock_priority: int | None = None, task_priority: int | None = None,
                    lockstep_timeout: float = 10.0, start_timeout: float = 30.0
@@ -179,6 +180,8 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     ``safety``: SafetyTask params (``policy``, ``events_path``). ``heading``: the heading
     hold at hover (see :func:`_heading_tasks`; None: not wired, fields not declared).
     ``configure``: set the instruments up through their command mode (False for replay).
+    ``dcc_task``: the controller task class in the ``dcc`` slot (the open-loop
+    identification input is ``firmware_sim.tasks.open_loop:OpenLoopTask``).
     """
     missing = [n for n in LINK_NAMES if n not in ports]
     if missing:
@@ -197,7 +200,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                   **sensors.get("aux", {})}),
         TaskSpec("navigation", "firmware_sim.tasks.navigation:NavigationTask", dict(nav or {})),
         TaskSpec("safety", "firmware_sim.tasks.safety:SafetyTask", dict(safety or {})),
-        TaskSpec("dcc", "firmware_sim.tasks.dcc:DccTask", dict(dcc)),
+        TaskSpec("dcc", dcc_task, dict(dcc)),
     ]
     motor_params = {"mode": mode, **dict(motor)}
     execution = [TaskSpec("motor", MOTOR_TASK, motor_params)]

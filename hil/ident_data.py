@@ -169,10 +169,11 @@ def from_log(path: Path) -> IdentData:
     if not log.ticks:
         raise DataError(f"{where}: no complete tick in the log")
     missing = [n for n in ("n_cmd",) if n not in names]
-    if missing or not ({"adv_vel_body", "dvl_vel_body"} & names):
-        raise DataError(f"{where}: the log lacks channel(s) "
-                        f"{', '.join(missing + (['adv_vel_body or dvl_vel_body'] if not ({'adv_vel_body', 'dvl_vel_body'} & names) else []))}"
-                        f" (fields present: {', '.join(sorted(names))})")
+    if not ({"adv_vel_body", "dvl_vel_body"} & names):
+        missing.append("adv_vel_body or dvl_vel_body")
+    if missing:
+        raise DataError(f"{where}: the log lacks channel(s) {', '.join(missing)} "
+                        f"(fields present: {', '.join(sorted(names))})")
     rows = log.ticks
     t = np.array([float(next(iter(r.values()))["time"]) for r in rows])
     T = _period(t, where)

@@ -87,8 +87,8 @@ def identify(data: IdentData, cfg: IdentifyConfig = IdentifyConfig()) -> dict[st
     wanted = ("adv", "dvl") if cfg.velocity == "both" else (cfg.velocity,)
     missing = [c for c in wanted if c not in data.channels]
     if cfg.velocity != "both" and missing:
-        raise DataError(f"{data.source}: no {missing[0]} velocity channel "
-                        f"({'adv_u_r / adv_vel_body' if missing[0] == 'adv' else 'dvl_u_g / dvl_vel_body'})")
+        cols = "adv_u_r / adv_vel_body" if missing[0] == "adv" else "dvl_u_g / dvl_vel_body"
+        raise DataError(f"{data.source}: no {missing[0]} velocity channel ({cols})")
     chans = [data.channels[c] for c in wanted if c in data.channels]
     if not chans:
         raise DataError(f"{data.source}: no velocity channel (ADV or DVL)")
@@ -244,7 +244,8 @@ def format_table(summary: dict[str, Any]) -> str:
                    f"p = {w['p_value']:.3g} ({'white' if w['white_at_5pct'] else 'not white'}"
                    f"), mean {w['mean']:+.4f}, std {w['std']:.4f} m/s")
     for shaft, m in (summary.get("voltage_maps") or {}).items():
-        out.append(f"voltage map {shaft}: V(n) coeffs {['%.4g' % c for c in m['poly_coeffs_ascending']]}"
+        coeffs = ", ".join(f"{c:.4g}" for c in m["poly_coeffs_ascending"])
+        out.append(f"voltage map {shaft}: V(n) coeffs [{coeffs}]"
                    f", {m['pairs']} steady pairs, RMS fit {m['rms_fit_error_v']:.3f} V, "
                    f"{m['speed_at_24v_rps']:.2f} rev/s at 24 V")
     out += [f"note: {n}" for n in summary["notes"]]
@@ -302,7 +303,7 @@ def plot(summary: dict[str, Any], path) -> None:
     ax[1, 1].set_ylabel("u_r (m/s)")
     sel = t >= t[a["n_id"]]
     ax[2, 0].plot(t[sel], a["sim"][sel], "k-", lw=1)
-    for name, ch in a["channels"].items():
+    for ch in a["channels"].values():
         m = ch.pos >= a["n_id"]
         ax[2, 0].plot(ch.pos[m] * T, ch.values[m], ".", ms=2)
     ax[2, 0].set_title("held-out part")

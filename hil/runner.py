@@ -107,6 +107,8 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
             "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr", "rpm_std_norm",
             "rpm_max_abs", "pct_time_saturated")
 STARTUP_TIMEOUT_S = 60.0
+DCC_TASK = "firmware_sim.tasks.dcc:DccTask"
+OPEN_LOOP_TASK = "firmware_sim.tasks.open_loop:OpenLoopTask"
 
 
 def _surge_params(s):
@@ -293,6 +295,10 @@ def dcc_params(s: Scenario) -> dict[str, Any]:
     study does), the EKF noise settings and the SMC gains."""
     from hil.study_controllers import fit_disturbance_ar, smc_params
 
+    if s.controller.name == "open-loop":  # the identification input (hil.excite)
+        from hil.excite import firmware_params
+
+        return firmware_params(s)
     if s.controller.name != "dcc":
         raise HilError(f"controller.name: the HIL firmware flies the DCC; scenario "
                        f"{s.name!r} asks for {s.controller.name!r}")
@@ -517,7 +523,7 @@ class HilRun:
 
         cfg, s = self.cfg, self.s
         self.t_start = time.monotonic()
-        if s.controller.name != "dcc":  # refused before any process starts
+        if s.controller.name not in ("dcc", "open-loop"):  # refused before any process starts
             dcc_params(s)
         dev = device_settings(s)
         own = self.endpoint is None
@@ -543,7 +549,8 @@ class HilRun:
         rt = cfg.mode == "realtime"
         keys = plant_keys(cfg.vehicle)
         config = phoenix_config(
-            mode=cfg.mode, ports=ports, dcc=dcc,
+            mode=cfg.mode, ports=ports, dcc=dcc, dcc_task=OPEN_LOOP_TASK
+            if s.controller.name == "open-loop" else DCC_TASK,
             motor={"maps": motor_maps(s), "can": {"interface": "zenoh",
                                                   "channel": keys.can_motor,
                                                   "connect": [self.endpoint]},
