@@ -104,6 +104,7 @@ def analyse(s: Series, orders: list[int], rls: list[int] | None = None) -> dict[
     var0 = float(np.var(x))
     f, pw = welch(x, fs=s.fs, nperseg=min(NPERSEG, x.size))
     band = pw >= 0.01 * pw.max()
+    rls_at = rls_orders(orders) if rls is None else list(rls)
     rows = []
     for p in orders:
         ls = fit_ar(x, p, "ls")
@@ -112,10 +113,10 @@ def analyse(s: Series, orders: list[int], rls: list[int] | None = None) -> dict[
                "yw_var_norm": yw.innovation_var / var0, "ls_stable": ls.is_stable(),
                "mismatch_ls": float(np.mean(np.abs(np.log10(
                    ar_spectrum(ls.coeffs, ls.innovation_var, s.fs, f[band]) / pw[band]))))}
-        if p in (rls_orders(orders) if rls is None else rls):
-            rls = fit_ar_rls(x, p)
-            row["rls_var_norm"] = rls.innovation_var / var0
-            row["rls_vs_ls_coeff_max_abs_diff"] = float(np.max(np.abs(rls.coeffs - ls.coeffs)))
+        if p in rls_at:
+            r = fit_ar_rls(x, p)
+            row["rls_var_norm"] = r.innovation_var / var0
+            row["rls_vs_ls_coeff_max_abs_diff"] = float(np.max(np.abs(r.coeffs - ls.coeffs)))
         rows.append(row)
     v = np.array([r["ls_var_norm"] for r in rows])
     flat = next(r["order"] for r, vv in zip(rows, v, strict=True) if vv <= (1 + FLAT_TOL) * v[-1])

@@ -34,7 +34,8 @@ CSV_COLUMNS = ("time", "n_cmd", "shaft_port", "shaft_stbd", "volt_port", "volt_s
                "adv_u_r", "adv_t", "dvl_u_g", "dvl_t", "true_u_r")
 """Columns of an in-process flight (units: s, rev/s, rev/s, rev/s, V, V, m/s, s, m/s, s,
 m/s). ``adv_u_r`` / ``dvl_u_g`` are empty where the sensor delivered no new sample in the
-tick; ``*_t`` is the sample's instant; ``true_u_r`` the plant truth (not used by identify)."""
+tick; ``*_t`` is the sample's instant; ``true_u_r`` the plant truth (not used by identify). The shaft and voltage columns are
+empty for ``propulsion = "ideal"`` (the shafts are the command)."""
 
 BAND = (0.02, 0.35)
 DOMINANT = (0.05, 0.08)
@@ -157,10 +158,10 @@ def fly(s) -> dict[str, np.ndarray]:
     cols = {c: np.full(n_ticks, np.nan) for c in CSV_COLUMNS}
     cols["time"] = res.t
     cols["n_cmd"] = res.n_cmd[0]
-    cols["shaft_port"], cols["shaft_stbd"] = res.shafts[0, :, 0], res.shafts[0, :, 1]
     cols["true_u_r"] = res.u_r[0]
     plant = make_plant(s)
-    if isinstance(plant, MotorPlant):
+    if isinstance(plant, MotorPlant):  # shaft states at the ticks (ideal: the command itself)
+        cols["shaft_port"], cols["shaft_stbd"] = res.shafts[0, :, 0], res.shafts[0, :, 1]
         v = plant.voltages(res.n_cmd[0])
         cols["volt_port"], cols["volt_stbd"] = v[:, 0], v[:, 1]
     prev = None

@@ -167,7 +167,8 @@ def from_log(path: Path) -> IdentData:
             from None
     names = {f.name for f in log.fields}
     if not log.ticks:
-        raise DataError(f"{where}: no complete tick in the log")
+        raise DataError(f"{where}: no complete tick in the log (not an MCAP log of the "
+                        f"logger, or cut before its first tick: {log.error})")
     missing = [n for n in ("n_cmd",) if n not in names]
     if not ({"adv_vel_body", "dvl_vel_body"} & names):
         missing.append("adv_vel_body or dvl_vel_body")

@@ -30,7 +30,8 @@ FALLBACK_START = (-1.0, 0.02, -0.05, 2.0)
 """Stage-2 start when stage 1 is not physical (alpha >= 0, beta <= 0 or tau outside
 0.2-60 s): generic magnitudes, not the published values."""
 
-MIN_SAMPLES = 40
+MIN_SAMPLES = 100
+"""Velocity samples a channel needs in the identification part (a quarter of it held out)."""
 LAGS = 20
 
 
