@@ -1,7 +1,9 @@
 """``arfit``: AR models of a wave record vs order (dissertation III.D, Figs. 3.5-3.7).
 
-For each order p the AR(p) model is fitted by batch least squares and Yule-Walker
-(:func:`firmware_sim.control.ar.fit_ar`, the fit the DCC's EKF model comes from at run start)
+For each order p the AR(p) model is fitted by batch least squares (all orders in one QR on
+a common window, :func:`firmware_sim.control.ar.fit_ar_nested`) and Yule-Walker
+(:func:`firmware_sim.control.ar.fit_ar`, whose least-squares fit is the one the DCC's EKF
+model comes from at run start)
 and, at the orders of :func:`rls_orders`, by recursive least squares
 (:func:`firmware_sim.control.ar.fit_ar_rls`, chapter III's algorithm; its innovation variance
 is the mean squared a-priori residual of the record's second half). Reported per order:
@@ -95,7 +97,7 @@ def analyse(s: Series, orders: list[int], rls: list[int] | None = None) -> dict[
     orders ``rls`` (default :func:`rls_orders`)."""
     from scipy.signal import welch
 
-    from firmware_sim.control.ar import fit_ar, fit_ar_rls
+    from firmware_sim.control.ar import fit_ar, fit_ar_nested, fit_ar_rls
 
     x = s.values
     if x.size < 4 * max(orders) + 1:
@@ -106,8 +108,9 @@ def analyse(s: Series, orders: list[int], rls: list[int] | None = None) -> dict[
     band = pw >= 0.01 * pw.max()
     rls_at = rls_orders(orders) if rls is None else list(rls)
     rows = []
+    nested = fit_ar_nested(x, max(orders))
     for p in orders:
-        ls = fit_ar(x, p, "ls")
+        ls = nested[p - 1]
         yw = fit_ar(x, p, "yule-walker")
         row = {"order": p, "ls_var_norm": ls.innovation_var / var0,
                "yw_var_norm": yw.innovation_var / var0, "ls_stable": ls.is_stable(),

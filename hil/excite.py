@@ -34,8 +34,8 @@ CSV_COLUMNS = ("time", "n_cmd", "shaft_port", "shaft_stbd", "volt_port", "volt_s
                "adv_u_r", "adv_t", "dvl_u_g", "dvl_t", "true_u_r")
 """Columns of an in-process flight (units: s, rev/s, rev/s, rev/s, V, V, m/s, s, m/s, s,
 m/s). ``adv_u_r`` / ``dvl_u_g`` are empty where the sensor delivered no new sample in the
-tick; ``*_t`` is the sample's instant; ``true_u_r`` the plant truth (not used by identify). The shaft and voltage columns are
-empty for ``propulsion = "ideal"`` (the shafts are the command)."""
+tick; ``*_t`` is the sample's instant; ``true_u_r`` the plant truth (not used by identify).
+The shaft and voltage columns are empty for ``propulsion = "ideal"`` (shafts = command)."""
 
 BAND = (0.02, 0.35)
 DOMINANT = (0.05, 0.08)

@@ -23,7 +23,7 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import ArrayLike
 
-__all__ = ["ARModel", "fit_ar", "fit_ar_rls", "companion", "simulate_ar"]
+__all__ = ["ARModel", "fit_ar", "fit_ar_nested", "fit_ar_rls", "companion", "simulate_ar"]
 
 
 @dataclass(frozen=True)
@@ -111,6 +111,30 @@ def fit_ar(series: ArrayLike, order: int, method: str = "ls", demean: bool = Tru
     else:
         raise ValueError(f"method must be 'ls' or 'yule-walker', got {method!r}")
     return ARModel(np.asarray(a, float), max(var, 0.0), mu)
+
+
+def fit_ar_nested(series: ArrayLike, max_order: int, demean: bool = True) -> list[ARModel]:
+    """Least-squares AR(1) .. AR(max_order) in one QR factorisation of the lag matrix.
+
+    Every order is fitted on the same window (samples max_order .. N-1), so the innovation
+    variances are comparable across orders; for order p the coefficients solve the leading
+    p x p block of R (Phi = QR, columns d[k-1] .. d[k-max_order]) and the residual sum of
+    squares is |y|^2 - sum_{i<=p} (Q^T y)_i^2. Equal to :func:`fit_ar` "ls" at max_order.
+    """
+    x = _check_series(series, max_order)
+    mu = float(np.mean(x)) if demean else 0.0
+    d = x - mu
+    p = int(max_order)
+    Phi = np.column_stack([d[p - i : d.size - i] for i in range(1, p + 1)])
+    y = d[p:]
+    q, r = np.linalg.qr(Phi)
+    z = q.T @ y
+    rss = float(y @ y) - np.cumsum(z**2)
+    out = []
+    for k in range(1, p + 1):
+        a = scipy.linalg.solve_triangular(r[:k, :k], z[:k])
+        out.append(ARModel(a, max(float(rss[k - 1]) / y.size, 0.0), mu))
+    return out
 
 
 def fit_ar_rls(

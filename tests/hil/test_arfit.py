@@ -76,3 +76,14 @@ def test_bad_input_exit_2(tmp_path, capsys):
     bad.write_text("2020,8,20,0,0,0,0,0.1,0.2,nan\n2020,8,20,0,0,0,400,0.1,0.2,0.3\n")
     assert _exit_code(["arfit", str(bad), "--orders", "2"]) == 2
     assert "NaN" in capsys.readouterr().err
+
+
+def test_nested_fit_equals_the_single_order_fit_at_its_top_order():
+    from firmware_sim.control.ar import fit_ar_nested
+
+    x = simulate_ar(ARModel(TRUE_AR4, 0.01), 3000, np.random.default_rng(5))
+    nested = fit_ar_nested(x, 6)
+    single = fit_ar(x, 6, "ls")
+    assert np.allclose(nested[-1].coeffs, single.coeffs, atol=1e-10)
+    assert abs(nested[-1].innovation_var - single.innovation_var) < 1e-12
+    assert all(m.order == k + 1 for k, m in enumerate(nested))
