@@ -4,9 +4,11 @@ Everything ends on the control tick grid t_k = t_0 + k T (T from the tick times)
 
 * input over tick k (rev/s): from the shaft speeds when the source has them - each shaft's
   speed is the motor status at the tick instant (HIL: ``shaft_speed_rps``, the MOTOR_STATUS
-  echo; in-process motor plant: the shaft state), so the speed over (t_k, t_{k+1}] is the
-  mean of the readings at t_k and t_{k+1} - else the commanded ``n_cmd`` (held over the
-  tick). n2 = mean over shafts of n_i|n_i|, n1 = mean of |n_i| (:mod:`firmware_sim.control.ident`).
+  echo; in-process motor plant: the shaft state), so the speed over (t_k, t_{k+1}] runs
+  between the readings at t_k and t_{k+1}: along the motors' first-order lag when the
+  shaft voltages are known (the lag estimated from the record, :func:`shaft_lag`), else
+  taken as their mean - else the commanded ``n_cmd`` (held over the tick). n2 = mean over
+  shafts of n_i|n_i|, n1 = mean of |n_i| (:mod:`firmware_sim.control.ident`).
 * velocity channels (m/s) with their sample instants in ticks: ``adv`` = u_r from the ADV
   (log: minus ``adv_vel_body[0]``, one sample per new write; CSV ``adv_u_r``/``adv_t``),
   ``dvl`` = u_g from the DVL bottom track (log: ``dvl_vel_body[0]`` with ``dvl_valid``;
@@ -64,13 +66,61 @@ class IdentData:
                 for i, name in enumerate(("port", "stbd"))}
 
 
-def _inputs(n_cmd: np.ndarray, shafts: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, str]:
+def shaft_lag(shafts: np.ndarray, volts: np.ndarray) -> float | None:
+    """Per-tick decay ratio rho = exp(-T/tau_m) of the shafts' first-order lag, from the
+    readings after each voltage change: d_j = s[a+j] - s[end of the constant-voltage
+    segment], rho = sum d_j d_{j+1} / sum d_j^2 over j < 6, pooled over both shafts.
+    None without usable steps (fewer than 4 segments or rho outside (0, 0.95))."""
+    num = den = 0.0
+    segs = 0
+    for i in range(shafts.shape[1]):
+        v = volts[:, i]
+        change = np.flatnonzero(v[1:] != v[:-1]) + 1
+        bounds = list(change) + [v.size]
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            if b - a < 2 * STEADY_TICKS:
+                continue
+            d = shafts[a:a + 7, i] - shafts[b - 1, i]
+            num += float(d[:-1] @ d[1:])
+            den += float(d[:-1] @ d[:-1])
+            segs += 1
+    if segs < 4 or den == 0:
+        return None
+    rho = num / den
+    return rho if 0.0 < rho < 0.95 else None
+
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(5)
+
+
+def _inputs(n_cmd: np.ndarray, shafts: np.ndarray | None, volts: np.ndarray | None = None,
+            ) -> tuple[np.ndarray, np.ndarray, str]:
+    """(n2, n1, description) over each tick (module doc). With voltages the shaft path
+    inside a tick is the first-order lag between the readings at its ends
+    (:func:`shaft_lag`), averaged by 5-point Gauss-Legendre; else the mean of the two
+    readings."""
     if shafts is None:
         return n_cmd * np.abs(n_cmd), np.abs(n_cmd), "commanded n (n_cmd, held over each tick)"
-    mid = shafts.copy()
-    mid[:-1] = 0.5 * (shafts[:-1] + shafts[1:])
-    return (np.mean(mid * np.abs(mid), axis=1), np.mean(np.abs(mid), axis=1),
-            "measured shaft speeds (mean of the readings at both ends of each tick)")
+    rho = shaft_lag(shafts, volts) if volts is not None else None
+    if rho is None:
+        mid = shafts.copy()
+        mid[:-1] = 0.5 * (shafts[:-1] + shafts[1:])
+        return (np.mean(mid * np.abs(mid), axis=1), np.mean(np.abs(mid), axis=1),
+                "measured shaft speeds (mean of the readings at both ends of each tick)")
+    s0, s1 = shafts[:-1], shafts[1:]
+    s_inf = (s1 - rho * s0) / (1.0 - rho)
+    frac = 0.5 * (_GL_X + 1.0)  # quadrature instants as fractions of the tick
+    path = s_inf[..., None] + (s0 - s_inf)[..., None] * rho ** frac  # (N-1, 2, 5)
+    w = 0.5 * _GL_W
+    n2 = np.mean(np.sum(w * path * np.abs(path), axis=-1), axis=1)
+    n1 = np.mean(np.sum(w * np.abs(path), axis=-1), axis=1)
+    last = shafts[-1]
+    n2 = np.append(n2, np.mean(last * np.abs(last)))
+    n1 = np.append(n1, np.mean(np.abs(last)))
+    tau_m = -1.0 / np.log(rho)
+    return n2, n1, (f"measured shaft speeds, first-order lag between the readings at both "
+                    f"ends of each tick (lag {tau_m:.2f} ticks, estimated from the shaft "
+                    f"record)")
 
 
 def _period(t: np.ndarray, where: str) -> float:
@@ -134,7 +184,10 @@ def from_csv(path: Path) -> IdentData:
     n_cmd = cols.get("n_cmd")
     if shafts is None:
         _check_finite("n_cmd", n_cmd, where)
-    n2, n1, src = _inputs(n_cmd if n_cmd is not None else np.zeros(t.size), shafts)
+    volts = None
+    if "volt_port" in cols and "volt_stbd" in cols and np.isfinite(cols["volt_port"]).all():
+        volts = np.column_stack([cols["volt_port"], cols["volt_stbd"]])
+    n2, n1, src = _inputs(n_cmd if n_cmd is not None else np.zeros(t.size), shafts, volts)
     channels = {}
     for name, col in (("adv", "adv_u_r"), ("dvl", "dvl_u_g")):
         if col not in cols:
@@ -144,9 +197,6 @@ def from_csv(path: Path) -> IdentData:
         tc = cols.get(name + "_t")
         ts = tc[have] if tc is not None and np.isfinite(tc[have]).all() else t[have]
         channels[name] = Channel(name, (ts - t[0]) / T, v[have])
-    volts = None
-    if "volt_port" in cols and "volt_stbd" in cols and np.isfinite(cols["volt_port"]).all():
-        volts = np.column_stack([cols["volt_port"], cols["volt_stbd"]])
     truth = cols.get("true_u_r")
     return IdentData(where, T, t, n2, n1, src, channels, volts, shafts,
                      truth if truth is not None and np.isfinite(truth).all() else None)
@@ -196,7 +246,7 @@ def from_log(path: Path) -> IdentData:
     if "prop_voltage" in names:
         volts = np.array([r["prop_voltage"]["value"] for r in rows], float)
         _check_finite("prop_voltage", volts, where)
-    n2, n1, src = _inputs(n_cmd, shafts)
+    n2, n1, src = _inputs(n_cmd, shafts, volts)
     channels: dict[str, Channel] = {}
     notes = []
     for name, field_, sign, valid in (("adv", "adv_vel_body", -1.0, None),

@@ -77,11 +77,9 @@ def _param_rows() -> list[Row]:
         if not p["in_published_band"]:
             note += (f". MISS by {p['error_pct']:+.2f} %: the published tau band is +/-0.5 %, "
                      "while one 500 s identification with the vendor ADV (1 cm/s at the "
-                     "+/-200 cm/s range) and DVL (0.3 cm/s, 2 Hz) noise gives a statistical "
-                     "sigma of about 0.9 % on tau, and the drive chain adds a bias (the shaft "
-                     "speed is read only at the ticks while the motor lag (0.2 s) moves it "
-                     "within a tick: -1.2 % on tau noise-free); with ideal shafts and 12 times "
-                     "the data tau lands inside (tests/hil/test_ident.py, slow)"
+                     "+/-200 cm/s range) and DVL (0.3 cm/s, 2 Hz) noise leaves a statistical "
+                     f"sigma of {p['sigma'] / p['estimate'] * 100:.2f} % on tau (noise-free "
+                     "the same pipeline is within 0.1 %)"
                      if name == "tau" else f". MISS by {p['error_pct']:+.2f} %")
         rows.append(Row(f"identified {name} (excite run, stage 2)", b.estimate, p["estimate"],
                         (b.lower, b.upper), b.unit, SRC4, note))

@@ -131,3 +131,21 @@ def test_log_without_the_needed_channels_exits_2_naming_them(tmp_path, capsys):
     assert _exit_code(["identify", str(path)]) == 2
     err = capsys.readouterr().err
     assert "n_cmd" in err and "adv_vel_body or dvl_vel_body" in err
+
+
+def test_shaft_lag_recovered_from_voltage_steps():
+    rho = np.exp(-0.125 / 0.2)  # the plant's 0.2 s motor lag at 8 Hz
+    volts = np.repeat([[5.0, 6.0], [-8.0, -7.0], [12.0, 11.0], [3.0, 2.0], [-4.0, -5.0]],
+                      40, axis=0)
+    target = 0.4 * volts
+    s = np.zeros_like(volts)
+    for k in range(1, volts.shape[0]):
+        s[k] = target[k - 1] + (s[k - 1] - target[k - 1]) * rho
+    assert ident_data.shaft_lag(s, volts) == pytest.approx(rho, rel=1e-3)
+    n2, n1, src = ident_data._inputs(np.zeros(volts.shape[0]), s, volts)
+    k = 41  # the tick after a step: mean of n|n| along the exponential path
+    tt = np.linspace(0, 1, 2001)
+    path = target[k] + (s[k] - target[k]) * rho**tt[:, None]
+    assert n2[k] == pytest.approx(np.mean(np.trapezoid(path * np.abs(path), tt, axis=0)),
+                                  rel=1e-4)
+    assert "lag 1.60 ticks" in src
