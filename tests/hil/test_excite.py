@@ -73,3 +73,35 @@ def test_runner_wires_the_open_loop_task_in_the_controller_slot():
     from firmware_sim.computers import plan
 
     plan(cfg)  # the wiring is accepted (est_* fields stay unwritten, n_cmd has its writer)
+
+
+def _exit_code(argv: list[str]) -> int:
+    from hil.cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+def test_excite_command_writes_spectrum_and_flight(tmp_path, capsys):
+    import csv
+    import json
+
+    out = tmp_path / "x"
+    assert _exit_code(["excite", "--duration", "40", "--set", "vehicle.propulsion=ideal",
+                       "--out", str(out), "--json", str(tmp_path / "s.json")]) == 0
+    text = capsys.readouterr().out
+    assert "power of n in 0.02-0.35 Hz" in text and "identify with" in text
+    assert (out / "input_spectrum.png").stat().st_size > 10_000
+    rows = list(csv.DictReader(open(out / "flight.csv")))
+    assert len(rows) == 320 and tuple(rows[0]) == excite.CSV_COLUMNS
+    adv = [r for r in rows if r["adv_u_r"]]
+    assert len(adv) == 240  # 6 Hz of 8 Hz ticks
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["mode"] == "in-process" and summary["spectrum"]["n_peak_hz"] > 0
+
+
+def test_excite_refuses_a_closed_loop_scenario(capsys):
+    assert _exit_code(["excite", "station-keep"]) == 2
+    assert "open-loop" in capsys.readouterr().err

@@ -20,14 +20,13 @@ def test_hil_identification_against_table_4_1(tmp_path):
     assert set(data.channels) == {"adv", "dvl"}  # the DVL has bottom lock (20 m of water)
     out = identify.identify(data)
     p = out["stage2"]["parameters"]
-    for name in ("alpha", "beta", "gamma"):
-        assert p[name]["in_published_band"], (name, p[name])
-    for name in ("alpha", "beta", "gamma", "tau"):  # the truth inside the run's own bounds
+    # measured (seed 1): alpha +0.2 %, beta +0.4 %, gamma -1.2 %, tau +0.6 % (3.118 s, the
+    # band's upper edge is 3.1197 s); the run's own 95 % sigma on tau is 0.45 %
+    for name in ("alpha", "beta", "gamma", "tau"):
         truth = TABLE_4_1[name].estimate
+        assert p[name]["in_published_band"], (name, p[name])
         assert p[name]["lower"] <= truth <= p[name]["upper"], (name, p[name])
-    # tau: measured -0.6 % (3.080 s) with ADV+DVL, just below the +/-0.5 % published band;
-    # the statistical sigma of one 500 s run is ~0.45 % - asserted within 2 %
-    assert abs(p["tau"]["error_pct"]) < 2.0
+    assert "lag 1.6" in data.input_source  # the motors' 0.2 s lag found in the shaft record
     for ch in ("adv", "dvl"):
         assert out["held_out"][ch]["nrmse"] < 0.05
     maps = out["voltage_maps"]
