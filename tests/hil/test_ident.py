@@ -51,7 +51,7 @@ def test_noise_free_recovery_within_2_and_10_percent(flight_csv):
     assert abs(out["stage1"]["parameters"]["tau"]["error_pct"]) > 5.0
 
 
-def test_noisy_flight_tracks_held_out_velocity(flight_csv):
+def test_noisy_flight_inside_published_bounds_and_tracks_held_out_velocity(flight_csv):
     path, _ = flight_csv
     out = identify.identify(ident_data.load(path))
     for ch in ("adv", "dvl"):
@@ -60,11 +60,14 @@ def test_noisy_flight_tracks_held_out_velocity(flight_csv):
     assert out["whiteness"]["stage2_dvl"]["p_value"] > 0.01  # white measurement noise left
     assert not out["whiteness"]["stage1_innovations"]["white_at_5pct"]  # as Fig. 4.7
     p = out["stage2"]["parameters"]
-    for name in ("alpha", "beta", "gamma"):
+    for name in ("alpha", "beta", "gamma", "tau"):  # measured tau +0.4 %, sigma 0.45 %
+        truth = TABLE_4_1[name].estimate
         assert p[name]["in_published_band"], (name, p[name])
+        assert p[name]["lower"] <= truth <= p[name]["upper"], (name, p[name])
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_noisy_long_flight_inside_published_bounds_and_truth_inside_own():
     cols = _flight(12 * ONE_DESIGN_S)
     import tempfile

@@ -13,6 +13,7 @@ from plant.surge import TABLE_4_1
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2400)
 def test_hil_identification_against_table_4_1(tmp_path):
     assert main(["excite", "--hil", "--out", str(tmp_path)]) == 0
     log = tmp_path / "run.mcap"
