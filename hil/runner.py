@@ -109,6 +109,8 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
             "rpm_max_abs", "pct_time_saturated")
 STARTUP_TIMEOUT_S = 60.0
 EXEC_CLOCK_PRIORITY, EXEC_TASK_PRIORITY = 80, 60  # SCHED_FIFO, realtime runs (where permitted)
+DCC_TASK = "firmware_sim.tasks.dcc:DccTask"
+OPEN_LOOP_TASK = "firmware_sim.tasks.open_loop:OpenLoopTask"
 
 
 def _surge_params(s):
@@ -305,6 +307,10 @@ def dcc_params(s: Scenario) -> dict[str, Any]:
     study does), the EKF noise settings and the SMC gains."""
     from hil.study_controllers import fit_disturbance_ar, smc_params
 
+    if s.controller.name == "open-loop":  # the identification input (hil.excite)
+        from hil.excite import firmware_params
+
+        return firmware_params(s)
     if s.controller.name != "dcc":
         raise HilError(f"controller.name: the HIL firmware flies the DCC; scenario "
                        f"{s.name!r} asks for {s.controller.name!r}")
@@ -538,7 +544,7 @@ class HilRun:
 
         cfg, s = self.cfg, self.s
         self.t_start = time.monotonic()
-        if s.controller.name != "dcc":  # refused before any process starts
+        if s.controller.name not in ("dcc", "open-loop"):  # refused before any process starts
             dcc_params(s)
         dev = device_settings(s)
         own = self.endpoint is None
@@ -569,6 +575,7 @@ class HilRun:
             "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint]}
         config = phoenix_config(  # --serial: those sensor tasks read the real instruments
             mode=cfg.mode, ports={**ports, **cfg.serial}, dcc=dcc,
+            dcc_task=OPEN_LOOP_TASK if s.controller.name == "open-loop" else DCC_TASK,
             motor={"maps": motor_maps(s), "can": can_bus,
                    "stats_path": str(self._motor_stats)},
             heading=heading_params(s),
