@@ -398,6 +398,19 @@ class SafetyMonitor:
         return [e.as_dict() for e in self.events]
 
 
+def gate_thrust(command: Any, thrust_ok: Any) -> np.ndarray:
+    """The actuator command the firmware sends, given the law's ``command`` (any units:
+    rev/s, volts; scalar or array) and the monitor's ``thrust_ok`` verdict (bool, or a
+    per-element bool array): the command where thrust is allowed, 0 where the monitor
+    aborted (thrust_ok False). ``thrust_ok`` None (no verdict on the bus yet) allows.
+    The motor task (:mod:`firmware_sim.tasks.motor`) and the in-process drills apply
+    this one function, so an abort check measures the firmware's own output."""
+    cmd = np.asarray(command, dtype=float)
+    if thrust_ok is None:
+        return cmd
+    return np.where(np.asarray(thrust_ok, dtype=bool), cmd, 0.0)
+
+
 def _valid(s: Any) -> bool:
     return bool(getattr(s, "valid", True)) and math.isfinite(float(getattr(s, "stamp", 0.0)))
 

@@ -8,6 +8,10 @@ propeller speed rev/s (converted to rpm here). Standard deviations are populatio
 - ``drr`` (disturbance rejection ratio, chapter VIII) = std(ground velocity) /
   std(fluid velocity): 0 perfect, 1 free drift, > 1 the control excites the vehicle.
 - ``rpm_std_norm`` = std(n) / n_max with n_max = 800 rpm (Table 8.1's sigma_n/n_max).
+- ``rpm_max_abs`` reads the command as applied, which the control laws clip at n_max
+  themselves: it can never exceed the limit. Whether a law stays "within propulsion system
+  limits" is ``rpm_demand_max_abs`` (the law's command before its clip) or
+  ``pct_time_saturated`` (time spent at the rail).
 """
 
 from __future__ import annotations
@@ -80,9 +84,10 @@ def pct_time_saturated(t: ArrayLike, n_rev_s: ArrayLike, settle_s: float,
 
 
 def summary(t: ArrayLike, x: ArrayLike, u_g: ArrayLike, u_f: ArrayLike, n_rev_s: ArrayLike,
-            settle_s: float, setpoint_m: float = 0.0, n_max_rpm: float = N_MAX_RPM) -> dict[str,
-            Any]:
-    """Every statistic above, as a dict of arrays of the batch shape (floats for one run)."""
+            settle_s: float, setpoint_m: float = 0.0, n_max_rpm: float = N_MAX_RPM,
+            n_demand_rev_s: ArrayLike | None = None) -> dict[str, Any]:
+    """Every statistic above, as a dict of arrays of the batch shape (floats for one run);
+    with ``n_demand_rev_s`` (the unclipped command, rev/s) also ``rpm_demand_max_abs``."""
     m = settled(t, settle_s)
     xs = np.asarray(x, dtype=float)[..., m]
     out = {
@@ -96,6 +101,8 @@ def summary(t: ArrayLike, x: ArrayLike, u_g: ArrayLike, u_f: ArrayLike, n_rev_s:
         "rpm_max_abs": rpm_max_abs(t, n_rev_s, settle_s),
         "pct_time_saturated": pct_time_saturated(t, n_rev_s, settle_s, n_max_rpm),
     }
+    if n_demand_rev_s is not None:
+        out["rpm_demand_max_abs"] = rpm_max_abs(t, n_demand_rev_s, settle_s)
     if np.ndim(out["drr"]) == 0:
         out = {k: float(v) for k, v in out.items()}
     return out

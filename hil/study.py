@@ -206,9 +206,11 @@ def sensor_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
 
 
 class _Controller:
-    """Adapter: ``step(truth, meas) -> n`` (rev/s, (B,)) for one controller family."""
+    """Adapter: ``step(truth, meas) -> n`` (rev/s, (B,)) for one controller family;
+    ``demand`` (B,) is the law's command of that step before its n_max clip (rev/s)."""
 
     estimates: dict[str, np.ndarray] | None = None
+    demand: np.ndarray
 
     def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:
         raise NotImplementedError
@@ -217,6 +219,7 @@ class _Controller:
 class _NoControl(_Controller):
     def __init__(self, batch: int):
         self.zero = np.zeros(batch)
+        self.demand = self.zero
 
     def step(self, truth, meas):
         return self.zero
@@ -262,7 +265,8 @@ class StudyResult:
     """Time series of a batch (first axis B runs, last axis ticks) and per-run labels.
 
     t (N,) s; x, u_r, thrust (F), u_f, u_g (B, N) truth at the ticks; n_cmd (B, N) rev/s
-    command applied after tick k; est: EKF estimates x/u_r/thrust/u_f (dcc only).
+    command applied after tick k; n_demand (B, N) rev/s the control law's command before
+    its n_max clip (None where not recorded); est: EKF estimates x/u_r/thrust/u_f (dcc only).
     diverged (B,) bool: the closed loop blew up (state non-finite or |X| > 1 km); such a
     run's series are NaN from then on and its statistics NaN - reported, never hidden.
     meas_noise: per channel the noise of the sample held at each tick (dcc only; the ADV
@@ -284,13 +288,15 @@ class StudyResult:
     diverged: np.ndarray | None = None
     meas_noise: dict[str, np.ndarray] = field(default_factory=dict)
     shafts: np.ndarray | None = None
+    n_demand: np.ndarray | None = None
 
     def stats(self) -> dict[str, np.ndarray]:
         """Per-run statistics after the settling time (arrays of shape (B,))."""
         r = self.scenario.run
         with np.errstate(invalid="ignore"):
             out = metrics.summary(self.t, self.x, self.u_g, self.u_f, self.n_cmd, r.settle_s,
-                                  r.setpoint_m, self.scenario.controller.smc.n_max_rpm)
+                                  r.setpoint_m, self.scenario.controller.smc.n_max_rpm,
+                                  n_demand_rev_s=self.n_demand)
         out = {k: np.atleast_1d(v).astype(float) for k, v in out.items()}
         if self.diverged is not None and self.diverged.any():
             for v in out.values():
@@ -375,7 +381,8 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     # controlled runs start holding station in the mean current, free drift at rest
     held = ~np.asarray(g.get("free", np.zeros(batch)), bool) & (s.controller.name != "none")
     state = plant.initial(batch, r.initial_position_m, u_c, held)
-    rec = {k: np.empty((batch, n_ticks)) for k in ("x", "u_r", "thrust", "u_f", "u_g", "n")}
+    rec = {k: np.empty((batch, n_ticks))
+           for k in ("x", "u_r", "thrust", "u_f", "u_g", "n", "n_demand")}
     shaft_rec = np.empty((batch, n_ticks, 2))
     est: dict[str, np.ndarray] = {}
     truth_prev = None
@@ -392,6 +399,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
         for key in ("x", "u_r", "thrust", "u_f", "u_g"):
             rec[key][live, k] = truth[key][live]
         rec["n"][live, k] = n[live]
+        rec["n_demand"][live, k] = ctrl.demand[live]
         shaft_rec[:, k] = plant.shaft_speeds(state, n)
         if ctrl.estimates is not None:
             for key, val in ctrl.estimates.items():
@@ -416,7 +424,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     if sensors is not None:
         noise = {c: sensors.noise[c][:, sensors.sched.index[c]] for c in sensors.noise}
     return StudyResult(s, seeds, g, t_arr, rec["x"], rec["u_r"], rec["thrust"], rec["u_f"],
-                       rec["u_g"], rec["n"], est, diverged, noise, shaft_rec)
+                       rec["u_g"], rec["n"], est, diverged, noise, shaft_rec, rec["n_demand"])
 
 
 def run_summary(s: Scenario, result: StudyResult, index: int = 0) -> dict[str, Any]:
@@ -475,5 +483,6 @@ def _point(label: str, eta: float, st: dict[str, np.ndarray], sel) -> dict[str, 
         "ground_velocity_std_mps": float(np.mean(d["ground_velocity_std_mps"])),
         "fluid_velocity_std_mps": float(np.mean(d["fluid_velocity_std_mps"])),
         "rpm_max_abs": float(np.max(d["rpm_max_abs"])),
+        "rpm_demand_max_abs": float(np.max(d["rpm_demand_max_abs"])),
         "pct_time_saturated": float(np.mean(d["pct_time_saturated"])),
     }

@@ -51,13 +51,16 @@ def smc_params(s: Scenario, eta: float | None = None) -> SMCParams:
 
 
 class _Grouped:
-    """Base: one firmware object per gain group."""
+    """Base: one firmware object per gain group. ``out`` (B,) is the command of the last
+    step (rev/s, clipped at n_max by the firmware law), ``demand`` (B,) the law's command
+    before that clip (its ``last_n_unsat``; free-drift rows 0)."""
 
     estimates: dict[str, np.ndarray] | None = None
 
     def __init__(self, batch: int):
         self.batch = batch
         self.out = np.zeros(batch)
+        self.demand = np.zeros(batch)
 
 
 class SMCTrue(_Grouped):
@@ -79,6 +82,7 @@ class SMCTrue(_Grouped):
         for ctrl, idx in self.parts:
             self.out[idx] = ctrl.step(truth["x"][idx], truth["u_r"][idx], truth["thrust"][idx],
                                       truth["u_f"][idx], self.x_d)
+            self.demand[idx] = ctrl.last_n_unsat
         return self.out
 
 
@@ -115,6 +119,7 @@ class DCC(_Grouped):
         for law, idx in self.laws:
             self.out[idx] = law.step(est["x"][idx], est["u_r"][idx], est["thrust"][idx],
                                      est["u_f"][idx], self.x_d)
+            self.demand[idx] = law.last_n_unsat
         return self.out
 
 
@@ -213,4 +218,5 @@ class LQRTrue(_Grouped):
                 self.out[idx] = law.step(*args, truth["u_f"][idx], self.x_d)
             else:
                 self.out[idx] = law.step(*args, self.x_d)
+            self.demand[idx] = law.last_n_unsat
         return self.out

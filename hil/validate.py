@@ -3,15 +3,21 @@
 A :class:`Row` is computed at call time by code in :mod:`hil.validation`; the table shows
 the claim, the published (seed) value, the reproduced value, the acceptance band and
 whether the reproduced value lies in it. Rows whose physics knowingly lands outside a
-published band carry the analysis in ``note``.
+published band carry the analysis in ``note`` and are listed, by id, in
+:mod:`hil.known_deviations` (a test runs the whole table against that list).
+
+Every row has a stable ``id`` ``GROUP/NAME``: GROUP is its :mod:`hil.validation` module,
+NAME the row's own ``id`` or, where it gives none, the slug of its claim
+(:func:`slug`).
 """
 
 from __future__ import annotations
 
 import importlib
 import pkgutil
+import re
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import hil.validation
 
@@ -21,7 +27,8 @@ class Row:
     """One reproduced claim.
 
     ``seed`` is the published value (or None when the text gives only a band),
-    ``band`` the inclusive acceptance interval (lo, hi) for ``reproduced``.
+    ``band`` the inclusive acceptance interval (lo, hi) for ``reproduced``; ``id`` a short
+    stable name (lower case, ``-``), unique in its group (:func:`collect` qualifies it).
     """
 
     claim: str
@@ -31,6 +38,7 @@ class Row:
     unit: str = ""
     source: str = ""
     note: str = ""
+    id: str = ""
 
     @property
     def ok(self) -> bool:
@@ -63,11 +71,17 @@ def row_sources(quick: bool = False) -> list[tuple[str, Callable[..., Iterable[R
     return out
 
 
+def slug(text: str) -> str:
+    """``text`` lower-cased with every run of other characters than [a-z0-9] one ``-``."""
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+
+
 def collect(only: Iterable[str] | None = None) -> list[Row]:
-    """All rows (optionally of the named groups only)."""
+    """All rows (optionally of the named groups only), each ``id`` qualified as
+    ``GROUP/NAME`` (module docstring)."""
     wanted = set(only) if only else None
     rows: list[Row] = []
     for name, fn in row_sources():
         if wanted is None or name in wanted:
-            rows.extend(fn())
+            rows.extend(replace(r, id=f"{name}/{r.id or slug(r.claim)}") for r in fn())
     return rows

@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from firmware_sim.bus import Sample
+from firmware_sim.safety import gate_thrust
 from firmware_sim.task import Task, Tick
 
 SHAFTS = ("port", "stbd")
@@ -233,10 +234,10 @@ class MotorOutputTask(Task):
         self._drain(self._steps if lockstep and self._steps > 0 else None)
         n = inputs["n_cmd"]
         ok = inputs.get("safety_thrust_ok")
-        if ok is not None and ok.valid and not ok.value:  # the safety monitor's abort
-            v, sat = [0.0, 0.0], [False, False]
-        else:
-            v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
+        thrust_ok = bool(ok.value) if ok is not None and ok.valid else None
+        v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
+        v = [float(x) for x in gate_thrust(v, thrust_ok)]  # the safety monitor's abort: 0 V
+        sat = [bool(s) for s in gate_thrust(sat, thrust_ok)]
         tv = self.thruster_volts(inputs["thruster_cmd_v"], ok) if self.thrusters else None
         self._send(v, tv)
         self._steps += 1

@@ -1,10 +1,15 @@
-"""``phoenix-hil validate``: print the reproduced-claims table, exit 1 if any row fails."""
+"""``phoenix-hil validate``: print the reproduced-claims table, exit 1 if any row fails.
+
+A row outside its band prints ``FAIL`` with its id, its analysis (note) and, when it is a
+documented known deviation (:mod:`hil.known_deviations`), the listed reason; a miss that
+is not on that list, or a listed row back in band, is called out after the table."""
 
 from __future__ import annotations
 
 import argparse
 
 from hil.cli import UsageError, add_json_argument, write_json
+from hil.known_deviations import KNOWN
 from hil.validate import collect, row_sources
 
 
@@ -31,12 +36,25 @@ def run(args: argparse.Namespace) -> int:
         status = "ok" if r.ok else "FAIL"
         print(f"{r.claim[:60]:60s} {_fmt(r.seed):>10s} {_fmt(r.reproduced):>11s} {band:>23s} "
               f"{status:>4s}")
+        if args.verbose or not r.ok:
+            print(f"    id: {r.id}")
+        if not r.ok and r.id in KNOWN:
+            print(f"    known deviation: {KNOWN[r.id]}")
         if r.note and (args.verbose or not r.ok):
             print(f"    note: {r.note}")
     failed = [r for r in rows if not r.ok]
     print(f"\n{len(rows) - len(failed)} of {len(rows)} rows within band")
-    write_json({"rows": [r.as_dict() for r in rows], "failed": len(failed), "total": len(rows)},
-               args.json)
+    ids = {r.id for r in rows}
+    unexpected = sorted(r.id for r in failed if r.id not in KNOWN)
+    back_in_band = sorted(i for i in KNOWN if i in ids and i not in {r.id for r in failed})
+    if unexpected:
+        print(f"misses NOT in the known-deviation list: {', '.join(unexpected)}")
+    if back_in_band:
+        print(f"known deviations now within band (update hil/known_deviations.py): "
+              f"{', '.join(back_in_band)}")
+    write_json({"rows": [r.as_dict() | {"known_deviation": KNOWN.get(r.id, "")} for r in rows],
+                "failed": len(failed), "total": len(rows), "unexpected": unexpected,
+                "known_back_in_band": back_in_band}, args.json)
     return 1 if failed else 0
 
 

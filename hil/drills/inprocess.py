@@ -5,7 +5,10 @@
   plant adapters of :mod:`hil.study_plant`) with the physical faults applied through
   :mod:`plant.faults`, the sensor-channel faults on the simulated measurements and the
   safety monitor (:class:`firmware_sim.safety.SafetyMonitor`) in the loop: it drops
-  degraded channels from the EKF and zeroes the thrust on an abort. It has no bytes, no
+  degraded channels from the EKF, and its thrust verdict gates the law's command through
+  the firmware's own gate (:func:`firmware_sim.safety.gate_thrust`, the one the motor task
+  applies), so the recorded command during an abort is what the firmware sent, not a
+  zero the harness wrote. It has no bytes, no
   compass and no processes, so it serves the plant + controller drills only; ``extra``
   faults (CLI ``--fault``) run here.
 * ``device`` - adv-garbage and compass-stuck without the closed loop: real emulator bytes
@@ -156,8 +159,9 @@ def _policy(s: Scenario):
 class _FaultHooks(LoopHooks):
     """The drills' changes to :func:`hil.study.simulate`'s loop (a
     :class:`hil.study.LoopHooks`): the faulted disturbance, the sensor faults, one safety
-    monitor per run withholding degraded channels from the EKF, the thrust zeroed on an
-    abort and the plant stepped with the physical faults in force. Records per tick the
+    monitor per run withholding degraded channels from the EKF, the law's command gated by
+    the monitor's thrust verdict through :func:`firmware_sim.safety.gate_thrust` and the
+    plant stepped with the physical faults in force. Records per tick the
     channels fused and the safety mode."""
 
     def __init__(self, s: Scenario, faults: FaultPlan, override_at: float | None) -> None:
@@ -176,7 +180,7 @@ class _FaultHooks(LoopHooks):
         self.last: list[dict[str, Any]] = [{} for _ in range(batch)]
         self.fused = {c: np.zeros((batch, n_ticks), bool) for c in ("u_g", "u_r")}
         self.mode = np.zeros((batch, n_ticks), int)
-        self.abort = np.zeros(batch, bool)
+        self.thrust_ok = np.ones(batch, bool)
         self.base_vp = plant.vp if isinstance(plant, MotorPlant) else None
 
     def disturbance(self, grid: Any) -> Callable[[float], tuple]:
@@ -188,14 +192,13 @@ class _FaultHooks(LoopHooks):
                      ) -> dict[str, np.ndarray]:
         """Sensor faults -> safety monitors (degraded channels withheld)."""
         from firmware_sim.bus import Sample
-        from firmware_sim.safety import ABORT
         from plant import faults as pf
 
         meas, valid = self.sf.apply(t, meas)
         self.mods = mods = pf.at(t, self.faults)
         batch = len(self.monitors)
         use = np.ones((batch, 2), bool)
-        abort = np.zeros(batch, bool)
+        thrust_ok = np.ones(batch, bool)
         seq = self.seq
         for b, mon in enumerate(self.monitors):
             smp = self.last[b]
@@ -214,9 +217,9 @@ class _FaultHooks(LoopHooks):
                 mon.set_override(t, True)
             out = mon.update(t, smp, k)
             use[b] = (out.use["dvl"], out.use["adv"])
-            abort[b] = out.mode == ABORT
+            thrust_ok[b] = out.thrust_ok
             self.mode[b, k] = out.mode
-        self.abort = abort
+        self.thrust_ok = thrust_ok
         for i, c in enumerate(("u_g", "u_r")):
             if c in meas:
                 v = meas[c].copy()
@@ -233,12 +236,13 @@ class _FaultHooks(LoopHooks):
         return meas
 
     def command(self, k: int, t: float, n: np.ndarray) -> np.ndarray:
-        """Thrust zeroed while the monitor says abort; the EKF is told the applied command."""
-        n = np.array(n, float)
-        if self.abort.any():
-            n[self.abort] = 0.0
-            self.ctrl.out[self.abort] = 0.0  # the EKF predicts with the command actually applied
-        return n
+        """The firmware's output: the law's command through the safety gate with the
+        monitor's verdict of this tick; the EKF is told the command actually applied."""
+        from firmware_sim.safety import gate_thrust
+
+        out = gate_thrust(n, self.thrust_ok)
+        self.ctrl.out[:] = out  # the EKF predicts with the command actually applied
+        return out
 
     def plant_step(self, plant: Any, state: np.ndarray, n: np.ndarray, t: float, dt: float,
                    dist: Callable[[float], tuple]) -> np.ndarray:
@@ -265,9 +269,9 @@ def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None
     seed) with ``faults`` and the safety monitor in its loop (:class:`_FaultHooks`).
 
     Per tick: truth -> simulated measurements -> sensor faults -> safety monitor (one per
-    run; degraded channels are withheld from the EKF) -> DCC -> thrust zeroed while the
-    monitor says abort (the EKF is told the applied command) -> plant step with the
-    physical faults of :func:`plant.faults.at` and the faulted disturbance.
+    run; degraded channels are withheld from the EKF) -> DCC -> the firmware's safety gate
+    (zero thrust while the monitor says abort; the EKF is told the applied command) ->
+    plant step with the physical faults of :func:`plant.faults.at` and the faulted disturbance.
     ``override_at``: time (s) of the operator's drive-home override. Fault kinds this loop
     cannot represent (bytes, links, tasks) raise ValueError naming them. A run that
     diverges has NaN series from then on (as in the study).
@@ -443,7 +447,8 @@ def leak(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
     checks = [
         Check("abort within one tick of the leak", m["abort_after_s"],
               bool(ab) and m["abort_after_s"] <= 0.125 + 1e-9, "s"),
-        lt("thrust during the abort: max |n|", m["max_abs_n_during_abort"], 1e-9, "rev/s"),
+        lt("firmware command during the abort (safety gate out): max |n|",
+           m["max_abs_n_during_abort"], 1e-9, "rev/s"),
         gt("fault took effect: drift while aborted", m["drift_during_abort_m"], 0.5, "m"),
         Check("override -> drive home", m["drive_home_at_s"],
               bool(home) and home[0].t == override_s, "s"),
@@ -475,7 +480,8 @@ def low_battery(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
               bool(ab) and abs(m["abort_after_s"] - deb) <= 0.125 + 1e-9, "s"),
         Check("warning logged first", m["warned"], bool(warn) and (not ab or
                                                                  warn[0].t <= ab[0].t)),
-        lt("thrust after the abort: max |n|", m["max_abs_n_after_abort"], 1e-9, "rev/s"),
+        lt("firmware command after the abort (safety gate out): max |n|",
+           m["max_abs_n_after_abort"], 1e-9, "rev/s"),
         gt("fault took effect: drift after the abort", m["drift_after_abort_m"], 0.5, "m"),
     ]
     return DrillResult("low-battery", FALLBACK, checks, fp.as_list(), _events(run), "", m)

@@ -90,47 +90,59 @@ def rows() -> list[Row]:
             f"and free drift (no current) has sigma_x "
             f"{100 * m['none_stated']['position_std_m']:.2f} cm, so 6.4 cm cannot come from "
             "this setup; chapter VI / Fig 6.2 place the same disturbance at 10 m depth "
-            "(next row)."),
+            "(next row).", id="smc-stated-position-std"),
         Row("smc, PM Hs 1 m at 10 m depth (Fig 6.2), 600 s: position std", 0.064,
             pm["position_std_m"], (0.04, 0.09), "m", SRC5,
             f"scenario {PM}; u_f std {100 * pm['fluid_velocity_std_mps']:.2f} cm/s, DRR "
             f"{pm['drr']:.2f}: the eta = 100 design of firmware_sim.control.smc holds "
-            "position in the band but amplifies the ground velocity (DRR > 1)."),
-        Row("smc, same sea: max |rpm| within the 800 rpm limit", None, pm["rpm_max_abs"],
-            (0.0, 800.0), "rpm", SRC5, "\"always within propulsion system limits\""),
+            "position in the band but amplifies the ground velocity (DRR > 1).",
+            id="smc-pm-position-std"),
+        Row("smc, same sea: max |demanded rpm| (before the clip) within 800 rpm", None,
+            pm["rpm_demand_max_abs"], (0.0, 800.0), "rpm", SRC5,
+            "\"always within propulsion system limits\": the law's command before its own "
+            f"n_max clip; {pm['pct_time_saturated']:.2f} % of the time at the rail",
+            id="smc-pm-rpm-demand"),
         Row("dcc (EKF on async noisy sensors + SMC), same sea: position std", 0.08,
             m["dcc_pm"]["position_std_m"], (0.05, 0.12), "m", "dissertation VI.O, Fig 6.3",
             f"vendor sensor noise, R_ADV = 100; smc on true states gave "
-            f"{100 * pm['position_std_m']:.2f} cm."),
+            f"{100 * pm['position_std_m']:.2f} cm.", id="dcc-pm-position-std"),
     ]
     lqr, lqrar = m["lqr_pm"], m["lqr-ar_pm"]
     out.append(Row("lqr-ar / lqr position std at equal control weight (R = 1e-3)", 1 / 1.5,
-                   lqrar["position_std_m"] / lqr["position_std_m"], (0.0, 1.0), "-",
-                   "dissertation V.J.2.b (\"improves by a factor of 1.5\")",
+                   lqrar["position_std_m"] / lqr["position_std_m"], (0.0, 0.8), "-",
+                   "dissertation V.J.2.b (\"improves by a factor of 1.5\"), V.J.3.b",
                    f"lqr {100 * lqr['position_std_m']:.2f} cm, lqr-ar "
-                   f"{100 * lqrar['position_std_m']:.2f} cm"))
-    within = max(lqr["rpm_max_abs"], lqrar["rpm_max_abs"], pm["rpm_max_abs"]) <= 800.0
+                   f"{100 * lqrar['position_std_m']:.2f} cm. Band: the text's factor 1.5 "
+                   "(and 'LQR+AR 2x better in position', V.J.3.b) allows at most 0.8; a "
+                   "marginal improvement is no reproduction.", id="lqr-ar-over-lqr"))
+    dem = {"lqr": lqr["rpm_demand_max_abs"], "lqr-ar": lqrar["rpm_demand_max_abs"],
+           "smc": pm["rpm_demand_max_abs"]}
+    within = max(dem.values()) <= 800.0
     out.append(Row("plain LQR worst of the three at gains within rpm limits: "
                    "sigma_x(lqr) / max(others)", None,
                    lqr["position_std_m"] / max(lqrar["position_std_m"], pm["position_std_m"])
                    if within else float("nan"), (1.0, INF), "-", "dissertation V.J.4",
-                   f"max rpm lqr {lqr['rpm_max_abs']:.0f}, lqr-ar {lqrar['rpm_max_abs']:.0f}, "
-                   f"smc {pm['rpm_max_abs']:.0f}"))
+                   "max demanded rpm (before the clip) "
+                   + ", ".join(f"{k} {v:.0f}" for k, v in dem.items())
+                   + ("" if within else ": a law beyond 800 rpm, the comparison is void"),
+                   id="lqr-worst"))
     out.append(Row("smc rpm std / lqr-ar rpm std (same sea)", 0.5,
                    pm["rpm_std_norm"] / lqrar["rpm_std_norm"], (0.0, 1.0), "-", SRC5,
                    f"smc sigma_n/n_max {pm['rpm_std_norm']:.3f}, lqr-ar "
                    f"{lqrar['rpm_std_norm']:.3f}: with the firmware's LQR weights the "
                    "AR-augmented LQR is the gentler law here; the text's LQR weights did "
-                   "not survive, so 'equal control weight' cannot be matched to its design."))
+                   "not survive, so 'equal control weight' cannot be matched to its design.",
+                   id="smc-over-lqr-ar-rpm-std"))
     adv = m["adv"]
     out.append(Row("ADV->propeller |H|, R_ADV=100 below R_ADV=10: fraction of f > 0.1 Hz",
                    1.0, adv["frac_below"], (1.0, 1.0), "-", "dissertation VI.P, Figs 6.11-12",
                    f"largest |H100|/|H10| above 0.1 Hz {adv['min_ratio_db']:.1f} dB "
-                   "(paired-run cross-spectral estimate, hil.freqresp)"))
+                   "(paired-run cross-spectral estimate, hil.freqresp)", id="adv-attenuation"))
     out.append(Row("position std change R_ADV 10 -> 100", 0.0,
                    abs(adv["pos100"] / adv["pos10"] - 1.0), (0.0, 0.3), "-",
                    "dissertation VI.P (\"position response has remained unchanged\")",
-                   f"{100 * adv['pos10']:.2f} cm -> {100 * adv['pos100']:.2f} cm"))
+                   f"{100 * adv['pos10']:.2f} cm -> {100 * adv['pos100']:.2f} cm",
+                   id="adv-position-unchanged"))
     h = m["dcc_harbor"]
     out.append(Row("dcc high gain (eta=100) on a harbour sea: DRR", None, h["drr"], (0.3, 0.7),
                    "-", "dissertation Table 8.1, Fig 8.9",
@@ -142,9 +154,10 @@ def rows() -> list[Row]:
                    "-eta sat reading at eta ~ 12) gives DRR "
                    f"{m['dcc_harbor_fast']['drr']:.2f} at sigma_n/n_max "
                    f"{m['dcc_harbor_fast']['rpm_std_norm']:.3f} (seed 1): rejection is "
-                   "physically available, the published gain labels do not map onto it."))
+                   "physically available, the published gain labels do not map onto it.",
+                   id="dcc-harbor-drr"))
     low = m["smc_pm_low"]
     out.append(Row("low gain (eta=10) excites the vehicle on the PM sea: DRR >= 1", None,
                    low["drr"], (1.0, INF), "-", "dissertation V.J.4, Figs 5.30-5.31",
-                   f"sigma_n/n_max {low['rpm_std_norm']:.3f}"))
+                   f"sigma_n/n_max {low['rpm_std_norm']:.3f}", id="smc-pm-low-gain-drr"))
     return out

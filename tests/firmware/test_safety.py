@@ -231,3 +231,13 @@ def test_a_silent_controller_aborts_after_command_timeout():
         SafetyPolicy(command_timeout_s=0.0)
     assert "n_cmd" in SafetyPolicy().fields()
     assert "n_cmd" not in SafetyPolicy(command_field=None).fields()
+
+
+def test_gate_thrust_zeroes_only_where_the_monitor_aborted() -> None:
+    from firmware_sim.safety import gate_thrust
+
+    assert gate_thrust([3.0, -2.0], True).tolist() == [3.0, -2.0]
+    assert gate_thrust([3.0, -2.0], False).tolist() == [0.0, 0.0]
+    assert gate_thrust([3.0, -2.0], None).tolist() == [3.0, -2.0]  # no verdict yet
+    assert gate_thrust(np.array([1.0, 2.0, 3.0]), np.array([True, False, True])
+                       ).tolist() == [1.0, 0.0, 3.0]

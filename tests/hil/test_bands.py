@@ -8,6 +8,10 @@ hil/validation/dcc.py.
 Each test runs only the 600 s studies it reads (dcc.measurement, cached per process). The
 default run keeps the chapter-V/VI position bands and the low-gain claim; the comparisons
 that need further studies (stated setup, LQR pair, ADV transfer, harbour) are marked slow.
+
+"Within the 800 rpm limit" is checked on the law's demand before its own n_max clip
+(``rpm_demand_max_abs``) and on the time spent at the rail: the applied command is clipped
+by the law, so its maximum cannot exceed 800 rpm whatever the law asks.
 """
 
 import numpy as np
@@ -28,10 +32,15 @@ def m():
     return _Lazy()
 
 
+def _within_rpm_limit(st: dict) -> None:
+    assert st["rpm_demand_max_abs"] <= 800.0
+    assert st["pct_time_saturated"] == 0.0
+
+
 def test_smc_pm_position_std_band_and_rpm_limit(m):
     pm = m["smc_pm"]
     assert 0.04 <= pm["position_std_m"] <= 0.09
-    assert pm["rpm_max_abs"] <= 800.0
+    _within_rpm_limit(pm)
 
 
 @pytest.mark.slow
@@ -39,7 +48,7 @@ def test_stated_chapter5_setup_is_too_weak_a_sea(m):
     st = m["smc_stated"]
     assert st["fluid_velocity_std_mps"] < 0.01  # PM Hs 1 m decayed at 25 m depth
     assert m["none_stated"]["position_std_m"] < 0.02  # even free drift stays below 2 cm
-    assert st["rpm_max_abs"] <= 800.0
+    _within_rpm_limit(st)
 
 
 @pytest.mark.slow
@@ -56,8 +65,10 @@ def test_dcc_position_std_band(m):
 @pytest.mark.slow
 def test_lqr_ar_beats_lqr_and_lqr_is_worst(m):
     lqr, lqrar, smc = m["lqr_pm"], m["lqr-ar_pm"], m["smc_pm"]
-    assert lqrar["position_std_m"] < lqr["position_std_m"]
-    assert max(lqr["rpm_max_abs"], lqrar["rpm_max_abs"], smc["rpm_max_abs"]) <= 800.0
+    # the text's factor 1.5 (V.J.2.b): at most 0.8, not any improvement
+    assert lqrar["position_std_m"] / lqr["position_std_m"] <= 0.8
+    for st in (lqr, lqrar, smc):
+        _within_rpm_limit(st)
     assert lqr["position_std_m"] > max(lqrar["position_std_m"], smc["position_std_m"])
 
 

@@ -134,3 +134,5 @@ def test_set_eta_acts_on_reaches_the_firmware_law_and_changes_the_loop(tmp_path)
     assert out["sigma_dot"]["rpm_std_norm"] > 0.7
     assert out["n_abs_n"]["rpm_std_norm"] < 0.35
     assert out["sigma_dot"]["rpm_max_abs"] == pytest.approx(800.0)
+    assert out["sigma_dot"]["rpm_demand_max_abs"] > 800.0  # the law asks beyond the rail
+    assert out["n_abs_n"]["rpm_demand_max_abs"] <= 800.0

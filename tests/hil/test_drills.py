@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from hil import drills
+from hil.drills import inprocess
 from hil.faults import FaultPlan, plan
 
 CLI = [sys.executable, "-c", "import sys; from hil.cli import main; sys.exit(main())"]
@@ -80,6 +81,26 @@ def test_leak_abort_and_drive_home_short() -> None:
     r = drills.leak(at_s=80.0, override_s=110.0, run_s=250.0)
     _assert_passed(r)
     assert [e["action"] for e in r.safety_events] == ["abort", "override", "drive_home"]
+
+
+@pytest.mark.parametrize("drill", ["leak", "low-battery"])
+def test_abort_checks_measure_the_firmware_gate(drill, monkeypatch) -> None:
+    """The zero-thrust checks read the firmware's safety gate output, not a zero the
+    harness writes: a gate that lets the law's command through fails them."""
+    import firmware_sim.safety
+
+    def leaky(command, thrust_ok):
+        return np.asarray(command, float)
+
+    monkeypatch.setattr(firmware_sim.safety, "gate_thrust", leaky)
+    if drill == "leak":
+        r = drills.leak(at_s=80.0, override_s=110.0, run_s=120.0)
+        label = "firmware command during the abort (safety gate out): max |n| < 1e-09 rev/s"
+    else:
+        r = inprocess.low_battery(at_s=80.0, run_s=110.0)
+        label = "firmware command after the abort (safety gate out): max |n| < 1e-09 rev/s"
+    check = _checks(r)[label]
+    assert not check.passed and check.measured > 0.1
 
 
 def test_cli_unknown_drill_exits_2_naming_it() -> None:

@@ -19,6 +19,11 @@ def test_known_statistics():
     m = t >= 10
     assert s["pct_time_saturated"] == pytest.approx(100 * np.mean(t[m] < 50))
     assert s["rpm_std_norm"] == pytest.approx(np.std(n[m] * 60) / 800)
+    assert "rpm_demand_max_abs" not in s
+    demand = np.where(t < 50, 1000 / 60.0, -400 / 60.0)  # what a law asked before its clip
+    d = metrics.summary(t, x, u_g, u_f, n, settle_s=10.0, n_demand_rev_s=demand)
+    assert d["rpm_demand_max_abs"] == pytest.approx(1000.0)
+    assert d["rpm_max_abs"] == pytest.approx(800.0)
 
 
 def test_settling_excludes_transient_and_batches():

@@ -44,7 +44,7 @@ def test_run_completes_with_the_documented_summary(pair):
     assert s["deadline_misses"] == 0
     assert s["faults"] == [] and s["safety_events"] == []
     assert 0.0 < s["position_std_m"] < 0.5  # holds station (free drift leaves metres)
-    assert s["rpm_max_abs"] <= 800.0
+    assert s["pct_time_saturated"] == 0.0  # never at the 800 rpm rail (the clip never acts)
     assert json.loads((outs[0] / "summary.json").read_text())["ticks"] == 240
     assert (outs[0] / "run.png").stat().st_size > 10_000
 
