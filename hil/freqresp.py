@@ -7,8 +7,12 @@ of ``nperseg`` ticks (scipy.signal.csd / welch, Hann window, 50 % overlap) on th
 part of each run. Averaging P_xy and P_xx over seeds before dividing keeps the estimate
 unbiased by output noise that is uncorrelated with the input.
 
-* :func:`disturbance_to_position` (Fig. 5.31): input u_f (along-hull water velocity, m/s),
-  output X (m); |H| in s. Free drift gives |H| = 1/(2 pi f) (X is the integral of u_f).
+* :func:`disturbance_responses` (Fig. 5.31): input u_f (along-hull water velocity, m/s),
+  outputs X (m; |H| in s) and the ground velocity u_g (m/s; |H| dimensionless, the DRR's
+  ratio frequency by frequency). Free drift gives |X/u_f| = 1/(2 pi f) (X is the integral
+  of u_f) and |u_g/u_f| = 1. Beside each estimate, ``linear`` is the firmware's own
+  closed-loop analysis (:meth:`firmware_sim.control.smc.SlidingModeController.error_response`)
+  at the same frequencies; :func:`drr_over_spectrum` turns either into a DRR over the sea.
   The estimate is only meaningful where the sea has energy (elsewhere window leakage of
   the large low-frequency position wander dominates): :func:`energetic_band` gives the band
   where the u_f spectrum exceeds 1 % of its peak, as in Fig. 5.31 which superimposes the
@@ -74,9 +78,14 @@ def sea_spectrum(s: Scenario, seeds: Sequence[int], nperseg: int = 512
     return f, p.mean(axis=0)
 
 
-def disturbance_to_position(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
-                            nperseg: int = 512) -> list[Response]:
-    """|X/u_f| of ``s``'s SMC-family controller (smc or dcc) for each eta, and free drift."""
+def disturbance_responses(s: Scenario, etas: Sequence[float], seeds: Sequence[int],
+                          nperseg: int = 512) -> dict[str, list[Response]]:
+    """``{"x": |X/u_f| (s), "u_g": |u_g/u_f|}`` of ``s``'s SMC-family controller (smc or
+    dcc) for each eta, and free drift (last), from one batch; each Response's ``linear`` is
+    the analytic closed loop of the firmware SMC at that eta (free drift: 1/w and 1)."""
+    from firmware_sim.control.smc import SlidingModeController
+    from hil.study_controllers import smc_params
+
     seeds = list(seeds)
     ns = len(seeds)
     etas = [float(e) for e in etas]
@@ -85,15 +94,44 @@ def disturbance_to_position(s: Scenario, etas: Sequence[float], seeds: Sequence[
     r = study.simulate(s, seeds=np.tile(seeds, len(etas) + 1), gains={"eta": eta, "free": free},
                        ekf="batch")
     st = r.stats()
-    u, x = _settled(r, r.u_f, r.x)
-    out = []
+    u, x, ug = _settled(r, r.u_f, r.x, r.u_g)
+    out: dict[str, list[Response]] = {"x": [], "u_g": []}
     labels = [f"eta={e:g}" for e in etas] + ["free drift"]
     for i, label in enumerate(labels):
         sel = slice(i * ns, (i + 1) * ns)
-        f, mag, coh = h1(u[sel], x[sel], s.run.control_rate_hz, nperseg)
-        out.append(Response(label, f, mag, coh, {k: float(np.mean(v[sel])) for k, v in
-                                                 st.items()}))
+        stats = {k: float(np.mean(v[sel])) for k, v in st.items()}
+        for key, y in (("x", x), ("u_g", ug)):
+            f, mag, coh = h1(u[sel], y[sel], s.run.control_rate_hz, nperseg)
+            w = 2 * np.pi * f
+            with np.errstate(divide="ignore"):
+                if i < len(etas):
+                    law = SlidingModeController(smc_params(s, etas[i]))
+                    lin = np.abs(law.error_response(w, key))
+                else:
+                    lin = 1.0 / w if key == "x" else np.ones_like(w)
+            out[key].append(Response(label, f, mag, coh, stats, lin))
     return out
+
+
+def compare_with_analysis(f_sea: np.ndarray, p_sea: np.ndarray, ground: Sequence[Response]
+                          ) -> dict:
+    """Each ``ground`` response (|u_g/u_f| of :func:`disturbance_responses`, same frequency
+    grid as the sea PSD ``p_sea`` at ``f_sea`` Hz) against its analysis: at the u_f spectral
+    peak (``peak_hz``) the measured and analytic |u_g/u_f|, and the simulated DRR beside the
+    DRR the analysis gives over the sea (:func:`drr_over_spectrum`)."""
+    peak = int(np.argmax(np.where(f_sea > 0, p_sea, 0.0)))
+    return {"peak_hz": float(f_sea[peak]), "gains": [
+        {"label": g.label, "drr_sim": g.stats["drr"],
+         "drr_analytic": drr_over_spectrum(f_sea, p_sea, g.linear),
+         "mag_at_peak_sim": float(g.mag[peak]), "mag_at_peak_analytic": float(g.linear[peak])}
+        for g in ground]}
+
+
+def drr_over_spectrum(f: np.ndarray, psd: np.ndarray, mag: np.ndarray) -> float:
+    """The DRR a linear loop with |u_g/u_f| = ``mag`` at ``f`` (Hz) gives on a sea whose
+    u_f has the one-sided PSD ``psd`` on the same grid: sqrt(sum |H|^2 S / sum S), f > 0."""
+    m = (f > 0) & np.isfinite(mag)
+    return float(np.sqrt(np.sum(mag[m] ** 2 * psd[m]) / np.sum(psd[m])))
 
 
 def energetic_band(f: np.ndarray, psd: np.ndarray, frac: float = 0.01) -> np.ndarray:

@@ -100,10 +100,15 @@ def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
 
 
 def plot_freqresp(f_sea: np.ndarray, s_sea: np.ndarray, curves: dict[str, tuple],
-                  adv: dict[str, tuple], path: Path) -> Path:
-    """Top: |X/u_f| (s) per gain over the normalised sea spectrum; bottom: |n/u_ADV| per
-    R_ADV (rev/s per m/s). ``curves``/``adv``: label -> (f Hz, magnitude)."""
-    fig, ax = plt.subplots(2, 1, figsize=(8, 8))
+                  adv: dict[str, tuple], path: Path, ground: dict[str, tuple] | None = None,
+                  analytic: dict[str, tuple] | None = None) -> Path:
+    """Top: |X/u_f| (s) per gain over the normalised sea spectrum; then (with ``ground``)
+    |u_g/u_f| per gain, with ``analytic`` (the closed-loop analysis, same labels) dashed in
+    the same colour; bottom (when ``adv`` is not empty): |n/u_ADV| per R_ADV (rev/s per
+    m/s). Every dict: label -> (f Hz, magnitude)."""
+    rows = 1 + bool(ground) + bool(adv)
+    fig, ax = plt.subplots(rows, 1, figsize=(8, 4 * rows), squeeze=False)
+    ax = ax[:, 0]
     for label, (f, mag) in curves.items():
         ax[0].loglog(f, mag, lw=1.0, label=label)
     ax2 = ax[0].twinx()
@@ -113,10 +118,27 @@ def plot_freqresp(f_sea: np.ndarray, s_sea: np.ndarray, curves: dict[str, tuple]
     ax[0].set_ylabel("|X / u_f| (s)")
     ax[0].legend(loc="lower left", fontsize=8)
     ax[0].grid(True, which="both", lw=0.3)
-    for label, (f, mag) in adv.items():
-        ax[1].loglog(f, mag, lw=1.0, label=label)
-    ax[1].set_xlabel("Frequency (Hz)")
-    ax[1].set_ylabel("|n / u_ADV| ((rev/s)/(m/s))")
-    ax[1].legend(fontsize=8)
-    ax[1].grid(True, which="both", lw=0.3)
+    if ground:
+        for label, (f, mag) in ground.items():
+            (line,) = ax[1].semilogx(f, mag, lw=1.0, label=f"{label} simulated")
+            if analytic and label in analytic:
+                fa, ma = analytic[label]
+                ax[1].semilogx(fa, ma, "--", color=line.get_color(), lw=1.0,
+                               label=f"{label} analytic")
+        ax3 = ax[1].twinx()
+        ax3.plot(f_sea, s_sea / np.max(s_sea), "k:", lw=0.8)
+        ax3.set_ylabel("normalised u_f PSD")
+        ax[1].axhline(1.0, color="0.5", lw=0.5)
+        ax[1].set_xlabel("Frequency (Hz)")
+        ax[1].set_ylabel("|u_g / u_f|")
+        ax[1].legend(loc="upper left", fontsize=7)
+        ax[1].grid(True, which="both", lw=0.3)
+    if adv:
+        a = ax[-1]
+        for label, (f, mag) in adv.items():
+            a.loglog(f, mag, lw=1.0, label=label)
+        a.set_xlabel("Frequency (Hz)")
+        a.set_ylabel("|n / u_ADV| ((rev/s)/(m/s))")
+        a.legend(fontsize=8)
+        a.grid(True, which="both", lw=0.3)
     return _save(fig, path)

@@ -58,7 +58,13 @@ k = surface_rate (1/s) the position error obeys, to the 8 Hz sampling,
     e/u_f = s*(s + 2*lam + k) / ((s + k)*(s + lam)^2)
 
 (the unmeasured u_f' enters through e''), against 1/s for free drift; feeding u_f' and u_f''
-forward as well cancels the disturbance exactly (Case IIIa).
+forward as well cancels the disturbance exactly (Case IIIa). The ground velocity is
+u_g = e' (regulator), so u_g/u_f = s*e/u_f (:meth:`SlidingModeController.error_response`).
+This ratio is not monotone in k: at a given frequency w it can rise with k before it falls
+(at w = 1.18 rad/s, lam 0.5: 1.16 at k = 0.12 /s, 1.26 at 1.16 /s, 0.92 at 11.6 /s; at
+w = 0.8 rad/s it falls, 1.22 / 1.17 / 0.78), so which gains excite the vehicle depends on
+where the water velocity has its energy (the simulated loops follow this analysis to ~1 %,
+``phoenix-hil freqresp --analytic``).
 
 Saturation: |n| <= n_max (800 rpm). The law is memoryless (no integrator), so clipping the
 output cannot wind anything up: the next tick recomputes from the measured state. The
@@ -136,6 +142,17 @@ class SlidingModeController:
         self.last_sigma: np.ndarray | None = None
         self.last_n_unsat: np.ndarray | None = None
         self.last_saturated: np.ndarray | None = None
+
+    def error_response(self, omega: ArrayLike, output: Literal["x", "u_g"] = "x"
+                       ) -> np.ndarray:
+        """The closed-loop analysis above at angular frequencies ``omega`` (rad/s): complex
+        e/u_f (s; ``output="x"``) or u_g/u_f (dimensionless; ``"u_g"``) with
+        k = :meth:`SMCParams.surface_rate` of this controller's model."""
+        mp, lam = self.model.params, self.params.lam
+        k = self.params.surface_rate(mp.beta, mp.tau)
+        s = 1j * np.asarray(omega, dtype=float)
+        e = s * (s + 2.0 * lam + k) / ((s + k) * (s + lam) ** 2)
+        return e * s if output == "u_g" else e
 
     def step(
         self,

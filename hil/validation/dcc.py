@@ -49,6 +49,40 @@ def _adv() -> dict[str, float | list[float]]:
     }
 
 
+GAIN_ORDER_ETAS = (10.0, 100.0, 1000.0)
+"""Low / published / fast SMC gains of the gain-ordering row (chapter V, Figs 5.30-5.31)."""
+
+
+def _analytic_ug(w: float) -> list[float]:
+    """|u_g/u_f| of the firmware SMC's closed-loop analysis at ``w`` rad/s, per
+    :data:`GAIN_ORDER_ETAS` (PM scenario's lam, phi)."""
+    from firmware_sim.control.smc import SlidingModeController
+    from hil.study_controllers import smc_params
+
+    s = load(PM)
+    return [float(abs(SlidingModeController(smc_params(s, e)).error_response(w, "u_g")))
+            for e in GAIN_ORDER_ETAS]
+
+
+def _spectrum_peak_rad_s(s) -> float:
+    """Peak angular frequency (rad/s) of the scenario's surface-elevation spectrum."""
+    from plant.seaway import spectra
+
+    w = np.linspace(0.05, 4.0, 7901)
+    S = spectra.spectrum(s.sea.spectrum, w, hs=s.sea.hs_m)
+    return float(w[np.argmax(S)])
+
+
+def _gain_ordering() -> dict:
+    """The SMC on the PM sea at :data:`GAIN_ORDER_ETAS` (2 seeds) against its closed-loop
+    analysis: |u_g/u_f| at the u_f spectral peak and the DRR over the sea
+    (:func:`hil.freqresp.compare_with_analysis`)."""
+    s, seeds = load(PM), [1, 2]
+    f, p = freqresp.sea_spectrum(s, seeds)
+    ground = freqresp.disturbance_responses(s, GAIN_ORDER_ETAS, seeds)["u_g"][:-1]
+    return freqresp.compare_with_analysis(f, p, ground)
+
+
 _RECIPES: dict[str, Callable[[], dict]] = {
     "smc_stated": lambda: _stats("chapter5-pm", "smc"),
     "none_stated": lambda: _stats("chapter5-pm", "none", **{"current.speed_mps": 0.0}),
@@ -58,6 +92,7 @@ _RECIPES: dict[str, Callable[[], dict]] = {
     "dcc_harbor_fast": lambda: _stats("harbor-buoy", "dcc", seeds=(1,), **{
         "controller.smc.eta": 1000.0, "controller.smc.lam": 1.0}),
     "adv": _adv,
+    "smc_gains": _gain_ordering,
 }
 
 
@@ -156,6 +191,35 @@ def rows() -> list[Row]:
                    f"{m['dcc_harbor_fast']['rpm_std_norm']:.3f} (seed 1): rejection is "
                    "physically available, the published gain labels do not map onto it.",
                    id="dcc-harbor-drr"))
+    go = m["smc_gains"]
+    w_pk = 2 * np.pi * go["peak_hz"]
+    w_pm = float(_spectrum_peak_rad_s(load(PM)))
+    at = {w: " / ".join(f"{h:.2f}" for h in _analytic_ug(w)) for w in (w_pk, 0.8)}
+    dev = max(abs(g["drr_sim"] / g["drr_analytic"] - 1.0) for g in go["gains"])
+    per_gain = "; ".join(
+        f"{g['label']}: DRR {g['drr_sim']:.3f} vs {g['drr_analytic']:.3f}, |u_g/u_f| at the "
+        f"peak {g['mag_at_peak_sim']:.3f} vs {g['mag_at_peak_analytic']:.3f}"
+        for g in go["gains"])
+    out.append(Row("smc, PM sea, eta 10/100/1000: |DRR sim / DRR of the closed-loop analysis "
+                   "- 1|, worst gain", 0.0, dev, (0.0, 0.05), "-",
+                   "dissertation V.J.4, Figs 5.30-5.31; firmware_sim.control.smc",
+                   f"u_f spectral peak {go['peak_hz']:.3f} Hz "
+                   f"({w_pk:.2f} rad/s; 2 seeds): {per_gain}. The "
+                   "simulated loop follows its analysis u_g/u_f = s^2 (s + 2 lam + k)/((s + k)"
+                   "(s + lam)^2): the 8 Hz hold, the current's operating point, the dropped "
+                   "thrust-reduction term and the boundary layer each move DRR by <= 0.03 "
+                   "(chapter-V model). The order of the gains (eta 100 amplifies more than "
+                   "eta 10, only the fast eta 1000 rejects) is that analysis at the "
+                   f"frequency where this sea's water moves: the PM Hs 1 m peak is "
+                   f"{w_pm:.2f} rad/s ({w_pk:.2f} rad/s in u_f at 10 m depth), where "
+                   f"|u_g/u_f| = {at[w_pk]}; the fall {at[0.8]} holds at 0.8 rad/s, where "
+                   "this sea has little energy. Low and medium gains excite the vehicle and "
+                   "only the high gain rejects, as Figs 5.30-5.31 say, once eta 100 is read "
+                   "as medium. On the flown drive chain (station-keep: voltage map, motor "
+                   "lag) eta 100 amplifies more than its analysis (DRR ~1.40 vs 1.25; ideal "
+                   "propulsion ~1.27): `phoenix-hil freqresp station-keep --set "
+                   "controller.name=smc --gains 10,100,1000 --analytic`.",
+                   id="smc-gains-follow-analysis"))
     low = m["smc_pm_low"]
     out.append(Row("low gain (eta=10) excites the vehicle on the PM sea: DRR >= 1", None,
                    low["drr"], (1.0, INF), "-", "dissertation V.J.4, Figs 5.30-5.31",

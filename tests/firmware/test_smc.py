@@ -84,6 +84,9 @@ def test_measured_uf_only_matches_closed_loop_transfer_and_respects_limits():
     k = p.surface_rate(MODEL.params.beta, MODEL.params.tau)
     lam = p.lam
     predicted = amp * abs(s * (s + 2 * lam + k) / ((s + k) * (s + lam) ** 2))
+    assert abs(ctrl.error_response(2 * np.pi * f)) * amp == pytest.approx(predicted, rel=1e-12)
+    assert abs(ctrl.error_response(2 * np.pi * f, "u_g")) == pytest.approx(
+        2 * np.pi * f * predicted / amp, rel=1e-12)
     measured = np.sqrt(2.0) * np.std(X[steady])
     assert measured == pytest.approx(predicted, rel=0.1)
     mean = np.mean(X[steady])
