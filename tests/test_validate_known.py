@@ -58,6 +58,7 @@ def test_command_names_a_miss_missing_from_the_list_and_a_listed_row_in_band(
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # the whole table: ~5-10 min on the shared 2-core machine
 def test_full_validate_misses_exactly_the_known_deviations_each_with_its_analysis():
     rows = collect()
     ids = [r.id for r in rows]

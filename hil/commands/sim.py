@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     summary = study.run_summary(scenario, result)
     for key in ("scenario", "controller", "duration_s", "seed", "position_std_m",
                 "ground_velocity_std_mps", "fluid_velocity_std_mps", "drr", "rpm_std_norm",
-                "rpm_max_abs", "pct_time_saturated"):
+                "rpm_max_abs", "rpm_demand_max_abs", "pct_time_saturated"):
         v = summary[key]
         print(f"{key:26s} {v:.5g}" if isinstance(v, float) else f"{key:26s} {v}")
     write_json(summary, args.json)
