@@ -179,7 +179,8 @@ def rows() -> list[Row]:
                    f"{100 * adv['pos10']:.2f} cm -> {100 * adv['pos100']:.2f} cm",
                    id="adv-position-unchanged"))
     h = m["dcc_harbor"]
-    out.append(Row("dcc high gain (eta=100) on a harbour sea: DRR", None, h["drr"], (0.3, 0.7),
+    out.append(Row("dcc high gain (eta=100) on the scaled open-sea buoy record: DRR", None,
+                   h["drr"], (0.3, 0.7),
                    "-", "dissertation Table 8.1, Fig 8.9",
                    f"harbor-buoy, 3 seeds: u_f std {100 * h['fluid_velocity_std_mps']:.2f} cm/s, "
                    f"sigma_n/n_max {h['rpm_std_norm']:.3f}. With the published lambda = 0.5 and "
@@ -189,7 +190,9 @@ def rows() -> list[Row]:
                    "-eta sat reading at eta ~ 12) gives DRR "
                    f"{m['dcc_harbor_fast']['drr']:.2f} at sigma_n/n_max "
                    f"{m['dcc_harbor_fast']['rpm_std_norm']:.3f} (seed 1): rejection is "
-                   "physically available, the published gain labels do not map onto it.",
+                   "physically available, the published gain labels do not map onto it. "
+                   "The trials' own numbers put the harbour's water motion near 40-60 s, not "
+                   "8.5 s: the `harbor` sea fitted to run 3 (rows trial/*) is the harbour.",
                    id="dcc-harbor-drr"))
     go = m["smc_gains"]
     w_pk = 2 * np.pi * go["peak_hz"]
