@@ -121,11 +121,6 @@ class PlantFaultHooks(study.LoopHooks):
     def __init__(self, faults: Any, grid: study.GridDisturbance | None = None) -> None:
         self.faults, self.grid = faults, grid
 
-    def begin(self, seeds, n_ticks, plant, ctrl, sensors) -> None:
-        from hil.study_plant import MotorPlant
-
-        self.base_vp = plant.vp if isinstance(plant, MotorPlant) else None
-
     def disturbance(self, grid: study.GridDisturbance) -> Callable[[float], tuple]:
         from plant import faults as pf
 
@@ -133,15 +128,8 @@ class PlantFaultHooks(study.LoopHooks):
 
     def plant_step(self, plant, state, n, t, dt, dist) -> np.ndarray:
         from plant import faults as pf
-        from plant import surge, vehicle
 
-        mods = pf.at(t, self.faults)
-        if self.base_vp is not None:
-            return vehicle.step(state, plant.voltages(n), t, dt, dist,
-                                substeps=plant.substeps, **mods.step_kwargs(self.base_vp))
-        sh = np.repeat(n[:, None], 2, axis=1)
-        return surge.step(state, sh, t, dt, dist, mods.surge_params(plant.p),
-                          substeps=plant.substeps, thrust_factor=mods.thrust_factors())
+        return plant.faulted_step(state, n, t, dt, dist, pf.at(t, self.faults))
 
 
 def failed_shaft_plan():

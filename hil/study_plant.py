@@ -71,6 +71,19 @@ class IdealPlant:
         shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
         return surge.step(state, shafts, t, dt, dist, self.p, substeps=self.substeps)
 
+    def faulted_step(self, state, n, t: float, dt: float, dist, mods) -> np.ndarray:
+        """:meth:`step` with the physical faults in force at ``t`` (``mods``:
+        :func:`plant.faults.at`): a stopped or weakened shaft, changed hull parameters, and
+        a low battery bounding the commanded shaft speeds."""
+        from plant import surge
+
+        shafts = np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
+        if mods.battery_v is not None:
+            limit = mods.max_shaft_speeds()
+            shafts = np.clip(shafts, -limit, limit)
+        return surge.step(state, shafts, t, dt, dist, mods.surge_params(self.p),
+                          substeps=self.substeps, thrust_factor=mods.thrust_factors())
+
     def shaft_speeds(self, state: np.ndarray, n: np.ndarray) -> np.ndarray:
         """(B, 2) shaft speeds, rev/s: both shafts at the command ``n`` (B,)."""
         return np.repeat(np.asarray(n, float)[:, None], 2, axis=1)
@@ -107,6 +120,14 @@ class MotorPlant(IdealPlant):
 
         return vehicle.step(state, self.voltages(n), t, dt, dist, self.vp,
                             substeps=self.substeps)
+
+    def faulted_step(self, state, n, t: float, dt: float, dist, mods) -> np.ndarray:
+        """:meth:`step` with the physical faults in force (``mods``, :func:`plant.faults.at`)
+        applied to the drive chain and hull (the battery through the motor voltages)."""
+        from plant import vehicle
+
+        return vehicle.step(state, self.voltages(n), t, dt, dist, substeps=self.substeps,
+                            **mods.step_kwargs(self.vp))
 
     def shaft_speeds(self, state: np.ndarray, n: np.ndarray) -> np.ndarray:
         """(B, 2) shaft speeds, rev/s: the plant's own [n_port, n_stbd] states."""

@@ -170,7 +170,6 @@ class _FaultHooks(LoopHooks):
     def begin(self, seeds: np.ndarray, n_ticks: int, plant: Any, ctrl: Any, sensors: Any
               ) -> None:
         from firmware_sim.safety import SafetyMonitor
-        from hil.study_plant import MotorPlant
 
         batch = len(seeds)
         self.ctrl = ctrl
@@ -181,7 +180,6 @@ class _FaultHooks(LoopHooks):
         self.fused = {c: np.zeros((batch, n_ticks), bool) for c in ("u_g", "u_r")}
         self.mode = np.zeros((batch, n_ticks), int)
         self.thrust_ok = np.ones(batch, bool)
-        self.base_vp = plant.vp if isinstance(plant, MotorPlant) else None
 
     def disturbance(self, grid: Any) -> Callable[[float], tuple]:
         from plant import faults as pf
@@ -246,20 +244,8 @@ class _FaultHooks(LoopHooks):
 
     def plant_step(self, plant: Any, state: np.ndarray, n: np.ndarray, t: float, dt: float,
                    dist: Callable[[float], tuple]) -> np.ndarray:
-        """One tick with the physical faults of :func:`plant.faults.at` (a low battery
-        bounds the ideal plant's shaft speeds)."""
-        from plant import surge, vehicle
-
-        mods = self.mods
-        if self.base_vp is not None:
-            return vehicle.step(state, plant.voltages(n), t, dt, dist,
-                                substeps=plant.substeps, **mods.step_kwargs(self.base_vp))
-        sh = np.repeat(n[:, None], 2, axis=1)
-        limit = mods.max_shaft_speeds()
-        if mods.battery_v is not None:
-            sh = np.clip(sh, -limit, limit)
-        return surge.step(state, sh, t, dt, dist, mods.surge_params(plant.p),
-                          substeps=plant.substeps, thrust_factor=mods.thrust_factors())
+        """One tick with the physical faults of this tick (:func:`plant.faults.at`)."""
+        return plant.faulted_step(state, n, t, dt, dist, self.mods)
 
 
 def simulate_faulted(s: Scenario, faults: FaultPlan, seeds: Sequence[int] | None = None,
