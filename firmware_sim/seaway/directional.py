@@ -59,6 +59,9 @@ DEFAULT_RESOLUTION_HZ = 0.01
 DEFAULT_BAND_HZ = (0.04, 0.4)
 DEFAULT_MIN_ATTENUATION = 0.05
 DEFAULT_N_DIR = 360
+MEM_KERNEL = (float(np.exp(-0.5 * np.deg2rad(1.0) ** 2)),
+              float(np.exp(-2.0 * np.deg2rad(1.0) ** 2)))
+"""First and second circular moments of a wrapped normal of 1 deg std (applied to c1, c2)."""
 DOPPLER_TOL = 1e-10
 DOPPLER_MAX_ITER = 200
 
@@ -153,10 +156,13 @@ def mem_distribution(m: Moments, from_deg: ArrayLike) -> NDArray[np.float64]:
     c1 = a1 + i b1, c2 = a2 + i b2, phi1 = (c1 - c2 conj(c1)) / (1 - |c1|^2),
     phi2 = c2 - c1 phi1, D(theta) = (1/2pi) Re(1 - phi1 conj(c1) - phi2 conj(c2)) /
     |1 - phi1 e^{-i theta} - phi2 e^{-2i theta}|^2 (theta: cartesian toward; both
-    exponentials negative, wave-formulas.md sec. 6). Reproduces the four moments.
+    exponentials negative, wave-formulas.md sec. 6). Reproduces the four moments, after
+    they are multiplied by :data:`MEM_KERNEL` (a 1-deg wrapped-normal smoothing, the grid's
+    resolution): noise-free long-crested input sits on the edge of the realisable moments
+    (|c1| = 1), where the MEM's algebra degenerates into two mirror peaks.
     """
-    c1 = np.asarray(m.a1 + 1j * m.b1)[..., None]
-    c2 = np.asarray(m.a2 + 1j * m.b2)[..., None]
+    c1 = np.asarray(m.a1 + 1j * m.b1)[..., None] * MEM_KERNEL[0]
+    c2 = np.asarray(m.a2 + 1j * m.b2)[..., None] * MEM_KERNEL[1]
     c1c = np.conj(c1)
     den1 = np.maximum(1.0 - np.abs(c1) ** 2, 1e-9)
     phi1 = (c1 - c2 * c1c) / den1
@@ -164,8 +170,20 @@ def mem_distribution(m: Moments, from_deg: ArrayLike) -> NDArray[np.float64]:
     th = from_deg_to_toward_rad(from_deg)
     z = np.exp(-1j * th)
     num = np.real(1.0 - phi1 * c1c - phi2 * np.conj(c2))
-    den = np.abs(1.0 - phi1 * z - phi2 * z**2) ** 2
-    return num / (2.0 * np.pi * np.maximum(den, 1e-12))
+    shape = 1.0 / np.maximum(np.abs(1.0 - phi1 * z - phi2 * z**2) ** 2, 1e-300)
+    d = num * shape / (2.0 * np.pi)
+    # a near-delta distribution (|c1| -> 1, a long-crested sea): the prediction-error
+    # variance num underflows; keep the shape 1/den, normalised numerically on the grid
+    degenerate = (num <= 1e-9)[..., 0]
+    if np.any(degenerate):
+        dth = 2.0 * np.pi / np.shape(th)[-1]
+        sd = shape[degenerate] if shape.ndim > 1 else shape
+        d_deg = sd / (np.sum(sd, axis=-1, keepdims=True) * dth)
+        if d.ndim > 1:
+            d[degenerate] = d_deg
+        else:
+            d = d_deg
+    return d
 
 
 def peaks_from_deg(d: ArrayLike, from_deg: ArrayLike, min_rel: float = 0.1
@@ -231,7 +249,7 @@ class SeawayEstimate:
     density [m^2/Hz] E(f); moments per bin; mean_from_deg, spread_deg per bin (nautical
     from, deg true / deg); bulk moments and bulk_from_deg, bulk_spread_deg; cos2s_s per
     bin and bulk_cos2s_s; grid_from_deg (direction grid, nautical from, deg true);
-    mem (bins x grid) [1/rad]; hs_m, tp_s; dof, nperseg, resolution_hz; doppler: applied?,
+    mem (bins x grid) [1/rad] (normalised on the grid: sharp peaks stay unit mass); hs_m, tp_s; dof, nperseg, resolution_hz; doppler: applied?,
     velocity_ne [m/s], iterations, dropped bins.
     """
 
@@ -421,9 +439,11 @@ def estimate(vertical: ArrayLike, east: ArrayLike, north: ArrayLike, fs: float, 
     density = variance / cs.df
     bulk = bulk_moments(m, variance)
     i_peak = int(np.argmax(np.where(used, density, -1.0)))
+    mem = mem_distribution(m, grid)
+    mem /= np.maximum(mem.sum(axis=1, keepdims=True) * (2.0 * np.pi / grid.size), 1e-300)
     return SeawayEstimate(
         f_encounter=f, f=f, used=used, variance=variance, density=density, moments=m,
-        bulk=bulk, grid_from_deg=grid, mem=mem_distribution(m, grid),
+        bulk=bulk, grid_from_deg=grid, mem=mem,
         hs_m=4.0 * float(np.sqrt(np.sum(variance))), tp_s=1.0 / float(f[i_peak]),
         dof=cs.dof, nperseg=cs.nperseg, resolution_hz=cs.df, doppler=bool(moving),
         velocity_ne=vne, doppler_iterations=int(iters), doppler_dropped_fraction=dropped,
