@@ -157,9 +157,10 @@ def _open_text(path: Path):
 
 def from_csv(path: Path, depth: float | None = None, water_depth: float | None = None,
              velocity_ne: tuple[float, float] | None = None) -> SeawayInput:
-    """A CSV with named columns, or a headerless Spotter displacement file."""
+    """A CSV with named columns, or a headerless Spotter displacement file ('#' comment
+    lines, then 10 numeric columns)."""
     with _open_text(path) as fh:
-        first = fh.readline()
+        first = next((line for line in fh if not line.startswith("#")), "")
     cells = [c.strip() for c in first.split(",")]
     if len(cells) == 10 and all(_is_number(c) for c in cells):
         from plant.seaway.record import load_spotter_csv, sample_rate

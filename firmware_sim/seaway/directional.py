@@ -245,12 +245,13 @@ class SeawayEstimate:
     f_encounter, f [Hz]: the frequency grid (encounter bins of the Welch estimate; with the
     Doppler correction the energy is moved onto the same grid at its TRUE frequencies);
     encounter_density [m^2/Hz] the uncorrected elevation spectrum (transfer at the
-    encounter frequency); used: bins in the analysis; variance [m^2] elevation variance per bin;
-    density [m^2/Hz] E(f); moments per bin; mean_from_deg, spread_deg per bin (nautical
-    from, deg true / deg); bulk moments and bulk_from_deg, bulk_spread_deg; cos2s_s per
-    bin and bulk_cos2s_s; grid_from_deg (direction grid, nautical from, deg true);
-    mem (bins x grid) [1/rad] (normalised on the grid: sharp peaks stay unit mass); hs_m, tp_s; dof, nperseg, resolution_hz; doppler: applied?,
-    velocity_ne [m/s], iterations, dropped bins.
+    encounter frequency); used: bins in the analysis; variance [m^2] elevation variance
+    per bin; density [m^2/Hz] E(f); moments per bin; mean_from_deg, spread_deg per bin
+    (nautical from, deg true / deg); bulk moments and bulk_from_deg, bulk_spread_deg,
+    bulk_cos2s_s; grid_from_deg (direction grid, nautical from, deg true); mem (bins x
+    grid) [1/rad] (normalised on the grid: sharp peaks keep unit mass); hs_m, tp_s; dof,
+    nperseg, resolution_hz; doppler applied, velocity_ne [m/s], iterations, the fraction of
+    in-band velocity variance dropped as Doppler-ambiguous.
     """
 
     f_encounter: NDArray[np.float64]
