@@ -13,7 +13,7 @@ freedom reported; fewer than ``--min-dof`` is an error), Fourier moments a1 b1 a
 cos-2s fit, maximum entropy (Lygre & Krogstad 1986), the iterative Doppler correction for
 the vehicle's mean velocity over the ground (``--no-doppler`` to skip it).
 
-``--current-run CSV --fix-end N,E``: set and drift from a triangular time-based run
+``--current-run CSV --fix-end=N,E``: set and drift from a triangular time-based run
 (columns t, leg, heading_cmd_deg, heading_deg, speed_mps; with ground_north, ground_east
 [m/s, DVL over ground] also the per-leg short-term averages); alone or with a wave input.
 
@@ -223,7 +223,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fix-start", type=_pair("--fix-start"), default=(0.0, 0.0),
                    metavar="N,E", help="start fix, m (default 0,0)")
     p.add_argument("--fix-end", type=_pair("--fix-end"), metavar="N,E",
-                   help="final fix, m north,east")
+                   help="final fix, m north,east (negative values: --fix-end=-120,45)")
     add_json_argument(p)
     p.add_argument("--png", type=Path, metavar="FILE.png", help="write the plots")
     p.set_defaults(handler=run)
