@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_sim.seaway.frames import body_to_ned
+from firmware_sim.seaway.frames import earth_channels
 
 CSV_LAYOUTS: dict[str, tuple[str, ...]] = {
     "log-export": ("adv_vel_body[0]", "adv_vel_body[1]", "adv_vel_body[2]",
@@ -84,9 +84,10 @@ def _mean_heading(h_deg: np.ndarray) -> float:
 def _from_body(source: str, t, adv_body, heading, pitch, roll, dvl_body, depth, water_depth,
                depth_series=None, altitude=None) -> SeawayInput:
     """Water relative to the probe (body) + vehicle over ground (body) -> NED channels."""
-    ground_ned = body_to_ned(dvl_body, heading, pitch, roll)
-    water_ned = body_to_ned(adv_body + dvl_body, heading, pitch, roll)
-    fs, (n, e, d) = _uniform(t, water_ned[:, 0], water_ned[:, 1], water_ned[:, 2])
+    try:
+        fs, up, e, n, vne = earth_channels(t, adv_body, heading, pitch, roll, dvl_body)
+    except ValueError as exc:
+        raise InputError(f"{source}: {exc}") from None
     if depth is None:
         if depth_series is None or not np.any(np.isfinite(depth_series)):
             raise InputError(f"{source}: no depth_m channel; give --depth")
@@ -96,10 +97,8 @@ def _from_body(source: str, t, adv_body, heading, pitch, roll, dvl_body, depth, 
             raise InputError(f"{source}: no DVL altitude to find the water depth; give "
                              "--water-depth")
         water_depth = depth + float(np.nanmean(altitude))
-    return SeawayInput(source, "velocity", fs, -d, e, n,
-                       (float(ground_ned[:, 0].mean()), float(ground_ned[:, 1].mean())),
-                       float(depth), float(water_depth), _mean_heading(heading),
-                       {"samples": int(t.size)})
+    return SeawayInput(source, "velocity", fs, up, e, n, vne, float(depth), float(water_depth),
+                       _mean_heading(heading), {"samples": int(np.size(t))})
 
 
 def from_log(path: Path, depth: float | None = None,

@@ -25,3 +25,27 @@ def body_to_ned(v_body: ArrayLike, heading_deg: ArrayLike, pitch_deg: ArrayLike 
     if not np.all(np.isfinite(ang)):
         raise ValueError("heading_deg: heading, pitch and roll must be finite")
     return Rotation.from_euler("ZYX", ang, degrees=True).apply(v)
+
+
+def earth_channels(t: ArrayLike, adv_body: ArrayLike, heading_deg: ArrayLike,
+                   pitch_deg: ArrayLike, roll_deg: ArrayLike, dvl_body: ArrayLike
+                   ) -> tuple[float, NDArray, NDArray, NDArray, tuple[float, float]]:
+    """ADV samples -> uniformly sampled Earth-frame water velocity for the estimator.
+
+    ``adv_body`` (N, 3): water relative to the probe, body axes [m/s]; ``dvl_body`` (N, 3):
+    the vehicle over the ground, body axes [m/s] (zeros without bottom lock); angles per
+    sample [deg]; ``t`` (N,) increasing sample times [s]. The water over the ground is
+    R (adv + dvl), rotated per sample, then linearly interpolated onto a uniform grid at the
+    samples' mean rate. Returns (fs [Hz], up, east, north [m/s], mean vehicle velocity over
+    the ground (north, east) [m/s]).
+    """
+    t = np.asarray(t, dtype=float)
+    if t.size < 8 or np.any(np.diff(t) <= 0):
+        raise ValueError(f"t: need >= 8 increasing sample times, got {t.size}")
+    adv, dvl = np.asarray(adv_body, float), np.asarray(dvl_body, float)
+    ground = body_to_ned(dvl, heading_deg, pitch_deg, roll_deg)
+    water = body_to_ned(adv + dvl, heading_deg, pitch_deg, roll_deg)
+    fs = (t.size - 1) / (t[-1] - t[0])
+    grid = t[0] + np.arange(t.size) / fs
+    n, e, d = (np.interp(grid, t, water[:, i]) for i in range(3))
+    return fs, -d, e, n, (float(ground[:, 0].mean()), float(ground[:, 1].mean()))
