@@ -136,10 +136,12 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
     [[t_s, deg], ...] (required), ``design`` {inertia_kg_m2, damping_n_m_s} (required),
     optional ``thrusters`` {arms_m, force_ref_n, ref_v, limit_v}, ``wn_rad_s``, ``zeta``,
     ``offset_deg``, ``offset_sign``, ``rate_tau_s``, ``autopilot`` (the task class,
-    default :data:`HEADING_TASK`); the thruster volts go out through the motor task (see
-    :func:`phoenix_config`)."""
+    default :data:`HEADING_TASK`), ``mission`` / ``mission_params`` (the class and keyword
+    arguments of the ``heading_mission`` task that writes ``heading_cmd_deg``; default the
+    time schedule, e.g. ``firmware_sim.tasks.seaway:SeawayHeadingTask`` to head into the
+    waves); the thruster volts go out through the motor task (see :func:`phoenix_config`)."""
     known = {"schedule", "design", "thrusters", "wn_rad_s", "zeta", "offset_deg",
-             "offset_sign", "rate_tau_s", "autopilot"}
+             "offset_sign", "rate_tau_s", "autopilot", "mission", "mission_params"}
     unknown = sorted(set(heading) - known)
     if unknown:
         raise ValueError(f"heading: unknown key(s) {unknown}; known: {sorted(known)}")
@@ -147,10 +149,15 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
         if key not in heading:
             raise ValueError(f"heading: {key!r} is required")
     params = {k: v for k, v in heading.items()
-              if k not in ("schedule", "autopilot")}
+              if k not in ("schedule", "autopilot", "mission", "mission_params")}
     th = dict(heading.get("thrusters") or {})
-    mission = [TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
-                        {"schedule": [list(map(float, r)) for r in heading["schedule"]]}),
+    schedule = {"schedule": [list(map(float, r)) for r in heading["schedule"]]}
+    mission_spec = (TaskSpec("heading_mission", heading["mission"],
+                             dict(heading.get("mission_params") or {}))
+                    if heading.get("mission") else
+                    TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
+                             schedule))
+    mission = [mission_spec,
                TaskSpec("heading", heading.get("autopilot", HEADING_TASK), params)]
     task = MotorOutputTask
     motor_spec = TaskSpec("motor", MOTOR_TASK,

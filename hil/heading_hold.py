@@ -37,4 +37,21 @@ def heading_params(s: Scenario) -> dict[str, Any] | None:
                           "limit_v": p.thruster_limit_v},
             "wn_rad_s": h.wn_rad_s, "zeta": h.zeta, "offset_deg": h.offset_deg,
             "offset_sign": h.offset_sign, "rate_tau_s": h.rate_tau_s,
-            "autopilot": h.autopilot}
+            "autopilot": h.autopilot, **_mission(s)}
+
+
+MISSIONS = {"schedule": None, "seaway": "firmware_sim.tasks.seaway:SeawayHeadingTask"}
+"""``heading.mission`` -> the heading_mission task class (None: the time schedule)."""
+
+
+def _mission(s: Scenario) -> dict[str, Any]:
+    """phoenix_config heading keys of ``heading.mission``: "schedule" (the time schedule)
+    or "seaway" (the online estimator heads into the dominant waves, starting from the
+    vehicle's heading)."""
+    if s.heading.mission not in MISSIONS:
+        raise ValueError(f"heading.mission: {s.heading.mission!r} is not one of "
+                         f"{', '.join(MISSIONS)}")
+    cls = MISSIONS[s.heading.mission]
+    if cls is None:
+        return {}
+    return {"mission": cls, "mission_params": {"initial_heading_deg": s.vehicle.heading_deg}}

@@ -193,6 +193,7 @@ class HeadingSpec:
     zeta: float = 0.9
     rate_tau_s: float = 0.5
     autopilot: str = "firmware_sim.tasks.heading:HeadingTask"
+    mission: str = "schedule"  # or "seaway": head into the waves (firmware_sim.tasks.seaway)
 
     def schedule(self, initial_deg: float) -> list[tuple[float, float]]:
         """[(t_s, heading_deg), ...]; the initial heading held if the schedule is empty."""

@@ -1,0 +1,38 @@
+"""Online use through the full HIL stack (lockstep): plant process, instrument emulators on
+ptys, the two-computer executive. The seaway task estimates the sea from the decoded ADV /
+compass / DVL words and the heading autopilot turns the vehicle from 330 deg into the waves
+(from 000 deg true) once the 300 s window is full (tests/seaway/seaway-heading.toml)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_sim.logger import read_log
+
+SCENARIO = Path(__file__).with_name("seaway-heading.toml")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_vehicle_turns_itself_into_the_waves(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--lockstep",
+                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=850)
+    assert out.returncode == 0, out.stderr[-2000:]
+    log = read_log(tmp_path / "run.mcap")
+    t = np.array([r["heading_cmd_deg"]["time"] for r in log.ticks])
+    cmd = np.array([r["heading_cmd_deg"]["value"] for r in log.ticks], dtype=float)
+    hd = np.array([r["heading_deg_corrected"]["value"] for r in log.ticks], dtype=float)
+
+    def off(a, b):
+        return np.abs((a - b + 180.0) % 360.0 - 180.0)
+
+    before = (t > 60) & (t < 299)
+    assert np.all(cmd[before] == 330.0) and np.all(off(hd[before], 330.0) < 3.0)
+    after = t > 360
+    assert np.all(off(cmd[after], 0.0) <= 10.0)  # the estimate: waves from 000 deg true
+    assert np.all(off(hd[after], cmd[after]) <= 3.0)  # and the vehicle holds it
