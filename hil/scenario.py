@@ -182,7 +182,9 @@ class HeadingSpec:
     applies it with (-1 subtracts: right; +1: the sea-trial sign error). ``wn_rad_s``,
     ``zeta``: the PD's closed-loop design; ``rate_tau_s``: the rate estimate's low-pass.
     ``autopilot``: the heading task class (``module:Class``; another autopilot, or a
-    drill's deliberately broken one, without a code change)."""
+    drill's deliberately broken one, without a code change). ``mission``: "schedule" (the
+    time schedule above) or "seaway" (firmware_sim.tasks.seaway: head into the dominant
+    waves estimated online from the decoded ADV / compass / DVL words)."""
 
     yaw: bool = False
     schedule_t_s: tuple[float, ...] = ()
