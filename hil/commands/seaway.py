@@ -31,6 +31,7 @@ from hil.cli import (
     UsageError,
     add_json_argument,
     nonneg_float,
+    nonneg_int,
     positive_float,
     write_json,
 )
@@ -200,7 +201,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(default 0, station)")
     p.add_argument("--duration", type=positive_float("--duration"), metavar="S",
                    help="with --scenario: record length (default: the scenario's run)")
-    p.add_argument("--seed", type=int, metavar="N", help="with --scenario: its random seed")
+    p.add_argument("--seed", type=nonneg_int("--seed"), metavar="N",
+                   help="with --scenario: its random seed")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                    help="with --scenario: override a scenario field (repeatable)")
     p.add_argument("--resolution", type=positive_float("--resolution"), default=0.01,

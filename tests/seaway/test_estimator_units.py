@@ -97,3 +97,16 @@ def test_body_to_ned_heading_and_pitch():
     np.testing.assert_allclose(v, [[0, 1, 0], [-1, 0, 0]], atol=1e-12)
     v = body_to_ned([[1.0, 0.0, 0.0]], 0.0, pitch_deg=30.0)  # bow up: forward has an up part
     np.testing.assert_allclose(v, [[np.cos(np.pi / 6), 0, -0.5]], atol=1e-12)
+
+
+def test_heading_rule_turns_the_short_way_and_holds_without_a_dominant_direction():
+    from firmware_sim.seaway.mission import heading_command
+
+    c = heading_command(bulk_from_deg=10.0, bulk_spread_deg=25.0, current_heading_deg=350.0)
+    assert (c.heading_cmd_deg, c.turn_deg, c.held) == (10.0, 20.0, False)  # not -340
+    c = heading_command(bulk_from_deg=200.0, bulk_spread_deg=70.0, current_heading_deg=90.0)
+    assert c.held and c.heading_cmd_deg == 90.0 and c.turn_deg == 0.0
+    c = heading_command(80.0, 40.0, 90.0, rule="peak", peak_from_deg=115.0)
+    assert c.heading_cmd_deg == 115.0 and c.turn_deg == 25.0
+    with pytest.raises(ValueError, match="rule"):
+        heading_command(0.0, 10.0, 0.0, rule="downwind")
