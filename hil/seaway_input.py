@@ -125,14 +125,18 @@ def from_log(path: Path, depth: float | None = None,
     if len(rows) < 8:
         raise InputError(f"LOG: {path}: only {len(rows)} ADV samples: too short a record")
 
+    shapes = {f.name: tuple(f.shape) for f in log.fields}
+
     def col(name, default=np.nan):
+        """The field at the ADV rows; never-written or null values -> ``default``."""
         if name not in names:
             return None
-        out = []
-        for r in rows:
-            v = r[name]["value"]
-            out.append(default if v is None or not r[name]["valid"] else v)
-        return np.asarray(out, dtype=float)
+        out = np.full((len(rows),) + shapes[name], default, dtype=float)
+        for i, r in enumerate(rows):
+            m = r[name]
+            if m["valid"] and m["value"] is not None:
+                out[i] = np.asarray(m["value"], dtype=float)  # null elements -> NaN
+        return out
 
     t = np.array([r["adv_vel_body"]["stamp"] for r in rows], float)
     adv = col("adv_vel_body")

@@ -5,6 +5,7 @@ compass / DVL words and the heading autopilot turns the vehicle from 330 deg int
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from firmware_sim.logger import read_log
+from hil.cli import main
 
 SCENARIO = Path(__file__).with_name("seaway-heading.toml")
 
@@ -36,3 +38,10 @@ def test_vehicle_turns_itself_into_the_waves(tmp_path):
     after = t > 360
     assert np.all(off(cmd[after], 0.0) <= 10.0)  # the estimate: waves from 000 deg true
     assert np.all(off(hd[after], cmd[after]) <= 3.0)  # and the vehicle holds it
+    # the offline command on the same log: its own reading of the body-frame ADV words
+    js = tmp_path / "seaway.json"
+    assert main(["seaway", str(tmp_path / "run.mcap"), "--resolution", "0.02",
+                 "--json", str(js)]) == 0
+    w = json.loads(js.read_text())["waves"]
+    assert off(w["bulk_mean_from_deg"], 0.0) <= 10.0
+    assert w["water_depth_m"] == pytest.approx(20.0, abs=0.5)  # depth cell + DVL altitude
