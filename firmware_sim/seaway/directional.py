@@ -341,6 +341,7 @@ class SeawayEstimate:
                 "spread_deg": self.spread_deg[u],
                 "a1": self.moments.a1[u], "b1": self.moments.b1[u],
                 "a2": self.moments.a2[u], "b2": self.moments.b2[u],
+                "cos2s_s": cos2s_fit(self.moments)[1][u],
             },
             **self.extra,
         }
