@@ -196,7 +196,9 @@ class HeadingSpec:
     applies it with (-1 subtracts: right; +1: the sea-trial sign error). ``wn_rad_s``,
     ``zeta``: the PD's closed-loop design; ``rate_tau_s``: the rate estimate's low-pass.
     ``autopilot``: the heading task class (``module:Class``; another autopilot, or a
-    drill's deliberately broken one, without a code change)."""
+    drill's deliberately broken one, without a code change). ``mission``: "schedule" (the
+    time schedule above) or "seaway" (firmware_sim.tasks.seaway: head into the dominant
+    waves estimated online from the decoded ADV / compass / DVL words)."""
 
     yaw: bool = False
     schedule_t_s: tuple[float, ...] = ()
@@ -207,6 +209,7 @@ class HeadingSpec:
     zeta: float = 0.9
     rate_tau_s: float = 0.5
     autopilot: str = "firmware_sim.tasks.heading:HeadingTask"
+    mission: str = "schedule"  # or "seaway": head into the waves (firmware_sim.tasks.seaway)
 
     def schedule(self, initial_deg: float) -> list[tuple[float, float]]:
         """[(t_s, heading_deg), ...]; the initial heading held if the schedule is empty."""
