@@ -115,7 +115,8 @@ def band_fractions(n: np.ndarray, dt: float) -> dict[str, float]:
 
 class OpenLoopStudy:
     """Study controller adapter (:func:`hil.study.make_controller`): the design's n at
-    each tick, the same for every run of the batch; measurements ignored."""
+    each tick, the same for every run of the batch; measurements ignored. Nothing clips
+    the schedule, so ``demand`` (the command before any clip) is ``out`` itself."""
 
     estimates = None
 
@@ -125,6 +126,7 @@ class OpenLoopStudy:
         self.n = design_from_spec(s.controller.excite, s.run.control_rate_hz).schedule(
             dt, n_ticks)
         self.out = np.zeros(batch)
+        self.demand = self.out
         self.k = 0
 
     def step(self, truth, meas) -> np.ndarray:
