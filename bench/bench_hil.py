@@ -31,7 +31,7 @@ from pathlib import Path
 
 
 def plant_compute_ms(s, n: int = 400) -> float:
-    from hil import wire
+    from drivers import plant_link as wire
     from hil.plant_world import world_from_scenario
     from plant.server import PlantCore
 

@@ -51,8 +51,8 @@ def _per_tick(fn, n: int) -> float:
 
 
 def physics(scenario: str, n: int) -> dict[str, float]:
+    from drivers import plant_link as wire
     from drivers.motor_can import MotorCodec
-    from hil import wire
     from hil.plant_world import world_from_scenario
     from hil.scenario import load
     from plant.server import PlantCore
@@ -74,8 +74,8 @@ def physics(scenario: str, n: int) -> dict[str, float]:
 def link(scenario: str, n: int) -> dict[str, float]:
     from drivers.can_zenoh import ZenohBus
     from drivers.motor_can import MotorCommander
+    from drivers.zenoh_config import loopback_endpoint
     from hil.plant_client import PlantClient
-    from hil.zenoh_config import loopback_endpoint
 
     ep = loopback_endpoint()
     proc = subprocess.Popen([sys.executable, "-c", CLI, "plant", scenario, "--lockstep",
@@ -108,7 +108,7 @@ def can_rtt(n: int) -> dict[str, float]:
     import can
 
     from drivers.can_zenoh import ZenohBus
-    from hil.zenoh_config import loopback_endpoint
+    from drivers.zenoh_config import loopback_endpoint
 
     ep = loopback_endpoint()
     key = "bench/can"

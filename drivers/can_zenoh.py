@@ -10,7 +10,7 @@ transmissions unless ``receive_own_messages=True``).  :meth:`ZenohBus.wait_for_p
 waits (event-driven) until a remote bus subscribes, before the first frames matter.
 The publisher is reliable with congestion control ``BLOCK`` and ``express`` (no batching):
 frames are delivered in order and never dropped while the link is up.  The session is
-loopback-only unless endpoints say otherwise (:mod:`hil.zenoh_config`).
+loopback-only unless endpoints say otherwise (:mod:`drivers.zenoh_config`).
 
 With real hardware nothing in the code changes: configure ``interface="socketcan",
 channel="can0"`` (see :func:`bus_from_config`).
@@ -44,7 +44,7 @@ from typing import Any
 import can
 import zenoh
 
-from hil.zenoh_config import open_session
+from drivers.zenoh_config import open_session
 
 CAN_WIRE_VERSION = 1
 DEFAULT_CHANNEL = "phoenix/can/can0"

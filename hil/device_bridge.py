@@ -262,10 +262,10 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
         faults: Sequence[str] = ()) -> int:
     import zenoh
 
+    from drivers import plant_link as wire
     from drivers.pty import DeviceRunner, PtyPort
-    from hil import wire
+    from drivers.zenoh_config import open_session
     from hil.plant_client import instrument_truth
-    from hil.zenoh_config import open_session
     from plant.server import plant_keys
 
     stop = threading.Event()

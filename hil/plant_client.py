@@ -4,7 +4,7 @@
 endpoint, waits for the plant's liveliness token (``phoenix/<vehicle>/alive``) and reads
 its ``hello``; an endpoint where no plant answers raises :class:`PlantUnreachable` after
 ``timeout_s`` (default 3 s), naming the endpoint and the key it waited for.  A plant
-speaking another payload version raises :class:`hil.wire.WireVersionError` naming both.
+speaking another payload version raises :class:`drivers.plant_link.WireVersionError` naming both.
 
 Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
 with the number of CAN command frames the plant must have received first, and returns the
@@ -32,8 +32,8 @@ from typing import Any
 
 import zenoh
 
-from hil import wire
-from hil.zenoh_config import LOOPBACK_ENDPOINT, open_session
+from drivers import plant_link as wire
+from drivers.zenoh_config import LOOPBACK_ENDPOINT, open_session
 from plant.server import plant_keys
 
 

@@ -509,10 +509,10 @@ class HilRun:
 
     # -------------------------------------------------------------- start
     def start(self) -> None:
+        from drivers.zenoh_config import loopback_endpoint
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
         from hil.heading_hold import heading_params
-        from hil.zenoh_config import loopback_endpoint
         from plant.server import plant_keys
 
         cfg, s = self.cfg, self.s

@@ -5,7 +5,7 @@ water around it; it integrates one control period T (1/run.control_rate_hz of th
 scenario, 0.125 s) at a time with plant.vehicle.step (RK4, T/substeps internal steps,
 voltages held over the period), publishes the truth after every period, takes the shaft
 voltages from its motor controller node (:mod:`plant.motor_node`, CAN over Zenoh), and
-answers over Zenoh.  Payloads are :mod:`hil.wire` messages (versioned JSON), CAN frames
+answers over Zenoh.  Payloads are :mod:`drivers.plant_link` messages (versioned JSON), CAN frames
 the :mod:`drivers.can_zenoh` layout.
 
 Key expressions (all under ``phoenix/<vehicle>/``, ``<vehicle>`` default ``phoenix``):
@@ -73,9 +73,9 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from drivers import plant_link as wire
 from drivers.can_zenoh import ZenohBus
-from hil import wire
-from hil.zenoh_config import DEFAULT_LEASE_MS, open_session
+from drivers.zenoh_config import DEFAULT_LEASE_MS, open_session
 from plant import faults as plant_faults
 from plant import vehicle
 from plant import yaw as plant_yaw

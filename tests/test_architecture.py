@@ -1,7 +1,10 @@
 """The architecture's one-way data flow, checked statically on every module's imports.
 
 firmware_sim knows the world only through measurements (never imports plant/ or hil/);
-drivers are instruments and links (never import plant/ or firmware_sim/).
+drivers are instruments and links (never import plant/, firmware_sim/ or hil/); the plant
+meets the firmware side only through the wire, whose encoding (drivers.plant_link) and
+Zenoh configuration (drivers.zenoh_config) live in drivers/, below both: plant/ never
+imports hil/.
 """
 
 import ast
@@ -13,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 FORBIDDEN = {
     "firmware_sim": ("plant", "hil"),
-    "drivers": ("plant", "firmware_sim"),
+    "drivers": ("plant", "firmware_sim", "hil"),
+    "plant": ("hil",),
 }
 
 
@@ -35,3 +39,14 @@ def test_package_never_imports_forbidden_layers(package):
                  for f in files}
     offenders = {f: bad for f, bad in offenders.items() if bad}
     assert offenders == {}
+
+
+def test_the_wire_lives_below_the_plant_and_the_wiring():
+    """The link encoding and the Zenoh configuration are drivers/ modules that the plant
+    process and the firmware/HIL side both import (no copy of them in hil/)."""
+    assert (ROOT / "drivers" / "plant_link.py").is_file()
+    assert (ROOT / "drivers" / "zenoh_config.py").is_file()
+    assert not (ROOT / "hil" / "wire.py").exists()
+    assert not (ROOT / "hil" / "zenoh_config.py").exists()
+    for user in ("plant/server.py", "hil/plant_client.py", "hil/device_bridge.py"):
+        assert "drivers" in imported_roots(ROOT / user), user

@@ -2,7 +2,7 @@
 
 Runs until SIGINT/SIGTERM (or, realtime with ``--duration``, until that much simulated
 time), then closes every Zenoh entity and the session and prints a one-line JSON summary.
-Keys and payloads: see :mod:`plant.server` and :mod:`hil.wire`.
+Keys and payloads: see :mod:`plant.server` and :mod:`drivers.plant_link`.
 
 Examples::
 
@@ -19,6 +19,7 @@ import signal
 import sys
 import threading
 
+from drivers.zenoh_config import DEFAULT_LEASE_MS, LOOPBACK_ENDPOINT, MODES, parse_endpoint
 from hil.cli import (
     UsageError,
     add_json_argument,
@@ -27,7 +28,6 @@ from hil.cli import (
     write_json,
 )
 from hil.scenario import DEFAULT_SCENARIO
-from hil.zenoh_config import DEFAULT_LEASE_MS, LOOPBACK_ENDPOINT, MODES, parse_endpoint
 
 
 def _endpoint(option: str):

@@ -32,11 +32,11 @@ PRINTED = ("position_std_m", "ground_velocity_std_mps", "fluid_velocity_std_mps"
 
 
 def run(args: argparse.Namespace) -> int:
+    from drivers.zenoh_config import parse_endpoint
     from hil.commands.sim import overrides_from_args, scenario_and_faults_from_args
     from hil.runner import HilRun, RunConfig
     from hil.runner import run as run_hil
     from hil.scenario import DEFAULT_SCENARIO as default
-    from hil.zenoh_config import parse_endpoint
 
     # unknown scenario, bad override or bad fault (the file's [[faults]] or --fault) -> exit 2
     # naming it, before any process starts

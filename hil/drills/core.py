@@ -140,8 +140,8 @@ def _start_and_run(cfg: Any, run_class: type, plant_faults: Sequence[str]
     (stopped by SIGINT afterwards, whatever happened)."""
     import signal
 
+    from drivers.zenoh_config import loopback_endpoint
     from hil.runner import Child, load_scenario, plant_argv
-    from hil.zenoh_config import loopback_endpoint
 
     plant = None
     try:

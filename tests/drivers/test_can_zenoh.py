@@ -12,7 +12,7 @@ import can
 import pytest
 
 from drivers import can_zenoh
-from hil.zenoh_config import loopback_endpoint
+from drivers.zenoh_config import loopback_endpoint
 
 CHANNEL = "test/can/bus"
 
@@ -192,7 +192,7 @@ def test_two_processes_in_order_round_trip():
 
 def test_shutdown_closes_own_session_only():
     ep = loopback_endpoint()
-    from hil.zenoh_config import open_session
+    from drivers.zenoh_config import open_session
 
     s = open_session(listen=[ep])
     try:

@@ -70,7 +70,7 @@ def leftovers(out_dir: Path, timeout: float = 10.0) -> list[str]:
         left += [f"ipc {x}" for x in bus_leftovers(info["bus_prefix"])]
         if info["plant"] and not port_free(info["endpoint"]):
             left.append(f"zenoh port {info['endpoint']}")
-        # zenoh's shared-memory transport is off (hil.zenoh_config): no segment may appear
+        # zenoh's shared-memory transport is off (drivers.zenoh_config): no segment may appear
         left += [f"zenoh shm {x}" for x in sorted(Path("/dev/shm").glob("*.zenoh"))]
         if not left or time.monotonic() > end:
             return left

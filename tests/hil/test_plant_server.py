@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import zenoh
 
+from drivers import plant_link as wire
 from drivers.can_zenoh import ZenohBus
 from drivers.motor_can import MotorCommander
-from hil import wire
+from drivers.zenoh_config import loopback_endpoint, open_session
 from hil.plant_client import PlantClient, PlantUnreachable, StepError, instrument_truth
-from hil.zenoh_config import loopback_endpoint, open_session
 from plant import propulsion, vehicle
 from plant.server import PlantCore, PlantServer, World, plant_keys, still_water_field
 

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
+from drivers.zenoh_config import loopback_endpoint, open_session
 from hil.plant_client import PlantClient, PlantLost, StepError
-from hil.zenoh_config import loopback_endpoint, open_session
 
 CLI = "import sys; from hil.cli import main; sys.exit(main())"
 START_TIMEOUT = 30.0  # a cold interpreter importing numpy/scipy on a loaded 2-core machine

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from hil.zenoh_config import free_tcp_port
+from drivers.zenoh_config import free_tcp_port
 
 pytestmark = pytest.mark.timeout(120)
 

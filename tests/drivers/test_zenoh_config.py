@@ -1,4 +1,4 @@
-"""hil.zenoh_config: loopback-only peers, scouting off, short lease, clear errors."""
+"""drivers.zenoh_config: loopback-only peers, scouting off, short lease, clear errors."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import threading
 import pytest
 import zenoh
 
-from hil import zenoh_config as zc
+from drivers import zenoh_config as zc
 
 
 def test_default_config_is_explicit_and_quiet():

@@ -1,4 +1,4 @@
-"""hil.wire: versioned JSON payloads, exact field sets, versions named on refusal."""
+"""drivers.plant_link: versioned JSON payloads, exact field sets, versions named on refusal."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from hil import wire
+from drivers import plant_link as wire
 
 
 def _truth():
