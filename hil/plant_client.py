@@ -56,7 +56,7 @@ class StepError(RuntimeError):
 
 class TruthFeed:
     """Truth messages from the plant, in arrival order (an unbounded FIFO: read it every
-    tick, or call :meth:`latest` to drop the backlog; ~0.7 kB per message)."""
+    tick, or call :meth:`latest` to drop the backlog; ~0.28 kB per message)."""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
         self._q: queue.SimpleQueue[bytes] = queue.SimpleQueue()

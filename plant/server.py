@@ -5,7 +5,7 @@ water around it; it integrates one control period T (1/run.control_rate_hz of th
 scenario, 0.125 s) at a time with plant.vehicle.step (RK4, T/substeps internal steps,
 voltages held over the period), publishes the truth after every period, takes the shaft
 voltages from its motor controller node (:mod:`plant.motor_node`, CAN over Zenoh), and
-answers over Zenoh.  Payloads are :mod:`drivers.plant_link` messages (versioned JSON), CAN frames
+answers over Zenoh.  Payloads are :mod:`drivers.plant_link` messages (versioned binary), CAN frames
 the :mod:`drivers.can_zenoh` layout.
 
 Key expressions (all under ``phoenix/<vehicle>/``, ``<vehicle>`` default ``phoenix``):
