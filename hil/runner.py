@@ -147,7 +147,8 @@ class RunConfig:
     ``scenario``: name or path (None: default); ``overrides``: dotted scenario keys (as
     ``--set``); ``mode``; ``out_dir``: where the MCAP log, plot and JSON go (None: no
     files); ``plant``: external plant endpoint (None: start one on a free loopback port);
-    ``status``: live status line on stderr; ``python``: interpreter for the children;
+    ``status``: live progress line on stderr (hil.progress: a bar on a terminal, a line
+    every 10 % on a pipe); ``python``: interpreter for the children;
     ``faults``: ``--fault`` specs (hil.faults syntax), added after the scenario TOML's
     ``[[faults]]`` tables - one :class:`hil.faults.FaultPlan` (:func:`load_run`) routed by
     target (:func:`route_faults`): physical kinds to the plant this run starts, device
@@ -490,6 +491,7 @@ class HilRun:
         self._override_sent = False
         self.override_sent_s: float | None = None
         self.operator_blocked_ticks = 0
+        self.progress = None
 
     def _check_executive_faults(self) -> None:
         """Refuse (ValueError naming the fault) task and CAN faults this run's executive
@@ -764,21 +766,33 @@ class HilRun:
         self.override_sent_s = t
 
     def _status(self, k: int) -> None:
-        if not self.cfg.status or (k % 8 and self.cfg.mode == "lockstep"):
+        """Per-tick hook (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the live
+        progress line (hil.progress), with the station error, the commanded shaft speed and
+        the deadline misses on a terminal; updated every 8th tick in lockstep."""
+        done = k + 1 if self.cfg.mode == "lockstep" else k
+        if self.progress is None or (done % 8 and self.cfg.mode == "lockstep"):
             return
-        last = max(self.series.truth) if self.series.truth else None
-        x = self.series.truth[last][1] - self.s.run.setpoint_m if last is not None else math.nan
-        n = self.series.cmd[max(self.series.cmd)] * 60.0 if self.series.cmd else math.nan
-        misses = self.exe.bus.stats("clock").get("missed")
-        sys.stderr.write(f"\rt={k * self.period:8.2f} s  X err={x:+.3f} m  n={n:+6.0f} rpm  "
-                         f"deadline misses={misses}   ")
-        sys.stderr.flush()
+        note = ""
+        if self.progress.tty:
+            last = max(self.series.truth) if self.series.truth else None
+            x = self.series.truth[last][1] - self.s.run.setpoint_m if last is not None \
+                else math.nan
+            n = self.series.cmd[max(self.series.cmd)] * 60.0 if self.series.cmd else math.nan
+            misses = self.exe.bus.stats("clock").get("missed")
+            note = f"X err={x:+.3f} m  n={n:+5.0f} rpm  misses={misses}"
+        self.progress.update(done * self.period, note)
 
     def run(self) -> dict[str, Any]:
+        from hil.progress import Progress
+
         old = {sg: signal.signal(sg, self._on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
+        if self.cfg.status:
+            self.progress = Progress(self.s.run.duration_s, f"{self.cfg.mode} {self.s.name}")
         try:
             try:
                 self.start()
+                if self.progress is not None:
+                    self.progress.start()
                 if self.cfg.mode == "lockstep":
                     self.run_lockstep()
                 else:
@@ -792,8 +806,8 @@ class HilRun:
         finally:
             for sg, h in old.items():
                 signal.signal(sg, h)
-            if self.cfg.status:
-                sys.stderr.write("\n")
+            if self.progress is not None:
+                self.progress.close()
         return self.summary()
 
     # -------------------------------------------------------------- stopping

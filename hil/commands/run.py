@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
                     args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
-                    status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot,
+                    status=not args.quiet, plot=not args.no_plot,
                     override_at_s=args.override_at)
     try:  # the run's configuration (fault routing included) is checked before any process
         configured = HilRun(cfg)
@@ -105,7 +105,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="operator's drive-home override of a leak/low-battery abort from S s "
                    "of sim time on (safety_override)")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
-    p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument("--quiet", action="store_true",
+                   help="no live progress line (sim time, percent, speed-up, ETA on stderr: "
+                   "a bar on a terminal, a line every 10 %% on a pipe)")
     add_override_arguments(p)
     add_json_argument(p)
     p.set_defaults(handler=run)
