@@ -1,23 +1,42 @@
-"""The logger task: every bus field, every tick, to a self-describing MCAP file.
+"""The logger task: every bus field, every tick, to a self-describing, compressed MCAP file.
 
-Encoding: one MCAP channel per bus field, topic ``/bus/<field>``, message encoding
-``json``, schema encoding ``jsonschema`` (Foxglove reads both). Each message is
-``{"tick", "time", "seq", "stamp", "valid", "value"}`` (time/stamp in s of executive time;
-``value`` a number, bool or nested list; ``stamp`` null when never written). The field's
-unit, dtype, shape, writer and doc are in the channel metadata and in the JSON schema's
-descriptions; the whole bus schema and the run's plan are in a metadata record
-``phoenix-hil/bus``. log_time = tick time in ns, publish_time = the field's stamp in ns,
-so a lockstep run's file depends only on its inputs (byte-identical when repeated).
+Encoding: one MCAP channel per bus field, topic ``/bus/<field>``, message encoding ``cdr``
+(OMG CDR, little-endian), schema encoding ``ros2msg`` with the message definition in the
+file (schema ``phoenix_hil/msg/<Field>``, the field's name in CamelCase), which Foxglove
+decodes as it is. Each message is
+packed as (offsets after the 4-byte CDR encapsulation header ``00 01 00 00``; every
+member is at an offset aligned to its size, so CDR needs no padding)::
 
-Crash safety: the writer is chunked with one chunk per tick (``Writer.flush()`` after each
-tick's messages closes the chunk and flushes the stream to the kernel; no fsync, so a
-process kill loses nothing the kernel has, a power cut may). A killed logger leaves a file
-with no summary/footer and possibly a partial last chunk; :func:`read_log` reads it
-sequentially and stops at the first incomplete record, which is at a tick boundary, so
-every tick it returns is complete (mcap's own ``NonSeekingReader(f).iter_messages(
-log_time_order=False)`` also yields every message before the cut, then raises). A cleanly
-stopped logger writes the summary section
-(chunk and message indexes, statistics), so Foxglove opens it indexed.
+    offset  ros2msg type   name    meaning
+         0  int64          tick    executive tick of this log entry
+         8  float64        time    executive time of the tick, s
+        16  uint64         seq     completed writes of the field
+        24  float64        stamp   executive time of the last write, s (NaN: never written)
+        32  T or T[N]      value   the field's value; T from its dtype (f8 float64, i4
+                                   int32, u1 uint8, b1 bool, ...), N = the product of its
+                                   shape (row-major; the shape is in the channel metadata)
+    32 + size  bool        valid   written and not torn
+
+The field's unit, dtype, shape, writer and doc are in the channel metadata and in the
+message definition's comments; the whole bus schema and the run's plan are in a metadata
+record ``phoenix-hil/bus`` (run-local parameters, :data:`RUN_LOCAL`, blanked). log_time =
+tick time in ns, publish_time = the field's stamp in ns, so a lockstep run's file depends
+only on its inputs (byte-identical when repeated with the same seed).
+
+Size: chunks of ``chunk_ticks`` ticks (default 8, one second at 8 Hz) compressed with zstd
+(or lz4), and no per-message index (the chunk index still lets a reader seek by time, and
+Foxglove reads such a file): about 0.3 kB per tick of the Phoenix bus instead of 3.8 kB
+as one JSON chunk per tick.
+
+Crash safety: ``Writer.flush()`` after every ``chunk_ticks`` ticks closes the chunk and
+flushes the stream to the kernel (no fsync, so a process kill loses only the ticks of the
+open chunk, at most ``chunk_ticks - 1``; a power cut may lose more). A killed logger
+leaves a file with no summary/footer and possibly a partial last chunk; :func:`read_log`
+reads it sequentially and stops at the first incomplete record, which is at a chunk (so a
+tick) boundary, so every tick it returns is complete (mcap's own
+``NonSeekingReader(f).iter_messages(log_time_order=False)`` also yields every message
+before the cut, then raises). A cleanly stopped logger writes the summary section (chunk
+index, statistics), so Foxglove opens it indexed.
 """
 
 from __future__ import annotations
@@ -25,6 +44,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +55,7 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata
 from mcap.records import Schema as McapSchema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from firmware_sim.bus import Sample
 from firmware_sim.schema import Field
@@ -43,101 +63,164 @@ from firmware_sim.task import Task, Tick
 
 TOPIC_PREFIX = "/bus/"
 METADATA_NAME = "phoenix-hil/bus"
+MESSAGE_ENCODING = "cdr"
+SCHEMA_ENCODING = "ros2msg"
+CDR_LE = b"\x00\x01\x00\x00"
+"""The CDR encapsulation header: plain CDR, little-endian."""
+
+RUN_LOCAL = ("url", "urls", "path", "events_path", "stats_path", "connect", "listen")
+"""Task parameter keys (at any depth) that name where a run's ptys, files and Zenoh
+endpoints were; the logged plan shows them as ``(run-local)``."""
 
 
-def _json_type(f: Field) -> dict:
-    kind = np.dtype(f.dtype).kind
-    base = {"f": "number", "i": "integer", "u": "integer", "b": "boolean"}[kind]
-    t: dict = {"type": base}
-    for n in reversed(f.shape):
-        t = {"type": "array", "items": t, "minItems": n, "maxItems": n}
-    t["description"] = f"unit: {f.unit or '-'}"
-    return t
+def _blank_local(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: "(run-local)" if k in RUN_LOCAL and v is not None else _blank_local(v)
+                for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_blank_local(v) for v in obj]
+    return obj
 
 
-def field_jsonschema(f: Field) -> dict:
-    """The JSON schema of one field's messages (units and writer in descriptions)."""
-    return {
-        "type": "object",
-        "title": f.name,
-        "description": f"{f.doc} [unit: {f.unit or '-'}; dtype {f.dtype}; shape "
-                       f"{list(f.shape)}; writer {f.writer}]".strip(),
-        "properties": {
-            "tick": {"type": "integer", "description": "executive tick of this log entry"},
-            "time": {"type": "number", "description": "executive time of the tick, s"},
-            "seq": {"type": "integer", "description": "completed writes of the field"},
-            "stamp": {"type": ["number", "null"],
-                      "description": "executive time of the last write, s"},
-            "valid": {"type": "boolean", "description": "written and not torn"},
-            "value": _json_type(f),
-        },
-    }
+# numpy dtype -> (ros2msg type, struct code)
+_TYPES = {"f8": ("float64", "d"), "f4": ("float32", "f"), "i8": ("int64", "q"),
+          "i4": ("int32", "i"), "i2": ("int16", "h"), "i1": ("int8", "b"),
+          "u8": ("uint64", "Q"), "u4": ("uint32", "I"), "u2": ("uint16", "H"),
+          "u1": ("uint8", "B"), "b1": ("bool", "?")}
 
 
-def _num(x: float) -> float | None:
-    return x if math.isfinite(x) else None
+def _kind(f: Field) -> tuple[str, str]:
+    dt = np.dtype(f.dtype)
+    key = "b1" if dt.kind == "b" else f"{dt.kind}{dt.itemsize}"
+    if key not in _TYPES:
+        raise ValueError(f"field {f.name!r}: dtype {f.dtype!r} has no ros2msg type")
+    return _TYPES[key]
 
 
-def _value(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
+def schema_name(f: Field) -> str:
+    """The ros2msg type of one field's messages: ``phoenix_hil/msg/<CamelCase name>``."""
+    camel = "".join(p[:1].upper() + p[1:] for p in f.name.split("_") if p)
+    return f"phoenix_hil/msg/{camel if camel[:1].isalpha() else 'F' + camel}"
+
+
+def field_msgdef(f: Field) -> str:
+    """The ros2msg definition of one field's messages (units and writer in comments)."""
+    ros, _ = _kind(f)
+    n = int(np.prod(f.shape)) if f.shape else 0
+    doc = f"{f.doc} " if f.doc else ""
+    return "\n".join([
+        f"# {f.name}: {doc}[unit: {f.unit or '-'}; dtype {f.dtype}; shape {list(f.shape)}; "
+        f"writer {f.writer}]",
+        "int64 tick  # executive tick of this log entry",
+        "float64 time  # executive time of the tick, s",
+        "uint64 seq  # completed writes of the field",
+        "float64 stamp  # executive time of the last write, s (NaN: never written)",
+        f"{ros}{f'[{n}]' if f.shape else ''} value  # unit: {f.unit or '-'}"
+        + (f"; row-major, shape {list(f.shape)}" if len(f.shape) > 1 else ""),
+        "bool valid  # written and not torn",
+        ""])
+
+
+class FieldCodec:
+    """Packs and unpacks one field's CDR messages (layout in the module docstring)."""
+
+    def __init__(self, f: Field) -> None:
+        self.field = f
+        _, code = _kind(f)
+        self.n = int(np.prod(f.shape)) if f.shape else 0
+        self.head = struct.Struct("<4sqdQd")
+        self.scalar = struct.Struct(f"<4sqdQd{code}?")
+        self._np = np.dtype(f.dtype).newbyteorder("<")
+        self.size = self.head.size + self._np.itemsize * max(self.n, 1) + 1
+
+    def pack(self, tick: int, time: float, s: Sample) -> bytes:
+        stamp = float(s.stamp) if s.valid else math.nan
+        if self.n:
+            v = np.ascontiguousarray(s.value, dtype=self._np)
+            return b"".join((self.head.pack(CDR_LE, tick, time, s.seq, stamp), v.tobytes(),
+                             b"\x01" if s.valid else b"\x00"))
+        return self.scalar.pack(CDR_LE, tick, time, s.seq, stamp, s.value, s.valid)
+
+    def unpack(self, data: bytes) -> dict[str, Any]:
+        """One message as ``{"tick", "time", "seq", "stamp", "valid", "value"}`` (stamp
+        None when never written, a non-finite scalar value None; arrays nested lists)."""
+        if len(data) != self.size:
+            raise ValueError(f"/bus/{self.field.name}: message of {len(data)} bytes, the "
+                             f"field's layout has {self.size}")
+        _, tick, time, seq, stamp = self.head.unpack_from(data)
+        if self.n:
+            value: Any = np.frombuffer(data, self._np, self.n, self.head.size).reshape(
+                self.field.shape).tolist()
+            valid = data[-1] == 1
+        else:
+            *_, value, valid = self.scalar.unpack(data)
+            if isinstance(value, float) and not math.isfinite(value):
+                value = None
+        return {"tick": tick, "time": time, "seq": seq,
+                "stamp": stamp if math.isfinite(stamp) else None, "valid": bool(valid),
+                "value": value}
 
 
 class McapLogger(Task):
-    """Observer task writing the whole bus each tick to ``path`` (MCAP)."""
+    """Observer task writing the whole bus each tick to ``path`` (MCAP); a chunk is closed
+    and flushed every ``chunk_ticks`` ticks."""
 
     observer = True
 
-    def __init__(self, path: str, compression: str = "zstd") -> None:
+    def __init__(self, path: str, compression: str = "zstd", chunk_ticks: int = 8) -> None:
         if compression not in ("zstd", "lz4", "none"):
             raise ValueError(f"compression: one of zstd, lz4, none; got {compression!r}")
+        if isinstance(chunk_ticks, bool) or not isinstance(chunk_ticks, int) or chunk_ticks < 1:
+            raise ValueError(f"chunk_ticks: an integer >= 1, got {chunk_ticks!r}")
         self.path = Path(path)
         self.compression = compression
+        self.chunk_ticks = chunk_ticks
         self._f: IO[bytes] | None = None
         self._w: Writer | None = None
-        self._chan: dict[str, int] = {}
+        self._chan: dict[str, tuple[int, FieldCodec]] = {}
+        self._open_ticks = 0
 
     def setup(self) -> None:
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}[self.compression]
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
-        w = self._w = Writer(self._f, compression=comp)
+        w = self._w = Writer(self._f, compression=comp, chunk_size=1 << 26,
+                             index_types=IndexType.CHUNK | IndexType.METADATA)
         w.start(profile="", library="phoenix-hil")
         schema = self.bus.schema
         for f in schema.fields:
-            sid = w.register_schema(f.name, "jsonschema",
-                                    json.dumps(field_jsonschema(f), sort_keys=True).encode())
+            sid = w.register_schema(schema_name(f), SCHEMA_ENCODING,
+                                    field_msgdef(f).encode())
             meta = {"unit": f.unit, "writer": f.writer, "dtype": f.dtype,
                     "shape": json.dumps(list(f.shape)), "doc": f.doc}
-            self._chan[f.name] = w.register_channel(TOPIC_PREFIX + f.name, "json", sid, meta)
+            self._chan[f.name] = (w.register_channel(TOPIC_PREFIX + f.name, MESSAGE_ENCODING,
+                                                     sid, meta), FieldCodec(f))
         w.add_metadata(METADATA_NAME, {"schema": self._schema_text()})
         w.flush()
 
     def _schema_text(self) -> str:
-        """The bus schema and plan, with this logger's own output path blanked (it is not
-        an input of the run, so two runs differing only in it log identical bytes)."""
+        """The bus schema and plan, with the run-local task parameters blanked (this
+        run's pty paths, output files and Zenoh endpoints, :data:`RUN_LOCAL`: not inputs of
+        the run, so two runs of one seed log identical bytes wherever they ran)."""
         d = json.loads(self.bus.schema.to_json())
         for t in d.get("extra", {}).get("plan", {}).get("tasks", []):
-            if t["name"] == self.name and "path" in t["params"]:
-                t["params"]["path"] = "(this file)"
+            t["params"] = _blank_local(t["params"])
         return json.dumps(d, sort_keys=True, separators=(",", ":"))
 
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> None:
         w = self._w
         log_ns = round(tick.time * 1e9)
         for name, s in inputs.items():
-            stamp = _num(s.stamp) if s.valid else None
-            msg = {"tick": tick.number, "time": tick.time, "seq": s.seq, "stamp": stamp,
-                   "valid": s.valid, "value": _value(s.value)}
-            w.add_message(self._chan[name], log_time=log_ns,
+            chan, codec = self._chan[name]
+            stamp = s.stamp if s.valid and math.isfinite(s.stamp) else None
+            w.add_message(chan, log_time=log_ns,
                           publish_time=round(stamp * 1e9) if stamp is not None else log_ns,
-                          data=json.dumps(msg, separators=(",", ":")).encode(),
-                          sequence=tick.number)
-        w.flush()  # one chunk per tick: the file is complete up to this tick
+                          data=codec.pack(tick.number, tick.time, s), sequence=tick.number)
+        self._open_ticks += 1
+        if self._open_ticks >= self.chunk_ticks:  # the file is complete up to this tick
+            w.flush()
+            self._open_ticks = 0
 
     def teardown(self) -> None:
         if self._w is not None:
@@ -172,6 +255,7 @@ def read_log(path: str | Path) -> LogContents:
     """Read a logger file (complete or cut short) into per-tick rows."""
     schemas: dict[int, McapSchema] = {}
     chans: dict[int, Channel] = {}
+    codecs: dict[int, FieldCodec] = {}
     fields: list[Field] = []
     ticks: dict[int, dict[str, dict]] = {}
     complete, error = False, None
@@ -187,10 +271,15 @@ def read_log(path: str | Path) -> LogContents:
                 fields.append(Field(rec.topic[len(TOPIC_PREFIX):], m["dtype"],
                                     tuple(json.loads(m["shape"])), m["unit"], m["writer"],
                                     m.get("doc", "")))
+                if rec.message_encoding != MESSAGE_ENCODING:
+                    raise ValueError(f"{path}: channel {rec.topic} is {rec.message_encoding!r}"
+                                     f", not {MESSAGE_ENCODING!r} (a log of an older "
+                                     f"phoenix-hil; rerun it)")
+                codecs[rec.id] = FieldCodec(fields[-1])
             chans[rec.id] = rec
         elif isinstance(rec, Message):
             ch = chans[rec.channel_id]
-            msg = json.loads(rec.data)
+            msg = codecs[rec.channel_id].unpack(rec.data)
             ticks.setdefault(msg["tick"], {})[ch.topic[len(TOPIC_PREFIX):]] = msg
         elif isinstance(rec, Metadata):
             pass

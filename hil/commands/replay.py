@@ -91,7 +91,7 @@ def replay_log(path: str | Path, max_report: int = 5,
 
         sensors = {n: params(n, ("url", "urls", "mode", "configure"))
                    for n in ("dvl", "adv", "compass", "aux")}
-        motor = params("motor", ("mode", "can"))
+        motor = params("motor", ("mode", "can", "stats_path"))
         motor["mode"] = "realtime"  # take status frames as they come: none will
         motor["can"] = {"interface": "virtual", "channel": f"replay-{id(ports)}"}
         safety = dict(tasks["safety"]["params"]) if "safety" in tasks else {}

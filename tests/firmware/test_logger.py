@@ -1,12 +1,15 @@
-"""The MCAP logger: self-describing, readable by mcap's reader, survives SIGKILL, CSV export."""
+"""The MCAP logger: self-describing CDR/ros2msg messages that Foxglove's own decoder reads,
+compressed chunks, survives SIGKILL, CSV export."""
 
 import csv
 import json
+import math
 import os
 import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from mcap.reader import NonSeekingReader, make_reader
 
@@ -38,18 +41,55 @@ def test_mcap_reader_sees_every_field_every_tick_with_units(clean_log):
         chans = {c.topic: c for c in summ.channels.values()}
         for fld in DEMO_FIELDS:
             c = chans[f"/bus/{fld.name}"]
-            assert c.message_encoding == "json"
+            assert c.message_encoding == "cdr"
             assert c.metadata["unit"] == fld.unit and c.metadata["writer"] == fld.writer
             sch = summ.schemas[c.schema_id]
-            assert sch.encoding == "jsonschema"
-            assert fld.writer in json.loads(sch.data)["description"]
+            assert sch.encoding == "ros2msg"
+            assert f"writer {fld.writer}]" in sch.data.decode()
         meta = {m.name: m.metadata for m in r.iter_metadata()}
         stored = json.loads(meta["phoenix-hil/bus"]["schema"])
         assert [f["name"] for f in stored["fields"]] == [f.name for f in DEMO_FIELDS]
         msgs = list(r.iter_messages(topics=["/bus/prop_voltage"]))
     assert len(msgs) == TICKS
     assert [m[2].log_time for m in msgs] == [round(k * 0.125e9) for k in range(TICKS)]
-    assert json.loads(msgs[-1][2].data)["tick"] == TICKS - 1
+    assert read_log(clean_log).ticks[-1]["prop_voltage"]["tick"] == TICKS - 1
+
+
+def test_foxglove_ros2_decoder_reads_every_message_as_read_log_does(clean_log):
+    """mcap-ros2-support (Foxglove's ros2msg/CDR decoder) parses the definitions stored in
+    the file and decodes every message to the values read_log returns."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    rows = read_log(clean_log).ticks
+    n = 0
+    with open(clean_log, "rb") as f:
+        for _, ch, msg, ros in make_reader(f, decoder_factories=[DecoderFactory()]) \
+                .iter_decoded_messages():
+            ours = rows[msg.sequence][ch.topic[len("/bus/"):]]
+            assert (ros.tick, ros.time, ros.seq, ros.valid) == (
+                ours["tick"], ours["time"], ours["seq"], ours["valid"])
+            assert (math.isnan(ros.stamp) and ours["stamp"] is None) or ros.stamp == ours["stamp"]
+            value = ours["value"]
+            if isinstance(value, list):
+                assert list(ros.value) == list(np.ravel(value)), ch.topic
+            elif value is None:
+                assert math.isnan(ros.value)
+            else:
+                assert ros.value == value, ch.topic
+            n += 1
+    assert n == TICKS * len(DEMO_FIELDS)
+
+
+def test_log_is_compressed_in_chunks_of_a_second(clean_log):
+    """zstd chunks of 8 ticks (one second at 8 Hz), no per-message index: the 40 ticks of
+    the demo bus take 5 chunks."""
+    with open(clean_log, "rb") as f:
+        summ = make_reader(f).get_summary()
+    chunks = summ.chunk_indexes
+    assert len(chunks) == TICKS // 8
+    assert {c.compression for c in chunks} == {"zstd"}
+    assert all(c.compressed_size < c.uncompressed_size / 3 for c in chunks)
+    assert all(not c.message_index_offsets for c in chunks)
 
 
 def test_truncated_file_reads_up_to_last_complete_tick(clean_log, tmp_path):
@@ -64,14 +104,14 @@ def test_truncated_file_reads_up_to_last_complete_tick(clean_log, tmp_path):
         assert log.ticks == full[:len(log.ticks)]  # a prefix of whole ticks, never garbage
         assert len(log.ticks) >= prev
         prev = len(log.ticks)
-    assert prev >= TICKS - 2
+    assert prev >= TICKS - 8
 
 
 def test_sigkilled_logger_leaves_readable_file(tmp_path, nothing_left):
     path = tmp_path / "killed.mcap"
     ex = Executive(demo_config(mode="lockstep", log=str(path)))
     ex.start()
-    ex.step(30)
+    ex.step(30)  # 30 ticks: 3 chunks of 8 closed, 6 ticks in the open one
     pid = next(c.proc.pid for c in ex.children if c.role == "logger")
     os.kill(pid, signal.SIGKILL)
     with pytest.raises(ExecutiveFault, match="logger .*SIGKILL"):
@@ -79,8 +119,8 @@ def test_sigkilled_logger_leaves_readable_file(tmp_path, nothing_left):
     nothing_left(ex.summary, ex.prefix)
     log = read_log(path)
     assert not log.complete
-    assert len(log.ticks) == 30  # the logger is the last stage: ticks 0..29 were complete
-    assert [row["water_u"]["tick"] for row in log.ticks] == list(range(30))
+    assert len(log.ticks) == 24  # the logger is the last stage: ticks 0..23 were flushed
+    assert [row["water_u"]["tick"] for row in log.ticks] == list(range(24))
     # mcap's own streaming reader reads the same messages before the cut
     n = 0
     with open(path, "rb") as f:
@@ -89,7 +129,7 @@ def test_sigkilled_logger_leaves_readable_file(tmp_path, nothing_left):
                 n += 1
         except Exception:  # the missing footer / partial record at the end
             pass
-    assert n == 30 * len(DEMO_FIELDS)
+    assert n == 24 * len(DEMO_FIELDS)
 
 
 def test_csv_export_command(clean_log, tmp_path):

@@ -75,6 +75,8 @@ def test_two_runs_one_seed_identical_commands_and_summary(pair):
     assert a == b
     la, lb = (read_log(o / "run.mcap") for o in outs)
     assert len(la.ticks) == len(lb.ticks) == 240
+    # the compressed log depends only on the inputs: byte for byte the same file
+    assert (outs[0] / "run.mcap").read_bytes() == (outs[1] / "run.mcap").read_bytes()
     for ra, rb in zip(la.ticks, lb.ticks, strict=True):
         for f in ("n_cmd", "prop_voltage", "motor_cmd_seq", "dvl_raw", "adv_raw"):
             assert ra[f]["value"] == rb[f]["value"], (ra[f]["tick"], f)
