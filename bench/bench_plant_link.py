@@ -3,7 +3,8 @@
 Measured in one run, side by side, per control period (T = 0.125 s):
 
 * plant physics alone: PlantCore.advance (plant.vehicle RK4 + the chunked sea) + truth;
-* wire: truth JSON encode + decode, two MOTOR_STATUS encodes (cantools);
+* wire: truth encode + decode (drivers.plant_link, binary), two MOTOR_STATUS encodes
+  (cantools);
 * the link: a lockstep step against a plant *process* (Zenoh get -> queryable -> reply),
   without and with the CAN voltage command and its barrier;
 * CAN over Zenoh between two processes: one frame out and one back (RTT).

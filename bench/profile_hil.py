@@ -6,8 +6,8 @@ Starts ``phoenix-hil run --lockstep`` (plant process, device bridge, the executi
 spawner, clock and tasks, the runner) for S s of vehicle time (default 60 s = 480 ticks),
 waits until the run writes ``pids.json`` (every process is up and the ticking phase
 begins), then attaches one ``py-spy record`` per process (sampling without pausing the
-target, ``--nonblocking``, ``--idle`` so that time spent waiting on a semaphore, a pipe or
-a Zenoh reply is in the graph too) until that process exits. Writes
+target, ``--nonblocking``; on-CPU samples only, or with ``--idle`` also the time spent
+waiting on a semaphore, a pipe or a Zenoh reply) until that process exits. Writes
 ``DIR/<role>.svg`` (runner, plant, bridge, clock, dvl, adv, ..., logger) and
 ``DIR/summary.json`` (the run's summary, whose ``phases_ms_per_tick`` splits the tick), and
 prints the phases and each task's execution time per tick.
@@ -70,6 +70,8 @@ def main() -> int:
     p.add_argument("--out", type=Path, default=Path("out/profile"), help="where the SVGs go")
     p.add_argument("--rate", type=int, default=40,
                    help="py-spy samples per second per process (40)")
+    p.add_argument("--idle", action="store_true",
+                   help="sample waiting threads too (where the wall time goes, not the CPU)")
     p.add_argument("--no-spy", action="store_true",
                    help="no flame graphs: only the CPU time per tick of each process")
     a = p.parse_args()
@@ -96,7 +98,8 @@ def main() -> int:
                 continue
             spies.append((role, subprocess.Popen(
                 [spy, "record", "--pid", str(pid), "--rate", str(a.rate), "--nonblocking",
-                 "--idle", "--format", "flamegraph", "--output", str(out / f"{role}.svg")],
+                 *(["--idle"] if a.idle else []), "--format", "flamegraph", "--output",
+                 str(out / f"{role}.svg")],
                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
         cpu0 = {r: cpu_s(pid) for r, pid in procs.items()}
         cpu1 = dict(cpu0)

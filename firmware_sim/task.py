@@ -144,6 +144,10 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             if f.name in spec.produces and f.safe is not None}
     produces = set(spec.produces)
     realtime = plan.mode == "realtime"
+    # an observer with no outputs and no faults (the logger) owes the tick only its
+    # snapshot: it signals done right after reading, and its hooks (encoding, writing) run
+    # while the clock goes on; the next release waits until they are finished
+    snapshot_done = spec.observer and not produces and not spec.faults
     task: Task | None = None
     code = 0
     try:
@@ -171,6 +175,9 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                     extra += 1
             number, t, inputs = bus.read_tick(spec.consumes)
             release_ns = stats.release_ns()
+            if snapshot_done:
+                stats.set(last_tick=number)
+                done.release()
             if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
                 stats.set(last_tick=number)  # answered, not run: the clock goes on
                 done.release()
@@ -194,13 +201,16 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             end = rt.now_ns()
             # missed: the next release came (realtime: or its time passed - the clock may
             # have skipped ahead without releasing yet) before this run completed
-            missed = (overran or bus.tick >= number + spec.divisor
+            # (lockstep: a snapshot-done observer overlaps the next tick by design)
+            missed = (overran or (bus.tick >= number + spec.divisor
+                                  and (realtime or not snapshot_done))
                       or (realtime and (end - release_ns) * 1e-9 > task.period))
             stats.record(number, (wake - release_ns) * 1e-9,
                          (end - wake) * 1e-9 + (0.0 if realtime else added_s), missed,
                          max(skipped, extra))
             last_tick = number
-            done.release()
+            if not snapshot_done:
+                done.release()
     except BaseException as exc:  # report, then still try to reach the safe state
         code = 1
         stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])

@@ -922,8 +922,10 @@ class HilRun:
         kinds given to the bridge, ``task.<name>`` faults applied by the executive's tasks,
         ``can``), in the plan's order; ``safety_events``: the safety monitor's events
         (firmware_sim.tasks.safety; JSON lines in DIR/safety_events.jsonl);
-        ``exit_reason``/``exit_code``; ``phases_ms_per_tick`` (lockstep); ``task_timing``
-        per executive role.
+        ``exit_reason``/``exit_code``; ``phases_ms_per_tick`` (lockstep); ``plant_steps``:
+        lockstep steps the plant served in its queryable callback and those it handed to
+        its main loop (their command frames had not arrived yet); ``task_timing`` per
+        executive role.
         """
         s = self.s
         res = self.result()
@@ -978,6 +980,8 @@ class HilRun:
             "phases_ms_per_tick": {k: v / 1e6 / max(self.ticks, 1)
                                    for k, v in self.phase_ns.items()}
             if self.cfg.mode == "lockstep" else {},
+            "plant_steps": {k: self.plant_summary.get(k)
+                            for k in ("steps_in_callback", "steps_handed_over")},
             "task_timing": {r: {k: t.get(k) for k in ("runs", "missed", "late_p99_ms",
                                                       "exec_p50_ms", "exec_p99_ms")}
                             for r, t in timing.items()},

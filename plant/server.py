@@ -366,6 +366,7 @@ class PlantServer:
         self._token = None
         self._truth_pub = None
         self._can_counters: dict[str, Any] = {}
+        self.steps_in_callback = self.steps_handed_over = 0
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> PlantServer:
@@ -445,8 +446,10 @@ class PlantServer:
             return
         with self._step_lock:
             if self._queries.empty() and self._command_ready(query):
+                self.steps_in_callback += 1
                 self.handle_step(query, self._no_stop)
                 return
+            self.steps_handed_over += 1
             self._queries.put(query)
 
     def _command_ready(self, query: zenoh.Query) -> bool:
@@ -604,7 +607,9 @@ class PlantServer:
         """Counters for the run's summary (steps, refused steps, CAN, timing; ``yaw`` with
         yaw on)."""
         out: dict[str, Any] = {"mode": self.mode, "steps": self.core.step_count,
-                               "t": self.core.t, "step_errors": len(self.step_errors)}
+                               "t": self.core.t, "step_errors": len(self.step_errors),
+                               "steps_in_callback": self.steps_in_callback,
+                               "steps_handed_over": self.steps_handed_over}
         if self.mode == "realtime":
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters
