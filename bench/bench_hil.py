@@ -16,18 +16,60 @@ breakdown per tick:
 * inside those: the plant's own compute (PlantCore.advance + truth + wire encoding, timed
   here in process), hence the Zenoh/transport share of the step; per task the execution
   time p50 from the executive's stats (serial = the sensor tasks, EKF = the dcc task,
-  CAN = the motor task, logger), and one SurgeEKF step timed in process.
-Goal (issue 6): >= 100x real time (1 h in <= 36 s).
+  CAN = the motor task, logger), and one SurgeEKF step timed in process;
+* CPU per tick of every process (user + system, all threads, from /proc while the run
+  ticks): on a 2-core machine the sum over the processes, halved, bounds the wall time
+  per tick from below whatever the hand-overs, hence the best speed-up the plumbing could
+  reach as it stands (printed as "CPU bound").
+Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
+
+from profile_hil import cpu_s  # bench/ is the script's directory
+
+
+class CpuSampler(threading.Thread):
+    """CPU seconds of every process of a run, from the moment its ``pids.json`` appears
+    (the ticking phase) to each process's last reading before it exits."""
+
+    def __init__(self, out: Path) -> None:
+        super().__init__(daemon=True)
+        self.out, self.stop = out, threading.Event()
+        self.first: dict[str, float] = {}
+        self.last: dict[str, float] = {}
+
+    def run(self) -> None:
+        path = self.out / "pids.json"
+        while not path.exists() and not self.stop.is_set():
+            time.sleep(0.05)
+        if self.stop.is_set():
+            return
+        time.sleep(0.05)
+        info = json.loads(path.read_text())
+        procs = {"runner": info["runner"], "plant": info["plant"], "bridge": info["bridge"],
+                 **{r: p for r, p in info["executive"].items() if r != "spawner"}}
+        procs = {r: p for r, p in procs.items() if p is not None}
+        while not self.stop.is_set():
+            for r, p in procs.items():
+                c = cpu_s(p) if p != os.getpid() else sum(os.times()[:2])
+                if c is not None:
+                    self.first.setdefault(r, c)
+                    self.last[r] = c
+            time.sleep(0.2)
+
+    def per_tick_ms(self, ticks: int) -> dict[str, float]:
+        return {r: 1e3 * (self.last[r] - self.first[r]) / max(ticks, 1) for r in self.first}
 
 
 def plant_compute_ms(s, n: int = 400) -> float:
@@ -67,8 +109,14 @@ def main() -> int:
     s = load_scenario(cfg)
     with tempfile.TemporaryDirectory() as out:
         cfg.out_dir, cfg.plot = Path(out), False
+        sampler = CpuSampler(Path(out))
+        sampler.start()
         t0 = time.perf_counter()
-        hil = run(cfg)
+        try:
+            hil = run(cfg)
+        finally:
+            sampler.stop.set()
+            sampler.join()
         hil_total = time.perf_counter() - t0
         log_mb = (Path(out) / "run.mcap").stat().st_size / 1e6
     if hil["exit_code"]:
@@ -120,6 +168,20 @@ def main() -> int:
     print(f"    clock's tick (release -> all done) p50 {clock:.3f}; hand-over overhead "
           f"(semaphores, wake-ups, 2 cores) ~{clock - work:.3f}")
     print("  (bus reads/writes are inside each task's exec time; see bench_executive.py)")
+    ps = hil.get("plant_steps", {})
+    print(f"  plant steps served in its queryable callback {ps.get('steps_in_callback')}, "
+          f"handed to its main loop (command frames not there yet) "
+          f"{ps.get('steps_handed_over')}")
+    cpu = sampler.per_tick_ms(ticks)
+    total = sum(cpu.values())
+    cores = os.cpu_count() or 1
+    print(f"CPU per tick (ms, user+system, all threads): total {total:.2f} = " + ", ".join(
+        f"{r} {v:.2f}" for r, v in sorted(cpu.items(), key=lambda kv: -kv[1])))
+    bound = total / cores
+    print(f"  CPU bound on {cores} cores: >= {bound:.2f} ms/tick, i.e. <= "
+          f"{1e3 / s.run.control_rate_hz / bound:.0f}x real time if every core ran this "
+          f"run alone and nothing waited (100x needs a total <= {1.25 * cores:.1f} ms)")
+    print(f"  load average during the run: {os.getloadavg()[0]:.1f} on {cores} cores")
     return 0
 
 
