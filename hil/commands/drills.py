@@ -17,6 +17,13 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
+def _announce(i: int, n: int, name: str) -> None:
+    """Which drill starts and how many remain, on stderr (the table goes to stdout)."""
+    left = n - i - 1
+    print(f"drills: {i + 1}/{n} {name} running ({left} remaining)", file=sys.stderr,
+          flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     from hil import drills
 
@@ -49,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     header = f"{'drill':22s} {'mode':22s} {'expectation':66s} {'measured':>10s} {'pass':>5s}"
     print(header)
     print("-" * len(header))
-    for name in wanted:
+    for i_drill, name in enumerate(wanted):
+        _announce(i_drill, len(wanted), name)
         kw: dict = {}
         if args.inprocess and name in drills.BOTH:
             kw["mode"] = "inprocess"

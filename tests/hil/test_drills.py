@@ -94,6 +94,9 @@ def test_cli_table_json(tmp_path) -> None:
                         str(out), "--inprocess"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "compass-stuck" in p.stdout and "heading-shortest-turn" in p.stdout
+    # stderr says which drill runs and how many remain
+    assert "drills: 1/2 compass-stuck running (1 remaining)" in p.stderr
+    assert "drills: 2/2 heading-shortest-turn running (0 remaining)" in p.stderr
     d = json.loads(out.read_text())
     assert d["failed"] == [] and drills.MISSING == {}
     cs, hd = d["drills"]
