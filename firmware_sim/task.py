@@ -25,7 +25,10 @@ task's injected faults (crash, hang, slow, off, stuck, delayed:
 :mod:`firmware_sim.task_faults`). ``setup`` runs
 once in the task's own process before the first tick (open drivers there), ``on_stop``
 at shutdown (command actuators to a safe state there; the framework then writes the
-``safe`` value of every produced field that declares one), ``teardown`` last.
+``safe`` value of every produced field that declares one), ``teardown`` last. An
+observer that produces nothing and has no injected faults (the logger) signals completion
+as soon as it holds its snapshot of the tick, so its hooks run while the next stage or tick
+goes on (its next release waits until they are done).
 
 The process entry point is :func:`main` (``PREFIX ROLE``), started by the supervisor.
 """

@@ -43,7 +43,8 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    those counts (blocking, timeout), decode, write; navigation and the DCC run; the motor
    task waits for the status frames echoing command k-1, maps rpm -> volts and sends the
    CAN pair (with the heading hold also THRUSTER_CMD) with counter k mod 256 (bus
-   ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger writes the tick.
+   ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger takes the tick's
+   snapshot (and encodes it while the next tick runs).
 4. The runner reads ``can_cmd_frames`` and the commanded rpm for tick k, and the truth of
    step k for the metrics. Nothing depends on the wall clock: one seed -> the same bytes,
    commands and summary every run.

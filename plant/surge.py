@@ -192,6 +192,9 @@ def derivative(state: ArrayLike, shaft_speeds: ArrayLike, u_f: ArrayLike, du_f_d
 
 def _sample(disturbance: Disturbance, t: float) -> tuple[np.ndarray, np.ndarray]:
     u_f, a_f = disturbance(t)
+    if type(u_f) is float and type(a_f) is float:  # one vehicle (the plant process): no
+        if math.isfinite(u_f) and math.isfinite(a_f):  # arrays for two numbers
+            return u_f, a_f
     u_f = np.asarray(u_f, dtype=float)
     a_f = np.asarray(a_f, dtype=float)
     if not (np.all(np.isfinite(u_f)) and np.all(np.isfinite(a_f))):
