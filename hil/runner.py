@@ -110,14 +110,6 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
 STARTUP_TIMEOUT_S = 60.0
 
 
-def _surge_params(s):
-    try:
-        from hil.study_plant import surge_params
-    except ImportError:  # pragma: no cover - older tree
-        from hil.study import surge_params
-    return surge_params(s)
-
-
 def boost(pid: int, priority: int, what: str, prefixes: tuple[str, ...] = ()) -> str:
     """SCHED_FIFO ``priority`` for the main thread of process ``pid`` and its threads whose
     name starts with one of ``prefixes`` (realtime runs; zenoh's own worker threads stay
@@ -278,9 +270,10 @@ def motor_maps(s: Scenario, step_v: float = 0.5) -> dict[str, dict[str, list[flo
     model (plant.propulsion.steady_shaft_speed) every ``step_v`` volts up to 24 V outside
     the breakaway band - the bench data the firmware fits its cubic maps to (the same
     grid as the study's motor plant, hil.study_plant)."""
+    from hil.study_plant import surge_params
     from plant import propulsion, vehicle
 
-    params = vehicle.VehicleParams(surge=_surge_params(s))
+    params = vehicle.VehicleParams(surge=surge_params(s))
     out = {}
     volts = np.arange(step_v, 24.0 + 1e-9, step_v)
     for name, shaft in zip(("port", "stbd"), params.shafts, strict=True):
