@@ -918,7 +918,8 @@ class HilRun:
         (firmware_sim.tasks.safety; JSON lines in DIR/safety_events.jsonl);
         ``exit_reason``/``exit_code``; ``phases_ms_per_tick`` (lockstep); ``plant_steps``:
         lockstep steps the plant served in its queryable callback and those it handed to
-        its main loop (their command frames had not arrived yet); ``task_timing`` per
+        its main loop (their command frames had not arrived yet; a race with the CAN
+        frames, so it varies from run to run like the timings); ``task_timing`` per
         executive role.
         """
         s = self.s
