@@ -18,7 +18,10 @@ unfinished task is an overrun: the remaining stages are skipped for that tick, a
 clock's ``msg`` names the task, ``overrun: task 'dcc' not done by the deadline of tick k``,
 for the supervisor's watchdog); in lockstep
 it lasts until the task finishes (the supervisor's watchdog handles a hung task). After the
-last stage it sets ``ticks_done`` and, in lockstep, posts ``tickdone``.
+last stage it sets ``ticks_done`` and, in lockstep, posts ``tickdone``. In lockstep the
+clock releases only the first stage and the tasks release each next one themselves
+(:mod:`firmware_sim.chain`: one hand-over per stage instead of two); the last task of the
+tick sets ``ticks_done`` and posts ``tickdone``, and the clock records the tick after it.
 """
 
 from __future__ import annotations
@@ -122,6 +125,11 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     done = {n: bus.sem(f"done.{n}") for n in tasks}
     tstats = {n: bus.stats(n) for n in tasks}
     stages = plan.stages
+    chain = None
+    if plan.mode == "lockstep":
+        from firmware_sim.chain import StageChain
+
+        chain = StageChain(bus, plan)
     go = bus.sem("go")
     tickdone = bus.sem("tickdone")
     while not wait_sem(go, WAIT_SLICE):
@@ -140,7 +148,13 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         bus.set_header(tick=k, time=k * plan.period, release_ns=wake)
         deadline = source.deadline(k)
         complete = True
-        for stage in stages:
+        if chain is not None:  # lockstep: the tasks hand the tick on (firmware_sim.chain)
+            chain.release_from(0, k)
+            while not wait_sem(chain.chain, WAIT_SLICE):
+                if stop or bus.state >= STATE_STOPPING:
+                    complete = False
+                    break
+        for stage in (() if chain is not None else stages):
             due = [n for n in stage if k % tasks[n].divisor == 0]
             for n in due:
                 tstats[n].set_release_ns(rt.now_ns())
@@ -153,7 +167,7 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
                     complete = False
             if not complete:
                 break
-        if complete:
+        if complete and chain is None:  # (the chain's last task did both)
             bus.set_header(ticks_done=k)
             if deadline is None:
                 tickdone.release()

@@ -217,7 +217,9 @@ class Executive:
         try:
             bus.set_header(mode=0 if self.plan.mode == "realtime" else 1,
                            period_ns=round(self.plan.period * 1e9))
-            for n in ("go", "step", "tickdone"):
+            from firmware_sim.chain import sem_names
+
+            for n in ("go", "step", "tickdone", *sem_names(self.plan)):
                 bus.sem(n)
             for t in self.plan.tasks:
                 bus.sem(f"rel.{t.name}")

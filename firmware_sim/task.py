@@ -142,6 +142,16 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     pol = rt.set_policy(effective_priority(spec.priority, plan.mode))
     stats.set(msg=pol.note)
     rel, done = bus.sem(f"rel.{role}"), bus.sem(f"done.{role}")
+    if plan.mode == "lockstep":  # the last of a stage releases the next (firmware_sim.chain)
+        from firmware_sim.chain import StageChain
+
+        chain = StageChain(bus, plan)
+
+        def finish(number: int) -> None:
+            chain.finished(role, number)
+    else:
+        def finish(number: int) -> None:
+            done.release()
     ppid = os.getppid()
     safe = {f.name: f.safe_value() for f in bus.schema.fields
             if f.name in spec.produces and f.safe is not None}
@@ -180,10 +190,10 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             release_ns = stats.release_ns()
             if snapshot_done:
                 stats.set(last_tick=number)
-                done.release()
+                finish(number)
             if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
                 stats.set(last_tick=number)  # answered, not run: the clock goes on
-                done.release()
+                finish(number)
                 continue
             pending = faults.take_pending()
             if pending is not None:  # lockstep: an overrun completes now, at this tick
@@ -213,7 +223,7 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                          max(skipped, extra))
             last_tick = number
             if not snapshot_done:
-                done.release()
+                finish(number)
     except BaseException as exc:  # report, then still try to reach the safe state
         code = 1
         stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])
