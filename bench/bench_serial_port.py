@@ -24,7 +24,7 @@ from drivers.dvl_host import DvlHost
 from drivers.pty import DeviceRunner, PtyPort
 from drivers.serial_link import SerialPort
 from drivers.truth import ScriptedTruth
-from hil.zenoh_config import free_tcp_port
+from drivers.zenoh_config import free_tcp_port
 
 
 def measure(port, url: str, commands: int, stream_s: float) -> dict[str, float]:

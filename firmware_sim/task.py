@@ -25,7 +25,10 @@ task's injected faults (crash, hang, slow, off, stuck, delayed:
 :mod:`firmware_sim.task_faults`). ``setup`` runs
 once in the task's own process before the first tick (open drivers there), ``on_stop``
 at shutdown (command actuators to a safe state there; the framework then writes the
-``safe`` value of every produced field that declares one), ``teardown`` last.
+``safe`` value of every produced field that declares one), ``teardown`` last. An
+observer that produces nothing and has no injected faults (the logger) signals completion
+as soon as it holds its snapshot of the tick, so its hooks run while the next stage or tick
+goes on (its next release waits until they are done).
 
 The process entry point is :func:`main` (``PREFIX ROLE``), started by the supervisor.
 """
@@ -139,11 +142,25 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
     pol = rt.set_policy(effective_priority(spec.priority, plan.mode))
     stats.set(msg=pol.note)
     rel, done = bus.sem(f"rel.{role}"), bus.sem(f"done.{role}")
+    if plan.mode == "lockstep":  # the last of a stage releases the next (firmware_sim.chain)
+        from firmware_sim.chain import StageChain
+
+        chain = StageChain(bus, plan)
+
+        def finish(number: int) -> None:
+            chain.finished(role, number)
+    else:
+        def finish(number: int) -> None:
+            done.release()
     ppid = os.getppid()
     safe = {f.name: f.safe_value() for f in bus.schema.fields
             if f.name in spec.produces and f.safe is not None}
     produces = set(spec.produces)
     realtime = plan.mode == "realtime"
+    # an observer with no outputs and no faults (the logger) owes the tick only its
+    # snapshot: it signals done right after reading, and its hooks (encoding, writing) run
+    # while the clock goes on; the next release waits until they are finished
+    snapshot_done = spec.observer and not produces and not spec.faults
     task: Task | None = None
     code = 0
     try:
@@ -174,9 +191,12 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                     extra += 1
             number, t, inputs = bus.read_tick(spec.consumes)
             release_ns = stats.release_ns()
+            if snapshot_done:
+                stats.set(last_tick=number)
+                finish(number)
             if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
                 stats.set(last_tick=number)  # answered, not run: the clock goes on
-                done.release()
+                finish(number)
                 continue
             pending = faults.take_pending()
             if pending is not None:  # lockstep: an overrun completes now, at this tick
@@ -197,7 +217,9 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             end = rt.now_ns()
             # missed: the next release came (realtime: or its time passed - the clock may
             # have skipped ahead without releasing yet) before this run completed
-            missed = (overran or bus.tick >= number + spec.divisor
+            # (lockstep: a snapshot-done observer overlaps the next tick by design)
+            missed = (overran or (bus.tick >= number + spec.divisor
+                                  and (realtime or not snapshot_done))
                       or (realtime and (end - release_ns) * 1e-9 > task.period))
             stats.record(number, (wake - release_ns) * 1e-9,
                          (end - wake) * 1e-9 + (0.0 if realtime else added_s), missed,
@@ -205,7 +227,8 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             last_tick = number
             if gcw.collections != stats.get("gc_n"):
                 stats.set(gc_n=gcw.collections, gc_max=gcw.max_s)
-            done.release()
+            if not snapshot_done:
+                finish(number)
     except BaseException as exc:  # report, then still try to reach the safe state
         code = 1
         stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])

@@ -337,11 +337,11 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
     :class:`PortError` (before anything else starts) when a port cannot be opened."""
     import zenoh
 
+    from drivers import plant_link as wire
     from drivers.pty import DeviceRunner
     from drivers.serial_link import SerialPort
-    from hil import wire
+    from drivers.zenoh_config import open_session
     from hil.plant_client import instrument_truth
-    from hil.zenoh_config import open_session
     from plant.server import plant_keys
 
     stop = threading.Event()

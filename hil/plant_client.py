@@ -4,7 +4,7 @@
 endpoint, waits for the plant's liveliness token (``phoenix/<vehicle>/alive``) and reads
 its ``hello``; an endpoint where no plant answers raises :class:`PlantUnreachable` after
 ``timeout_s`` (default 3 s), naming the endpoint and the key it waited for.  A plant
-speaking another payload version raises :class:`hil.wire.WireVersionError` naming both.
+speaking another payload version raises :class:`drivers.plant_link.WireVersionError` naming both.
 
 Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
 with the number of CAN command frames the plant must have received first, and returns the
@@ -32,8 +32,8 @@ from typing import Any
 
 import zenoh
 
-from hil import wire
-from hil.zenoh_config import LOOPBACK_ENDPOINT, open_session
+from drivers import plant_link as wire
+from drivers.zenoh_config import LOOPBACK_ENDPOINT, open_session
 from plant.server import plant_keys
 
 
@@ -56,7 +56,7 @@ class StepError(RuntimeError):
 
 class TruthFeed:
     """Truth messages from the plant, in arrival order (an unbounded FIFO: read it every
-    tick, or call :meth:`latest` to drop the backlog; ~0.7 kB per message)."""
+    tick, or call :meth:`latest` to drop the backlog; ~0.28 kB per message)."""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
         self._q: queue.SimpleQueue[bytes] = queue.SimpleQueue()

@@ -43,7 +43,8 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    those counts (blocking, timeout), decode, write; navigation and the DCC run; the motor
    task waits for the status frames echoing command k-1, maps rpm -> volts and sends the
    CAN pair (with the heading hold also THRUSTER_CMD) with counter k mod 256 (bus
-   ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger writes the tick.
+   ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger takes the tick's
+   snapshot (and encodes it while the next tick runs).
 4. The runner reads ``can_cmd_frames`` and the commanded rpm for tick k, and the truth of
    step k for the metrics. Nothing depends on the wall clock: one seed -> the same bytes,
    commands and summary every run.
@@ -113,14 +114,6 @@ DCC_TASK = "firmware_sim.tasks.dcc:DccTask"
 OPEN_LOOP_TASK = "firmware_sim.tasks.open_loop:OpenLoopTask"
 
 
-def _surge_params(s):
-    try:
-        from hil.study_plant import surge_params
-    except ImportError:  # pragma: no cover - older tree
-        from hil.study import surge_params
-    return surge_params(s)
-
-
 def boost(pid: int, priority: int, what: str, prefixes: tuple[str, ...] = ()) -> str:
     """SCHED_FIFO ``priority`` for the main thread of process ``pid`` and its threads whose
     name starts with one of ``prefixes`` (realtime runs; zenoh's own worker threads stay
@@ -151,7 +144,8 @@ class RunConfig:
     ``scenario``: name or path (None: default); ``overrides``: dotted scenario keys (as
     ``--set``); ``mode``; ``out_dir``: where the MCAP log, plot and JSON go (None: no
     files); ``plant``: external plant endpoint (None: start one on a free loopback port);
-    ``status``: live status line on stderr; ``python``: interpreter for the children;
+    ``status``: live progress line on stderr (hil.progress: a bar on a terminal, a line
+    every 10 % on a pipe); ``python``: interpreter for the children;
     ``faults``: ``--fault`` specs (hil.faults syntax), added after the scenario TOML's
     ``[[faults]]`` tables - one :class:`hil.faults.FaultPlan` (:func:`load_run`) routed by
     target (:func:`route_faults`): physical kinds to the plant this run starts, device
@@ -290,9 +284,10 @@ def motor_maps(s: Scenario, step_v: float = 0.5) -> dict[str, dict[str, list[flo
     model (plant.propulsion.steady_shaft_speed) every ``step_v`` volts up to 24 V outside
     the breakaway band - the bench data the firmware fits its cubic maps to (the same
     grid as the study's motor plant, hil.study_plant)."""
+    from hil.study_plant import surge_params
     from plant import propulsion, vehicle
 
-    params = vehicle.VehicleParams(surge=_surge_params(s))
+    params = vehicle.VehicleParams(surge=surge_params(s))
     out = {}
     volts = np.arange(step_v, 24.0 + 1e-9, step_v)
     for name, shaft in zip(("port", "stbd"), params.shafts, strict=True):
@@ -517,6 +512,7 @@ class HilRun:
         self._override_sent = False
         self.override_sent_s: float | None = None
         self.operator_blocked_ticks = 0
+        self.progress = None
 
     def _check_executive_faults(self) -> None:
         """Refuse (ValueError naming the fault) task and CAN faults this run's executive
@@ -536,10 +532,10 @@ class HilRun:
 
     # -------------------------------------------------------------- start
     def start(self) -> None:
+        from drivers.zenoh_config import loopback_endpoint
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
         from hil.heading_hold import heading_params
-        from hil.zenoh_config import loopback_endpoint
         from plant.server import plant_keys
 
         cfg, s = self.cfg, self.s
@@ -796,26 +792,38 @@ class HilRun:
         self.override_sent_s = t
 
     def _status(self, k: int) -> None:
-        if not self.cfg.status or (k % 8 and self.cfg.mode == "lockstep"):
+        """Per-tick hook (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the live
+        progress line (hil.progress), with the station error, the commanded shaft speed and
+        the deadline misses on a terminal; updated every 8th tick in lockstep."""
+        done = k + 1 if self.cfg.mode == "lockstep" else k
+        if self.progress is None or (done % 8 and self.cfg.mode == "lockstep"):
             return
-        last = max(self.series.truth) if self.series.truth else None
-        x = self.series.truth[last][1] - self.s.run.setpoint_m if last is not None else math.nan
-        n = self.series.cmd[max(self.series.cmd)] * 60.0 if self.series.cmd else math.nan
-        misses = self.exe.bus.stats("clock").get("missed")
-        sys.stderr.write(f"\rt={k * self.period:8.2f} s  X err={x:+.3f} m  n={n:+6.0f} rpm  "
-                         f"deadline misses={misses}   ")
-        sys.stderr.flush()
+        note = ""
+        if self.progress.tty:
+            last = max(self.series.truth) if self.series.truth else None
+            x = self.series.truth[last][1] - self.s.run.setpoint_m if last is not None \
+                else math.nan
+            n = self.series.cmd[max(self.series.cmd)] * 60.0 if self.series.cmd else math.nan
+            misses = self.exe.bus.stats("clock").get("missed")
+            note = f"X err={x:+.3f} m  n={n:+5.0f} rpm  misses={misses}"
+        self.progress.update(done * self.period, note)
 
     def run(self) -> dict[str, Any]:
+        from hil.progress import Progress
+
         old = {sg: signal.signal(sg, self._on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
         if self.cfg.mode == "realtime":
             self._say_privilege()
+        if self.cfg.status:
+            self.progress = Progress(self.s.run.duration_s, f"{self.cfg.mode} {self.s.name}")
         try:
             try:
                 self.start()
                 if self.cfg.gc_freeze:
                     freeze_heap()  # start-up is over: a full collection would walk it
                 self.gc_watch.install()
+                if self.progress is not None:
+                    self.progress.start()
                 if self.cfg.mode == "lockstep":
                     self.run_lockstep()
                 else:
@@ -830,8 +838,8 @@ class HilRun:
         finally:
             for sg, h in old.items():
                 signal.signal(sg, h)
-            if self.cfg.status:
-                sys.stderr.write("\n")
+            if self.progress is not None:
+                self.progress.close()
         return self.summary()
 
     def _say_privilege(self) -> None:
@@ -956,8 +964,11 @@ class HilRun:
         kinds given to the bridge, ``task.<name>`` faults applied by the executive's tasks,
         ``can``), in the plan's order; ``safety_events``: the safety monitor's events
         (firmware_sim.tasks.safety; JSON lines in DIR/safety_events.jsonl);
-        ``exit_reason``/``exit_code``; ``phases_ms_per_tick`` (lockstep); ``task_timing``
-        per executive role.
+        ``exit_reason``/``exit_code``; ``phases_ms_per_tick`` (lockstep); ``plant_steps``:
+        lockstep steps the plant served in its queryable callback and those it handed to
+        its main loop (their command frames had not arrived yet; a race with the CAN
+        frames, so it varies from run to run like the timings); ``task_timing`` per
+        executive role.
         """
         s = self.s
         res = self.result()
@@ -1019,6 +1030,8 @@ class HilRun:
             "phases_ms_per_tick": {k: v / 1e6 / max(self.ticks, 1)
                                    for k, v in self.phase_ns.items()}
             if self.cfg.mode == "lockstep" else {},
+            "plant_steps": {k: self.plant_summary.get(k)
+                            for k in ("steps_in_callback", "steps_handed_over")},
             "task_timing": {r: {k: t.get(k) for k in ("runs", "missed", "late_p99_ms",
                                                       "exec_p50_ms", "exec_p99_ms",
                                                       "gc_collections", "gc_max_ms")}

@@ -5,7 +5,7 @@ water around it; it integrates one control period T (1/run.control_rate_hz of th
 scenario, 0.125 s) at a time with plant.vehicle.step (RK4, T/substeps internal steps,
 voltages held over the period), publishes the truth after every period, takes the shaft
 voltages from its motor controller node (:mod:`plant.motor_node`, CAN over Zenoh), and
-answers over Zenoh.  Payloads are :mod:`hil.wire` messages (versioned JSON), CAN frames
+answers over Zenoh.  Payloads are :mod:`drivers.plant_link` messages (versioned binary), CAN frames
 the :mod:`drivers.can_zenoh` layout.
 
 Key expressions (all under ``phoenix/<vehicle>/``, ``<vehicle>`` default ``phoenix``):
@@ -75,10 +75,10 @@ import can
 import numpy as np
 import zenoh
 
+from drivers import plant_link as wire
 from drivers.can_zenoh import ZenohBus
 from drivers.motor_can import can_spec_text, open_can_spec
-from hil import wire
-from hil.zenoh_config import DEFAULT_LEASE_MS, open_session
+from drivers.zenoh_config import DEFAULT_LEASE_MS, open_session
 from plant import faults as plant_faults
 from plant import vehicle
 from plant import yaw as plant_yaw
@@ -373,6 +373,7 @@ class PlantServer:
         self._token = None
         self._truth_pub = None
         self._can_counters: dict[str, Any] = {}
+        self.steps_in_callback = self.steps_handed_over = 0
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> PlantServer:
@@ -459,8 +460,10 @@ class PlantServer:
             return
         with self._step_lock:
             if self._queries.empty() and self._command_ready(query):
+                self.steps_in_callback += 1
                 self.handle_step(query, self._no_stop)
                 return
+            self.steps_handed_over += 1
             self._queries.put(query)
 
     def _command_ready(self, query: zenoh.Query) -> bool:
@@ -621,7 +624,9 @@ class PlantServer:
         """Counters for the run's summary (steps, refused steps, CAN, timing; ``yaw`` with
         yaw on)."""
         out: dict[str, Any] = {"mode": self.mode, "steps": self.core.step_count,
-                               "t": self.core.t, "step_errors": len(self.step_errors)}
+                               "t": self.core.t, "step_errors": len(self.step_errors),
+                               "steps_in_callback": self.steps_in_callback,
+                               "steps_handed_over": self.steps_handed_over}
         if self.mode == "realtime":
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -29,9 +30,12 @@ def installed(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     """(site folder, environment) of a wheel-installed copy of the project."""
     work = tmp_path_factory.mktemp("installed")
     assert _no_shared_above(work), f"{work} has a shared/ folder above it"
-    wheels, site = work / "wheels", work / "site"
+    wheels, site, src = work / "wheels", work / "site", work / "src"
+    # built from a copy: setuptools writes build/ and *.egg-info into the tree it builds
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", "out", ".*_cache"))
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
-    subprocess.run([*pip, "wheel", "--no-deps", "-w", str(wheels), str(ROOT)],
+    subprocess.run([*pip, "wheel", "--no-deps", "-w", str(wheels), str(src)],
                    check=True, timeout=300)
     (wheel,) = wheels.glob("phoenix_hil-*.whl")
     subprocess.run([*pip, "install", "--no-deps", "--target", str(site), str(wheel)],

@@ -21,9 +21,9 @@ import argparse
 import json
 import sys
 
+from drivers.zenoh_config import LOOPBACK_ENDPOINT, parse_endpoint
 from hil.cli import UsageError, add_json_argument, add_scenario_argument, positive_float
 from hil.scenario import DEFAULT_SCENARIO
-from hil.zenoh_config import LOOPBACK_ENDPOINT, parse_endpoint
 
 
 def run(args: argparse.Namespace) -> int:

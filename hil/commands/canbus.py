@@ -18,8 +18,8 @@ import argparse
 import time
 from typing import Any
 
+from drivers.zenoh_config import LOOPBACK_ENDPOINT
 from hil.cli import UsageError, add_json_argument, positive_float, positive_int, write_json
-from hil.zenoh_config import LOOPBACK_ENDPOINT
 
 
 def decode_line(db: Any, msg: Any, t: float) -> tuple[str, str]:

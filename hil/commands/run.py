@@ -72,11 +72,11 @@ def serial_from_args(args: argparse.Namespace) -> dict[str, str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from drivers.zenoh_config import parse_endpoint
     from hil.commands.sim import overrides_from_args, scenario_and_faults_from_args
     from hil.runner import HilRun, RunConfig
     from hil.runner import run as run_hil
     from hil.scenario import DEFAULT_SCENARIO as default
-    from hil.zenoh_config import parse_endpoint
 
     # unknown scenario, bad override or bad fault (the file's [[faults]] or --fault) -> exit 2
     # naming it, before any process starts
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
                     args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
-                    status=not args.quiet and sys.stderr.isatty(), plot=not args.no_plot,
+                    status=not args.quiet, plot=not args.no_plot,
                     override_at_s=args.override_at, can=args.can, serial=serial_urls)
     try:  # the run's configuration (fault routing included) is checked before any process
         configured = HilRun(cfg)
@@ -168,7 +168,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "URL instead of the emulator, configured through the same command "
                    "dialogue (repeatable); refused in lockstep (exit 2)")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
-    p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument("--quiet", action="store_true",
+                   help="no live progress line (sim time, percent, speed-up, ETA on stderr: "
+                   "a bar on a terminal, a line every 10 %% on a pipe)")
     add_override_arguments(p)
     add_json_argument(p)
     p.set_defaults(handler=run)

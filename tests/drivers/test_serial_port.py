@@ -18,7 +18,7 @@ from drivers.host_adv import AdvHost
 from drivers.pty import DeviceRunner
 from drivers.serial_link import SerialPort
 from drivers.truth import ScriptedTruth
-from hil.zenoh_config import free_tcp_port
+from drivers.zenoh_config import free_tcp_port
 
 
 def _until(pred, timeout: float = 3.0) -> None:

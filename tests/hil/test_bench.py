@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 import serial
 
-from hil.zenoh_config import free_tcp_port
+from drivers.zenoh_config import free_tcp_port
 
 pytestmark = pytest.mark.timeout(180)
 CLI = [sys.executable, "-m", "hil.cli"]
