@@ -88,6 +88,7 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -342,15 +343,32 @@ def device_settings(s: Scenario) -> dict[str, dict[str, Any]]:
 # ------------------------------------------------------------------ child processes
 
 
+STDERR_TAIL_LINES = 20
+
+
 class Child:
-    """A child process with line-based stdout (read with a timeout) and stdin."""
+    """A child process with line-based stdout (read with a timeout) and stdin. Its stderr
+    goes to an anonymous file: :meth:`stderr_tail` gives the last lines (a run's summary
+    carries them when it fails, and a child that dies names them in its error)."""
 
     def __init__(self, name: str, argv: list[str], stdin: bool = False) -> None:
         self.name = name
+        self._err = tempfile.TemporaryFile()
         self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
-                                     stdout=subprocess.PIPE, stderr=None, start_new_session=True)
+                                     stdout=subprocess.PIPE, stderr=self._err,
+                                     start_new_session=True)
         self._buf = b""
         self.lines: list[str] = []
+
+    def stderr_tail(self, lines: int = STDERR_TAIL_LINES) -> list[str]:
+        """The last ``lines`` lines the child wrote to stderr (so far)."""
+        try:
+            size = os.fstat(self._err.fileno()).st_size
+            data = os.pread(self._err.fileno(), min(size, 64 * 1024),
+                            max(0, size - 64 * 1024))
+        except (OSError, ValueError):  # closed
+            return []
+        return data.decode(errors="replace").splitlines()[-lines:]
 
     def readline(self, timeout: float) -> str | None:
         """Next stdout line (stripped) or None at timeout; HilError if the child ended."""
@@ -365,7 +383,9 @@ class Child:
                 data = os.read(fd, 65536)
                 if not data:
                     rc = self.proc.wait(5)
-                    raise HilError(f"{self.name} (pid {self.proc.pid}) exited with code {rc}")
+                    tail = "\n  ".join(self.stderr_tail(5))
+                    raise HilError(f"{self.name} (pid {self.proc.pid}) exited with code {rc}"
+                                   + (f"; its stderr ends:\n  {tail}" if tail else ""))
                 self._buf += data
         line, self._buf = self._buf.split(b"\n", 1)
         text = line.decode(errors="replace").strip()
@@ -1025,6 +1045,8 @@ class HilRun:
             "safety_events": self._safety_events(),
             "exit_reason": self.exit_reason,
             "exit_code": 1 if self.fault else 0,
+            "stderr_tail": {c.name: c.stderr_tail() for c in (self.plant, self.bridge)
+                            if c is not None} if self.fault else {},
             "runner_gc": {"collections": self.gc_watch.count,
                           "max_ms": self.gc_watch.max_s * 1e3},
             "phases_ms_per_tick": {k: v / 1e6 / max(self.ticks, 1)

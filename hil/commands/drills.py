@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
             mode = r.mode if i == 0 else ""
             print(f"{label:22s} {mode:22s} {c.expectation[:66]:66s} {_fmt(c.measured):>10s} "
                   f"{'ok' if c.passed else 'FAIL':>5s}")
+            if c.detail:
+                print(f"{'':22s} why: {c.detail}")
         if r.note:
             print(f"{'':22s} note: {r.note}")
         sys.stdout.flush()

@@ -125,6 +125,10 @@ def run(args: argparse.Namespace) -> int:
     write_json(summary, args.json)
     if summary["exit_code"]:
         print(f"phoenix-hil run: error: {summary['exit_reason']}", file=sys.stderr)
+        for name, lines in summary.get("stderr_tail", {}).items():
+            if lines:  # the children's stderr is captured: show how it ended
+                print(f"--- {name} stderr (last {len(lines)} lines):", *lines, sep="\n",
+                      file=sys.stderr)
     return int(summary["exit_code"])
 
 

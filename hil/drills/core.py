@@ -39,16 +39,18 @@ class Drill(NamedTuple):
 
 @dataclass(frozen=True)
 class Check:
-    """One expectation of a drill: text, measured value (unit), pass."""
+    """One expectation of a drill: text, measured value (unit), pass; ``detail``: what a
+    failed check knows of why (a failed run's exit reason and its children's stderr)."""
 
     expectation: str
     measured: float
     passed: bool
     unit: str = ""
+    detail: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         return {"expectation": self.expectation, "measured": self.measured,
-                "passed": self.passed, "unit": self.unit}
+                "passed": self.passed, "unit": self.unit, "detail": self.detail}
 
 
 @dataclass
@@ -210,13 +212,21 @@ def first_event(events: Sequence[dict[str, Any]], cause: str, action: str, t0: f
                  and e["t"] >= t0), None)
 
 
-def completed(summary: dict[str, Any], run_s: float) -> Check:
+def completed(summary: dict[str, Any], run_s: float | None) -> Check:
     """Check that the run ended cleanly (exit 0) after all ``run_s`` s of ticks (8 Hz;
-    realtime: within 2 ticks - the wall clock decides where the last one falls)."""
-    want, got = int(round(run_s * 8)), int(summary.get("ticks") or 0)
+    realtime: within 2 ticks - the wall clock decides where the last one falls; None: any
+    number). A failed check carries the run's exit reason, its tick count and the last
+    lines of its children's stderr, so an intermittent failure reads from the report."""
+    want, got = int(round((run_s or 0.0) * 8)), int(summary.get("ticks") or 0)
     slack = 2 if summary.get("mode") == "realtime" else 0
-    return Check("run completed", float(summary.get("exit_code", 1)),
-                 summary.get("exit_code") == 0 and abs(got - want) <= slack)
+    ok = summary.get("exit_code") == 0 and (run_s is None or abs(got - want) <= slack)
+    detail = ""
+    if not ok:
+        tails = "".join(f"\n  {name} stderr:\n    " + "\n    ".join(lines)
+                        for name, lines in (summary.get("stderr_tail") or {}).items() if lines)
+        detail = (f"exit_reason: {summary.get('exit_reason')!r}; ticks {got}"
+                  + (f" of {want}" if run_s is not None else "") + tails)
+    return Check("run completed", float(summary.get("exit_code", 1)), ok, detail=detail)
 
 
 def truth_x(run: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -310,8 +310,7 @@ def failed_shaft_stack(seed: int = 1, duration_s: float = 600.0, mode: str = "lo
          "excursion_m": float(np.max(np.abs(x[tx >= FAILED_SHAFT_AT_S]))) if x.size
          else math.nan}
     checks = [
-        Check("run completed", m["exit_code"], summary.get("exit_code") == 0
-              and summary.get("ticks") == int(round(duration_s * 8))),
+        completed(summary, duration_s),
         lt("position std (after settle)", 100 * m["position_std_m"], 15.0, "cm"),
         lt("max |X| after the failure", m["excursion_m"], 1.0, "m"),
         lt("DRR", m["drr"], 0.8),
@@ -376,7 +375,7 @@ def current_step_stack(seed: int = 1, at_s: float = 200.0, delta: float = -0.1,
          "mean_offset_m_late": float(np.mean(x[tx >= at_s + 100.0])) if x.size else math.nan,
          "trim_change_rps": trim, "exit_code": float(summary.get("exit_code", 1))}
     checks = [
-        Check("run completed", m["exit_code"], m["exit_code"] == 0),
+        completed(summary, None),
         lt("max |X| after the step", m["excursion_m"], 1.0, "m"),
         gt("fault took effect: mean n change (more thrust ahead)", trim, 0.2, "rev/s"),
     ]
