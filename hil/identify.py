@@ -198,23 +198,22 @@ def voltage_maps(data: IdentData) -> tuple[dict[str, Any] | None, str]:
 
 
 def toml_fragment(summary: dict[str, Any]) -> str:
-    """The identified model as TOML (values, 95 % bounds, voltage maps)."""
+    """The identified model as TOML a scenario takes: ``[controller.model]`` (the firmware's
+    surge model, hil.scenario.ModelSpec) with the 95 % bounds, the held-out NRMSE and the
+    per-shaft voltage maps (for the motor drivers' configuration) as comments."""
     st = summary["stage2"]["parameters"]
     lines = [f"# phoenix-hil identify {summary['source']}",
              f"# output-error estimates, bounds {summary['bounds']}",
-             "[identified.surge]"]
+             "[controller.model]"]
     for name in est.PARAMS:
-        lines.append(f"{name} = {st[name]['estimate']:.6g}")
-    for name in est.PARAMS:
-        lines.append(f"{name}_bounds = [{st[name]['lower']:.6g}, {st[name]['upper']:.6g}]")
-    ho = summary["held_out"]
-    for c, d in ho.items():
-        lines.append(f"nrmse_held_out_{c} = {d['nrmse']:.4g}")
+        p = st[name]
+        lines.append(f"{name} = {p['estimate']:.6g}  # [{p['lower']:.6g}, {p['upper']:.6g}]")
+    for c, d in summary["held_out"].items():
+        lines.append(f"# held-out NRMSE ({c}): {d['nrmse']:.4g}")
     for shaft, m in (summary.get("voltage_maps") or {}).items():
-        lines.append(f"\n[identified.voltage_map.{shaft}]")
-        lines.append("poly_coeffs_ascending = [" + ", ".join(
-            f"{c:.6g}" for c in m["poly_coeffs_ascending"]) + "]")
-        lines.append(f"odd_extension = {'true' if m['odd_extension'] else 'false'}")
+        lines.append(f"# voltage map {shaft} (V from rev/s, ascending, odd extension "
+                     f"{'on' if m['odd_extension'] else 'off'}): "
+                     + ", ".join(f"{c:.6g}" for c in m["poly_coeffs_ascending"]))
     return "\n".join(lines) + "\n"
 
 

@@ -100,7 +100,7 @@ import posix_ipc
 
 from firmware_sim.rt import GcWatch, fifo_privilege_hint, freeze_heap
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
-from hil.scenario import Scenario
+from hil.scenario import Scenario, firmware_model_params
 
 _PLANT_CHILD = ("import signal, sys; from firmware_sim import rt; "
                 "rt.die_with_parent(signal.SIGTERM); from hil.cli import main; "
@@ -314,7 +314,8 @@ def dcc_params(s: Scenario) -> dict[str, Any]:
     ar = fit_disturbance_ar(s, e.ar_order)
     return {"ar": {"coeffs": np.asarray(ar.coeffs).tolist(),
                    "innovation_var": float(ar.innovation_var), "mean": float(ar.mean)},
-            "smc": asdict(smc_params(s)), "r_nav": e.r_nav, "r_adv": e.r_adv,
+            "smc": asdict(smc_params(s)), "model": asdict(firmware_model_params(s)),
+            "r_nav": e.r_nav, "r_adv": e.r_adv,
             "r_dvl": e.r_dvl, "x0_m": s.run.initial_position_m, "setpoint_m": s.run.setpoint_m}
 
 

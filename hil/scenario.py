@@ -23,6 +23,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from firmware_sim.model import SurgeModelParams
+
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 DEFAULT_SCENARIO = "station-keep"
 CONTROLLERS = ("none", "lqr", "lqr-ar", "smc", "dcc", "open-loop")
@@ -117,6 +119,21 @@ class SensorSpec:
 
 
 @dataclass(frozen=True)
+class ModelSpec:
+    """The firmware's own surge model (eq. 2.94), the one its EKF, SMC and LQR designs
+    use: alpha (1/m, < 0), beta (m/rev^2, one equivalent shaft, > 0), gamma (1/rev),
+    tau (s, > 0). Defaults: Table 4.1, as identified in Monterey Harbor on 5 Mar 1999.
+    ``phoenix-hil identify`` writes this table for another vehicle. The plant's truth keeps
+    its own parameters (``vehicle.hull``): a model that differs from the vehicle is what a
+    re-identified firmware flies."""
+
+    alpha: float = SurgeModelParams.alpha
+    beta: float = SurgeModelParams.beta
+    gamma: float = SurgeModelParams.gamma
+    tau: float = SurgeModelParams.tau
+
+
+@dataclass(frozen=True)
 class SMCSpec:
     """Sliding-mode gains (chapter V: eta = 100, phi = 1.0, lambda = 0.5). ``eta_acts_on``:
     the firmware's reading of eta (``n_abs_n``: switching gain on n|n|, rev^2/s^2, the
@@ -183,6 +200,7 @@ class ControllerSpec:
     lqr: LQRSpec = field(default_factory=LQRSpec)
     ekf: EKFSpec = field(default_factory=EKFSpec)
     excite: ExciteSpec = field(default_factory=ExciteSpec)
+    model: ModelSpec = field(default_factory=ModelSpec)
 
 
 @dataclass(frozen=True)
@@ -297,7 +315,7 @@ def _nested_type(f: dataclasses.Field) -> type | None:
 _NESTED: dict[str, type] = {
     c.__name__: c
     for c in (RunSpec, SeaSpec, CurrentSpec, VehicleSpec, SensorSpec, SMCSpec, LQRSpec,
-              EKFSpec, ExciteSpec, ControllerSpec, HeadingSpec)
+              EKFSpec, ExciteSpec, ModelSpec, ControllerSpec, HeadingSpec)
 }
 
 
@@ -363,6 +381,10 @@ def _validated(s: Scenario) -> Scenario:
         raise ValueError(f"controller.name: unknown {c.name!r}; known: {', '.join(CONTROLLERS)}")
     for key in ("eta", "phi", "lam", "n_max_rpm"):
         pos(getattr(c.smc, key), f"controller.smc.{key}")
+    try:
+        firmware_model_params(s)
+    except ValueError as exc:
+        raise ValueError(f"controller.model: {exc}") from None
     if c.name == "open-loop":
         from hil.excite import design_from_spec
 
@@ -397,6 +419,14 @@ def _validated(s: Scenario) -> Scenario:
     if h.autopilot.count(":") != 1 or not all(h.autopilot.split(":")):
         raise ValueError(f"heading.autopilot: need 'module:Class', got {h.autopilot!r}")
     return s
+
+
+def firmware_model_params(s: Scenario):
+    """:class:`firmware_sim.model.SurgeModelParams` of ``controller.model`` at the
+    scenario's control period (ValueError naming a bad parameter)."""
+    m = s.controller.model
+    return SurgeModelParams(alpha=m.alpha, beta=m.beta, gamma=m.gamma, tau=m.tau,
+                            T=1.0 / s.run.control_rate_hz)
 
 
 def record_path(sea: SeaSpec) -> Path:

@@ -50,6 +50,14 @@ def smc_params(s: Scenario, eta: float | None = None) -> SMCParams:
                      n_max_rpm=c.n_max_rpm, eta_acts_on=c.eta_acts_on)
 
 
+def firmware_model(s: Scenario):
+    """The firmware's surge model (``controller.model``: Table 4.1 unless re-identified)."""
+    from firmware_sim.model import SurgeModel
+    from hil.scenario import firmware_model_params
+
+    return SurgeModel(firmware_model_params(s))
+
+
 class _Grouped:
     """Base: one firmware object per gain group. ``out`` (B,) is the command of the last
     step (rev/s, clipped at n_max by the firmware law), ``demand`` (B,) the law's command
@@ -75,7 +83,9 @@ class SMCTrue(_Grouped):
         free = np.asarray(gains.get("free", np.zeros(batch)), bool)
         active = np.flatnonzero(~free)
         sub = {k: np.asarray(v)[active] for k, v in gains.items() if k != "free"}
-        self.parts = [(SlidingModeController(smc_params(s, g.get("eta"))), active[idx])
+        model = firmware_model(s)
+        self.parts = [(SlidingModeController(smc_params(s, g.get("eta")), model),
+                       active[idx])
                       for g, idx in groups(sub, ("eta",), len(active))]
 
     def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:
@@ -105,7 +115,9 @@ class DCC(_Grouped):
         sub = {k: np.asarray(v)[active] for k, v in gains.items() if k != "free"}
         self.filters = [(make_ekf(s, len(idx), g.get("r_adv"), kind=ekf), active[idx])
                         for g, idx in groups(sub, ("r_adv",), len(active))]
-        self.laws = [(SlidingModeController(smc_params(s, g.get("eta"))), active[idx])
+        model = firmware_model(s)
+        self.laws = [(SlidingModeController(smc_params(s, g.get("eta")), model),
+                       active[idx])
                      for g, idx in groups(sub, ("eta",), len(active))]
         self.estimates = {k: np.full(batch, np.nan) for k in ("x", "u_r", "thrust", "u_f")}
 
@@ -166,10 +178,8 @@ class _FilterpyBank:
 def ekf_design(s: Scenario, r_adv: float | None = None) -> EKFDesign:
     """The firmware EKFDesign of the scenario (AR fitted to the design record)."""
     from firmware_sim.control.ekf import EKFDesign
-    from firmware_sim.model import SurgeModel
-
     e = s.controller.ekf
-    return EKFDesign(model=SurgeModel(), ar=fit_disturbance_ar(s, e.ar_order),
+    return EKFDesign(model=firmware_model(s), ar=fit_disturbance_ar(s, e.ar_order),
                      r_x=e.r_nav, r_adv=e.r_adv if r_adv is None else r_adv, r_dvl=e.r_dvl)
 
 
@@ -206,9 +216,11 @@ class LQRTrue(_Grouped):
         for g, idx in groups(gains, ("r",), batch):
             r = np.array([[g.get("r", c.r)]])
             if ar:
-                law = LQRARController.design(model, u_c=c.u_c, Q=q, R=r, n_max_rpm=n_max)
+                law = LQRARController.design(model, u_c=c.u_c, Q=q, R=r, n_max_rpm=n_max,
+                                             model=firmware_model(s))
             else:
-                law = LQRController.design(u_c=c.u_c, Q=q, R=r, n_max_rpm=n_max)
+                law = LQRController.design(u_c=c.u_c, Q=q, R=r, n_max_rpm=n_max,
+                                           model=firmware_model(s))
             self.parts.append((law, idx))
 
     def step(self, truth: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> np.ndarray:

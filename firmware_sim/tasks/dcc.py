@@ -13,7 +13,8 @@ u_f fed forward, exactly as the in-process study's DCC adapter (hil.study_contro
 Parameters (all from the configuration, nothing typed in): ``ar`` = {coeffs, innovation_var,
 mean} (the AR disturbance model the HIL side fitted to the design record), ``r_nav`` (mm^2),
 ``r_adv``, ``r_dvl`` ((mm/s)^2; R_ADV = 100 as flown after the sheared pins), ``smc`` =
-SMCParams fields, ``x0_m`` and ``setpoint_m``. Output ``n_cmd`` (rev/s, one equivalent
+SMCParams fields, ``x0_m`` and ``setpoint_m``, ``model`` = SurgeModelParams fields (the
+firmware's surge model; Table 4.1 if absent). Output ``n_cmd`` (rev/s, one equivalent
 shaft, saturated at n_max), estimates ``est_x`` m, ``est_u_r`` m/s, ``est_F`` m/s^2,
 ``est_u_f`` m/s and ``dcc_fused`` (bit 0 nav, 1 ADV, 2 DVL fused this tick).
 """
@@ -41,17 +42,18 @@ class DccTask(Task):
 
     def __init__(self, ar: Mapping[str, Any], smc: Mapping[str, Any], r_nav: float = 100.0,
                  r_adv: float = 100.0, r_dvl: float = 9.0, x0_m: float = 0.0,
-                 setpoint_m: float = 0.0) -> None:
+                 setpoint_m: float = 0.0, model: Mapping[str, float] | None = None) -> None:
         from firmware_sim.control.ar import ARModel
         from firmware_sim.control.ekf import EKFDesign, SurgeEKF
         from firmware_sim.control.smc import SlidingModeController, SMCParams
-        from firmware_sim.model import SurgeModel
+        from firmware_sim.model import SurgeModel, SurgeModelParams
 
-        model = ARModel(np.asarray(ar["coeffs"], float), float(ar["innovation_var"]),
-                        float(ar.get("mean", 0.0)))
-        design = EKFDesign(model=SurgeModel(), ar=model, r_x=r_nav, r_adv=r_adv, r_dvl=r_dvl)
+        surge = SurgeModel(SurgeModelParams(**dict(model or {})))
+        disturbance = ARModel(np.asarray(ar["coeffs"], float), float(ar["innovation_var"]),
+                              float(ar.get("mean", 0.0)))
+        design = EKFDesign(model=surge, ar=disturbance, r_x=r_nav, r_adv=r_adv, r_dvl=r_dvl)
         self.ekf = SurgeEKF(design, X0=float(x0_m))
-        self.law = SlidingModeController(SMCParams(**dict(smc)))
+        self.law = SlidingModeController(SMCParams(**dict(smc)), surge)
         self.x_d = float(setpoint_m)
         self.n_prev = 0.0
 
