@@ -40,17 +40,6 @@ def wavenumber(omega: ArrayLike, water_depth: float) -> NDArray[np.float64]:
         if np.all(np.abs(step) <= 1e-13 * k):
             break
     return k
-    k = np.maximum(k, w / np.sqrt(G * h))
-    for _ in range(40):
-        kh = np.minimum(k * h, 350.0)
-        t = np.tanh(kh)
-        f = G * k * t - w**2
-        df = G * t + G * kh / np.cosh(kh) ** 2
-        step = f / df
-        k = k - step
-        if np.all(np.abs(step) <= 1e-13 * k):
-            break
-    return k
 
 
 def group_speed(omega: ArrayLike, water_depth: float) -> NDArray[np.float64]:
