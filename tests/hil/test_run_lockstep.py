@@ -22,7 +22,7 @@ pytestmark = pytest.mark.timeout(300)
 
 TIMING_KEYS = ("wall_s", "speedup", "startup_s", "plant_endpoint", "log", "plot",
                "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "phases_ms_per_tick",
-               "task_timing", "host_steal_ms", "plant_steps")
+               "task_timing", "host_steal_ms", "plant_steps", "gc_max_ms", "runner_gc")
 
 
 @pytest.fixture(scope="module")
