@@ -19,11 +19,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path, dpi: int = 110) -> Path:
+    """Lay out ``fig``, write it to ``path`` (folders made), close it; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -58,7 +59,7 @@ def plot_run(result, path: Path, index: int = 0, title: str = "") -> Path:
             a.legend(loc="upper right", fontsize=8)
     if title:
         ax[0].set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
@@ -122,7 +123,7 @@ def plot_sweep(points: Sequence[dict], path: Path, title: str = "",
     ax.legend(loc="upper right", fontsize=7)
     if title:
         ax.set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_freqresp(f_sea: np.ndarray, s_sea: np.ndarray, curves: dict[str, tuple],
@@ -167,4 +168,4 @@ def plot_freqresp(f_sea: np.ndarray, s_sea: np.ndarray, curves: dict[str, tuple]
         a.set_ylabel("|n / u_ADV| ((rev/s)/(m/s))")
         a.legend(fontsize=8)
         a.grid(True, which="both", lw=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hil.plots import save_figure  # noqa: E402
+
 
 def plot_seaway(est, path: Path, title: str = "") -> Path:
     """Polar E(f, theta) beside E(f) (corrected and at encounter frequency) and direction."""
@@ -50,9 +52,4 @@ def plot_seaway(est, path: Path, title: str = "") -> Path:
                   fontsize=9)
     if title:
         fig.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
