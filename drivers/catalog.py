@@ -17,7 +17,7 @@ from drivers.device import DeviceEmulator
 #: modules that define emulators, in the order ``devices serve`` starts them
 DEVICE_MODULES: tuple[str, ...] = (
     "drivers.dvl", "drivers.adv", "drivers.adv_device", "drivers.tcm2", "drivers.tcm2_device",
-    "drivers.aux", "drivers.aux_device")
+    "drivers.aux", "drivers.aux_device", "drivers.sonar")
 
 
 @cache

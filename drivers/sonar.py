@@ -1,5 +1,5 @@
-"""An ST725-like mechanically scanning sonar: its serial framing (sans-IO codec) and a head
-emulator that returns intensities from point targets.
+"""An ST725-like mechanically scanning sonar: its serial framing (sans-IO codec), the
+head's echo model over the world's reflectors, and its device emulator on a serial line.
 
 The Tritech ST725 on Phoenix (phoenix-facts sec. 8): 725 kHz, beam 2.5 deg (horizontal)
 x 24 deg, 128 range bins (64 for ranges <= 10 m), e.g. 20 m range in ~15 cm bins,
@@ -22,23 +22,48 @@ Frame layout of one ping (this project's documented framing, "ST725-like", littl
 
 :class:`SonarDecoder` (a :class:`drivers.codec.BinaryFrameDecoder`) resynchronises on the
 sync word after garbage and rejects frames with a bad checksum, type or bin count.
+
+The emulated head (:class:`SonarHead`, echo model) and the device (:class:`SonarEmulator`,
+``sonar`` in :mod:`drivers.catalog`): the line runs at 115200 baud 8N1 (project choice; a
+128-bin frame takes 12.5 ms). The head pings continuously, one step per ping, clockwise
+from the bow; a ping takes the two-way travel time of its range (sound speed 1500 m/s)
+plus 5 ms of head processing, or the frame's time on the line if that is longer (20 m:
+31.7 ms, 200 pings a turn at 1.8 deg = 6.3 s). Every ping is measured from the truth of
+its time: the vehicle's ``position_ned`` and ``heading_deg`` and the world's reflectors
+(``targets`` setting: the :class:`drivers.truth.Reflector` s of the plant's world, as
+[north, east, depth, radius, reflectivity] lists). Commands (ASCII, end with CR, not
+echoed, answered ``OK`` or ``ERR <text>``; the head listens while it streams, like the
+aux devices): ``RANGE r`` (m, 1-100; bins 64 up to 10 m, 128 beyond), ``STEP s`` (deg,
+0.9 / 1.8 / 3.6), ``STOP``, ``GO`` (start a new turn at the bow), ``ID?``.
 """
 
 from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from drivers.codec import BinaryFrameDecoder, FrameError, byte_sum
+from drivers.device import CommandError, CommandShell, DeviceEmulator
+from drivers.truth import Reflector
 
 SYNC = b"@S"
 MSG_HEAD_DATA = 0x02
 UNITS_PER_TURN = 6400
 STEPS_DEG = {0.9: 16, 1.8: 32, 3.6: 64}
 BEAM_WIDTH_DEG = 2.5
+"""Horizontal beam width (full width at half power), deg."""
+VERTICAL_BEAM_DEG = 24.0
+"""Vertical beam width (full width at half power), deg."""
+SOUND_SPEED_MPS = 1500.0
+PROCESS_S = 0.005
+"""Head processing time per ping, s (project choice)."""
+MAX_BURST = 64
+"""Pings one poll may emit (a caller more than that far behind restarts the schedule)."""
 _HEAD = struct.Struct("<2sHBBHHHH")
 
 
@@ -97,36 +122,44 @@ class SonarDecoder(BinaryFrameDecoder[Ping]):
                     counter, np.frombuffer(frame[14:14 + nb], dtype=np.uint8).copy())
 
 
-@dataclass(frozen=True)
-class Target:
-    """A reflector at (north, east) [m], echo strength 0-255 at the beam axis, radius [m]."""
+def _fwhm_sigma(fwhm_deg: float) -> float:
+    return fwhm_deg / (2.0 * math.sqrt(2.0 * math.log(2.0)))
 
-    north_m: float
-    east_m: float
-    strength: float = 120.0
-    radius_m: float = 0.3
+
+def bins_for(range_m: float, nbins: int | None = None) -> int:
+    """Range bins of a range setting: 64 up to 10 m, 128 beyond (unless ``nbins``)."""
+    n = nbins or (64 if range_m <= 10.0 else 128)
+    if n not in (64, 128):
+        raise ValueError(f"nbins: 64 or 128, got {nbins!r}")
+    return n
+
+
+def check_head(range_m: float, step_deg: float) -> None:
+    """ValueError naming the setting if the head cannot be set so."""
+    if step_deg not in STEPS_DEG:
+        raise ValueError(f"step_deg: one of 0.9, 1.8, 3.6, got {step_deg!r}")
+    if not 1.0 <= range_m <= 100.0:
+        raise ValueError(f"range_m: 1..100 m, got {range_m!r}")
 
 
 class SonarHead:
-    """The emulated head on a vehicle at (north, east) [m] with heading [deg true].
+    """The emulated head's echo model over ``targets`` (:class:`drivers.truth.Reflector`).
 
     ``range_m`` (<= 10 m uses 64 bins unless ``nbins`` says otherwise), ``step_deg`` one of
-    0.9 / 1.8 / 3.6. Intensity of a target: strength x Gaussian beam pattern (2.5 deg full
-    width at half power) x a range spread over its radius, plus speckle background
+    0.9 / 1.8 / 3.6. Intensity of a reflector at slant range R: 255 x reflectivity x the
+    Gaussian beam pattern (2.5 deg horizontal, 24 deg vertical full width at half power,
+    off-axis angles from the vehicle's heading and its horizontal plane) x a range spread
+    of standard deviation max(radius, half a bin) about R, plus speckle background
     (exponential, mean ``noise_mean``) and isolated specks (probability ``speck_rate`` per
-    cell, value 40-120) - all drawn from ``rng``.
+    cell, value 40-120) - all drawn from ``rng``. Bins measure slant range.
     """
 
-    def __init__(self, targets: list[Target], range_m: float = 20.0, step_deg: float = 0.9,
-                 nbins: int | None = None, rng: np.random.Generator | None = None,
-                 noise_mean: float = 2.0, speck_rate: float = 2e-3) -> None:
-        if step_deg not in STEPS_DEG:
-            raise ValueError(f"step_deg: one of 0.9, 1.8, 3.6, got {step_deg!r}")
-        if not 1.0 <= range_m <= 100.0:
-            raise ValueError(f"range_m: 1..100 m, got {range_m!r}")
-        self.nbins = nbins or (64 if range_m <= 10.0 else 128)
-        if self.nbins not in (64, 128):
-            raise ValueError(f"nbins: 64 or 128, got {nbins!r}")
+    def __init__(self, targets: Sequence[Reflector], range_m: float = 20.0,
+                 step_deg: float = 0.9, nbins: int | None = None,
+                 rng: np.random.Generator | None = None, noise_mean: float = 2.0,
+                 speck_rate: float = 2e-3) -> None:
+        check_head(range_m, step_deg)
+        self.nbins = bins_for(range_m, nbins)
         self.targets, self.range_m, self.step_deg = list(targets), float(range_m), step_deg
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.noise_mean, self.speck_rate = noise_mean, speck_rate
@@ -136,33 +169,149 @@ class SonarHead:
     def bin_m(self) -> float:
         return self.range_m / self.nbins
 
-    def intensities(self, bearing_deg: float, north: float, east: float,
+    def intensities(self, bearing_deg: float, position_ned: Sequence[float],
                     heading_deg: float) -> np.ndarray:
-        """(nbins,) uint8 returns of one ping at ``bearing_deg`` from the bow."""
+        """(nbins,) uint8 returns of one ping at ``bearing_deg`` from the bow, the head at
+        ``position_ned`` (m) on a vehicle heading ``heading_deg`` (deg true)."""
+        north, east, down = (float(v) for v in position_ned)
         r = (np.arange(self.nbins) + 0.5) * self.bin_m
         out = self.rng.exponential(self.noise_mean, self.nbins)
-        sigma_b = BEAM_WIDTH_DEG / (2.0 * math.sqrt(2.0 * math.log(2.0)))
+        sig_h, sig_v = _fwhm_sigma(BEAM_WIDTH_DEG), _fwhm_sigma(VERTICAL_BEAM_DEG)
         for t in self.targets:
-            dn, de = t.north_m - north, t.east_m - east
-            rng_t = math.hypot(dn, de)
+            dn, de, dd = t.north_m - north, t.east_m - east, t.depth_m - down
+            horiz = math.hypot(dn, de)
             rel = (math.degrees(math.atan2(de, dn)) - heading_deg - bearing_deg + 180.0) % 360.0
             rel -= 180.0
-            beam = math.exp(-0.5 * (rel / sigma_b) ** 2)
+            elev = math.degrees(math.atan2(dd, horiz))
+            beam = math.exp(-0.5 * ((rel / sig_h) ** 2 + (elev / sig_v) ** 2))
             if beam < 1e-3:
                 continue
             width = max(t.radius_m, 0.5 * self.bin_m)
-            out += t.strength * beam * np.exp(-0.5 * ((r - rng_t) / width) ** 2)
+            out += 255.0 * t.reflectivity * beam * np.exp(
+                -0.5 * ((r - math.hypot(horiz, dd)) / width) ** 2)
         specks = self.rng.random(self.nbins) < self.speck_rate
         out[specks] += self.rng.uniform(40.0, 120.0, int(specks.sum()))
         return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
-    def sweep(self, north: float = 0.0, east: float = 0.0, heading_deg: float = 0.0) -> bytes:
+    def frame(self, bearing_units: int, position_ned: Sequence[float],
+              heading_deg: float) -> bytes:
+        """One ping's frame at ``bearing_units`` (1/16 gradian) from the bow."""
+        data = self.intensities(bearing_units * 360.0 / UNITS_PER_TURN, position_ned,
+                                heading_deg)
+        f = encode_ping(bearing_units, int(round(self.range_m * 10)), STEPS_DEG[self.step_deg],
+                        self.counter, data)
+        self.counter += 1
+        return f
+
+    def sweep(self, position_ned: Sequence[float] = (0.0, 0.0, 0.0),
+              heading_deg: float = 0.0) -> bytes:
         """A full turn of pings (360 / step of them) as the frames on the serial line."""
-        step_u = STEPS_DEG[self.step_deg]
-        frames = []
-        for b in range(0, UNITS_PER_TURN, step_u):
-            data = self.intensities(b * 360.0 / UNITS_PER_TURN, north, east, heading_deg)
-            frames.append(encode_ping(b, int(round(self.range_m * 10)), step_u, self.counter,
-                                      data))
-            self.counter += 1
-        return b"".join(frames)
+        return b"".join(self.frame(b, position_ned, heading_deg)
+                        for b in range(0, UNITS_PER_TURN, STEPS_DEG[self.step_deg]))
+
+
+def reflectors(items: Sequence[Any]) -> list[Reflector]:
+    """Reflectors from [north, east, depth, radius, reflectivity] lists (a device setting),
+    mappings of the same names, or Reflectors; ValueError naming the item."""
+    out = []
+    for i, it in enumerate(items):
+        try:
+            if isinstance(it, Reflector):
+                out.append(it)
+            elif isinstance(it, Mapping):
+                out.append(Reflector(**it))
+            else:
+                out.append(Reflector(*it))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"sonar: targets[{i}]: {exc}") from None
+    return out
+
+
+class SonarEmulator(DeviceEmulator):
+    """The scanning sonar on a serial line (module docstring): settings ``range_m``,
+    ``step_deg``, ``nbins`` (0: by the range), ``noise_mean``, ``speck_rate`` and
+    ``targets`` (the world's reflectors)."""
+
+    name = "sonar"
+    DEFAULTS: Mapping[str, Any] = {**DeviceEmulator.DEFAULTS, "baud": 115200, "range_m": 20.0,
+                                   "step_deg": 1.8, "nbins": 0, "noise_mean": 2.0,
+                                   "speck_rate": 2e-3, "targets": ()}
+
+    def __init__(self, config: Mapping[str, Any] | None, rng: np.random.Generator) -> None:
+        super().__init__(config, rng)
+        st = self.settings
+        try:
+            self.head = SonarHead(reflectors(st["targets"]), float(st["range_m"]),
+                                  float(st["step_deg"]), int(st["nbins"]) or None, rng,
+                                  float(st["noise_mean"]), float(st["speck_rate"]))
+        except ValueError as exc:
+            raise ValueError(f"sonar: {exc}") from None
+        self.bearing_units = 0
+        self.shell = CommandShell(
+            {"RANGE": self._cmd_range, "STEP": self._cmd_step, "STOP": self._cmd_stop,
+             "GO": self._cmd_go, "ID?": lambda a: "ST725-like sonar (emulated)"},
+            prompt=b"", echo=False, error=lambda msg: f"ERR {msg}")
+
+    def on_data_while_pinging(self, data: bytes, t: float) -> bytes:
+        assert self.shell is not None
+        return self.shell.feed(data)
+
+    def _cmd_range(self, arg: str) -> str:
+        try:
+            r = float(arg)
+            check_head(r, self.head.step_deg)
+        except ValueError:
+            raise CommandError(f"range {arg!r}: 1..100 m") from None
+        self.head.range_m, self.head.nbins = r, bins_for(r, int(self.settings["nbins"]) or None)
+        return "OK"
+
+    def _cmd_step(self, arg: str) -> str:
+        try:
+            s = float(arg)
+            check_head(self.head.range_m, s)
+        except ValueError:
+            raise CommandError(f"step {arg!r}: 0.9, 1.8 or 3.6 deg") from None
+        self.head.step_deg = s
+        return "OK"
+
+    def _cmd_stop(self, arg: str) -> str:
+        self.pinging = False
+        self._next_ping = None
+        return "OK"
+
+    def _cmd_go(self, arg: str) -> str:
+        self.bearing_units = 0
+        self.start()
+        return "OK"
+
+    def ping_period_s(self) -> float:
+        h = self.head
+        line = (16 + h.nbins) * self.bits_per_byte / self.baud
+        return max(2.0 * h.range_m / SOUND_SPEED_MPS + PROCESS_S, line)
+
+    def poll(self, t: float) -> bytes:
+        """Like :meth:`DeviceEmulator.poll` but every ping due by ``t`` (several per
+        control period), at most :data:`MAX_BURST`."""
+        self.t_last = t
+        out = bytearray(self._pending)
+        self._pending.clear()
+        if self.pinging and not self.in_command_mode and self.truth is not None:
+            period = self.ping_period_s()
+            if self._next_ping is None:
+                self._next_ping = t + period
+            n = 0
+            while t >= self._next_ping and n < MAX_BURST:
+                out += self._ping(self._next_ping)
+                self._next_ping = round((self._next_ping + period) * 1e9) / 1e9
+                n += 1
+            if t >= self._next_ping:
+                self._next_ping = t + period
+        return bytes(out)
+
+    def _ping(self, t: float) -> bytes:
+        assert self.truth is not None
+        b = self.bearing_units
+        frame = self.head.frame(b, self.truth.position_ned, self.truth.heading_deg)
+        self.bearing_units = (b + STEPS_DEG[self.head.step_deg]) % UNITS_PER_TURN
+        self._record(t, len(frame), {"bearing_deg": b * 360.0 / UNITS_PER_TURN})
+        return frame

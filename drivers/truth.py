@@ -32,7 +32,9 @@ class InstrumentTruth:
     water_velocity_body: m/s, the water relative to the vehicle at the ADV's remote volume,
     body axes. altitude_m: m above the bottom (DVL transducer). depth_m: m below the
     surface. heading_deg: true, [0, 360). pitch_deg, roll_deg: deg. temperature_c: deg C.
-    salinity_ppt: ppt. leak: a leak detector reads wet. battery_v: V.
+    salinity_ppt: ppt. leak: a leak detector reads wet. battery_v: V. position_ned: m,
+    the vehicle's (north, east, down) about the scenario origin (what a sonar scan is
+    referred to; the plant's ``position_ned``).
     """
 
     t: float
@@ -47,14 +49,17 @@ class InstrumentTruth:
     salinity_ppt: float = 33.5
     leak: bool = False
     battery_v: float = 24.0
+    position_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ground_velocity_body",
                            _vec3("ground_velocity_body", self.ground_velocity_body))
         object.__setattr__(self, "water_velocity_body",
                            _vec3("water_velocity_body", self.water_velocity_body))
+        object.__setattr__(self, "position_ned", _vec3("position_ned", self.position_ned))
         for f in fields(self):
-            if f.name in ("ground_velocity_body", "water_velocity_body", "leak"):
+            if f.name in ("ground_velocity_body", "water_velocity_body", "leak",
+                          "position_ned"):
                 continue
             v = float(getattr(self, f.name))
             if not math.isfinite(v):
@@ -78,6 +83,39 @@ class InstrumentTruth:
         row["leak"] = float(self.leak)
         row["battery_v"] = self.battery_v
         return row
+
+
+@dataclass(frozen=True)
+class Reflector:
+    """A fixed object of the world that echoes sound (a sonar target): its centre at
+    (``north_m``, ``east_m``, ``depth_m``) m, NED about the scenario origin (depth below
+    the still-water level), ``radius_m`` m, and ``reflectivity`` in (0, 1]: the echo on
+    the beam axis as a fraction of a sonar head's full scale. Objects of the plant's
+    world (:class:`plant.server.World` ``targets``); the sonar emulator
+    (:mod:`drivers.sonar`) measures them from the vehicle's pose in the truth."""
+
+    north_m: float
+    east_m: float
+    depth_m: float
+    radius_m: float = 0.3
+    reflectivity: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = float(getattr(self, f.name))
+            if not math.isfinite(v):
+                raise ValueError(f"{f.name}: must be finite, got {v!r}")
+            object.__setattr__(self, f.name, v)
+        if self.depth_m < 0.0:
+            raise ValueError(f"depth_m: must be >= 0 (below the surface), got {self.depth_m}")
+        if not self.radius_m > 0.0:
+            raise ValueError(f"radius_m: must be > 0, got {self.radius_m}")
+        if not 0.0 < self.reflectivity <= 1.0:
+            raise ValueError(f"reflectivity: must be in (0, 1], got {self.reflectivity}")
+
+    def as_list(self) -> list[float]:
+        """[north, east, depth, radius, reflectivity] (a device setting in JSON)."""
+        return [self.north_m, self.east_m, self.depth_m, self.radius_m, self.reflectivity]
 
 
 @dataclass(frozen=True)

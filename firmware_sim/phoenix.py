@@ -23,8 +23,13 @@ on an abort), with the fields of :data:`HEADING_FIELDS`.
 
 ``link_expect`` is the one field no firmware task writes: the HIL runner writes it before it
 releases a lockstep tick (the number of bytes the device bridge put on each serial line for
-that tick, order :data:`firmware_sim.tasks.serial_sensor.LINK_NAMES`); in realtime it stays
-invalid and the sensor tasks read whatever arrived.
+that tick, order :data:`firmware_sim.tasks.serial_sensor.LINK_NAMES`, then ``sonar`` when
+the sonar is wired); in realtime it stays invalid and the sensor tasks read whatever arrived.
+
+Scanning sonar (``phoenix_config(sonar=...)``; None, the default, changes nothing): the
+mission computer adds ``sonar`` (firmware_sim.tasks.sonar: the head's line -> pings ->
+turns -> clusters -> centroids north/east, :data:`~firmware_sim.tasks.sonar.SONAR_FIELDS`)
+on ``ports["sonar"]``, and ``link_expect`` gets a seventh element.
 """
 
 from __future__ import annotations
@@ -43,10 +48,11 @@ _WRITER = {"dvl": "dvl", "adv": "adv", "tcm2": "compass", "depth": "aux", "leak"
            "battery": "aux"}
 
 
-def _link_fields(name: str) -> tuple[Field, ...]:
-    w = _WRITER[name]
+def _link_fields(name: str, capacity: int | None = None, writer: str | None = None
+                 ) -> tuple[Field, ...]:
+    w = writer or _WRITER[name]
     return (
-        Field(f"{name}_raw", "u1", (CAPACITY[name],), "byte", w,
+        Field(f"{name}_raw", "u1", (capacity or CAPACITY[name],), "byte", w,
               f"raw bytes read from the {name} serial line this tick (zero-padded)"),
         Field(f"{name}_raw_n", "i4", (), "byte", w, f"number of valid bytes in {name}_raw"),
         Field(f"{name}_frames_ok", "i8", (), "frame", w, f"{name} frames decoded (cumulative)"),
@@ -56,10 +62,15 @@ def _link_fields(name: str) -> tuple[Field, ...]:
     )
 
 
+def _link_expect(n: int) -> Field:
+    return Field(LINK_EXPECT, "i4", (n,), "byte", "hil",
+                 "lockstep only: bytes the device bridge wrote this tick per line "
+                 f"({', '.join(LINK_NAMES[:n])}{', sonar' if n > len(LINK_NAMES) else ''}); "
+                 "written by the HIL runner, not a firmware task")
+
+
 PHOENIX_FIELDS: tuple[Field, ...] = (
-    Field(LINK_EXPECT, "i4", (len(LINK_NAMES),), "byte", "hil",
-          "lockstep only: bytes the device bridge wrote this tick per line "
-          f"({', '.join(LINK_NAMES)}); written by the HIL runner, not a firmware task"),
+    _link_expect(len(LINK_NAMES)),
     *_link_fields("dvl"),
     Field("dvl_vel_body", "f8", (3,), "m/s", "dvl",
           "DVL bottom track: vehicle over ground, body (fwd, stbd, down); NaN without lock"),
@@ -173,6 +184,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                    nav: Mapping[str, Any] | None = None, log: str | None = None,
                    safety: Mapping[str, Any] | None = None,
                    heading: Mapping[str, Any] | None = None,
+                   sonar: Mapping[str, Any] | None = None,
                    dcc_task: str = "firmware_sim.tasks.dcc:DccTask",
                    configure: bool = True, period: float = 0.125,
                    clock_priority: int | None = None, task_priority: int | None = None,
@@ -186,6 +198,8 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     MotorOutputTask params (``maps``, ``can``). ``log``: MCAP path (adds the logger).
     ``safety``: SafetyTask params (``policy``, ``events_path``). ``heading``: the heading
     hold at hover (see :func:`_heading_tasks`; None: not wired, fields not declared).
+    ``sonar``: SonarTask params (range_m, step_deg, threshold, min_cells, max_cells,
+    origin_ne, axis_heading_deg) with its line ``ports["sonar"]`` (None: not wired).
     ``configure``: set the instruments up through their command mode (False for replay).
     ``dcc_task``: the controller task class in the ``dcc`` slot (the open-loop
     identification input is ``firmware_sim.tasks.open_loop:OpenLoopTask``).
@@ -216,6 +230,16 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
         h_mission, execution[0] = _heading_tasks(heading, motor_params)
         mission += h_mission
         fields = PHOENIX_FIELDS + HEADING_FIELDS
+    if sonar is not None:
+        from firmware_sim.tasks import sonar as sonar_task
+
+        if "sonar" not in ports:
+            raise ValueError("ports: no serial URL for ['sonar'] (the sonar is wired)")
+        mission.append(TaskSpec("sonar", "firmware_sim.tasks.sonar:SonarTask",
+                                {"url": ports["sonar"], **common, **dict(sonar)}))
+        fields = tuple(_link_expect(len(LINK_NAMES) + 1) if f.name == LINK_EXPECT else f
+                       for f in fields) + _link_fields("sonar", sonar_task.CAPACITY, "sonar") \
+            + sonar_task.SONAR_FIELDS
     if log:
         mission.append(TaskSpec("logger", "firmware_sim.logger:McapLogger", {"path": log}))
     return ExecutiveConfig(

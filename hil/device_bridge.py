@@ -6,9 +6,11 @@ elsewhere). It opens a Zenoh session connecting to the plant's endpoint, subscri
 ``phoenix/<vehicle>/truth``, turns each message into :class:`drivers.truth.InstrumentTruth`
 (:func:`hil.plant_client.instrument_truth`) and runs the six emulators of
 :mod:`drivers.catalog` (``dvl``, ``adv``, ``tcm2``, ``depth``, ``leak``, ``battery``), each on
-its own :class:`drivers.pty.PtyPort`. Emulator noise: one generator per device, from
+its own :class:`drivers.pty.PtyPort`, plus those of :data:`OPTIONAL_DEVICES` (``sonar``)
+that ``--devices`` names (after the six, in that order: its pty, its byte count last on
+the ``bytes`` line). Emulator noise: one generator per device, from
 ``SeedSequence(seed)`` child 2 (children 0 and 1 are the sea and the study's sensor noise),
-spawned per device in :data:`DEVICES` order.
+spawned per device in :data:`DEVICES` + :data:`OPTIONAL_DEVICES` order.
 
 Real ports (``--port DEVICE=URL``, realtime only; ``phoenix-hil bridge``): the named
 devices run on a :class:`drivers.serial_link.SerialPort` - a serial port or any pyserial
@@ -45,7 +47,7 @@ Control protocol (text lines; the runner starts this process with pipes)::
     bridge -> runner   ready {"dvl": "/dev/pts/7", ...}      truth subscribed and the
                                                             plant's liveliness token seen
     runner -> bridge   tick K                               (lockstep only)
-    bridge -> runner   bytes K n_dvl n_adv n_tcm2 n_depth n_leak n_battery
+    bridge -> runner   bytes K n_dvl n_adv n_tcm2 n_depth n_leak n_battery [n_sonar]
     runner -> bridge   stats           bridge -> runner  stats {json counters}
     runner -> bridge   stop (or EOF, or SIGTERM): close ptys and session, exit 0
     bridge -> runner   error MESSAGE   (then exit 1)
@@ -82,6 +84,8 @@ from typing import Any
 import numpy as np
 
 DEVICES = ("dvl", "adv", "tcm2", "depth", "leak", "battery")
+OPTIONAL_DEVICES = ("sonar",)
+"""Run only when ``--devices`` has settings for them (a scenario's ``[devices.sonar]``)."""
 TRUTH_TIMEOUT_S = 5.0
 WRITE_TIMEOUT_S = 5.0
 REDIAL_S = 1.0
@@ -148,19 +152,23 @@ def open_ports(devices: Mapping[str, Any], urls: Mapping[str, str],
 
 def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
                  faults: Sequence[str] = ()) -> dict[str, Any]:
-    """The emulators, in :data:`DEVICES` order, with their seeded generators; those with
-    faults on their target (``faults``: ``--fault`` strings) wrapped in FaultyDevice."""
+    """The emulators, in :data:`DEVICES` order then the :data:`OPTIONAL_DEVICES` named in
+    ``settings``, with their seeded generators; those with faults on their target
+    (``faults``: ``--fault`` strings) wrapped in FaultyDevice."""
     from drivers.catalog import emulator_class
     from drivers.fault_injection import TARGET_OF_DEVICE, FaultyDevice
     from hil.faults import plan
 
-    unknown = sorted(set(settings) - set(DEVICES))
+    known = DEVICES + OPTIONAL_DEVICES
+    unknown = sorted(set(settings) - set(known))
     if unknown:
-        raise ValueError(f"devices: unknown device(s) {unknown}; known: {', '.join(DEVICES)}")
+        raise ValueError(f"devices: unknown device(s) {unknown}; known: {', '.join(known)}")
     fp = plan(cli=list(faults))
-    children = np.random.SeedSequence(int(seed)).spawn(3)[2].spawn(len(DEVICES))
+    children = np.random.SeedSequence(int(seed)).spawn(3)[2].spawn(len(known))
     out: dict[str, Any] = {}
-    for n, ss in zip(DEVICES, children, strict=True):
+    for n, ss in zip(known, children, strict=True):
+        if n in OPTIONAL_DEVICES and n not in settings:
+            continue
         emu = emulator_class(n)(dict(settings.get(n, {})), np.random.default_rng(ss))
         target = TARGET_OF_DEVICE.get(n)
         if target is not None and fp.for_target(target):

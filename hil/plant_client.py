@@ -89,7 +89,7 @@ def instrument_truth(msg: dict[str, Any]):
 
     names = ("t", "ground_velocity_body", "water_velocity_body", "altitude_m", "depth_m",
              "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt", "leak",
-             "battery_v")
+             "battery_v", "position_ned")
     return InstrumentTruth(**{n: msg[n] for n in names})
 
 

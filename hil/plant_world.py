@@ -17,6 +17,8 @@ The sea is the same object the in-process study builds for the same seed
 
 The steady current is ``current.speed_mps`` toward ``current.direction_to_deg`` (NED).
 ``heading.yaw`` turns the plant's yaw on (plant.yaw's hovering model, hil.heading_hold).
+The fixed objects ``[[world.targets]]`` are the world's :class:`drivers.truth.Reflector` s
+(:func:`world_targets`; the device bridge's sonar emulator gets the same objects from it).
 """
 
 from __future__ import annotations
@@ -97,6 +99,17 @@ class RecordWater:
         return self._spline(tt) + self.current, self._spline(tt, 1)
 
 
+def world_targets(s: Scenario) -> tuple:
+    """The world's fixed reflectors (``[[world.targets]]``) as
+    :class:`drivers.truth.Reflector` s, NED m; a target without ``depth_m`` lies at the
+    vehicle's depth."""
+    from drivers.truth import Reflector
+
+    return tuple(Reflector(t.north_m, t.east_m,
+                           s.vehicle.depth_m if math.isnan(t.depth_m) else t.depth_m,
+                           t.radius_m, t.reflectivity) for t in s.world.targets)
+
+
 def world_from_scenario(s: Scenario, seed: int | None = None,
                         substeps: int | None = None, faults: tuple = ()) -> World:
     """The plant's world for scenario ``s`` (seed default ``s.run.seed``; ``substeps``:
@@ -134,4 +147,4 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
     return World(water=water, params=params, initial_state=tuple(map(float, state)),
                  heading_deg=v.heading_deg, north_m=v.north_m, east_m=v.east_m,
                  depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m,
-                 faults=tuple(faults), yaw=plant_yaw_params(s))
+                 faults=tuple(faults), yaw=plant_yaw_params(s), targets=world_targets(s))

@@ -327,13 +327,32 @@ def sensor_params(s: Scenario) -> dict[str, dict[str, Any]]:
             "compass": {"rate_hz": s.run.control_rate_hz}, "aux": {}}
 
 
+def sonar_params(s: Scenario) -> dict[str, Any] | None:
+    """SonarTask parameters of ``[devices.sonar]`` (None when it is off): the head's
+    settings, the cluster limits and the station axis its pose is referred to."""
+    so, v = s.devices.sonar, s.vehicle
+    if not so.enabled:
+        return None
+    return {"range_m": so.range_m, "step_deg": so.step_deg, "threshold": so.threshold,
+            "min_cells": so.min_cells, "max_cells": so.max_cells,
+            "origin_ne": [v.north_m, v.east_m], "axis_heading_deg": v.heading_deg}
+
+
 def device_settings(s: Scenario) -> dict[str, dict[str, Any]]:
     """Emulator settings that are properties of the units (not commands): the ADV's excess
-    noise, the DVL's single-ping noise (the scenario's figure where given)."""
+    noise, the DVL's single-ping noise (the scenario's figure where given); with
+    ``[devices.sonar]`` the sonar's, and the world's reflectors it echoes from."""
     sp = s.sensors
     out: dict[str, dict[str, Any]] = {"adv": {"excess_noise": float(sp.excess_noise)}}
     if sp.dvl_noise_mps >= 0:
         out["dvl"] = {"noise_std_m_s": float(sp.dvl_noise_mps)}
+    so = s.devices.sonar
+    if so.enabled:  # the world's reflectors, from the path that builds the plant's world
+        from hil.plant_world import world_targets
+
+        out["sonar"] = {"range_m": so.range_m, "step_deg": so.step_deg,
+                        "speck_rate": so.speck_rate,
+                        "targets": [r.as_list() for r in world_targets(s)]}
     if sp.adv_noise_mps >= 0:
         raise HilError("sensors.adv_noise_mps: the ADV emulator derives its noise from range "
                        "and rate (vendor formula x excess_noise); an explicit figure is not "
@@ -596,7 +615,7 @@ class HilRun:
             motor={"maps": motor_maps(s), "can": can_bus,
                    "stats_path": str(self._motor_stats)},
             heading=heading_params(s),
-            sensors=sensor_params(s),
+            sensors=sensor_params(s), sonar=sonar_params(s),
             nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
             log=str(self.log_path) if self.log_path else None, period=self.period,
             safety={"events_path": str(self._events_path)},
@@ -700,7 +719,7 @@ class HilRun:
             t1 = clock()
             got = self.bridge.expect(f"bytes {k}", 10.0).split()
             counts = [int(x) for x in got]
-            if len(counts) != len(LINK_NAMES):
+            if len(counts) != len(LINK_NAMES) + self.s.devices.sonar.enabled:
                 raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
             t2 = clock()
             self.exe.bus.write({"link_expect": counts}, k, k * self.period)

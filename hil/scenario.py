@@ -237,6 +237,55 @@ class HeadingSpec:
 
 
 @dataclass(frozen=True)
+class TargetSpec:
+    """One fixed object of the world (``[[world.targets]]``), a sonar target: its centre
+    ``north_m``, ``east_m`` (m, NED about the scenario origin, the frame of
+    ``vehicle.north_m``/``east_m``), ``depth_m`` (m below the still-water level; omitted:
+    the vehicle's depth, in the sonar's horizontal plane), ``radius_m`` (m, > 0) and
+    ``reflectivity`` (0 < r <= 1: the echo on the beam axis as a fraction of the sonar
+    head's full scale 255)."""
+
+    north_m: float = 0.0
+    east_m: float = 0.0
+    depth_m: float = math.nan
+    radius_m: float = 0.3
+    reflectivity: float = 0.5
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """Fixed objects of the plant's world: ``targets`` (``[[world.targets]]`` tables)."""
+
+    targets: tuple[TargetSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class SonarSpec:
+    """The ST725-like scanning sonar (``[devices.sonar]``, drivers/sonar.py), off by
+    default. ``enabled``: the device bridge runs its emulator on a line of its own and the
+    firmware its acquisition / cluster task (firmware_sim/tasks/sonar.py); ``range_m``
+    (1-100 m; 64 range bins up to 10 m, 128 beyond), ``step_deg`` (0.9, 1.8 or 3.6);
+    ``speck_rate``: probability of an isolated noise speck per cell (a property of the
+    unit's environment); the cluster identification's ``threshold`` (counts),
+    ``min_cells`` / ``max_cells`` (size limits, cells; firmware_sim/sonar.py)."""
+
+    enabled: bool = False
+    range_m: float = 20.0
+    step_deg: float = 1.8
+    speck_rate: float = 2e-3
+    threshold: float = 10.0
+    min_cells: int = 4
+    max_cells: int = 400
+
+
+@dataclass(frozen=True)
+class DevicesSpec:
+    """Optional instruments beyond the station-keeping set: ``sonar``."""
+
+    sonar: SonarSpec = field(default_factory=SonarSpec)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A complete scenario."""
 
@@ -249,6 +298,8 @@ class Scenario:
     sensors: SensorSpec = field(default_factory=SensorSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     heading: HeadingSpec = field(default_factory=HeadingSpec)
+    world: WorldSpec = field(default_factory=WorldSpec)
+    devices: DevicesSpec = field(default_factory=DevicesSpec)
     source: str = ""
 
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
@@ -303,7 +354,13 @@ def _build(cls: type, data: dict[str, Any], where: str) -> Any:
         f = known[name]
         key = f"{where}.{name}" if where else name
         sub = _nested_type(f)
-        kwargs[name] = _build(sub, value, key) if sub else _coerce(value, f.type, key)
+        item = _LIST_OF.get(f.type if isinstance(f.type, str) else "")
+        if item is not None:
+            if not isinstance(value, list):
+                raise ValueError(f"{key}: expected a list of tables ([[{key}]]), got {value!r}")
+            kwargs[name] = tuple(_build(item, v, f"{key}[{i}]") for i, v in enumerate(value))
+        else:
+            kwargs[name] = _build(sub, value, key) if sub else _coerce(value, f.type, key)
     return cls(**kwargs)
 
 
@@ -315,8 +372,11 @@ def _nested_type(f: dataclasses.Field) -> type | None:
 _NESTED: dict[str, type] = {
     c.__name__: c
     for c in (RunSpec, SeaSpec, CurrentSpec, VehicleSpec, SensorSpec, SMCSpec, LQRSpec,
-              EKFSpec, ExciteSpec, ModelSpec, ControllerSpec, HeadingSpec)
+              EKFSpec, ExciteSpec, ModelSpec, ControllerSpec, HeadingSpec, WorldSpec,
+              SonarSpec, DevicesSpec)
 }
+_LIST_OF: dict[str, type] = {"tuple[TargetSpec, ...]": TargetSpec}
+"""Fields that are lists of tables (``[[world.targets]]``), by their type annotation."""
 
 
 def _validated(s: Scenario) -> Scenario:
@@ -418,7 +478,35 @@ def _validated(s: Scenario) -> Scenario:
     nonneg(h.rate_tau_s, "heading.rate_tau_s")
     if h.autopilot.count(":") != 1 or not all(h.autopilot.split(":")):
         raise ValueError(f"heading.autopilot: need 'module:Class', got {h.autopilot!r}")
+    _validate_world(s)
     return s
+
+
+def _validate_world(s: Scenario) -> None:
+    """``[[world.targets]]`` and ``[devices.sonar]`` (ValueError naming the field)."""
+    for i, t in enumerate(s.world.targets):
+        key = f"world.targets[{i}]"
+        if not math.isnan(t.depth_m) and not 0.0 <= t.depth_m < s.sea.water_depth_m:
+            raise ValueError(f"{key}.depth_m: {t.depth_m} m must lie in [0, "
+                             f"sea.water_depth_m {s.sea.water_depth_m} m)")
+        if not t.radius_m > 0:
+            raise ValueError(f"{key}.radius_m: must be > 0, got {t.radius_m!r}")
+        if not 0.0 < t.reflectivity <= 1.0:
+            raise ValueError(f"{key}.reflectivity: must be in (0, 1], got {t.reflectivity!r}")
+    so = s.devices.sonar
+    if so.step_deg not in (0.9, 1.8, 3.6):
+        raise ValueError(f"devices.sonar.step_deg: one of 0.9, 1.8, 3.6, got {so.step_deg!r}")
+    if not 1.0 <= so.range_m <= 100.0:
+        raise ValueError(f"devices.sonar.range_m: 1..100 m, got {so.range_m!r}")
+    if not 0.0 <= so.speck_rate < 1.0:
+        raise ValueError(f"devices.sonar.speck_rate: must be in [0, 1), got {so.speck_rate!r}")
+    if not 0.0 < so.threshold < 255.0:
+        raise ValueError(f"devices.sonar.threshold: must be in (0, 255), got {so.threshold!r}")
+    if so.min_cells < 1:
+        raise ValueError(f"devices.sonar.min_cells: must be >= 1, got {so.min_cells}")
+    if so.max_cells < so.min_cells:
+        raise ValueError(f"devices.sonar.max_cells: {so.max_cells} is below "
+                         f"devices.sonar.min_cells {so.min_cells}")
 
 
 def firmware_model_params(s: Scenario):
@@ -469,6 +557,9 @@ def _set(obj: Any, path: list[str], value: Any, key: str) -> Any:
         raise ValueError(f"override {key!r}: unknown field {head!r}; known: {', '.join(names)}")
     f = names[head]
     sub = _nested_type(f)
+    if f.type in _LIST_OF:
+        raise ValueError(f"override {key!r}: {head!r} is a list of tables; give it in the "
+                         f"scenario file")
     if len(path) == 1:
         if sub:
             raise ValueError(f"override {key!r}: {head!r} is a table; name one of its fields")

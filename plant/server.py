@@ -161,6 +161,8 @@ class World:
     :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
     every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
     buoyancy_change, low_battery, leak; other kinds are not the plant's and are ignored.
+    targets: fixed reflectors of the world (:class:`drivers.truth.Reflector`, NED m), the
+    objects a scanning sonar sees; the dynamics ignore them (the vehicle cannot hit them).
     """
 
     water: WaterField = field(default_factory=still_water_field)
@@ -176,8 +178,13 @@ class World:
     salinity_ppt: float = 33.5
     battery_v: float = 24.0
     yaw: plant_yaw.ThrusterYawParams | None = None
+    targets: tuple[Any, ...] = ()
 
     def __post_init__(self) -> None:
+        for i, r in enumerate(self.targets):
+            if not 0.0 <= r.depth_m < self.water_depth_m:
+                raise ValueError(f"targets[{i}].depth_m: {r.depth_m} m must lie in [0, "
+                                 f"water_depth_m {self.water_depth_m} m)")
         if not 0.0 <= self.depth_m < self.water_depth_m:
             raise ValueError(f"depth_m: {self.depth_m} m must lie in [0, water_depth_m "
                              f"{self.water_depth_m} m)")

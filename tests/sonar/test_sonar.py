@@ -10,10 +10,10 @@ import struct
 import numpy as np
 import pytest
 
-from drivers.sonar import SonarDecoder, SonarHead, Target, encode_ping
-from firmware_sim.sonar import find_targets
+from drivers.sonar import SonarDecoder, SonarHead, encode_ping
+from drivers.truth import Reflector
+from firmware_sim.sonar import find_targets, sweep_image
 from hil.cli import main
-from hil.commands.sonar import sweep_image
 
 
 def test_frame_layout_bytes():
@@ -44,10 +44,10 @@ def test_decoder_resyncs_and_rejects_bad_checksum():
 def test_targets_found_within_one_bin_and_one_step(range_m, step):
     pose, heading = (3.0, -2.0), 40.0
     placed = [(6.0, 4.0), (-5.0, 2.0), (1.0, -8.0)]
-    head = SonarHead([Target(n + pose[0], e + pose[1]) for n, e in placed], range_m, step,
+    head = SonarHead([Reflector(n + pose[0], e + pose[1], 0.0) for n, e in placed], range_m, step,
                      rng=np.random.default_rng(1))
     assert head.nbins == (64 if range_m <= 10 else 128)
-    b, img, r = sweep_image(SonarDecoder().feed(head.sweep(*pose, heading)))
+    b, img, r = sweep_image(SonarDecoder().feed(head.sweep((*pose, 0.0), heading)))
     res = find_targets(b, img, r, pose, heading)
     assert len(res.targets) == len(placed)
     for n, e in placed:
@@ -60,7 +60,7 @@ def test_targets_found_within_one_bin_and_one_step(range_m, step):
 
 
 def test_specks_below_the_size_limit_are_rejected():
-    head = SonarHead([Target(7.0, 7.0)], 20.0, 0.9, rng=np.random.default_rng(2),
+    head = SonarHead([Reflector(7.0, 7.0, 0.0)], 20.0, 0.9, rng=np.random.default_rng(2),
                      speck_rate=0.01)  # ~500 isolated specks of 40-120 in one sweep
     b, img, r = sweep_image(SonarDecoder().feed(head.sweep()))
     assert (img > 40).sum() > 250
@@ -71,7 +71,7 @@ def test_specks_below_the_size_limit_are_rejected():
 
 
 def test_a_target_across_the_bow_is_one_cluster():
-    head = SonarHead([Target(9.0, 0.0)], 20.0, 0.9, rng=np.random.default_rng(3))
+    head = SonarHead([Reflector(9.0, 0.0, 0.0)], 20.0, 0.9, rng=np.random.default_rng(3))
     b, img, r = sweep_image(SonarDecoder().feed(head.sweep()))
     res = find_targets(b, img, r)
     assert len(res.targets) == 1 and res.targets[0].north_m == pytest.approx(9.0, abs=0.16)
