@@ -223,7 +223,7 @@ def reflectors(items: Sequence[Any]) -> list[Reflector]:
             else:
                 out.append(Reflector(*it))
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"sonar: targets[{i}]: {exc}") from None
+            raise ValueError(f"targets[{i}]: {exc}") from None
     return out
 
 

@@ -1,0 +1,145 @@
+"""The sonar as an instrument of the world: reflectors placed in the scenario
+(``[[world.targets]]``), the emulator on its serial line measuring them from the vehicle's
+pose in the truth, the bridge's optional device, and the scenario's validation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.host_sonar import SonarHost
+from drivers.sonar import SonarDecoder, SonarEmulator
+from drivers.truth import InstrumentTruth, Reflector
+from firmware_sim.sonar import SweepAssembler, find_targets
+from hil.cli import main
+from hil.device_bridge import make_devices
+from hil.plant_world import world_from_scenario, world_targets
+from hil.runner import device_settings
+from hil.scenario import from_dict, load
+
+POSE = (100.0, -40.0, 6.0)
+HEADING = 30.0
+PLACED = [(108.0, -35.0), (94.0, -30.0), (99.0, -52.0)]
+
+
+def _truth(t: float) -> InstrumentTruth:
+    return InstrumentTruth(t=t, position_ned=POSE, heading_deg=HEADING, depth_m=POSE[2])
+
+
+def _stream(emu: SonarEmulator, t1: float, period: float = 0.125) -> list[tuple[float, bytes]]:
+    out = []
+    for k in range(1, int(round(t1 / period)) + 1):
+        emu.set_truth(_truth(k * period))
+        out.append((k * period, emu.poll(k * period)))
+    return out
+
+
+def test_the_emulator_measures_the_worlds_reflectors_from_the_truths_pose():
+    emu = SonarEmulator({"targets": [[n, e, POSE[2], 0.3, 0.5] for n, e in PLACED],
+                         "step_deg": 1.8}, np.random.default_rng(4))
+    chunks = _stream(emu, 7.0)
+    period = emu.ping_period_s()
+    assert period == pytest.approx(2 * 20.0 / 1500.0 + 0.005)  # 31.7 ms at 20 m
+    pings = SonarDecoder().feed(b"".join(c for _, c in chunks))
+    # every ping due by the tick is on the line (several per 0.125 s tick), none dropped;
+    # the schedule starts at the first poll with a truth (0.125 s)
+    assert len(pings) == int((7.0 - 0.125) / period) and len({len(c) for _, c in chunks}) > 1
+    assert [p.counter for p in pings] == list(range(len(pings)))
+    asm = SweepAssembler()
+    turns = [x for x in (asm.add(p) for p in pings) if x is not None]
+    assert len(turns) == 1 and asm.partial == 0  # 200 pings from the bow
+    b, img, r = turns[0]
+    res = find_targets(b, img, r, POSE[:2], HEADING)
+    assert len(res.targets) == 3
+    bin_m = 20.0 / 128
+    for n, e in PLACED:
+        t = min(res.targets, key=lambda x: math.hypot(x.north_m - n, x.east_m - e))
+        dn, de = n - POSE[0], e - POSE[1]
+        assert abs(t.range_m - math.hypot(dn, de)) <= bin_m
+        assert abs((t.bearing_true_deg - math.degrees(math.atan2(de, dn)) + 180) % 360
+                   - 180) <= 1.8
+
+
+def test_a_reflector_off_the_vertical_beam_is_not_seen():
+    """24 deg vertical beam: 8 m below the head at 8 m range (45 deg down) gives nothing."""
+    emu = SonarEmulator({"targets": [[108.0, -40.0, POSE[2] + 8.0, 0.3, 1.0],
+                                     [92.0, -40.0, POSE[2] - 0.5, 0.3, 1.0]],
+                         "step_deg": 3.6, "speck_rate": 0.0}, np.random.default_rng(5))
+    pings = SonarDecoder().feed(b"".join(c for _, c in _stream(emu, 4.0)))
+    turn = next(x for x in map(SweepAssembler().add, pings) if x is not None)
+    res = find_targets(*turn, POSE[:2], HEADING)
+    assert [round(t.north_m) for t in res.targets] == [92]
+
+
+def test_commands_on_the_line_and_the_host_driver():
+    emu = SonarEmulator({}, np.random.default_rng(0))
+    emu.set_truth(_truth(0.0))
+    assert emu.receive(b"RANGE 8\r", 0.0) == b"OK\r\n" and emu.head.nbins == 64
+    assert emu.receive(b"STEP 2\r", 0.0).startswith(b"ERR step")
+    assert emu.receive(b"RANGE 500\r", 0.0).startswith(b"ERR range")
+    assert emu.receive(b"STOP\r", 0.0) == b"OK\r\n" and emu.poll(1.0) == b""
+    emu.bearing_units = 999
+    assert emu.receive(b"GO\r", 1.0) == b"OK\r\n"
+    p = SonarDecoder().feed(emu.poll(1.0 + emu.ping_period_s()))
+    assert len(p) == 1 and p[0].bearing_deg == 0.0 and p[0].nbins == 64 and p[0].range_m == 8
+    assert SonarHost.ok_pattern and SonarHost.err_pattern  # the same OK / ERR replies
+    with pytest.raises(ValueError, match=r"targets\[0\]: reflectivity"):
+        SonarEmulator({"targets": [[1, 2, 3, 0.3, 2.0]]}, np.random.default_rng(0))
+
+
+def test_sweep_assembler_drops_a_turn_cut_short():
+    emu = SonarEmulator({"step_deg": 3.6}, np.random.default_rng(1))
+    pings = SonarDecoder().feed(b"".join(c for _, c in _stream(emu, 7.0)))
+    assert len(pings) > 200
+    del pings[30]  # a frame lost on the line in the first turn
+    asm = SweepAssembler()
+    done = [x for x in map(asm.add, pings) if x is not None]
+    assert asm.partial == 1 and len(done) == (len(pings) - 99) // 100
+
+
+SCENARIO = {"sea": {"kind": "none", "water_depth_m": 20.0},
+            "vehicle": {"depth_m": 6.0, "north_m": 100.0, "east_m": -40.0},
+            "devices": {"sonar": {"enabled": True}},
+            "world": {"targets": [{"north_m": 108.0, "east_m": -35.0},
+                                  {"north_m": 94.0, "east_m": -30.0, "depth_m": 9.0,
+                                   "radius_m": 0.5, "reflectivity": 0.9}]}}
+
+
+def test_targets_are_objects_of_the_plants_world_and_the_sonars():
+    s = from_dict(SCENARIO)
+    refl = world_targets(s)
+    assert refl == (Reflector(108.0, -35.0, 6.0, 0.3, 0.5), Reflector(94.0, -30.0, 9.0, 0.5, 0.9))
+    assert world_from_scenario(s).targets == refl  # the plant process's world
+    assert device_settings(s)["sonar"]["targets"] == [r.as_list() for r in refl]
+
+
+def test_the_sonar_is_off_by_default_and_changes_no_other_device():
+    s = load("station-keep")
+    assert not s.devices.sonar.enabled and "sonar" not in device_settings(s)
+    plain = make_devices({}, 7)
+    with_sonar = make_devices({"sonar": {}}, 7)
+    assert list(plain) == ["dvl", "adv", "tcm2", "depth", "leak", "battery"]
+    assert list(with_sonar) == [*plain, "sonar"]
+    for n in plain:  # the same noise generators as without the sonar
+        assert plain[n].rng.integers(1 << 62) == with_sonar[n].rng.integers(1 << 62)
+
+
+@pytest.mark.parametrize("table,msg", [
+    ("[[world.targets]]\nnorth_m = 1.0\nradius_m = 0.0\n", "world.targets[0].radius_m"),
+    ("[[world.targets]]\nnorth_m = 1.0\n[[world.targets]]\nreflectivity = 1.5\n",
+     "world.targets[1].reflectivity"),
+    ("[[world.targets]]\ndepth_m = 45.0\n", "world.targets[0].depth_m"),
+    ("[[world.targets]]\nradius = 1.0\n", "world.targets[0]: unknown field(s) radius"),
+    ("[world]\ntargets = 3\n", "world.targets: expected a list of tables"),
+    ("[devices.sonar]\nenabled = true\nstep_deg = 2.0\n", "devices.sonar.step_deg"),
+    ("[devices.sonar]\nrange_m = 0.5\n", "devices.sonar.range_m"),
+])
+def test_bad_target_or_sonar_config_exits_2_naming_the_field(tmp_path, capsys, table, msg):
+    p = tmp_path / "bad.toml"
+    p.write_text('name = "bad"\n' + table)
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(p), "--lockstep", "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2 and msg in capsys.readouterr().err
+    assert not (tmp_path / "out" / "pids.json").exists()  # nothing was started
