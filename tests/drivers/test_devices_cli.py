@@ -143,11 +143,11 @@ def test_realtime_capture_through_the_pty(tmp_path):
 @pytest.mark.parametrize(("argv", "needle"), [
     (["devices", "capture", "dvl", "--format", "pd9", "--duration", "1", "--out", "x"],
      "--format"),
-    (["devices", "capture", "sonar", "--format", "pd0", "--duration", "1", "--out", "x"],
+    (["devices", "capture", "lidar", "--format", "pd0", "--duration", "1", "--out", "x"],
      "DEVICE"),
     (["devices", "capture", "dvl", "--format", "pd0", "--duration", "-1", "--out", "x"],
      "--duration"),
-    (["devices", "serve", "--only", "sonar", "--duration", "1"], "--only"),
+    (["devices", "serve", "--only", "lidar", "--duration", "1"], "--only"),
 ])
 def test_usage_errors_exit_2_naming_the_option(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -119,7 +119,8 @@ def test_lockstep_pump_answers_every_tick_with_zeros_while_off():
         truths.put({"step": k, **{n: 0.0 for n in ("t", "altitude_m", "depth_m",
                     "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt",
                     "battery_v")}, "t": k * T, "ground_velocity_body": [0.0] * 3,
-                    "water_velocity_body": [0.0] * 3, "leak": False})
+                    "water_velocity_body": [0.0] * 3, "position_ned": [0.0] * 3,
+                    "leak": False})
     pump = LockstepPump({"dvl": LinkGate(dev, link)}, {"dvl": port}, T, truths, link)
     counts = [pump.tick(k)[0] for k in range(25)]
     assert counts == [5] * 8 + [0] * 8 + [5] * 9  # ticks 8..15 (1 s .. 2 s) silent
