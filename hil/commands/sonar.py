@@ -73,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("--target: give at least one N,E with --simulate")
         if args.step not in STEPS_DEG:
             raise UsageError(f"--step: one of 0.9, 1.8, 3.6, got {args.step:g}")
+        if not 1.0 <= args.range <= 100.0:
+            raise UsageError(f"--range: 1..100 m, got {args.range:g}")
+        if args.seed < 0:
+            raise UsageError(f"--seed: must be >= 0, got {args.seed}")
         head = SonarHead([Reflector(n, e, 0.0) for n, e in args.target], args.range, args.step,
                          rng=np.random.default_rng(args.seed))
         args.simulate.parent.mkdir(parents=True, exist_ok=True)

@@ -1,14 +1,14 @@
 """Online use through the full HIL stack (lockstep): plant process, instrument emulators on
 ptys, the two-computer executive. The seaway task estimates the sea from the decoded ADV /
 compass / DVL words and the heading autopilot turns the vehicle from 330 deg into the waves
-(from 000 deg true) once the 300 s window is full (tests/seaway/seaway-heading.toml)."""
+(from 000 deg true) once the 300 s window is full: the built-in scenario ``seaway-heading``
+(hil/scenarios/seaway-heading.toml)."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,13 +16,13 @@ import pytest
 from firmware_sim.logger import read_log
 from hil.cli import main
 
-SCENARIO = Path(__file__).with_name("seaway-heading.toml")
+SCENARIO = "seaway-heading"
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_vehicle_turns_itself_into_the_waves(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--lockstep",
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "run", SCENARIO, "--lockstep",
                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=850)
     assert out.returncode == 0, out.stderr[-2000:]
     log = read_log(tmp_path / "run.mcap")

@@ -85,8 +85,12 @@ def test_cli(tmp_path, capsys):
                  for t in json.loads(js.read_text())["targets"])
     assert got == [(-5, 12), (8, 3)]
     capsys.readouterr()
+    (tmp_path / "run.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 40)
     for argv, msg in ((["sonar", str(tmp_path / "none.bin")], "no such file"),
-                      (["sonar", str(js)], "no valid sonar frame")):
+                      (["sonar", str(js)], "no valid sonar frame"),
+                      (["sonar", "--simulate", str(out), "--target=1,1", "--range", "500"],
+                       "--range: 1..100 m"),
+                      (["sonar", str(tmp_path / "run.mcap")], "no sonar channel")):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2 and msg in capsys.readouterr().err
