@@ -719,7 +719,7 @@ class HilRun:
             t1 = clock()
             got = self.bridge.expect(f"bytes {k}", 10.0).split()
             counts = [int(x) for x in got]
-            if len(counts) != len(LINK_NAMES) + self.s.devices.sonar.enabled:
+            if len(counts) != len(self._lines()):
                 raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
             t2 = clock()
             self.exe.bus.write({"link_expect": counts}, k, k * self.period)
@@ -923,7 +923,7 @@ class HilRun:
 
     def _capture_last(self) -> None:
         """The cumulative link and CAN counters as the executive stops."""
-        names = [f"{n}_{k}" for n in LINK_NAMES for k in ("frames_ok", "frames_bad", "bytes")]
+        names = [f"{n}_{k}" for n in self._lines() for k in ("frames_ok", "frames_bad", "bytes")]
         names += ["can_sent", "can_status_rx", "can_status_lost"]
         try:
             if self.exe.bus is not None and self.exe.summary is None:
@@ -963,12 +963,16 @@ class HilRun:
                            row(n), {"x": row(est_x), "u_f": row(est_uf)},
                            np.zeros(1, bool), {})
 
+    def _lines(self) -> tuple[str, ...]:
+        """The run's serial lines: :data:`LINK_NAMES`, then the sonar's if it is on."""
+        return LINK_NAMES + (("sonar",) if self.s.devices.sonar.enabled else ())
+
     def _serial(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         if self.exe is None or not self.exe_summary:
             return out
         last = self._last_fields
-        for n in LINK_NAMES:
+        for n in self._lines():
             d = {k: last.get(f"{n}_{k}") for k in ("frames_ok", "frames_bad", "bytes")}
             d["bytes_written"] = None if n in self.cfg.serial else \
                 self.bridge_stats.get(n, {}).get("bytes_out")  # --serial: not the bridge's

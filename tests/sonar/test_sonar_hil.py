@@ -38,9 +38,11 @@ def test_targets_in_the_world_are_found_within_one_bin_and_one_step(tmp_path):
     so = s.devices.sonar
     bin_m = so.range_m / 128
     out = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SCENARIO), "--lockstep",
-                          "--quiet", "--out", str(tmp_path)], capture_output=True, text=True,
-                         timeout=280)
+                          "--quiet", "--out", str(tmp_path), "--json", str(tmp_path / "s.json")],
+                         capture_output=True, text=True, timeout=280)
     assert out.returncode == 0, out.stderr[-2000:]
+    line = json.loads((tmp_path / "s.json").read_text())["serial"]["sonar"]
+    assert line["frames_bad"] == 0 and line["frames_ok"] == 501  # (16 - 0.125) s / 31.7 ms
     log = read_log(tmp_path / "run.mcap")
     turns, last = [], 0
     for row in log.ticks:  # the ticks at which a turn completed
