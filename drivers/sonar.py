@@ -32,7 +32,8 @@ plus 5 ms of head processing, or the frame's time on the line if that is longer 
 its time: the vehicle's ``position_ned`` and ``heading_deg`` and the world's reflectors
 (``targets`` setting: the :class:`drivers.truth.Reflector` s of the plant's world, as
 [north, east, depth, radius, reflectivity] lists). Commands (ASCII, end with CR, not
-echoed, answered ``OK`` or ``ERR <text>``; the head listens while it streams, like the
+echoed, answered CR LF ``OK`` or CR LF ``ERR <text>``, so that the answer begins a line
+after the binary frames; the head listens while it streams, like the
 aux devices): ``RANGE r`` (m, 1-100; bins 64 up to 10 m, 128 beyond), ``STEP s`` (deg,
 0.9 / 1.8 / 3.6), ``STOP``, ``GO`` (start a new turn at the bow), ``ID?``.
 """
@@ -253,8 +254,11 @@ class SonarEmulator(DeviceEmulator):
             prompt=b"", echo=False, error=lambda msg: f"ERR {msg}")
 
     def on_data_while_pinging(self, data: bytes, t: float) -> bytes:
+        """Commands while streaming: each answer starts on a line of its own (CR LF first),
+        since it follows binary frames on the line."""
         assert self.shell is not None
-        return self.shell.feed(data)
+        out = self.shell.feed(data)
+        return b"\r\n" + out if out else out
 
     def _cmd_range(self, arg: str) -> str:
         try:

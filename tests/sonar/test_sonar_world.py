@@ -5,6 +5,7 @@ pose in the truth, the bridge's optional device, and the scenario's validation."
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -76,15 +77,17 @@ def test_a_reflector_off_the_vertical_beam_is_not_seen():
 def test_commands_on_the_line_and_the_host_driver():
     emu = SonarEmulator({}, np.random.default_rng(0))
     emu.set_truth(_truth(0.0))
-    assert emu.receive(b"RANGE 8\r", 0.0) == b"OK\r\n" and emu.head.nbins == 64
-    assert emu.receive(b"STEP 2\r", 0.0).startswith(b"ERR step")
-    assert emu.receive(b"RANGE 500\r", 0.0).startswith(b"ERR range")
-    assert emu.receive(b"STOP\r", 0.0) == b"OK\r\n" and emu.poll(1.0) == b""
+    assert emu.receive(b"RANGE 8\r", 0.0) == b"\r\nOK\r\n" and emu.head.nbins == 64
+    assert emu.receive(b"STEP 2\r", 0.0).startswith(b"\r\nERR step")
+    assert emu.receive(b"RANGE 500\r", 0.0).startswith(b"\r\nERR range")
+    assert emu.receive(b"STOP\r", 0.0) == b"\r\nOK\r\n" and emu.poll(1.0) == b""
     emu.bearing_units = 999
-    assert emu.receive(b"GO\r", 1.0) == b"OK\r\n"
+    assert emu.receive(b"GO\r", 1.0) == b"\r\nOK\r\n"
     p = SonarDecoder().feed(emu.poll(1.0 + emu.ping_period_s()))
     assert len(p) == 1 and p[0].bearing_deg == 0.0 and p[0].nbins == 64 and p[0].range_m == 8
-    assert SonarHost.ok_pattern and SonarHost.err_pattern  # the same OK / ERR replies
+    # the host finds the answer behind binary frames (the head streams while it listens)
+    assert re.search(SonarHost.ok_pattern, emu.poll(1.1) + emu.receive(b"STOP\r", 1.1))
+    assert re.search(SonarHost.err_pattern, b"\x01@S\x90" + emu.receive(b"STEP 7\r", 1.1))
     with pytest.raises(ValueError, match=r"targets\[0\]: reflectivity"):
         SonarEmulator({"targets": [[1, 2, 3, 0.3, 2.0]]}, np.random.default_rng(0))
 
