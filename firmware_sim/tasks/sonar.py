@@ -96,6 +96,11 @@ class SonarTask(SerialSensorTask):
             host.configure(range_m=self.range_m, step_deg=self.step_deg, thread=False)
         return [host_link("sonar", host, SONAR_LINK_INDEX, CAPACITY)]
 
+    def _discard_leftovers(self, link: Link) -> None:
+        """Nothing to drop: the dialogue consumed its answers and the head streams without
+        pause after ``GO`` (the base class's wait for quiet would never end); in realtime
+        the first run drops what streamed before it, as for every line."""
+
     def pose(self, inputs: Mapping[str, Sample]) -> tuple[float, float, float] | None:
         """(north m, east m, heading deg true) from the bus, None before both are known."""
         x, hd = inputs.get("nav_x"), inputs.get("compass_heading_deg")

@@ -146,3 +146,48 @@ def test_bad_target_or_sonar_config_exits_2_naming_the_field(tmp_path, capsys, t
         main(["run", str(p), "--lockstep", "--out", str(tmp_path / "out")])
     assert exc.value.code == 2 and msg in capsys.readouterr().err
     assert not (tmp_path / "out" / "pids.json").exists()  # nothing was started
+
+
+def test_the_firmware_task_configures_the_head_and_publishes_centroids_north_east():
+    """The sonar task (realtime mode) on a pty to the emulator paced at 115200 baud: the
+    host driver's set-up dialogue (STOP, RANGE 10, STEP 3.6, GO) while the head streams,
+    turns assembled from the decoded pings, clusters referred to the pose from the bus
+    (origin + nav_x along the station axis, compass heading)."""
+    import time
+
+    from drivers.pty import DeviceRunner, PtyPort
+    from firmware_sim.bus import Sample
+    from firmware_sim.task import Tick
+    from firmware_sim.tasks.sonar import SonarTask
+
+    placed = [(POSE[0] + 6.0, POSE[1] + 2.0), (POSE[0] - 3.0, POSE[1] - 5.0)]
+    emu = SonarEmulator({"targets": [[n, e, POSE[2], 0.3, 0.6] for n, e in placed]},
+                        np.random.default_rng(8))
+    port = PtyPort()
+    runner = DeviceRunner(emu, port, truth=_truth).start()
+    x, a = 2.0, math.radians(30.0)  # the vehicle 2 m along its axis (heading 30) from the origin
+    origin = (POSE[0] - x * math.cos(a), POSE[1] - x * math.sin(a))
+    task = SonarTask(port.path, range_m=10.0, step_deg=3.6, origin_ne=origin,
+                     axis_heading_deg=30.0, mode="realtime")
+    inputs = {"nav_x": Sample(x, 1, 0, 0.0, True),
+              "compass_heading_deg": Sample(HEADING, 1, 0, 0.0, True)}
+    outs = []
+    try:
+        task.setup()
+        for k in range(48):  # 6 s: 100 pings of 18.3 ms a turn
+            time.sleep(0.125)
+            outs.append(task.iterate(Tick(k, k * 0.125, 0.125, 0), inputs))
+    finally:
+        task.teardown()
+        runner.stop()
+        port.close()
+    assert emu.head.range_m == 10.0 and emu.head.nbins == 64 and emu.head.step_deg == 3.6
+    turns = [o for o in outs if "sonar_targets_ne" in o]
+    assert len(turns) >= 1 and sum(o["sonar_raw_n"] for o in outs) > 0
+    last = turns[-1]
+    assert last["sonar_n_targets"] == 2 and last["sonar_rejected_small"] >= 0
+    assert np.allclose(last["sonar_pose"], (*POSE[:2], HEADING))
+    found = last["sonar_targets_ne"]
+    assert np.all(np.isnan(found[2:]))
+    for n, e in placed:
+        assert min(math.hypot(f[0] - n, f[1] - e) for f in found[:2]) <= 10.0 / 64 + 0.05
