@@ -10,6 +10,10 @@ of waves are nautical "from" (degrees true, clockwise from north), directions of
 are "to". The vehicle's surge axis points along ``vehicle.heading_deg``; the surge
 disturbance u_f is the NED water velocity projected on that axis.
 
+Lists of tables: ``[[world.targets]]`` (:class:`TargetSpec`, the fixed objects of the
+plant's world that the sonar sees); an error in one names it by index
+(``world.targets[1].reflectivity``). Optional instruments: ``[devices.sonar]``.
+
 Built-in scenarios live in ``hil/scenarios/*.toml`` and are found by name
 (:func:`builtin_names`, :func:`load`).
 """
