@@ -50,16 +50,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from plant.checks import finite, finite_float
+from plant.hull import MASS_KG, X_UDOT, G
 from plant.integrate import integrate_fixed
-
-G = 9.80665
-"""Standard gravity, m/s^2."""
 
 PHOENIX_LENGTH_M = 2.225
 """Hull length, m (Appendix A)."""
 
-X_UDOT_PRIME = -2.82e-3
-"""Nondimensional surge added-mass derivative of the Phoenix (units of rho/2 * L^3)."""
+X_UDOT_PRIME = X_UDOT
+"""Nondimensional surge added-mass derivative of the Phoenix (units of rho/2 * L^3;
+plant.hull, the 6-DOF model's)."""
 
 SEA_WATER_DENSITY = 1025.0
 """kg/m^3."""
@@ -104,7 +103,7 @@ class SurgeParams:
     beta: float = TABLE_4_1["beta"].estimate
     gamma: float = TABLE_4_1["gamma"].estimate
     tau: float = TABLE_4_1["tau"].estimate
-    mass: float = 197.2
+    mass: float = MASS_KG
     added_mass: float = _default_added_mass()
     net_buoyancy_n: float = 8.9
     rho: float = SEA_WATER_DENSITY

@@ -61,32 +61,23 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from plant.hull import (  # the hull's one table: yaw's numbers are the 6-DOF model's
+    IZ_KG_M2,
+    LATERAL_THRUSTER_X_M,
+    LENGTH_M,
+    N_R,
+    N_RDOT,
+    N_RR,
+    N_UR,
+    RHO_KG_M3,
+    RUDDER_ARMS_L,
+    RUDDER_LIMIT_RAD,
+    SPEED_MPS,
+    THRUSTER_FORCE_N,
+    THRUSTER_REF_V,
+    Y_UU_DELTA_R,
+)
 from plant.integrate import _check_dt, rk4_step
-
-RHO_KG_M3 = 999.8
-"""Water density of SUBmodel.h (1.94 slug/ft^3, fresh water), kg/m^3."""
-LENGTH_M = 2.2256
-"""Hull length of SUBmodel.h (87.625 in), m."""
-IZ_KG_M2 = 61.01
-"""Yaw moment of inertia (phoenix-facts sec. 5), kg m^2."""
-N_RDOT = -4.7e-4
-N_UR = -3.90e-3
-N_RR = -5.48e-3
-N_R = N_RR / 57.3
-Y_UU_DELTA_R = 1.18e-2
-RUDDER_ARMS_L = (0.283, 0.377)
-"""Bow and stern rudder stations |x| / L (SUBmodel.h X_rb, X_rs)."""
-RUDDER_LIMIT_RAD = 0.4
-"""Rudder travel, rad (phoenix-facts sec. 5)."""
-SPEED_MPS = 2.0 * 0.3048
-"""Steady forward speed of SUBmodel.h's speed_per_rpm (2 ft/s at 700 rpm), m/s."""
-LATERAL_THRUSTER_X_M = (1.92 * 0.3048, -1.92 * 0.3048)
-"""Bow and stern lateral tunnel thruster stations x (m, forward positive; SUBmodel.h)."""
-THRUSTER_FORCE_N = 22.25
-"""Tunnel thruster force at the reference voltage, N: +/-22.25 N (5 lbf), dissertation
-Appendix A (UUVbody.cc line 1467 has 2.0 lbf = 8.90 N)."""
-THRUSTER_REF_V = 24.0
-"""Reference (and battery-limit) voltage of the tunnel thruster force law, V."""
 
 
 @dataclass(frozen=True)
