@@ -10,6 +10,11 @@ id           name                   sender  signals
 0x103 (259)  THRUSTER_CMD           EXEC    BowVoltage, SternVoltage V (int16 each, 1 mV, -30..30;
                                             positive = thrust to starboard), Enable, Counter (u8:
                                             the tick's MOTOR_CMD counter)
+0x104 (260)  VTHRUSTER_CMD          EXEC    the vertical tunnel thrusters, as THRUSTER_CMD
+                                            (positive = thrust down)
+0x105 (261)  FIN_CMD                EXEC    BowRudder, SternRudder, BowPlane, SternPlane rad
+                                            (int12 each, 0.5 mrad, -1..1; positive yaws the bow
+                                            to starboard / pitches it up), Enable, Counter (u8)
 0x181 (385)  MOTOR_STATUS_PORT      motor   ShaftSpeed rev/s (int16, 1e-3), Current A (int16, 0.01),
                                             CmdCounter (u8, last command applied), Counter (u8),
                                             Fault (2 bit: none, stopped, freewheel, other)
@@ -20,9 +25,10 @@ Counters advance by 1 mod 256 per frame; :class:`SequenceCheck` counts the frame
 between two received ones (a repeated counter is a duplicate).  Values outside a
 signal's range raise (cantools strict encoding): nothing is silently clipped.
 
-Command frames (:meth:`MotorCodec.is_command_frame`): MOTOR_CMD_PORT, MOTOR_CMD_STBD and
-THRUSTER_CMD - every frame the execution side sends, recognised by id alone (a frame whose
-data a bit flip corrupted is still a command frame). The HIL lockstep barrier counts them.
+Command frames (:meth:`MotorCodec.is_command_frame`): MOTOR_CMD_PORT, MOTOR_CMD_STBD,
+THRUSTER_CMD, VTHRUSTER_CMD and FIN_CMD - every frame the execution side sends, recognised
+by id alone (a frame whose data a bit flip corrupted is still a command frame). The HIL
+lockstep barrier counts them.
 
 Shafts are ordered ``("port", "stbd")`` everywhere (as in :mod:`plant.surge`).
 """
@@ -46,6 +52,12 @@ STATUS_NAMES = {"port": "MOTOR_STATUS_PORT", "stbd": "MOTOR_STATUS_STBD"}
 THRUSTER_NAME = "THRUSTER_CMD"
 THRUSTERS = ("bow", "stern")
 """The lateral tunnel thrusters, ordered [bow, stern] everywhere."""
+THRUSTER_PAIRS = {"lateral": THRUSTER_NAME, "vertical": "VTHRUSTER_CMD"}
+"""Tunnel-thruster pair -> its command frame (each pair ordered [bow, stern])."""
+FIN_NAME = "FIN_CMD"
+FINS = ("rudder_bow", "rudder_stern", "plane_bow", "plane_stern")
+"""The control surfaces, in FIN_CMD's (and plant.sixdof's) order."""
+_FIN_SIGNALS = ("BowRudder", "SternRudder", "BowPlane", "SternPlane")
 
 
 @dataclass(frozen=True)
@@ -64,6 +76,17 @@ class ThrusterCommand:
     starboard), enable, counter (0..255)."""
 
     voltages_v: tuple[float, float]
+    enable: bool
+    counter: int
+    pair: str = "lateral"
+
+
+@dataclass(frozen=True)
+class FinCommand:
+    """A decoded FIN_CMD: angles_rad [rudder_bow, rudder_stern, plane_bow, plane_stern]
+    (rad, positive yaws the bow to starboard / pitches it up), enable, counter (0..255)."""
+
+    angles_rad: tuple[float, float, float, float]
     enable: bool
     counter: int
 
@@ -94,9 +117,13 @@ class MotorCodec:
         self._cmd = {s: self.db.get_message_by_name(n) for s, n in CMD_NAMES.items()}
         self._status = {s: self.db.get_message_by_name(n) for s, n in STATUS_NAMES.items()}
         self._thr = self.db.get_message_by_name(THRUSTER_NAME)
+        self._pairs = {k: self.db.get_message_by_name(n) for k, n in THRUSTER_PAIRS.items()}
+        self._pair_ids = {m.frame_id: k for k, m in self._pairs.items()}
+        self._fin = self.db.get_message_by_name(FIN_NAME)
         self._cmd_ids = {m.frame_id: s for s, m in self._cmd.items()}
         self._status_ids = {m.frame_id: s for s, m in self._status.items()}
-        self._command_frame_ids = frozenset(self._cmd_ids) | {self._thr.frame_id}
+        self._command_frame_ids = (frozenset(self._cmd_ids) | frozenset(self._pair_ids)
+                                   | {self._fin.frame_id})
 
     @property
     def command_ids(self) -> dict[int, str]:
@@ -105,7 +132,8 @@ class MotorCodec:
 
     @property
     def command_frame_ids(self) -> frozenset[int]:
-        """Arbitration ids of every command frame: both MOTOR_CMD_* and THRUSTER_CMD."""
+        """Arbitration ids of every command frame: both MOTOR_CMD_*, THRUSTER_CMD,
+        VTHRUSTER_CMD and FIN_CMD."""
         return self._command_frame_ids
 
     def is_command_frame(self, msg: can.Message) -> bool:
@@ -151,29 +179,60 @@ class MotorCodec:
         return self._thr.frame_id
 
     def encode_thruster(self, voltages_v: tuple[float, float] | list[float], counter: int,
-                        enable: bool = True) -> can.Message:
-        """The tunnel-thruster frame for [bow, stern] volts; ValueError naming the signal
-        outside -30..30 V (or a counter outside 0..255)."""
+                        enable: bool = True, pair: str = "lateral") -> can.Message:
+        """The tunnel-thruster frame of ``pair`` ("lateral": THRUSTER_CMD, "vertical":
+        VTHRUSTER_CMD) for [bow, stern] volts; ValueError naming the signal outside
+        -30..30 V (or a counter outside 0..255)."""
+        if pair not in self._pairs:
+            raise ValueError(f"pair: {pair!r} is not one of {', '.join(self._pairs)}")
         if len(voltages_v) != len(THRUSTERS):
             raise ValueError(f"voltages_v: need {len(THRUSTERS)} values [bow, stern], got "
                              f"{voltages_v!r}")
+        m = self._pairs[pair]
         bow, stern = (float(v) for v in voltages_v)
         try:
-            data = self._thr.encode({"BowVoltage": bow, "SternVoltage": stern,
-                                     "Enable": int(bool(enable)), "Counter": int(counter)},
-                                    strict=True)
+            data = m.encode({"BowVoltage": bow, "SternVoltage": stern,
+                             "Enable": int(bool(enable)), "Counter": int(counter)}, strict=True)
         except cantools.database.EncodeError as exc:  # names the signal and its range
-            raise ValueError(f"THRUSTER_CMD: {exc}") from None
-        return can.Message(arbitration_id=self._thr.frame_id, data=data, is_extended_id=False)
+            raise ValueError(f"{m.name}: {exc}") from None
+        return can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False)
 
     def decode_thruster(self, msg: can.Message) -> ThrusterCommand | None:
-        """The thruster command in ``msg``, or None when ``msg`` is not one."""
-        if (msg.arbitration_id != self._thr.frame_id or msg.is_extended_id
+        """The thruster command (either pair) in ``msg``, or None when ``msg`` is not one."""
+        pair = self._pair_ids.get(msg.arbitration_id)
+        if pair is None or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            return None
+        d = self._pairs[pair].decode(bytes(msg.data), decode_choices=False)
+        return ThrusterCommand((float(d["BowVoltage"]), float(d["SternVoltage"])),
+                               bool(d["Enable"]), int(d["Counter"]), pair)
+
+    @property
+    def fin_id(self) -> int:
+        """Arbitration id of the rudder/plane command frame."""
+        return self._fin.frame_id
+
+    def encode_fins(self, angles_rad, counter: int, enable: bool = True) -> can.Message:
+        """FIN_CMD for [rudder_bow, rudder_stern, plane_bow, plane_stern] rad; ValueError
+        naming the signal outside -1..1 rad (or a counter outside 0..255)."""
+        if len(angles_rad) != len(FINS):
+            raise ValueError(f"angles_rad: need {len(FINS)} values {list(FINS)}, got "
+                             f"{angles_rad!r}")
+        values = {sig: float(a) for sig, a in zip(_FIN_SIGNALS, angles_rad, strict=True)}
+        try:
+            data = self._fin.encode({**values, "Enable": int(bool(enable)),
+                                     "Counter": int(counter)}, strict=True)
+        except cantools.database.EncodeError as exc:
+            raise ValueError(f"{FIN_NAME}: {exc}") from None
+        return can.Message(arbitration_id=self._fin.frame_id, data=data, is_extended_id=False)
+
+    def decode_fins(self, msg: can.Message) -> FinCommand | None:
+        """The FIN_CMD in ``msg``, or None when ``msg`` is not one."""
+        if (msg.arbitration_id != self._fin.frame_id or msg.is_extended_id
                 or msg.is_remote_frame or msg.is_error_frame):
             return None
-        d = self._thr.decode(bytes(msg.data), decode_choices=False)
-        return ThrusterCommand((float(d["BowVoltage"]), float(d["SternVoltage"])),
-                               bool(d["Enable"]), int(d["Counter"]))
+        d = self._fin.decode(bytes(msg.data), decode_choices=False)
+        return FinCommand(tuple(float(d[sig]) for sig in _FIN_SIGNALS), bool(d["Enable"]),
+                          int(d["Counter"]))
 
     def decode_status(self, msg: can.Message) -> MotorStatus | None:
         """The status in ``msg``, or None when ``msg`` is not a motor status frame."""
@@ -260,11 +319,19 @@ class MotorCommander:
         return self.counter
 
     def send_thrusters(self, voltages_v: tuple[float, float] | list[float],
-                       enable: bool = True) -> int:
-        """Send THRUSTER_CMD [bow, stern] (V) with the counter of the last :meth:`send`
-        (the same period's motor pair; 0 before any); return that counter."""
+                       enable: bool = True, pair: str = "lateral") -> int:
+        """Send THRUSTER_CMD (``pair`` "lateral") or VTHRUSTER_CMD ("vertical") [bow,
+        stern] (V) with the counter of the last :meth:`send` (the same period's motor
+        pair; 0 before any); return that counter."""
         counter = max(self.counter, 0)
-        self.bus.send(self.codec.encode_thruster(voltages_v, counter, enable))
+        self.bus.send(self.codec.encode_thruster(voltages_v, counter, enable, pair))
+        return counter
+
+    def send_fins(self, angles_rad, enable: bool = True) -> int:
+        """Send FIN_CMD [rudder_bow, rudder_stern, plane_bow, plane_stern] (rad) with the
+        counter of the last :meth:`send`; return that counter."""
+        counter = max(self.counter, 0)
+        self.bus.send(self.codec.encode_fins(angles_rad, counter, enable))
         return counter
 
     def on_message(self, msg: can.Message) -> MotorStatus | None:

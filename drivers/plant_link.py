@@ -4,7 +4,7 @@ This module sits in drivers/, below both the plant process (plant/server.py) and
 firmware/HIL side (hil/plant_client.py, hil/device_bridge.py): the plant and the firmware
 meet only through these bytes.
 
-Encoding (version 3): little-endian, packed (no padding), one message per Zenoh payload,
+Encoding (version 4): little-endian, packed (no padding), one message per Zenoh payload,
 language-neutral (a C ``struct`` or Python ``struct`` reads it from the table below; not
 pickle: decoding cannot execute code).  Every payload starts with a 4-byte envelope::
 
@@ -35,7 +35,8 @@ learns it too.  Within one version the layout of each kind is exact: a payload t
 too short or too long, a value of the wrong type or out of range raises
 :class:`WireError` naming the kind and the field.  Any change of fields bumps the
 version (v1: JSON with the 8-bit ``command_seq`` in ``step_request``; v2: JSON with
-``command_frames``; v3: this binary layout of the v2 fields).
+``command_frames``; v3: this binary layout of the v2 fields; v4: ``truth`` gains
+``rates_body``, the 6-DOF vehicle's body rates).
 
 Units SI unless the name says otherwise; frames: NED is north-east-down about the seabed
 origin of the scenario; body is x forward (surge), y starboard, z down; angles in degrees,
@@ -107,9 +108,16 @@ heading true, nautical "to" direction of the bow.
        244  float     salinity_ppt
        252  float     battery_v
        260  bool      leak
-       261  str[2]    shaft_failure    "none" | "stopped" | "freewheel" ... per shaft
+       261  float[3]  rates_body       rad/s, p, q, r (roll, pitch, yaw rate, body axes;
+                                       zero where the vehicle model has no such motion)
+       285  str[2]    shaft_failure    "none" | "stopped" | "freewheel" ... per shaft
 
-  The last eleven numeric fields and heading/pitch/roll are exactly the fields of
+  With the surge model, ``state`` is its [X, u_r, F, n_port, n_stbd]; with the 6-DOF
+  model (plant.sixdof) the same quantities of the 6-DOF state: X the displacement along
+  the scenario's station axis, u_r the surge speed through the water, F = F_port + F_stbd;
+  position, attitude, body velocities and rates are the 6-DOF vehicle's own.
+  heading/pitch/roll, the three velocity/altitude/depth fields, temperature_c,
+  salinity_ppt, battery_v and leak are exactly the fields of
   :class:`drivers.truth.InstrumentTruth`.
 
 ``voltage`` (code 5; any -> plant, on ``cmd/voltage``: shaft voltages without CAN)::
@@ -137,7 +145,7 @@ from collections.abc import Mapping
 from typing import Any
 
 SCHEMA_NAME = "phoenix-hil"
-WIRE_VERSION = 3
+WIRE_VERSION = 4
 """Payload version spoken by this build. Bump on any change of kinds, fields or layout."""
 
 MAGIC = b"PH"
@@ -181,6 +189,7 @@ KINDS: dict[str, dict[str, str]] = {
         "salinity_ppt": "float",
         "battery_v": "float",
         "leak": "bool",
+        "rates_body": "float[3]",
         "shaft_failure": "str[2]",
     },
     "voltage": {"voltage_v": "float[2]", "seq": "int"},

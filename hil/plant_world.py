@@ -17,6 +17,8 @@ The sea is the same object the in-process study builds for the same seed
 
 The steady current is ``current.speed_mps`` toward ``current.direction_to_deg`` (NED).
 ``heading.yaw`` turns the plant's yaw on (plant.yaw's hovering model, hil.heading_hold).
+``vehicle.model = "6dof"`` makes the plant step the 6-DOF vehicle (plant.sixdof, the same
+hull and shafts; the yaw is then its own, the firmware's heading hold unchanged).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 from hil.scenario import Scenario
 from plant import vehicle
 from plant.server import World, still_water_field
+from plant.sixdof import SixDofParams
 
 
 def current_ned(s: Scenario) -> np.ndarray:
@@ -131,7 +134,8 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
         state = vehicle.initial_state(x=x0)
     from hil.heading_hold import plant_yaw_params
 
+    six = SixDofParams(vehicle=params) if v.model == "6dof" else None
     return World(water=water, params=params, initial_state=tuple(map(float, state)),
                  heading_deg=v.heading_deg, north_m=v.north_m, east_m=v.east_m,
                  depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m,
-                 faults=tuple(faults), yaw=plant_yaw_params(s))
+                 faults=tuple(faults), yaw=None if six else plant_yaw_params(s), sixdof=six)

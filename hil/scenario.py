@@ -81,13 +81,20 @@ class CurrentSpec:
     direction_to_deg: float = 0.0
 
 
+VEHICLE_MODELS = ("surge", "6dof")
+"""``vehicle.model``: the plant process's vehicle model."""
+
+
 @dataclass(frozen=True)
 class VehicleSpec:
     """Vehicle placement: depth below the still-water level (m), surge-axis heading (deg
     true), plant model ``propulsion``: ``ideal`` (shafts turn at the commanded speed, the
     chapter-V model) or ``motor`` (voltage map + motor lag per shaft, the flown chain).
     ``hull``: ``phoenix`` (the plant's defaults: ~2 lb buoyant, less thrust astern) or
-    ``eq2.94`` (neutrally buoyant, symmetric thrust: the model of the chapter-V studies)."""
+    ``eq2.94`` (neutrally buoyant, symmetric thrust: the model of the chapter-V studies).
+    ``model``: the plant process's vehicle, ``surge`` (eq. 2.94 along the station axis,
+    the default) or ``6dof`` (plant.sixdof: the full Phoenix, rudders, planes and four
+    tunnel thrusters, the same hull and shafts)."""
 
     depth_m: float = 10.0
     heading_deg: float = 0.0
@@ -95,6 +102,7 @@ class VehicleSpec:
     hull: str = "phoenix"
     north_m: float = 0.0
     east_m: float = 0.0
+    model: str = "surge"
 
 
 @dataclass(frozen=True)
@@ -369,6 +377,9 @@ def _validated(s: Scenario) -> Scenario:
         raise ValueError(f"vehicle.propulsion: unknown {v.propulsion!r}; known: ideal, motor")
     if v.hull not in ("phoenix", "eq2.94"):
         raise ValueError(f"vehicle.hull: unknown {v.hull!r}; known: phoenix, eq2.94")
+    if v.model not in VEHICLE_MODELS:
+        raise ValueError(f"vehicle.model: unknown {v.model!r}; known: "
+                         f"{', '.join(VEHICLE_MODELS)}")
     se = s.sensors
     for key in ("nav_rate_hz", "adv_rate_hz", "dvl_rate_hz", "adv_range_cm_s", "excess_noise"):
         pos(getattr(se, key), f"sensors.{key}")

@@ -28,7 +28,9 @@ every command the execution side sent up to its ``n``-th frame has been applied.
 
 Tunnel thrusters (heading hold at hover): with a :class:`plant.thruster_node.ThrusterNode`
 given, every frame that is not a motor command goes to it. Without one (the default), a
-THRUSTER_CMD frame is counted as a command frame and otherwise ignored.
+THRUSTER_CMD frame is counted as a command frame and otherwise ignored. Likewise a
+:class:`plant.fin_node.FinNode` (``fins``, the 6-DOF vehicle) gets the frames the thrusters
+did not take (FIN_CMD).
 
 Sans transport: the node only needs a ``can.BusABC`` (the CAN-over-Zenoh bus of
 :mod:`drivers.can_zenoh` on the desktop, socketcan with real hardware).
@@ -43,6 +45,7 @@ import numpy as np
 
 from drivers.motor_can import SHAFTS, MotorCodec, SequenceCheck
 from plant.command_watchdog import COMMAND_WATCHDOG_S, CommandWatchdog
+from plant.fin_node import FinNode
 from plant.propulsion import ShaftFailure, ShaftParams, applied_voltage
 from plant.thruster_node import ThrusterNode
 
@@ -74,6 +77,7 @@ class MotorNode:
     def __init__(self, bus: can.BusABC, shafts: Sequence[ShaftParams],
                  codec: MotorCodec | None = None,
                  thrusters: ThrusterNode | None = None,
+                 fins: FinNode | None = None,
                  clock: Callable[[], float] | None = None,
                  watchdog_s: float = COMMAND_WATCHDOG_S) -> None:
         if len(shafts) != len(SHAFTS):
@@ -91,6 +95,7 @@ class MotorNode:
         self.frames_ignored = 0
         self.command_frames = 0
         self.thrusters = thrusters
+        self.fins = fins
 
     def apply(self, msg: can.Message) -> bool:
         """Apply one received frame; True if it was a motor (or thruster) command."""
@@ -99,6 +104,8 @@ class MotorNode:
         cmd = self.codec.decode_command(msg)
         if cmd is None:
             if self.thrusters is not None and self.thrusters.apply(msg):
+                return True
+            if self.fins is not None and self.fins.apply(msg):
                 return True
             self.frames_ignored += 1
             return False
@@ -170,7 +177,7 @@ class MotorNode:
     def counters(self) -> dict[str, object]:
         """Commands received/lost/duplicated per shaft (by their counters), command frames
         received (all kinds, cumulative), status frames sent, frames ignored, watchdog
-        cut-offs (and ``thruster_commands`` with thrusters)."""
+        cut-offs (and ``thruster_commands`` with thrusters, ``fin_commands`` with fins)."""
         out: dict[str, object] = {"commands": {s: self.cmd_seq[s].counters() for s in SHAFTS},
                                   "command_frames": self.command_frames,
                                   "status_sent": self.status_sent,
@@ -178,4 +185,6 @@ class MotorNode:
                                   "watchdog_trips": self.watchdog_trips}
         if self.thrusters is not None:
             out["thruster_commands"] = self.thrusters.counters()
+        if self.fins is not None:
+            out["fin_commands"] = self.fins.counters()
         return out

@@ -55,6 +55,15 @@ command frames: the lockstep barrier's count covers them. The summary's ``yaw``
 gives the final true heading, the range of the unwrapped heading over the run (deg) and the
 last thruster volts (the per-step heading is in the truth messages).
 
+6-DOF (optional, ``World.sixdof``; off by default, and then nothing above changes): the
+plant steps the 6-DOF model (:mod:`plant.sixdof`, inside :mod:`plant.sixdof_plant`) instead
+of the surge model, with the motor volts, both tunnel-thruster pairs (``THRUSTER_CMD``,
+``VTHRUSTER_CMD``) and the rudders and planes (``FIN_CMD``, :mod:`plant.fin_node`) on the
+same CAN bus, all command frames of the barrier; ``World.yaw`` is not used (the 6-DOF
+model has the yaw). The truth's position, attitude, body velocities and rates are the
+6-DOF vehicle's, its ``state`` the surge view of it (:meth:`SixDofPlant.surge_view`);
+the summary's ``sixdof`` gives the final position and attitude and the heading range.
+
 Water during a period: the world's water field is asked at every RK4 stage time for the
 hull's position at the start of the period (the scenario seas of :mod:`hil.plant_world`
 answer for the fixed scenario point, as the in-process study does).
@@ -82,7 +91,10 @@ from drivers.zenoh_config import DEFAULT_LEASE_MS, open_session
 from plant import faults as plant_faults
 from plant import vehicle
 from plant import yaw as plant_yaw
+from plant.fin_node import FinNode
 from plant.motor_node import MotorNode
+from plant.sixdof import SixDofParams
+from plant.sixdof_plant import SixDofPlant
 from plant.thruster_node import ThrusterNode
 from plant.vehicle import VehicleParams
 
@@ -161,6 +173,9 @@ class World:
     :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
     every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
     buoyancy_change, low_battery, leak; other kinds are not the plant's and are ignored.
+    sixdof: the 6-DOF model's parameters (:class:`plant.sixdof.SixDofParams`, its
+    ``vehicle`` the same as ``params``) to step the 6-DOF vehicle instead of the surge
+    model, or None (the surge model).
     """
 
     water: WaterField = field(default_factory=still_water_field)
@@ -176,6 +191,7 @@ class World:
     salinity_ppt: float = 33.5
     battery_v: float = 24.0
     yaw: plant_yaw.ThrusterYawParams | None = None
+    sixdof: SixDofParams | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.depth_m < self.water_depth_m:
@@ -206,13 +222,24 @@ class PlantCore:
         self.thruster_voltage = np.zeros(2)
         h0 = float(world.heading_deg)
         self.heading_range_deg = (h0, h0)  # (min, max) of the unwrapped true heading
+        self.six = None if world.sixdof is None else SixDofPlant(world, self.period, substeps)
+        self.fin_angles = np.zeros(4)
+        self.vertical_voltage = np.zeros(2)
+        if self.six is not None:
+            self.state = np.array(self.six.surge_view(self.six.water_ned(0.0)[0])[0])
 
     @property
     def yaw_enabled(self) -> bool:
         return self.world.yaw is not None
 
+    @property
+    def sixdof_enabled(self) -> bool:
+        return self.six is not None
+
     def heading_deg(self) -> float:
-        """True heading (deg, NOT wrapped): the scenario heading + psi."""
+        """True heading (deg, NOT wrapped): the scenario heading + psi (6-DOF: psi)."""
+        if self.six is not None:
+            return self.six.heading_deg()
         return self.world.heading_deg + math.degrees(float(self.yaw_state[0]))
 
     @property
@@ -221,6 +248,8 @@ class PlantCore:
         return self.step_count * self.period
 
     def position_ned(self) -> np.ndarray:
+        if self.six is not None:
+            return self.six.state[:3].copy()
         x = float(self.state[vehicle.X])
         w = self.world
         return np.array([w.north_m + x * self._cos, w.east_m + x * self._sin, w.depth_m])
@@ -236,10 +265,15 @@ class PlantCore:
         """Vehicle parameters with the faults at ``t`` applied (buoyancy, battery limit)."""
         return self.faults_at(t).vehicle_params(self.world.params)
 
-    def advance(self, voltages_v, thruster_v=None) -> np.ndarray:
+    def advance(self, voltages_v, thruster_v=None, vertical_v=None, fins_rad=None
+                ) -> np.ndarray:
         """Integrate one control period with ``voltages_v`` [port, stbd] (V) held, and with
-        yaw the lateral ``thruster_v`` [bow, stern] (V; None = 0 V)."""
+        yaw the lateral ``thruster_v`` [bow, stern] (V; None = 0 V); the 6-DOF vehicle
+        also takes the vertical pair ``vertical_v`` (V) and ``fins_rad`` [rudder_bow,
+        rudder_stern, plane_bow, plane_stern] (rad; None = 0)."""
         v = np.asarray(voltages_v, dtype=float)
+        if self.six is not None:
+            return self._advance_sixdof(v, thruster_v, vertical_v, fins_rad)
         if self.world.yaw is not None:
             tv = np.zeros(2) if thruster_v is None else np.asarray(thruster_v, float)
             self.yaw_state = plant_yaw.thruster_step(
@@ -264,6 +298,21 @@ class PlantCore:
             self.heading_range_deg = (min(lo, h), max(hi, h))
         return self.state
 
+    def _advance_sixdof(self, v, thruster_v, vertical_v, fins_rad) -> np.ndarray:
+        zeros = np.zeros(2)
+        self.thruster_voltage = zeros if thruster_v is None else np.array(thruster_v, float)
+        self.vertical_voltage = zeros if vertical_v is None else np.array(vertical_v, float)
+        self.fin_angles = np.zeros(4) if fins_rad is None else np.array(fins_rad, float)
+        act = np.concatenate([v, self.thruster_voltage, self.vertical_voltage,
+                              self.fin_angles])
+        self.six.advance(self.t, act, self.faults_at(self.t))
+        self.voltage = v.copy()
+        self.step_count += 1
+        self.state = np.array(self.six.surge_view(self.six.water_ned(self.t)[0])[0])
+        h, (lo, hi) = self.heading_deg(), self.heading_range_deg
+        self.heading_range_deg = (min(lo, h), max(hi, h))
+        return self.state
+
     def _to_hull(self, v_axis: np.ndarray) -> np.ndarray:
         """A (fwd, stbd, down) vector of the station-axis frame in the yawed hull's body
         axes (rotation by psi; the identity without yaw)."""
@@ -281,28 +330,41 @@ class PlantCore:
         pf = self.faults_at(self.t)
         vel = np.asarray(vel, dtype=float) + pf.current_offset_mps * np.array(
             [self._cos, self._sin, 0.0])
+        if self.six is not None:
+            return self._truth(pf, vel, shaft_current_a,
+                               self.six.truth_fields(vel, w.water_depth_m))
         u_f = self._along_hull(vel)
         u_g = float(vehicle.ground_velocity(self.state, u_f))
         particle_body = self._to_hull(
             np.array([u_f, -vel[0] * self._sin + vel[1] * self._cos, vel[2]]))
         ground_body = self._to_hull(np.array([u_g, 0.0, 0.0]))
-        return {
-            "t": self.t,
-            "step": self.step_count,
+        r = float(self.yaw_state[1]) if self.world.yaw is not None else 0.0
+        return self._truth(pf, vel, shaft_current_a, {
             "state": self.state.tolist(),
-            "voltage_v": self.voltage.tolist(),
-            "shaft_current_a": list(map(float, shaft_current_a)),
-            "shaft_failure": [f.value for f in pf.failures],
             "position_ned": pos.tolist(),
             "heading_deg": self.heading_deg() % 360.0,
             "pitch_deg": 0.0,
             "roll_deg": 0.0,
             "u_f": u_f,
-            "water_particle_velocity_ned": vel.tolist(),
             "ground_velocity_body": ground_body.tolist(),
             "water_velocity_body": (particle_body - ground_body).tolist(),
             "depth_m": w.depth_m,
             "altitude_m": w.water_depth_m - w.depth_m,
+            "rates_body": [0.0, 0.0, r],
+        })
+
+    def _truth(self, pf, vel: np.ndarray, shaft_current_a, kinematics: dict[str, Any]
+               ) -> dict[str, Any]:
+        """The truth fields: the vehicle model's ``kinematics`` and the rest of the world."""
+        w = self.world
+        return {
+            "t": self.t,
+            "step": self.step_count,
+            **kinematics,
+            "voltage_v": self.voltage.tolist(),
+            "shaft_current_a": list(map(float, shaft_current_a)),
+            "shaft_failure": [f.value for f in pf.failures],
+            "water_particle_velocity_ned": vel.tolist(),
             "temperature_c": w.temperature_c,
             "salinity_ppt": w.salinity_ppt,
             "battery_v": w.battery_v if pf.battery_v is None else pf.battery_v,
@@ -391,9 +453,11 @@ class PlantServer:
             self.bus = ZenohBus(k.can_motor, session=s) if self.can_bus is None else \
                 open_can_spec(self.can_bus)
             clock = self._sim_time  # the drives' command watchdogs run on sim time
+            six = self.core.sixdof_enabled
             self.motor = MotorNode(self.bus, self.core.world.params.shafts,
                                    thrusters=ThrusterNode(clock=clock)
-                                   if self.core.yaw_enabled else None, clock=clock)
+                                   if self.core.yaw_enabled or six else None,
+                                   fins=FinNode(clock=clock) if six else None, clock=clock)
             self._publish_truth()
             self._token = s.liveliness().declare_token(k.alive)
         except BaseException:
@@ -506,8 +570,10 @@ class PlantServer:
         """Advance one control period with the latest voltages; publish truth and status."""
         assert self.motor is not None
         volts = self._voltages()
-        thr = self.motor.thrusters
-        self.core.advance(volts, None if thr is None else thr.voltages())
+        thr, fins = self.motor.thrusters, self.motor.fins
+        self.core.advance(volts, None if thr is None else thr.voltages(),
+                          None if thr is None else thr.vertical_voltages(),
+                          None if fins is None else fins.angles())
         n = self.core.state[vehicle.N_PORT:]
         t_prev = self.core.t - self.core.period  # the faults that acted during the period
         pf = self.core.faults_at(t_prev)
@@ -631,6 +697,15 @@ class PlantServer:
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters
         out["can_bus"] = self.can_bus_text
+        if self.core.sixdof_enabled:
+            lo, hi = self.core.heading_range_deg
+            y = self.core.six.state
+            out["sixdof"] = {"position_ned": y[:3].tolist(),
+                             "attitude_deg": np.degrees(y[3:6]).tolist(),
+                             "heading_min_deg": lo, "heading_max_deg": hi,
+                             "thruster_v": self.core.thruster_voltage.tolist(),
+                             "vertical_v": self.core.vertical_voltage.tolist(),
+                             "fins_rad": self.core.fin_angles.tolist()}
         if self.core.yaw_enabled:
             lo, hi = self.core.heading_range_deg
             out["yaw"] = {"heading_deg": self.core.heading_deg() % 360.0,

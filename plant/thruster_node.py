@@ -1,9 +1,11 @@
 """Tunnel-thruster controller node, plant side: THRUSTER_CMD frames in, [bow, stern] volts out.
 
 The node plays the drives of the two lateral tunnel thrusters (bow x = +0.585 m, stern
-x = -0.585 m; plant.yaw). It decodes ``THRUSTER_CMD`` (drivers/motor.dbc 0x103) and keeps
-the latest voltages (``Enable = 0`` is 0 V) for :func:`plant.yaw.thruster_step`. It sends no
-status frame (the Phoenix's tunnel thrusters report nothing).
+x = -0.585 m; plant.yaw) and, for the 6-DOF vehicle (plant.sixdof), of the two vertical
+ones (x = +/-0.432 m). It decodes ``THRUSTER_CMD`` (drivers/motor.dbc 0x103) and
+``VTHRUSTER_CMD`` (0x104) and keeps the latest voltages of each pair (``Enable = 0`` is 0 V)
+for :func:`plant.yaw.thruster_step` / :func:`plant.sixdof.step`. It sends no status frame
+(the Phoenix's tunnel thrusters report nothing).
 
 It shares the motor CAN bus: :class:`plant.motor_node.MotorNode` hands it every frame that
 is not a motor command (one reader drains the bus). The execution side sends THRUSTER_CMD
@@ -36,28 +38,44 @@ class ThrusterNode:
                  clock: Callable[[], float] | None = None,
                  watchdog_s: float = COMMAND_WATCHDOG_S) -> None:
         self.codec = codec or MotorCodec()
-        self.watchdog = CommandWatchdog(1, clock, watchdog_s)
+        self.watchdog = CommandWatchdog(2, clock, watchdog_s)  # 0 lateral, 1 vertical
         self.voltage_v = np.zeros(len(THRUSTERS))
+        self.vertical_v = np.zeros(len(THRUSTERS))
         self.cmd_counter = -1
         self.cmd_seq = SequenceCheck()
+        self.vertical_seq = SequenceCheck()
 
     def apply(self, msg: can.Message) -> bool:
-        """Apply one frame; True if it was a thruster command."""
+        """Apply one frame; True if it was a thruster command (either pair)."""
         cmd = self.codec.decode_thruster(msg)
         if cmd is None:
             return False
-        self.voltage_v[:] = cmd.voltages_v if cmd.enable else (0.0, 0.0)
+        volts = cmd.voltages_v if cmd.enable else (0.0, 0.0)
+        if cmd.pair == "vertical":
+            self.vertical_v[:] = volts
+            self.watchdog.arrived(1)
+            self.vertical_seq.update(cmd.counter)
+            return True
+        self.voltage_v[:] = volts
         self.watchdog.arrived(0)
         self.cmd_counter = cmd.counter
         self.cmd_seq.update(cmd.counter)
         return True
 
     def voltages(self) -> np.ndarray:
-        """Commanded [bow, stern] volts (V, positive = thrust to starboard); 0 V once the
-        last command is older than ``watchdog_s`` (with a clock)."""
+        """Commanded lateral [bow, stern] volts (V, positive = thrust to starboard); 0 V once
+        the last command is older than ``watchdog_s`` (with a clock)."""
         return np.zeros(len(THRUSTERS)) if self.watchdog.expired(0) else self.voltage_v.copy()
 
-    def counters(self) -> dict[str, int]:
-        """Thruster commands received / lost (counter gaps) / duplicated, watchdog
-        cut-offs."""
-        return {**self.cmd_seq.counters(), "watchdog_trips": self.watchdog.trips}
+    def vertical_voltages(self) -> np.ndarray:
+        """Commanded vertical [bow, stern] volts (V, positive = thrust down), gated alike."""
+        return np.zeros(len(THRUSTERS)) if self.watchdog.expired(1) else self.vertical_v.copy()
+
+    def counters(self) -> dict[str, object]:
+        """Lateral thruster commands received / lost (counter gaps) / duplicated, watchdog
+        cut-offs (both pairs); ``vertical``: the vertical pair's, once commanded."""
+        out: dict[str, object] = {**self.cmd_seq.counters(),
+                                  "watchdog_trips": self.watchdog.trips}
+        if self.vertical_seq.received:
+            out["vertical"] = self.vertical_seq.counters()
+        return out

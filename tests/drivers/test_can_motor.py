@@ -21,7 +21,8 @@ def test_dbc_ids_and_layouts():
     db = cantools.database.load_file(str(DBC_PATH))
     ids = {m.name: (m.frame_id, m.length) for m in db.messages}
     assert ids == {"MOTOR_CMD_PORT": (0x101, 4), "MOTOR_CMD_STBD": (0x102, 4),
-                   "THRUSTER_CMD": (0x103, 6),
+                   "THRUSTER_CMD": (0x103, 6), "VTHRUSTER_CMD": (0x104, 6),
+                   "FIN_CMD": (0x105, 8),
                    "MOTOR_STATUS_PORT": (0x181, 8), "MOTOR_STATUS_STBD": (0x182, 8)}
     cmd = db.get_message_by_name("MOTOR_CMD_PORT")
     # 12.5 V = 12500 mV little-endian int16, enable bit, counter 7 in byte 3

@@ -21,7 +21,7 @@ def _truth():
         "roll_deg": 0.0, "u_f": -0.1, "water_particle_velocity_ned": [-0.1, 0.0, 0.01],
         "ground_velocity_body": [-0.2, 0.0, 0.0], "water_velocity_body": [0.1, 0.0, 0.01],
         "depth_m": 10.0, "altitude_m": 35.0, "temperature_c": 14.0, "salinity_ppt": 33.5,
-        "battery_v": 24.0, "leak": False,
+        "battery_v": 24.0, "leak": False, "rates_body": [0.01, -0.02, 0.03],
     }
 
 
@@ -49,16 +49,17 @@ def test_round_trip_every_kind_is_binary_with_envelope():
 
 def test_truth_is_packed_at_the_documented_offsets():
     """The truth message read with plain ``struct`` at the docstring's offsets (what a C or
-    other-language peer does): 261 bytes of numbers, then the two failure strings."""
+    other-language peer does): 285 bytes of numbers, then the two failure strings."""
     payload = wire.encode("truth", _truth())
-    assert len(payload) == 261 + (2 + 4) + (2 + 7)
+    assert len(payload) == 285 + (2 + 4) + (2 + 7)
     assert struct.unpack_from("<d", payload, 4) == (1.5,)
     assert struct.unpack_from("<q", payload, 12) == (12,)
     assert struct.unpack_from("<5d", payload, 20) == (0.1, -0.1, 0.02, 3.0, 3.1)
     assert struct.unpack_from("<3d", payload, 196) == (0.1, 0.0, 0.01)
     assert struct.unpack_from("<d", payload, 252) == (24.0,)
     assert payload[260] == 0  # leak false
-    assert payload[261:] == b"\x04\x00none\x07\x00stopped"
+    assert struct.unpack_from("<3d", payload, 261) == (0.01, -0.02, 0.03)
+    assert payload[285:] == b"\x04\x00none\x07\x00stopped"
 
 
 def test_docstring_tables_match_the_layout():
@@ -88,7 +89,7 @@ def test_a_hand_packed_step_request_decodes():
 
 def test_other_version_refused_naming_both():
     payload = wire.encode("step_request", {"step": 1, "command_frames": None}, version=7)
-    with pytest.raises(wire.WireVersionError, match=r"version 7.*version 3") as e:
+    with pytest.raises(wire.WireVersionError, match=r"version 7.*version 4") as e:
         wire.decode(payload)
     assert e.value.peer_version == 7 and e.value.local_version == wire.WIRE_VERSION
 
@@ -97,15 +98,15 @@ def test_json_of_versions_1_and_2_is_refused_by_version():
     """The JSON payloads of the older versions (v1 had the 8-bit ``command_seq`` in a step
     request, v2 the frame count ``command_frames``) are refused for their version, named,
     not misread as binary."""
-    assert wire.WIRE_VERSION == 3
+    assert wire.WIRE_VERSION == 4
     v1 = json.dumps({"schema": "phoenix-hil", "v": 1, "kind": "step_request", "step": 1,
                      "command_seq": 0}).encode()
-    with pytest.raises(wire.WireVersionError, match=r"version 1.*version 3"):
+    with pytest.raises(wire.WireVersionError, match=r"version 1.*version 4"):
         wire.decode(v1)
     v2 = json.dumps({"schema": "phoenix-hil", "v": 2, "kind": "step_request", "step": 1,
                      "command_frames": None}).encode()
     with pytest.raises(wire.WireVersionError, match=r"step_request message: peer speaks "
-                                                    r"payload version 2.*version 3"):
+                                                    r"payload version 2.*version 4"):
         wire.decode(v2)
     with pytest.raises(wire.WireError, match=r"step_request\.command_frames.*integer"):
         wire.encode("step_request", {"step": 1, "command_frames": 2.5})

@@ -87,7 +87,7 @@ def test_duplicate_and_skipped_steps_are_refused(plant):
 def test_client_with_other_payload_version_is_refused_naming_versions(plant):
     _, ep = plant
     with PlantClient(ep, wire_version=1) as c:  # a runner speaking version 1
-        with pytest.raises(StepError, match=r"version 1, this side speaks version 3") as e:
+        with pytest.raises(StepError, match=r"version 1, this side speaks version 4") as e:
             c.step()
         assert e.value.code == "version"
 
@@ -104,7 +104,7 @@ def test_plant_with_other_payload_version_is_refused_naming_versions():
             keys.info, wire.encode("hello", hello, version=99)))
         tok = s.liveliness().declare_token(keys.alive)
         try:
-            with pytest.raises(wire.WireVersionError, match="version 99.*version 3"):
+            with pytest.raises(wire.WireVersionError, match="version 99.*version 4"):
                 PlantClient(ep).open()
         finally:
             tok.undeclare()
