@@ -473,26 +473,28 @@ def energy(state: ArrayLike, params: SixDofParams | None = None) -> np.ndarray:
     return kin + pot
 
 
-def _water_samples(water, t: float, h: float, substeps: int, batch: tuple) -> np.ndarray:
-    """[v_f, a_f] NED at the 2*substeps + 1 stage times, shape batch + (2S+1, 6)."""
+def _water_samples(water, t: float, h: float, substeps: int) -> np.ndarray:
+    """[v_f, a_f] NED at the 2*substeps + 1 stage times t + j h/2, shape
+    (..., 2S+1, 6) with the water's own batch shape (() for one point)."""
+    n = 2 * substeps + 1
     if callable(water):
-        rows = []
-        for j in range(2 * substeps + 1):
-            vel, acc = water(t + 0.5 * h * j)
-            rows.append(np.concatenate(np.broadcast_arrays(
-                np.asarray(vel, float), np.asarray(acc, float)), axis=-1))
-        arr = np.stack(rows, axis=-2)
+        samples = [water(t + 0.5 * h * j) for j in range(n)]
     else:
-        vel, acc = water
-        one = np.concatenate(np.broadcast_arrays(np.asarray(vel, float),
-                                                 np.asarray(acc, float)), axis=-1)
-        arr = np.repeat(one[..., None, :], 2 * substeps + 1, axis=-2)
-    if arr.shape[-1] != 6:
+        samples = [water]
+    vel0, acc0 = samples[0]
+    shape = np.broadcast_shapes(np.shape(vel0), np.shape(acc0))
+    if shape[-1:] != (3,):
         raise ValueError(f"water: velocity and acceleration need 3 NED components each, got "
-                         f"shape {arr.shape}")
+                         f"shapes {np.shape(vel0)}, {np.shape(acc0)}")
+    arr = np.empty(shape[:-1] + (len(samples), 6))
+    for j, (vel, acc) in enumerate(samples):
+        arr[..., j, :3] = vel
+        arr[..., j, 3:] = acc
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"water: non-finite particle velocity/acceleration near t={t}")
-    return np.broadcast_to(arr, batch + arr.shape[-2:])
+    if len(samples) == 1:
+        arr = np.broadcast_to(arr, shape[:-1] + (n, 6))
+    return arr
 
 
 def step(state: ArrayLike, actuators: ArrayLike, water: Water | tuple = STILL_WATER,
@@ -520,14 +522,17 @@ def step(state: ArrayLike, actuators: ArrayLike, water: Water | tuple = STILL_WA
     forces = yaw.thruster_force(a[..., THR_BOW_LAT:THR_STERN_VERT + 1], p.thrusters)
     fins = np.clip(a[..., RUDDER_BOW:], -p.fin_limit_rad, p.fin_limit_rad)
     h = dt / substeps
-    wat = _water_samples(water, t, h, substeps, batch)
-    flat = int(np.prod(batch, dtype=int))
+    wat = _water_samples(water, t, h, substeps)
+    batch = np.broadcast_shapes(batch, wat.shape[:-2])
+    flat = math.prod(batch)
 
-    def rows(x: np.ndarray, n: int) -> np.ndarray:
-        return np.ascontiguousarray(np.broadcast_to(x, batch + (n,)).reshape(flat, n))
+    def rows(x: np.ndarray, trailing: tuple[int, ...]) -> np.ndarray:
+        if x.shape != batch + trailing:
+            x = np.broadcast_to(x, batch + trailing)
+        return np.ascontiguousarray(x.reshape((flat,) + trailing))
 
-    out = _integrate(rows(y, STATE_SIZE), rows(nss, 2), rows(factors, 2), rows(forces, 4),
-                     rows(fins, 4), np.ascontiguousarray(wat.reshape(flat, *wat.shape[-2:])),
+    out = _integrate(rows(y, (STATE_SIZE,)), rows(nss, (2,)), rows(factors, (2,)),
+                     rows(forces, (4,)), rows(fins, (4,)), rows(wat, wat.shape[-2:]),
                      p.packed, p.added_mass, p.inverse_mass, h, substeps)
     return out.reshape(batch + (STATE_SIZE,))
 
