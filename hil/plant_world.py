@@ -30,7 +30,6 @@ import numpy as np
 from hil.scenario import Scenario
 from plant import vehicle
 from plant.server import World, still_water_field
-from plant.sixdof import SixDofParams
 
 
 def current_ned(s: Scenario) -> np.ndarray:
@@ -134,7 +133,11 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
         state = vehicle.initial_state(x=x0)
     from hil.heading_hold import plant_yaw_params
 
-    six = SixDofParams(vehicle=params) if v.model == "6dof" else None
+    six = None
+    if v.model == "6dof":
+        from plant.sixdof import SixDofParams
+
+        six = SixDofParams(vehicle=params)
     return World(water=water, params=params, initial_state=tuple(map(float, state)),
                  heading_deg=v.heading_deg, north_m=v.north_m, east_m=v.east_m,
                  depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m,

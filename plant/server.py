@@ -78,7 +78,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import can
 import numpy as np
@@ -93,10 +93,11 @@ from plant import vehicle
 from plant import yaw as plant_yaw
 from plant.fin_node import FinNode
 from plant.motor_node import MotorNode
-from plant.sixdof import SixDofParams
-from plant.sixdof_plant import SixDofPlant
 from plant.thruster_node import ThrusterNode
 from plant.vehicle import VehicleParams
+
+if TYPE_CHECKING:  # the 6-DOF model (numba) is imported only by a plant that flies it
+    from plant.sixdof import SixDofParams
 
 KEY_PREFIX = "phoenix"
 MODES = ("realtime", "lockstep")
@@ -222,7 +223,11 @@ class PlantCore:
         self.thruster_voltage = np.zeros(2)
         h0 = float(world.heading_deg)
         self.heading_range_deg = (h0, h0)  # (min, max) of the unwrapped true heading
-        self.six = None if world.sixdof is None else SixDofPlant(world, self.period, substeps)
+        self.six = None
+        if world.sixdof is not None:
+            from plant.sixdof_plant import SixDofPlant
+
+            self.six = SixDofPlant(world, self.period, substeps)
         self.fin_angles = np.zeros(4)
         self.vertical_voltage = np.zeros(2)
         if self.six is not None:
