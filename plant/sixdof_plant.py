@@ -16,6 +16,8 @@ holding station in the mean current) at the scenario's point and depth, heading 
 station axis, the hull at its static trim (plant.sixdof.trim_attitude) and moving with the
 water in sway and heave (relative velocity [u_r, 0, 0] at t = 0).
 
+Start-up compiles the 6-DOF kernel (numba; seconds, or its cache) before the first step.
+
 Water: the world's water field at the hull's position at the start of each period (the
 scenario seas answer for the fixed scenario point, as for the surge model), sampled at
 every RK4 stage time; a ``current_step`` fault adds its delta along the station axis.
@@ -57,6 +59,10 @@ class SixDofPlant:
         vfb = sixdof.rotation(y[sixdof.PHI:sixdof.PSI + 1]).T @ vel
         y[sixdof.U:sixdof.W + 1] = vfb + np.array([u_r, 0.0, 0.0])
         self.state = y
+        # compile (or load from numba's cache) the kernel now, at start-up, not in the
+        # first step a lockstep client times out on
+        sixdof.step(y, np.zeros(sixdof.ACTUATOR_SIZE), sixdof.STILL_WATER, self.base,
+                    self.period, 0.0, self.substeps)
 
     def water_ned(self, t: float, y: np.ndarray | None = None):
         """(velocity, acceleration) NED of the water at the hull at ``t`` (s), the
