@@ -31,6 +31,10 @@ velocity along the hull (waves + current), positive ahead; n are the shaft speed
   in reference/phoenix-6dof.md), i.e. 15.9 kg at rho = 1025 kg/m^3 - an ASSUMPTION
   insofar as the dissertation itself does not list X_udot in its text.
 
+One vehicle model: this is the surge reduction of the 6-DOF model (plant.sixdof with only
+surge free, hull level: the same alpha, beta, gamma, tau, X_udot and k_b, equal to 1e-9 in
+tests/plant/test_sixdof.py); the hull's numbers live in plant.hull.
+
 alpha, beta, gamma and tau are the Table 4.1 estimates (Monterey Harbor, 5 Mar 1999);
 :data:`TABLE_4_1` carries their published bounds.
 

@@ -25,6 +25,9 @@ table; the 1/2 rho L^n convention: N_rdot, N_r, N_rr scale with 1/2 rho L^5, N_u
 * rho = 999.8 kg/m^3 and L = 2.2256 m: the file's values (1.94 slug/ft^3, 87.625 in);
 * forward speed: default 0.6096 m/s, the file's steady "2.0 ft/s per 700 rpm" (line 215).
 
+One vehicle model: this is the yaw reduction of the 6-DOF model (plant.sixdof with only yaw
+free; the numbers are plant.hull's, shared; equal in tests/plant/test_sixdof.py).
+
 ASSUMPTIONS (stated): sway is dropped (the Phoenix set has N_uv = 0, so sway feeds yaw only
 through N_vdot = -1.78e-3 added-mass coupling and m x_G = 0.6 kg m, both neglected), speed
 is constant, no roll coupling. Linearised at r = 0 this is the first-order Nomoto model
