@@ -28,8 +28,10 @@ def _run(tmp_path, model: str, wave_from_deg: float):
             "vehicle.hull": "eq2.94", "heading.yaw": True,
             "sea.direction_from_deg": wave_from_deg}
     run = HilRun(RunConfig(overrides=over, out_dir=tmp_path / f"{model}-{wave_from_deg:g}",
-                           plot=False))
+                           plot=False, step_timeout_s=30.0))  # a loaded CI host's slow step
     summary = run.run()
+    assert summary["exit_reason"] == "end of run", (model, summary["exit_reason"],
+                                                    summary.get("stderr_tail"))
     steps = sorted(run.series.heading)
     th = np.array([run.series.heading[k] for k in steps], float)
     keep = th[:, 0] >= SETTLE_S
@@ -44,7 +46,7 @@ def test_sixdof_station_keeping_holds_position_and_heading(tmp_path, wave_from_d
     six, err = _run(tmp_path, "6dof", wave_from_deg)
     surge, _ = _run(tmp_path, "surge", wave_from_deg)
     for s in (six, surge):
-        assert s["exit_reason"] == "end of run" and s["ticks"] == round(DURATION_S * 8)
+        assert s["ticks"] == round(DURATION_S * 8)
     assert math.isfinite(six["position_std_m"]) and six["position_std_m"] > 0.0
     assert abs(six["position_std_m"] - surge["position_std_m"]) <= \
         STD_BAND * surge["position_std_m"], (six["position_std_m"], surge["position_std_m"])
