@@ -201,6 +201,9 @@ class World:
         if len(self.initial_state) != vehicle.STATE_SIZE:
             raise ValueError(f"initial_state: need {vehicle.STATE_SIZE} values "
                              f"[X, u_r, F, n_port, n_stbd]")
+        if self.sixdof is not None and self.sixdof.vehicle != self.params:
+            raise ValueError("sixdof.vehicle: must be World.params (one hull, one set of "
+                             "shafts for the 6-DOF model and the motor controllers)")
 
 
 class PlantCore:
