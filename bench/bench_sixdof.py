@@ -93,6 +93,7 @@ def full_stack(scenario: str, duration: float, repeat: int) -> dict[str, list[fl
                                        out_dir=Path(tmp) / f"{model}-{i}"))
                 summary = run.run()
                 out[model].append(summary["wall_s"] / summary["ticks"] * 1e3)
+                out.setdefault(f"{model}_std_cm", []).append(100 * summary["position_std_m"])
     return out
 
 
@@ -126,7 +127,8 @@ def main() -> int:
         print(f"full stack lockstep, wall ms per tick (median of {a.repeat}, "
               f"{a.duration:g} s runs): surge {su:.2f} ({runs['surge']}), "
               f"6-DOF {sx:.2f} ({runs['6dof']})")
-        print(f"  ratio 6-DOF / surge: {sx / su:.3f}  (goal <= 1.10)")
+        print(f"  ratio 6-DOF / surge: {sx / su:.3f}  (goal <= 1.10); position std cm: surge "
+              f"{runs['surge_std_cm']}, 6-DOF {runs['6dof_std_cm']}")
     return 0
 
 
