@@ -19,6 +19,8 @@ The steady current is ``current.speed_mps`` toward ``current.direction_to_deg`` 
 ``heading.yaw`` turns the plant's yaw on (plant.yaw's hovering model, hil.heading_hold).
 The fixed objects ``[[world.targets]]`` are the world's :class:`drivers.truth.Reflector` s
 (:func:`world_targets`; the device bridge's sonar emulator gets the same objects from it).
+``vehicle.model = "6dof"`` makes the plant step the 6-DOF vehicle (plant.sixdof, the same
+hull and shafts; the yaw is then its own, the firmware's heading hold unchanged).
 """
 
 from __future__ import annotations
@@ -144,7 +146,13 @@ def world_from_scenario(s: Scenario, seed: int | None = None,
         state = vehicle.initial_state(x=x0)
     from hil.heading_hold import plant_yaw_params
 
+    six = None
+    if v.model == "6dof":
+        from plant.sixdof import SixDofParams
+
+        six = SixDofParams(vehicle=params)
     return World(water=water, params=params, initial_state=tuple(map(float, state)),
                  heading_deg=v.heading_deg, north_m=v.north_m, east_m=v.east_m,
                  depth_m=v.depth_m, water_depth_m=s.sea.water_depth_m,
-                 faults=tuple(faults), yaw=plant_yaw_params(s), targets=world_targets(s))
+                 faults=tuple(faults), yaw=None if six else plant_yaw_params(s),
+                 sixdof=six, targets=world_targets(s))

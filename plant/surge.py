@@ -31,6 +31,10 @@ velocity along the hull (waves + current), positive ahead; n are the shaft speed
   in reference/phoenix-6dof.md), i.e. 15.9 kg at rho = 1025 kg/m^3 - an ASSUMPTION
   insofar as the dissertation itself does not list X_udot in its text.
 
+One vehicle model: this is the surge reduction of the 6-DOF model (plant.sixdof with only
+surge free, hull level: the same alpha, beta, gamma, tau, X_udot and k_b, equal to 1e-9 in
+tests/plant/test_sixdof.py); the hull's numbers live in plant.hull.
+
 alpha, beta, gamma and tau are the Table 4.1 estimates (Monterey Harbor, 5 Mar 1999);
 :data:`TABLE_4_1` carries their published bounds.
 
@@ -50,16 +54,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from plant.checks import finite, finite_float
+from plant.hull import MASS_KG, X_UDOT, G
 from plant.integrate import integrate_fixed
-
-G = 9.80665
-"""Standard gravity, m/s^2."""
 
 PHOENIX_LENGTH_M = 2.225
 """Hull length, m (Appendix A)."""
 
-X_UDOT_PRIME = -2.82e-3
-"""Nondimensional surge added-mass derivative of the Phoenix (units of rho/2 * L^3)."""
+X_UDOT_PRIME = X_UDOT
+"""Nondimensional surge added-mass derivative of the Phoenix (units of rho/2 * L^3;
+plant.hull, the 6-DOF model's)."""
 
 SEA_WATER_DENSITY = 1025.0
 """kg/m^3."""
@@ -104,7 +107,7 @@ class SurgeParams:
     beta: float = TABLE_4_1["beta"].estimate
     gamma: float = TABLE_4_1["gamma"].estimate
     tau: float = TABLE_4_1["tau"].estimate
-    mass: float = 197.2
+    mass: float = MASS_KG
     added_mass: float = _default_added_mass()
     net_buoyancy_n: float = 8.9
     rho: float = SEA_WATER_DENSITY
