@@ -989,7 +989,8 @@ class HilRun:
         lockstep steps the plant served in its queryable callback and those it handed to
         its main loop (their command frames had not arrived yet; a race with the CAN
         frames, so it varies from run to run like the timings); ``task_timing`` per
-        executive role.
+        executive role; ``safe_state``: the actuators' safe values the executive set at its
+        stop ({field: {value, by}}, e.g. prop_voltage).
         """
         s = self.s
         res = self.result()
@@ -1060,6 +1061,7 @@ class HilRun:
                                                       "gc_collections", "gc_max_ms")}
                             for r, t in timing.items()},
             "leftover_names": self.exe_summary.get("leftover_names", []),
+            "safe_state": self.exe_summary.get("safe_state", {}),
             "log": str(self.log_path) if self.log_path else None,
         }
         return out

@@ -1,0 +1,89 @@
+"""A fault cell's expectation judged on one run: its summary (and MCAP log) -> checks.
+
+Three shapes (:mod:`hil.campaign.spec`): ``cause`` - the safety monitor reports ``cause``
+with ``action`` within ``within_s`` s of the onset; ``hold_m`` - the run completes and
+sigma_x (truth position std after settling, m) stays below the bound; ``abort`` - within
+``within_s`` s of the onset the monitor aborts for that cause (then every commanded
+propeller voltage from the next tick on is 0 V, read from the log), or with ``stop`` the
+run stops itself naming the cause and the executive commands 0 V at its stop. Times are
+sim time (s since the run start).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from hil.drills.core import Check, completed, first_event, lt
+
+DETECT_ACTIONS = ("degrade", "abort", "warn")
+"""Safety actions that count as a detection (detection latency = first one after onset)."""
+
+
+def first_detection(events: list[dict[str, Any]], onset: float,
+                    cause: str | None = None) -> dict[str, Any] | None:
+    """The first degrade/abort/warn event at t >= ``onset`` s (of ``cause`` if given)."""
+    return next((e for e in events if e["t"] >= onset and e["action"] in DETECT_ACTIONS
+                 and (cause is None or e["cause"] == cause)), None)
+
+
+def _volts_after(log_path: Path, t0: float) -> float:
+    """max |commanded propeller voltage| (V, both shafts) of the logged ticks at t >= t0 s
+    (NaN without such ticks or without a log)."""
+    import numpy as np
+
+    from firmware_sim.logger import read_log
+
+    if not log_path.is_file():
+        return math.nan
+    ticks = read_log(str(log_path)).ticks
+    v = [r["prop_voltage"]["value"] for r in ticks
+         if "prop_voltage" in r and r["prop_voltage"]["stamp"] >= t0]
+    return float(np.max(np.abs(np.asarray(v, float)))) if v else math.nan
+
+
+def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
+          log_path: Path, period_s: float = 0.125) -> tuple[list[Check], float]:
+    """(checks, detection latency s or NaN) of ``expect`` on one fault run."""
+    events = summary.get("safety_events") or []
+    if "hold_m" in expect:
+        sx = summary.get("position_std_m")
+        sx = math.nan if sx is None else float(sx)
+        det = first_detection(events, onset)
+        lat = det["t"] - onset if det else math.nan
+        return [completed(summary, summary.get("duration_s")),
+                lt("station holds: sigma_x", sx, expect["hold_m"], "m")], lat
+    within = expect["within_s"]
+    if "cause" in expect:
+        ev = first_event(events, expect["cause"], expect["action"], onset)
+        lat = ev["t"] - onset if ev else math.nan
+        return [Check(f"monitor reports {expect['cause']} {expect['action']} within "
+                      f"{within:g} s of the onset", lat, bool(ev and lat <= within), "s")], lat
+    cause = expect["abort"]
+    if cause == "stop":
+        stop_t = float(summary.get("ticks") or 0) * period_s
+        lat = stop_t - onset
+        safe = (summary.get("safe_state") or {}).get("prop_voltage", {}).get("value")
+        ok = summary.get("exit_code") == 1 and bool(summary.get("exit_reason"))
+        return [Check(f"run stops itself naming the cause within {within:g} s", lat,
+                      ok and 0 <= lat <= within, "s"),
+                Check("0 V commanded at the stop", math.nan if safe is None else float(safe),
+                      safe == 0.0, "V")], lat
+    ev = first_event(events, cause, "abort", onset)
+    lat = ev["t"] - onset if ev else math.nan
+    v = _volts_after(log_path, ev["t"] + period_s) if ev else math.nan
+    return [Check(f"monitor aborts ({cause}) within {within:g} s", lat,
+                  bool(ev and lat <= within), "s"),
+            Check("0 V from the tick after the abort (max |V|)", v, v == 0.0, "V")], lat
+
+
+def describe(expect: dict[str, Any] | None) -> str:
+    """One line for the table: what the cell expects ('gap' without an expectation)."""
+    if expect is None:
+        return "gap"
+    if "hold_m" in expect:
+        return f"holds: sigma_x < {expect['hold_m']:g} m"
+    if "cause" in expect:
+        return f"{expect['cause']} {expect['action']} <= {expect['within_s']:g} s"
+    return f"abort ({expect['abort']}) to 0 V <= {expect['within_s']:g} s"
