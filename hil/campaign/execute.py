@@ -1,7 +1,9 @@
 """Running a campaign on Dask: the campaign folder, submission, collection, Ctrl-C.
 
-The folder (``--out``) holds ``done/<run_id>.json`` - one record per finished run (its
-row plus wall time and host), written atomically as each run comes back - and the table,
+The folder (``--out``) holds ``campaign.json`` (the id of the invocation running now: the
+``PHOENIX_CAMPAIGN`` mark of its processes, and its pid), ``done/<run_id>.json`` - one
+record per finished run (its row plus wall time and host), written atomically as each run
+comes back - and the table,
 aggregate and plots. A rerun of the same spec skips every run with a record, so an
 interrupted campaign resumes where it stopped. Without a scheduler address a
 :class:`distributed.LocalCluster` of worker *processes* (one thread each: a run owns
@@ -81,6 +83,9 @@ def run(spec: Spec, out: Path, workers: int | None = None, scheduler: str | None
     say = say or (lambda s: print(s, file=sys.stderr, flush=True))
     out.mkdir(parents=True, exist_ok=True)
     cid = f"{spec.name}-{os.getpid()}-{secrets.token_hex(4)}"
+    (out / "campaign.json").write_text(json.dumps(
+        {"campaign_id": cid, "pid": os.getpid(), "spec": spec.source, "runs": len(spec.runs)},
+        indent=1))
     have = done_records(out)
     todo = [r for r in spec.runs if r.run_id not in have]
     info: dict[str, Any] = {"campaign_id": cid, "skipped": len(spec.runs) - len(todo),

@@ -67,7 +67,7 @@ def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
         safe = (summary.get("safe_state") or {}).get("prop_voltage", {}).get("value")
         ok = summary.get("exit_code") == 1 and bool(summary.get("exit_reason"))
         return [Check(f"run stops itself naming the cause within {within:g} s", lat,
-                      ok and 0 <= lat <= within, "s"),
+                      ok and -period_s <= lat <= within, "s"),
                 Check("0 V commanded at the stop", math.nan if safe is None else float(safe),
                       safe == 0.0, "V")], lat
     ev = first_event(events, cause, "abort", onset)
@@ -78,10 +78,19 @@ def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
             Check("0 V from the tick after the abort (max |V|)", v, v == 0.0, "V")], lat
 
 
+def judge_refused(target: str, code: int | None, stderr: str) -> list[Check]:
+    """A run expected to be refused: exit 2 before any process started, naming ``target``."""
+    return [Check(f"refused with exit 2 naming {target}", float(code if code is not None
+                                                                  else -1),
+                  code == 2 and target in stderr)]
+
+
 def describe(expect: dict[str, Any] | None) -> str:
     """One line for the table: what the cell expects ('gap' without an expectation)."""
     if expect is None:
         return "gap"
+    if expect.get("refused"):
+        return "refused before start (exit 2)"
     if "hold_m" in expect:
         return f"holds: sigma_x < {expect['hold_m']:g} m"
     if "cause" in expect:

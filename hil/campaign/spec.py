@@ -25,6 +25,8 @@ Spec layout (every key optional unless said; times s of sim time)::
     # or expect = {hold_m = 0.15}: station holds, sigma_x below the bound (m)
     # or expect = {abort = "leak", within_s = 1.25}: abort (cause, or "stop": the run
     #    stops itself) within the time, 0 V commanded from then on
+    # or expect = {refused = true}: the run refuses the fault before starting (exit 2
+    #    naming the target), e.g. a slowed serial sensor task in lockstep
 
     [[drill]]                      # a built-in drill (hil.drills), run per seed
     name = "dvl-dropout"
@@ -64,7 +66,7 @@ CAMPAIGN_KEYS = ("name", "scenarios", "seeds", "onset_seed", "onset", "duration_
                  "settle_s", "mode", "timeout_s")
 TOP_KEYS = ("campaign", "grid", "cell", "drill", "study")
 CELL_KEYS = ("kind", "target", "duration_s", "onset_s", "expect", "timeout_s", "label")
-EXPECT_KEYS = {"cause": str, "action": str, "within_s": float, "hold_m": float, "abort": str}
+EXPECT_KEYS = ("cause", "action", "within_s", "hold_m", "abort", "refused")
 ONSET_TICK_S = 0.125
 """Onsets are rounded to the 8 Hz control period (s), so a fault starts on a tick."""
 
@@ -162,10 +164,12 @@ def _expect(e: Any, where: str) -> dict[str, Any] | None:
     for k in ("within_s", "hold_m"):
         if k in out:
             out[k] = _num(out[k], f"{where}.{k}")
-    shapes = [k for k in ("cause", "hold_m", "abort") if k in out]
+    shapes = [k for k in ("cause", "hold_m", "abort", "refused") if k in out]
     if len(shapes) != 1:
         raise SpecError(f"{where}: give exactly one of cause (safety report), hold_m (station "
-                        f"holds) or abort (0 V), got {shapes or 'none'}")
+                        f"holds), abort (0 V) or refused, got {shapes or 'none'}")
+    if "refused" in out and (out["refused"] is not True or len(out) > 1):
+        raise SpecError(f"{where}.refused: only refused = true, alone")
     if "cause" in out:
         if out["cause"] not in CAUSES:
             raise SpecError(f"{where}.cause: unknown cause {out['cause']!r}; known: "
@@ -230,13 +234,16 @@ def resolve(name_or_path: str) -> Path:
     raise SpecError(f"SPEC: no file {name_or_path!r} (built-in: {', '.join(builtin)})")
 
 
-def load(name_or_path: str) -> Spec:
-    """Parse, check and expand a spec file; SpecError naming the culprit."""
+def load(name_or_path: str, seeds: list[int] | None = None) -> Spec:
+    """Parse, check and expand a spec file (``seeds``: instead of campaign.seeds);
+    SpecError naming the culprit."""
     path = resolve(name_or_path)
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: {exc}") from None
+    if seeds is not None:
+        data = {**data, "campaign": {**data.get("campaign", {}), "seeds": list(seeds)}}
     return expand(data, str(path))
 
 

@@ -55,6 +55,15 @@ def failed_row(run: Run, reason: str, stderr: str) -> dict[str, Any]:
             "checks": "[]", "reason": reason, "stderr_tail": stderr}
 
 
+def refused_row(run: Run, code: int | None, stderr: str) -> dict[str, Any]:
+    """The row of a cell expecting its run to be refused (``expect.refused``)."""
+    cs = ex.judge_refused(run.fault["target"], code, stderr)
+    ok = all(c.passed for c in cs)
+    return {**dict.fromkeys(COLUMNS), **_base(run), "status": "ok" if ok else "failed",
+            "passed": ok, "checks": json.dumps([c.as_dict() for c in cs]), "exit_code": code,
+            "stderr_tail": stderr, "reason": None if ok else cs[0].expectation}
+
+
 def row(run: Run, data: dict[str, Any], code: int | None, log: Path, stderr: str
         ) -> dict[str, Any]:
     """The row of a run that produced its result ``data`` (the child's --json)."""

@@ -56,8 +56,10 @@ def argv(run: Run, out: Path, python: str = sys.executable) -> list[str]:
     fault = ["--fault", run.fault_arg()] if run.fault else []
     common = ["--duration", repr(run.duration_s), "--settle", repr(run.settle_s),
               "--seed", str(run.seed), "--json", res, *sets, *fault]
+    # its own key names: even a stray link between two runs' Zenoh sessions (a port
+    # reused between free_tcp_port and the plant's listen) could not cross their data
     return base + ["run", run.scenario, f"--{run.mode}", "--out", str(out / "run"),
-                   "--no-plot", "--quiet", *common]
+                   "--no-plot", "--quiet", "--vehicle", f"phx-{run.run_id}", *common]
 
 
 def _lit(v: Any) -> str:
@@ -170,7 +172,7 @@ def _tail(path: Path, n: int = STDERR_TAIL_LINES) -> str:
 def execute(run: Run, campaign_id: str, python: str = sys.executable) -> dict[str, Any]:
     """Run ``run`` to its row (:func:`hil.campaign.table.row`); never raises for the
     run's own failures. Adds ``_wall_s`` and ``_host`` (not table columns)."""
-    from hil.campaign.table import failed_row, row
+    from hil.campaign.table import failed_row, refused_row, row
 
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="phx-campaign-") as tmp:
@@ -208,7 +210,9 @@ def execute(run: Run, campaign_id: str, python: str = sys.executable) -> dict[st
                         if (out / "points.csv").is_file() else None}
             if data is None:
                 reason = f"crashed: exit {code}, no result" if code else "no result written"
-        if reason is not None:
+        if run.expect and run.expect.get("refused") and not (reason or "").startswith("timeout"):
+            r = refused_row(run, code, stderr)
+        elif reason is not None:
             r = failed_row(run, reason, stderr)
         else:
             r = row(run, data, code, out / "run" / "run.mcap", stderr)

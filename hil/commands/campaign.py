@@ -15,8 +15,15 @@ from hil.cli import UsageError, positive_int
 def run(args: argparse.Namespace) -> int:
     from hil.campaign import execute, spec, table
 
+    seeds = None
+    if args.seeds is not None:
+        try:
+            seeds = [int(x) for x in args.seeds.split(",")]
+        except ValueError:
+            raise UsageError(f"--seeds: expected integers like 1,2,3, got {args.seeds!r}"
+                             ) from None
     try:
-        sp = spec.load(args.spec)
+        sp = spec.load(args.spec, seeds)
     except spec.SpecError as exc:
         raise UsageError(str(exc)) from None
     if args.workers and args.scheduler:
@@ -66,6 +73,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="use the Dask cluster at ADDRESS, e.g. tcp://HOST:8786")
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="campaign folder (default out/campaign-NAME): records, table, plots")
+    p.add_argument("--seeds", metavar="LIST",
+                   help="run seeds instead of the spec's campaign.seeds, e.g. 1 or 1,2")
     p.add_argument("--list", action="store_true",
                    help="print the expanded runs (index, id, cell, seed, onset) and exit")
     p.set_defaults(handler=run)
