@@ -3,9 +3,8 @@
 The folder (``--out``) holds ``campaign.json`` (the id of the invocation running now: the
 ``PHOENIX_CAMPAIGN`` mark of its processes, and its pid), ``done/<run_id>.json`` - one
 record per finished run (its row plus wall time and host), written atomically as each run
-comes back - and the table,
-aggregate and plots. A rerun of the same spec skips every run with a record, so an
-interrupted campaign resumes where it stopped. Without a scheduler address a
+comes back - and the table, aggregate and plots. A rerun of the same spec skips every run
+with a record, so an interrupted campaign resumes where it stopped. Without a scheduler address a
 :class:`distributed.LocalCluster` of worker *processes* (one thread each: a run owns
 processes, and a worker thread waits on one run at a time) on 127.0.0.1 is started, sized
 to the cores; with one, the client joins that cluster and the workers need nothing but the

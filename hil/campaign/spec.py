@@ -280,7 +280,7 @@ def expand(data: Mapping[str, Any], source: str = "spec") -> Spec:
         raise SpecError(f"campaign.onset: need 0 <= min_s <= max_s, got {lo}, {hi}")
     duration = _num(c.get("duration_s", 60.0), "campaign.duration_s")
     settle = _num(c.get("settle_s", 5.0), "campaign.settle_s", positive=False)
-    if hi >= duration:
+    if hi >= duration and data.get("cell"):
         raise SpecError(f"campaign.onset.max_s: {hi} s is not before the end of the run "
                         f"(duration_s {duration})")
     mode = c.get("mode", "lockstep")

@@ -169,6 +169,18 @@ def _tail(path: Path, n: int = STDERR_TAIL_LINES) -> str:
         return ""
 
 
+def _owned(pids_json: Path) -> dict[str, Any]:
+    """What the run owned (its pids.json: processes, bus prefix), for the done record: the
+    evidence that it left nothing behind (``_pids``, ``_bus_prefix``; empty without one)."""
+    try:
+        info = json.loads(pids_json.read_text())
+    except (OSError, ValueError):
+        return {"_pids": [], "_bus_prefix": None}
+    pids = [info.get("runner"), info.get("plant"), info.get("bridge"),
+            *(info.get("executive") or {}).values()]
+    return {"_pids": [int(p) for p in pids if p], "_bus_prefix": info.get("bus_prefix")}
+
+
 def execute(run: Run, campaign_id: str, python: str = sys.executable) -> dict[str, Any]:
     """Run ``run`` to its row (:func:`hil.campaign.table.row`); never raises for the
     run's own failures. Adds ``_wall_s`` and ``_host`` (not table columns)."""
@@ -216,6 +228,7 @@ def execute(run: Run, campaign_id: str, python: str = sys.executable) -> dict[st
             r = failed_row(run, reason, stderr)
         else:
             r = row(run, data, code, out / "run" / "run.mcap", stderr)
+        r.update(_owned(out / "run" / "pids.json"))
     r["_wall_s"] = time.monotonic() - t0
     r["_host"] = os.uname().nodename
     if isinstance(r.get("sigma_x_m"), float) and math.isnan(r["sigma_x_m"]):
