@@ -153,9 +153,9 @@ def _dist(v: Sequence[float]) -> str:
     return f"n={a.size} median {p50:.4g} p5 {p5:.4g} p95 {p95:.4g} max {a.max():.4g}"
 
 
-def pass_table(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, str, str]]:
-    """(cell, expectation, passed/runs or 'gap', median detection latency) per cell, in
-    the spec's order."""
+def pass_table(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, str, str, str]]:
+    """(cell, expectation, passed/runs or 'gap', median detection latency, the monitor's
+    first reports after the onset) per cell, in the spec's order."""
     by: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in sorted(rows, key=lambda r: r["index"]):
         by[r["cell"]].append(r)
@@ -164,23 +164,34 @@ def pass_table(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, str, str]
         judged = [r for r in rs if r["passed"] is not None]
         crashed = sum(r["status"] in ("timeout", "crashed") for r in rs)
         if not judged:
-            rate = f"gap ({len(rs)} runs)"
+            rate = f"gap ({len(rs)} run{'s' if len(rs) > 1 else ''})"
         else:
             rate = f"{sum(bool(r['passed']) for r in judged)}/{len(judged)}"
             if crashed:
                 rate += f" ({crashed} crashed/timed out)"
         lats = [r["detect_latency_s"] for r in rs if r["detect_latency_s"] is not None]
         lat = f"{np.median(lats):.3g}" if lats else "-"
-        out.append((cell, rs[0]["expectation"], rate, lat))
+        seen = sorted({r["first_event"] for r in rs if r["first_event"]})
+        out.append((cell, rs[0]["expectation"], rate, lat, ", ".join(seen) or "none"))
     return out
+
+
+def markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The pass table as Markdown (cell | expectation | passed/runs or gap | median
+    detection latency s), for a README."""
+    out = ["| cell (kind:target) | expectation | pass | latency s | first report |",
+           "|---|---|---|---|---|"]
+    out += [f"| `{c}` | {e} | {r} | {lat} | {f} |" for c, e, r, lat, f in pass_table(rows)]
+    return "\n".join(out) + "\n"
 
 
 def aggregate(rows: Sequence[dict[str, Any]]) -> str:
     """The printed summary: pass table per fault and device, then distributions."""
-    lines = [f"{'cell (fault:target)':34s} {'expectation':36s} {'pass':>14s} {'lat s':>7s}"]
-    lines.append("-" * len(lines[0]))
-    for cell, exp, rate, lat in pass_table(rows):
-        lines.append(f"{cell[:34]:34s} {exp[:36]:36s} {rate:>14s} {lat:>7s}")
+    lines = [f"{'cell (fault:target)':30s} {'expectation':36s} {'pass':>14s} {'lat s':>6s} "
+             f"first report"]
+    lines.append("-" * (len(lines[0]) + 10))
+    for cell, exp, rate, lat, first in pass_table(rows):
+        lines.append(f"{cell[:30]:30s} {exp[:36]:36s} {rate:>14s} {lat:>6s} {first}")
     judged = [r for r in rows if r["passed"] is not None]
     gaps = len({r["cell"] for r in rows if r["passed"] is None})
     lines.append(f"\n{sum(bool(r['passed']) for r in judged)} of {len(judged)} judged runs "

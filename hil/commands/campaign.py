@@ -46,8 +46,10 @@ def run(args: argparse.Namespace) -> int:
         return 130
     pq_path, csv_path = table.write(rows, out, sp.name)
     plots = table.plot(rows, out, sp.name)
+    (out / f"{sp.name}-pass.md").write_text(table.markdown(rows))
     print(table.aggregate(rows))
-    print(f"\ntable: {pq_path} and {csv_path}; plots: {', '.join(map(str, plots))}")
+    print(f"\ntable: {pq_path} and {csv_path}; pass table {out / f'{sp.name}-pass.md'}; "
+          f"plots: {', '.join(map(str, plots))}")
     print(f"{info['ran']} run(s) now, {info['skipped']} recorded before; "
           f"{info['wall_s']:.0f} s on {info['workers']} worker(s); processes left behind: "
           f"{len(info['left_behind'])}")
