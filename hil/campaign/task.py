@@ -46,12 +46,10 @@ def argv(run: Run, out: Path, python: str = sys.executable) -> list[str]:
     if run.kind == "drill":
         return base + ["drills", run.drill, "--seed", str(run.seed), "--json", res]
     if run.kind == "study":
-        cmd = [run.command, run.scenario, "--seed", str(run.seed)]
-        if run.command == "sim":
-            cmd += ["--duration", repr(run.duration_s), "--settle", repr(run.settle_s),
-                    "--json", res]
-        else:
-            cmd += ["--quiet", "--csv", str(out / "points.csv")]
+        cmd = [run.command, run.scenario, "--seed", str(run.seed), "--duration",
+               repr(run.duration_s), "--settle", repr(run.settle_s), "--json", res]
+        if run.command == "sweep":
+            cmd.append("--quiet")
         return base + cmd + sets + list(run.args)
     fault = ["--fault", run.fault_arg()] if run.fault else []
     common = ["--duration", repr(run.duration_s), "--settle", repr(run.settle_s),
@@ -217,9 +215,8 @@ def execute(run: Run, campaign_id: str, python: str = sys.executable) -> dict[st
                 data = json.loads(result.read_text())
             except (OSError, ValueError):
                 data = None
-            if run.kind == "study" and run.command == "sweep":
-                data = {"exit_code": code, "points_csv": (out / "points.csv").read_text()
-                        if (out / "points.csv").is_file() else None}
+            if run.kind == "study" and run.command == "sweep" and data is not None:
+                data = {"sweep": data}  # the points: no single sigma_x or DRR
             if data is None:
                 reason = f"crashed: exit {code}, no result" if code else "no result written"
         if run.expect and run.expect.get("refused") and not (reason or "").startswith("timeout"):
