@@ -139,11 +139,15 @@ def _run_todo(todo: list[Run], out: Path, cid: str, workers: int | None,
                 f"{verdict}" + (f" ({row['reason'][:80]})" if row.get("reason") else ""))
         info["left_behind"] = sorted(p for ps in client.run(task.marked, cid).values()
                                      for p in ps)
-    except (KeyboardInterrupt, _Stop):
-        say("campaign: interrupted - stopping the runs on every worker")
+    except BaseException as exc:  # Ctrl-C, SIGTERM, or anything else: leave nothing running
+        stop = isinstance(exc, KeyboardInterrupt | _Stop)
+        say("campaign: " + ("interrupted" if stop else f"{type(exc).__name__}: {exc}")
+            + " - stopping the runs on every worker")
         _shutdown(client, futures, cid)
         client = cluster = None
-        raise KeyboardInterrupt from None
+        if stop:
+            raise KeyboardInterrupt from None
+        raise
     finally:
         signal.signal(signal.SIGTERM, old)
         if client is not None:

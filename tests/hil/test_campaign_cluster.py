@@ -40,6 +40,7 @@ args = ["--controller", "lqr"]
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_in_process_studies_run_on_the_cluster_and_a_rerun_skips_them(tmp_path):
     sp = _spec(tmp_path, STUDIES)
     out = tmp_path / "c"
@@ -106,6 +107,7 @@ def _gone(pid: int) -> bool:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2400)  # 14 full-stack runs; minutes on a loaded 2-core machine
 def test_small_campaign_on_two_workers(tmp_path):
     sp = _spec(tmp_path, SMALL)
     assert len(sp.runs) == 3 * 2 * 2 + 2
@@ -156,6 +158,7 @@ command = "sim"
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2400)
 def test_same_spec_and_seeds_same_table_whatever_the_worker_count(tmp_path):
     sp = _spec(tmp_path, DET)
     tables = []
@@ -168,6 +171,7 @@ def test_same_spec_and_seeds_same_table_whatever_the_worker_count(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_ctrl_c_leaves_no_process_pty_or_segment(tmp_path):
     p = tmp_path / "c.toml"
     p.write_text(textwrap.dedent(SMALL))
