@@ -65,7 +65,7 @@ def _cluster(workers: int | None, scheduler: str | None):
         return Client(scheduler, timeout="10s"), None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None,
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
                            silence_logs=logging.ERROR, worker_dashboard_address=None)
     return Client(cluster), cluster
 
