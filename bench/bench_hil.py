@@ -74,7 +74,7 @@ class CpuSampler(threading.Thread):
 
 def plant_compute_ms(s, n: int = 400) -> float:
     from drivers import plant_link as wire
-    from hil.plant_world import world_from_scenario
+    from hil.world import world_from_scenario
     from plant.server import PlantCore
 
     core = PlantCore(world_from_scenario(s), 1.0 / s.run.control_rate_hz, s.run.plant_substeps)

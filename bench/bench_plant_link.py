@@ -54,8 +54,8 @@ def _per_tick(fn, n: int) -> float:
 def physics(scenario: str, n: int) -> dict[str, float]:
     from drivers import plant_link as wire
     from drivers.motor_can import MotorCodec
-    from hil.plant_world import world_from_scenario
     from hil.scenario import load
+    from hil.world import world_from_scenario
     from plant.server import PlantCore
 
     s = load(scenario)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from hil import study
+from hil import study, world
 from hil.scenario import Scenario
 
 
@@ -173,7 +173,7 @@ def linear_adv_to_propeller(s: Scenario, r_adv: float, f: np.ndarray) -> np.ndar
     out = np.full(f.shape, np.nan)
     inside = (f > 0) & (f < 0.5 * s.run.control_rate_hz)
     ctrl = SlidingModeController(smc_params(s))
-    u_c = study.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
+    u_c = world.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
     out[inside] = np.abs(linear_dcc.adv_to_propeller(ekf_design(s, r_adv), ctrl, u_c,
                                                      f[inside]))
     return out

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from hil import study
+from hil import study, world
 from hil.faults import plan
 from hil.scenario import SCENARIO_DIR, Scenario, load
 from hil.table81 import RUN_3, RUN_3_GROUND_VELOCITY_STD_MPS, RUN_3_POSITION_STD_M
@@ -118,10 +118,10 @@ class PlantFaultHooks(study.LoopHooks):
     Sensors are healthy, so the safety monitor of the drills' loop has nothing to act on
     and is left out (it is per run and would dominate a large batch)."""
 
-    def __init__(self, faults: Any, grid: study.GridDisturbance | None = None) -> None:
+    def __init__(self, faults: Any, grid: world.GridDisturbance | None = None) -> None:
         self.faults, self.grid = faults, grid
 
-    def disturbance(self, grid: study.GridDisturbance) -> Callable[[float], tuple]:
+    def disturbance(self, grid: world.GridDisturbance) -> Callable[[float], tuple]:
         from plant import faults as pf
 
         return pf.disturbance(self.grid if self.grid is not None else grid, self.faults)
@@ -146,8 +146,8 @@ def simulate(base: Scenario, seas: Sequence[Scenario], seeds: Sequence[int],
     dt = 1.0 / base.run.control_rate_hz
     n_ticks = int(round(base.run.duration_s / dt))
     per_tick = 2 * base.run.plant_substeps
-    grids = [study.disturbance_for_seeds(sea, seeds, dt, n_ticks, per_tick) for sea in seas]
-    grid = study.GridDisturbance(grids[0].h, np.concatenate([g.u for g in grids]),
+    grids = [world.disturbance_for_seeds(sea, seeds, dt, n_ticks, per_tick) for sea in seas]
+    grid = world.GridDisturbance(grids[0].h, np.concatenate([g.u for g in grids]),
                                  np.concatenate([g.a for g in grids]))
     faults = failed_shaft_plan() if failed_shaft else plan(cli=[])
     run_seeds = list(seeds) * len(seas)

@@ -7,7 +7,7 @@ PD design, the gyro-offset correction and the design model I r' + d r = N of the
 yaw - "measured" on plant.yaw as the motor maps are measured on plant.propulsion: the
 inertia with added inertia and the linear damping at u = 0 (d_r only: the least damping the
 hull has, so the PD's kd is not short of it), the tunnel thrusters' arms and force law.
-:func:`plant_yaw_params` is the plant's ``World.yaw``.
+:func:`hil.world.plant_yaw_params` is the plant's ``World.yaw``.
 """
 
 from __future__ import annotations
@@ -15,13 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 from hil.scenario import Scenario
-
-
-def plant_yaw_params(s: Scenario):
-    """plant.yaw.ThrusterYawParams for the plant, or None without ``heading.yaw``."""
-    from plant import yaw
-
-    return yaw.thrusters() if s.heading.yaw else None
+from hil.world import plant_yaw_params
 
 
 def heading_params(s: Scenario) -> dict[str, Any] | None:

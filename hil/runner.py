@@ -281,21 +281,14 @@ def with_faults(config: Any, routes: FaultRoutes, seed: int, mode: str) -> Any:
 
 
 def motor_maps(s: Scenario, step_v: float = 0.5) -> dict[str, dict[str, list[float]]]:
-    """(voltage, steady shaft speed) pairs per shaft, "measured" on the plant's propulsion
-    model (plant.propulsion.steady_shaft_speed) every ``step_v`` volts up to 24 V outside
-    the breakaway band - the bench data the firmware fits its cubic maps to (the same
-    grid as the study's motor plant, hil.study_plant)."""
-    from hil.study_plant import surge_params
-    from plant import propulsion, vehicle
+    """(voltage, steady shaft speed) pairs per shaft of the scenario's plant
+    (:func:`hil.world.shaft_bench`, the same bench data as the study's motor plant): what
+    the firmware fits its cubic maps to."""
+    from hil.world import shaft_bench, vehicle_params
 
-    params = vehicle.VehicleParams(surge=surge_params(s))
-    out = {}
-    volts = np.arange(step_v, 24.0 + 1e-9, step_v)
-    for name, shaft in zip(("port", "stbd"), params.shafts, strict=True):
-        speeds = np.asarray(propulsion.steady_shaft_speed(volts, shaft))
-        turning = speeds > 0
-        out[name] = {"voltages": volts[turning].tolist(), "speeds": speeds[turning].tolist()}
-    return out
+    bench = shaft_bench(vehicle_params(s).shafts, step_v)
+    return {name: {"voltages": v.tolist(), "speeds": n.tolist()}
+            for name, (v, n) in zip(("port", "stbd"), bench, strict=True)}
 
 
 def dcc_params(s: Scenario) -> dict[str, Any]:

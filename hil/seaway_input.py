@@ -16,7 +16,7 @@ sensor's mean velocity over the ground (north, east) [m/s] for the Doppler corre
 * CSV with a header: ``t`` (or ``time``/``time_s``) [s] and one of the column sets of
   :data:`CSV_LAYOUTS` (checked in that order); ``phoenix-hil log export`` output is read
   as a log. A headerless 10-column file is a Sofar Spotter displacement CSV.
-* scenario: the plant's own synthesis (``hil.study.build_seaway``, the run's seed) sampled
+* scenario: the plant's own synthesis (``hil.world.build_seaway``, the run's seed) sampled
   along a straight track at ``speed`` along the scenario heading, at the ADV rate.
 """
 
@@ -254,7 +254,7 @@ def from_scenario(s, speed_mps: float = 0.0, duration_s: float | None = None,
                   fs: float | None = None) -> SeawayInput:
     """The scenario's sea at the vehicle (plant synthesis, the scenario's seed), sampled at
     the ADV rate along a straight track at ``speed_mps`` on the scenario heading."""
-    from hil import study
+    from hil import world
 
     fs = float(fs or s.sensors.adv_rate_hz)
     dur = float(duration_s or s.run.duration_s)
@@ -266,17 +266,15 @@ def from_scenario(s, speed_mps: float = 0.0, duration_s: float | None = None,
         if speed_mps:
             raise InputError("--speed: a recorded sea (sea.kind = record) is known at one "
                              "point only; use --speed 0")
-        rng = np.random.default_rng(np.random.SeedSequence(s.run.seed).spawn(2)[0])
-        tr, vel, _ = study.record_kinematics(s)
+        tr, vel, _ = world.record_kinematics(s)
         if tr[-1] < dur:
             raise InputError(f"--duration: {dur:.0f} s is longer than the record ({tr[-1]:.0f} s)")
-        t0 = float(rng.uniform(0.0, tr[-1] - dur))
+        t0 = world.record_offset(tr[-1], dur, world.sea_rng(s.run.seed))
         tt = t0 + np.arange(n) / fs
         un, ue, ud = (np.interp(tt, tr, vel[:, i]) for i in range(3))
         vne = (0.0, 0.0)
     elif s.sea.kind in ("regular", "spectrum"):
-        rng = np.random.default_rng(np.random.SeedSequence(s.run.seed).spawn(2)[0])
-        sea = study.build_seaway(s, rng)
+        sea = world.build_seaway(s, world.sea_rng(s.run.seed))
         h = math.radians(v.heading_deg)
         vne = (speed_mps * math.cos(h), speed_mps * math.sin(h))
         kin = sea.straight_track(0.0, 1.0 / fs, n, v.north_m, v.east_m, vne[0], vne[1],

@@ -14,7 +14,7 @@ together with numpy: every array carries the batch on its first axis. Per contro
 The disturbance (along-hull water velocity u_f and its time derivative) is synthesised by
 :mod:`plant.seaway` once per seed at the ticks and refined by cubic Hermite interpolation
 to a grid of half the internal step - exactly the RK4 stage times - where the plant looks
-it up (see :func:`hermite_fill` for the error bound). Each run's randomness comes from
+it up (see :func:`hil.world.hermite_fill` for the error bound). Each run's randomness comes from
 ``numpy.random.SeedSequence(seed)``: child 0 draws the sea (random phases, or the start
 offset in a recorded sea), child 1 the sensor noise, so a run gives the same numbers in
 any batch and for a given seed, bit for bit.
@@ -26,7 +26,6 @@ the noisy asynchronous sensors + SMC, chapter VI).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -36,164 +35,9 @@ import numpy as np
 from hil import metrics
 from hil.scenario import Scenario
 from hil.sensors_sim import SimulatedSensors
+from hil.world import GridDisturbance, current_along_hull, disturbance_for_seeds
 
-# ---------------------------------------------------------------- disturbance
-
-
-@dataclass(frozen=True)
-class GridDisturbance:
-    """u_f(t), du_f/dt(t) of B runs on a uniform time grid: ``t -> ((B,), (B,))``.
-
-    ``u`` and ``a`` are (B, M) on t_j = j * h (m/s, m/s^2); between grid points the value
-    is interpolated linearly (the loop only asks for grid points).
-    """
-
-    h: float
-    u: np.ndarray
-    a: np.ndarray
-
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        s = t / self.h
-        j = int(math.floor(s + 1e-9))
-        w = s - j
-        if j < 0 or j + 1 >= self.u.shape[1] and w > 1e-9:
-            raise ValueError(f"t = {t} s outside the synthesised disturbance "
-                             f"(0..{(self.u.shape[1] - 1) * self.h} s)")
-        if abs(w) <= 1e-9:
-            return self.u[:, j], self.a[:, j]
-        return (self.u[:, j] + w * (self.u[:, j + 1] - self.u[:, j]),
-                self.a[:, j] + w * (self.a[:, j + 1] - self.a[:, j]))
-
-    def rows(self, index: np.ndarray) -> GridDisturbance:
-        """The disturbance of runs ``index`` (e.g. one sea shared by several gains)."""
-        return GridDisturbance(self.h, self.u[index], self.a[index])
-
-
-def _hull_axis(heading_deg: float) -> np.ndarray:
-    """Unit vector of the surge axis in NED for a heading in degrees true."""
-    psi = math.radians(heading_deg)
-    return np.array([math.cos(psi), math.sin(psi), 0.0])
-
-
-def current_along_hull(s: Scenario) -> float:
-    """The steady current's component along the hull (m/s, positive ahead)."""
-    from plant.seaway.current import SteadyCurrent
-
-    c = SteadyCurrent(s.current.speed_mps, s.current.direction_to_deg)
-    return float(c.along_track(s.vehicle.heading_deg))
-
-
-def _record(s: Scenario):
-    """(t_s, x_east, y_north, z_up) of the scenario's displacement record."""
-    from hil.scenario import record_path
-    from plant.seaway.record import load_spotter_csv
-
-    return load_spotter_csv(record_path(s.sea))
-
-
-def record_scale(s: Scenario) -> float:
-    """The factor on the record's displacements: ``record_hs_m / (4 std(z))`` when
-    ``record_hs_m`` > 0, else ``record_scale`` (1 for other sea kinds)."""
-    if s.sea.kind != "record":
-        return 1.0
-    if s.sea.record_hs_m > 0:
-        return s.sea.record_hs_m / (4.0 * float(np.std(_record(s)[3])))
-    return s.sea.record_scale
-
-
-def record_kinematics(s: Scenario):
-    """(t (N,), velocity (N, 3), acceleration (N, 3)) NED at the vehicle depth of the scaled
-    record, by the plant's FFT depth transfer (chapter III.E)."""
-    from plant.seaway.record import sample_rate, velocity_from_displacements
-
-    t, x, y, z = _record(s)
-    fs = sample_rate(t)
-    k = record_scale(s)
-    args = (k * x, k * y, k * z, fs, s.vehicle.depth_m, s.sea.water_depth_m)
-    vel = velocity_from_displacements(*args, cutoff_hz=s.sea.record_cutoff_hz)
-    acc = velocity_from_displacements(*args, cutoff_hz=s.sea.record_cutoff_hz, derivative=1)
-    return np.arange(len(t)) / fs, vel, acc
-
-
-def build_seaway(s: Scenario, rng: np.random.Generator):
-    """The :mod:`plant.seaway` object of a ``regular`` or ``spectrum`` scenario."""
-    from plant.seaway.synthesis import Seaway
-
-    sea = s.sea
-    if sea.kind == "regular":
-        return Seaway.regular(sea.height_m, sea.period_s, sea.water_depth_m,
-                              direction_from_deg=sea.direction_from_deg)
-    kw: dict[str, Any] = {"hs": sea.hs_m}
-    if sea.tp_s > 0:
-        kw["tp"] = sea.tp_s
-    if sea.n_dir > 1:
-        kw["spreading_s"] = sea.spreading_s
-    return Seaway.from_spectrum(sea.spectrum, sea.water_depth_m, rng, n_freq=sea.n_freq,
-                                n_dir=sea.n_dir, direction_from_deg=sea.direction_from_deg,
-                                **kw)
-
-
-def hermite_fill(u: np.ndarray, a: np.ndarray, dt: float, per_tick: int,
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Refine series sampled every ``dt`` (values ``u`` and exact derivatives ``a``, last
-    axis) to ``per_tick`` points per interval by cubic Hermite interpolation; the refined
-    derivative is the interpolant's own derivative. For a wave component of angular
-    frequency omega the interpolation error is about (omega*dt)^4/384 of its amplitude
-    (5e-5 at omega = 3 rad/s, dt = 0.125 s), far below the sensor noise."""
-    s = np.arange(per_tick) / per_tick  # fractions inside one interval
-    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
-    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
-    d00, d10 = (6 * s**2 - 6 * s) / dt, 3 * s**2 - 4 * s + 1
-    d01, d11 = (-6 * s**2 + 6 * s) / dt, 3 * s**2 - 2 * s
-    u0, u1, a0, a1 = (x[..., :, None] for x in (u[..., :-1], u[..., 1:], a[..., :-1], a[..., 1:]))
-    uu = h00 * u0 + dt * h10 * a0 + h01 * u1 + dt * h11 * a1
-    aa = d00 * u0 + d10 * a0 + d01 * u1 + d11 * a1
-    lead = u.shape[:-1]
-    uu = np.concatenate([uu.reshape(lead + (-1,)), u[..., -1:]], axis=-1)
-    aa = np.concatenate([aa.reshape(lead + (-1,)), a[..., -1:]], axis=-1)
-    return uu, aa
-
-
-def disturbance_for_seeds(s: Scenario, seeds: Sequence[int], dt: float, n_ticks: int,
-                          per_tick: int) -> GridDisturbance:
-    """u_f and du_f/dt along the hull (current included; m/s, m/s^2) for each seed on the
-    grid t_j = j * dt / per_tick, 0 <= j <= n_ticks * per_tick.
-
-    Synthesised seas are evaluated exactly (:meth:`Seaway.kinematics`) at the control
-    ticks and refined by :func:`hermite_fill` (4x fewer trigonometric evaluations than
-    the full grid; exact at the ticks). A recorded sea (2.5 Hz) is the cubic Hermite
-    interpolant of the transformed velocity and acceleration records, started at a
-    seed-drawn offset inside the record.
-    """
-    t = np.arange(n_ticks + 1) * dt
-    axis = _hull_axis(s.vehicle.heading_deg)
-    u_c = current_along_hull(s) if s.current.speed_mps > 0 else 0.0
-    u = np.zeros((len(seeds), n_ticks + 1))
-    a = np.zeros((len(seeds), n_ticks + 1))
-    v = s.vehicle
-    if s.sea.kind == "record":
-        from scipy.interpolate import CubicHermiteSpline
-
-        tr, vel, acc = record_kinematics(s)
-        spline = CubicHermiteSpline(tr, vel @ axis, acc @ axis)
-        span = tr[-1] - t[-1]
-        if span < 0:
-            raise ValueError(f"run.duration_s: {t[-1]:.0f} s is longer than the recorded sea "
-                             f"({tr[-1]:.0f} s)")
-    for i, seed in enumerate(seeds):
-        sea_rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[0])
-        if s.sea.kind == "none":
-            continue
-        if s.sea.kind == "record":
-            t0 = sea_rng.uniform(0.0, span)
-            u[i] = spline(t0 + t)
-            a[i] = spline(t0 + t, 1)
-            continue
-        kin = build_seaway(s, sea_rng).kinematics(t, v.north_m, v.east_m, v.depth_m)
-        u[i] = np.asarray(kin.velocity) @ axis
-        a[i] = np.asarray(kin.acceleration) @ axis
-    uu, aa = hermite_fill(u, a, dt, per_tick)
-    return GridDisturbance(dt / per_tick, uu + u_c, aa)
+# ---------------------------------------------------------------- noise
 
 
 def sensor_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:

@@ -138,7 +138,7 @@ class DCC(_Grouped):
 def design_record(s: Scenario, duration_s: float = 600.0) -> np.ndarray:
     """u_f along the hull (m/s, current included) of the design record sampled at the
     firmware period T: the scenario's sea drawn with ``controller.design_seed``."""
-    from hil.study import disturbance_for_seeds
+    from hil.world import disturbance_for_seeds
 
     dt = 1.0 / s.run.control_rate_hz
     n = int(round(duration_s / dt))

@@ -20,29 +20,16 @@ from __future__ import annotations
 import numpy as np
 
 from hil.scenario import Scenario
-
-
-def surge_params(s: Scenario):
-    """Plant surge parameters for the scenario's hull."""
-    from plant.surge import SurgeParams
-
-    if s.vehicle.hull == "eq2.94":
-        return SurgeParams(net_buoyancy_n=0.0, astern_efficiency=1.0)
-    return SurgeParams()
+from hil.world import shaft_bench, surge_params, vehicle_params
 
 
 def fitted_voltage_maps(shafts) -> tuple:
-    """(port, starboard) VoltageMaps fitted to bench data of the plant's ``shafts``."""
+    """(port, starboard) VoltageMaps fitted to bench data of the plant's ``shafts``
+    (:func:`hil.world.shaft_bench`)."""
     from firmware_sim.control.voltage_map import VoltageMap
-    from plant.propulsion import steady_shaft_speed
 
-    v = np.arange(0.5, 24.0 + 1e-9, 0.5)
-    maps = []
-    for sp in shafts:
-        n = np.asarray(steady_shaft_speed(v, sp))
-        turning = n > 0
-        maps.append(VoltageMap.fit(v[turning], n[turning], degree=3, v_limit=sp.voltage_limit))
-    return tuple(maps)
+    return tuple(VoltageMap.fit(v, n, degree=3, v_limit=sp.voltage_limit)
+                 for (v, n), sp in zip(shaft_bench(shafts), shafts, strict=True))
 
 
 class IdealPlant:
@@ -95,10 +82,8 @@ class MotorPlant(IdealPlant):
     size = 5
 
     def __init__(self, s: Scenario, substeps: int):
-        from plant.vehicle import VehicleParams
-
         super().__init__(s, substeps)
-        self.vp = VehicleParams(surge=self.p)
+        self.vp = vehicle_params(s)
         self.maps = fitted_voltage_maps(self.vp.shafts)
 
     def initial(self, batch: int, x0: float, u_c: float, held: np.ndarray) -> np.ndarray:

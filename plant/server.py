@@ -56,7 +56,7 @@ gives the final true heading, the range of the unwrapped heading over the run (d
 last thruster volts (the per-step heading is in the truth messages).
 
 Water during a period: the world's water field is asked at every RK4 stage time for the
-hull's position at the start of the period (the scenario seas of :mod:`hil.plant_world`
+hull's position at the start of the period (the scenario seas of :mod:`hil.world`
 answer for the fixed scenario point, as the in-process study does).
 """
 
@@ -67,7 +67,7 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -85,13 +85,10 @@ from plant import yaw as plant_yaw
 from plant.motor_node import MotorNode
 from plant.thruster_node import ThrusterNode
 from plant.vehicle import VehicleParams
+from plant.world import World
 
 KEY_PREFIX = "phoenix"
 MODES = ("realtime", "lockstep")
-
-WaterField = Callable[[float, float, float, float], tuple[np.ndarray, np.ndarray]]
-"""``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration NED (3,) m/s^2)``."""
-
 
 @dataclass(frozen=True)
 class PlantKeys:
@@ -134,56 +131,6 @@ def plant_keys(vehicle_name: str) -> PlantKeys:
         raise ValueError(f"vehicle: {vehicle_name!r} must be a non-empty name without "
                          f"'/', '*', '$', '#', '?' or spaces")
     return PlantKeys(vehicle_name)
-
-
-def still_water_field(current_ned=(0.0, 0.0, 0.0)) -> WaterField:
-    """A water field with only a steady uniform current (m/s NED)."""
-    c = np.asarray(current_ned, dtype=float)
-    if c.shape != (3,) or not np.all(np.isfinite(c)):
-        raise ValueError(f"current_ned: need 3 finite components (m/s NED), got {current_ned!r}")
-
-    def water(t: float, north: float, east: float, depth: float):
-        return c.copy(), np.zeros(3)
-
-    return water
-
-
-@dataclass(frozen=True)
-class World:
-    """What the plant integrates: vehicle parameters, placement and the water field.
-
-    heading_deg: surge axis (deg true); north_m/east_m: position of X = 0; depth_m: below
-    the still-water level; water_depth_m: to the seabed.  temperature_c, salinity_ppt,
-    battery_v: the nominal instrument environment.  yaw: the hovering yaw model's
-    coefficients (:func:`plant.yaw.thrusters`) to integrate the heading, or None (the
-    heading stays ``heading_deg``).  faults: scheduled physical faults
-    (objects with ``kind``, ``target``, ``params``, ``active(t)``, e.g.
-    :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
-    every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
-    buoyancy_change, low_battery, leak; other kinds are not the plant's and are ignored.
-    """
-
-    water: WaterField = field(default_factory=still_water_field)
-    params: VehicleParams = field(default_factory=VehicleParams)
-    initial_state: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
-    heading_deg: float = 0.0
-    north_m: float = 0.0
-    east_m: float = 0.0
-    depth_m: float = 10.0
-    water_depth_m: float = 45.0
-    faults: tuple[Any, ...] = ()
-    temperature_c: float = 14.0
-    salinity_ppt: float = 33.5
-    battery_v: float = 24.0
-    yaw: plant_yaw.ThrusterYawParams | None = None
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.depth_m < self.water_depth_m:
-            raise ValueError(f"depth_m: {self.depth_m} m must lie in [0, water_depth_m "
-                             f"{self.water_depth_m} m)")
-        if len(self.initial_state) != vehicle.STATE_SIZE:
-            raise ValueError(f"initial_state: need {vehicle.STATE_SIZE} values "
-                             f"[X, u_r, F, n_port, n_stbd]")
 
 
 class PlantCore:

@@ -70,7 +70,7 @@ CAN_HELP = ("python-can bus of the motor controllers as INTERFACE:CHANNEL[,key=v
 def run(args: argparse.Namespace) -> int:
     from drivers.motor_can import CanSpecError
     from hil.commands.sim import scenario_and_faults_from_args
-    from hil.plant_world import world_from_scenario
+    from hil.world import world_from_scenario
     from plant.faults import KINDS as PLANT_FAULT_KINDS
     from plant.server import PlantCore, PlantServer, plant_keys
 

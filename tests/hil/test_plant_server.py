@@ -15,7 +15,8 @@ from drivers.motor_can import MotorCommander
 from drivers.zenoh_config import loopback_endpoint, open_session
 from hil.plant_client import PlantClient, PlantUnreachable, StepError, instrument_truth
 from plant import propulsion, vehicle
-from plant.server import PlantCore, PlantServer, World, plant_keys, still_water_field
+from plant.server import PlantCore, PlantServer, plant_keys
+from plant.world import World, still_water_field
 
 CURRENT = (-0.1, 0.0, 0.0)  # 0.1 m/s setting south, vehicle heading north
 

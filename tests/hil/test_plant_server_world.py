@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hil import study
-from hil.plant_world import current_ned, world_from_scenario
 from hil.scenario import load
 from hil.study_plant import MotorPlant
+from hil.world import current_ned, disturbance_for_seeds, world_from_scenario
 from plant import vehicle
 from plant.server import PlantCore
 
@@ -19,7 +18,7 @@ def test_plant_core_tracks_the_study_plant(name):
     dt = 1.0 / s.run.control_rate_hz
     n_ticks = int(round(s.run.duration_s / dt))
     sub = s.run.plant_substeps
-    dist = study.disturbance_for_seeds(s, [s.run.seed], dt, n_ticks, 2 * sub)
+    dist = disturbance_for_seeds(s, [s.run.seed], dt, n_ticks, 2 * sub)
     world = world_from_scenario(s)
     core = PlantCore(world, dt, sub)
     ref = MotorPlant(s, sub)

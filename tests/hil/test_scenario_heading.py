@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from hil.heading_hold import heading_params, plant_yaw_params
+from hil.heading_hold import heading_params
 from hil.scenario import load
+from hil.world import plant_yaw_params
 from plant import yaw
 
 
@@ -29,7 +30,7 @@ def test_yaw_off_by_default_wires_nothing() -> None:
 
 
 def test_world_gets_yaw_only_when_asked() -> None:
-    from hil.plant_world import world_from_scenario
+    from hil.world import world_from_scenario
 
     over = {"sea.kind": "none"}
     assert world_from_scenario(load("station-keep", over)).yaw is None

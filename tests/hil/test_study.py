@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from hil import study
+from hil import study, world
 from hil.cli import main
 from hil.scenario import load
 
@@ -62,8 +62,8 @@ def test_buoyant_hull_is_excited_by_fluid_acceleration():
 
 def test_hermite_refinement_matches_direct_synthesis():
     s = _pm()
-    d = study.disturbance_for_seeds(s, [4], 0.125, 160, 4)
-    sw = study.build_seaway(s, np.random.default_rng(np.random.SeedSequence(4).spawn(2)[0]))
+    d = world.disturbance_for_seeds(s, [4], 0.125, 160, 4)
+    sw = world.build_seaway(s, np.random.default_rng(np.random.SeedSequence(4).spawn(2)[0]))
     t = np.arange(d.u.shape[1]) * d.h
     exact = sw.kinematics(t, 0.0, 0.0, s.vehicle.depth_m)
     assert np.max(np.abs(d.u[0] - exact.velocity[:, 0])) < 1e-3 * np.std(exact.velocity[:, 0])

@@ -14,9 +14,10 @@ import pytest
 from drivers.motor_can import MotorCodec, MotorCommander
 from plant import yaw
 from plant.motor_node import MotorNode
-from plant.server import PlantCore, World, still_water_field
+from plant.server import PlantCore
 from plant.thruster_node import ThrusterNode
 from plant.vehicle import VehicleParams
+from plant.world import World, still_water_field
 
 CURRENT = (-0.1, 0.05, 0.0)
 

@@ -1,0 +1,134 @@
+"""What the plant integrates, in plain parameters: the :class:`World` (vehicle parameters,
+placement, water field, faults, yaw model) and the water fields a world can carry.
+
+A water field is ``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration
+NED (3,) m/s^2)``.  The fields here take numbers and arrays, never a scenario: the
+scenario's seas are turned into them by :func:`hil.world.world_from_scenario` (plant/ never
+imports hil/).
+
+* :func:`still_water_field` - a steady uniform current only;
+* :class:`GridWater` - a synthesised :class:`plant.seaway.synthesis.Seaway` plus a current,
+  at a fixed point, on the grid of RK4 stage times;
+* :class:`RecordWater` - a recorded sea's velocity and acceleration at a fixed point plus a
+  current, as a cubic Hermite interpolant from an offset inside the record.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from plant import vehicle
+from plant import yaw as plant_yaw
+from plant.vehicle import VehicleParams
+
+WaterField = Callable[[float, float, float, float], tuple[np.ndarray, np.ndarray]]
+"""``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration NED (3,) m/s^2)``."""
+
+
+def still_water_field(current_ned=(0.0, 0.0, 0.0)) -> WaterField:
+    """A water field with only a steady uniform current (m/s NED)."""
+    c = np.asarray(current_ned, dtype=float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"current_ned: need 3 finite components (m/s NED), got {current_ned!r}")
+
+    def water(t: float, north: float, east: float, depth: float):
+        return c.copy(), np.zeros(3)
+
+    return water
+
+
+class GridWater:
+    """Water field of a :class:`plant.seaway.synthesis.Seaway` plus a steady current (m/s
+    NED), evaluated exactly at the fixed ``point`` (north m, east m, depth m), as the
+    in-process study does, on the grid of RK4 stage times t_j = j * ``grid_s``.
+
+    The kinematics are computed ``chunk`` grid points at a time in one vectorised call
+    (per-call evaluation costs ~0.7 ms for 256 components, a chunk of 4096 about as much
+    per point as 1/100 of that); a time off the grid is evaluated directly.
+    """
+
+    def __init__(self, seaway, current: np.ndarray, point: tuple[float, float, float],
+                 grid_s: float, chunk: int = 4096) -> None:
+        self.seaway, self.current = seaway, np.asarray(current, float)
+        self.point, self.h, self.chunk = point, float(grid_s), int(chunk)
+        self._j0 = -1
+        self._vel = self._acc = np.zeros((0, 3))
+
+    def _exact(self, t) -> tuple[np.ndarray, np.ndarray]:
+        kin = self.seaway.kinematics(t, *self.point)
+        vel = np.asarray(kin.velocity, float).reshape(-1, 3) + self.current
+        return vel, np.asarray(kin.acceleration, float).reshape(-1, 3)
+
+    def __call__(self, t: float, north: float, east: float, depth: float):
+        s = t / self.h
+        j = int(round(s))
+        if abs(s - j) > 1e-6 or j < 0:
+            vel, acc = self._exact(t)
+            return vel[0], acc[0]
+        if not self._j0 <= j < self._j0 + len(self._vel):
+            self._j0 = j
+            self._vel, self._acc = self._exact((j + np.arange(self.chunk)) * self.h)
+        i = j - self._j0
+        return self._vel[i].copy(), self._acc[i].copy()
+
+
+class RecordWater:
+    """Water field of a recorded sea plus a steady current: the record's NED velocity
+    (m/s) and acceleration (m/s^2) at one point, ``velocity``/``acceleration`` (N, 3) at
+    times ``t_s`` (N,), interpolated in time (cubic Hermite, the acceleration record as the
+    derivative), from ``t0_s`` s into the record.  Position-independent (the hull moves
+    centimetres)."""
+
+    def __init__(self, t_s: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                 t0_s: float, current: np.ndarray) -> None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        self.t0 = float(t0_s)
+        self.current = np.asarray(current, float)
+        self._spline = CubicHermiteSpline(t_s, velocity, acceleration, axis=0)
+
+    def __call__(self, t: float, north: float, east: float, depth: float):
+        tt = self.t0 + t
+        return self._spline(tt) + self.current, self._spline(tt, 1)
+
+
+@dataclass(frozen=True)
+class World:
+    """What the plant integrates: vehicle parameters, placement and the water field.
+
+    heading_deg: surge axis (deg true); north_m/east_m: position of X = 0; depth_m: below
+    the still-water level; water_depth_m: to the seabed.  temperature_c, salinity_ppt,
+    battery_v: the nominal instrument environment.  yaw: the hovering yaw model's
+    coefficients (:func:`plant.yaw.thrusters`) to integrate the heading, or None (the
+    heading stays ``heading_deg``).  faults: scheduled physical faults
+    (objects with ``kind``, ``target``, ``params``, ``active(t)``, e.g.
+    :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
+    every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
+    buoyancy_change, low_battery, leak; other kinds are not the plant's and are ignored.
+    """
+
+    water: WaterField = field(default_factory=still_water_field)
+    params: VehicleParams = field(default_factory=VehicleParams)
+    initial_state: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    heading_deg: float = 0.0
+    north_m: float = 0.0
+    east_m: float = 0.0
+    depth_m: float = 10.0
+    water_depth_m: float = 45.0
+    faults: tuple[Any, ...] = ()
+    temperature_c: float = 14.0
+    salinity_ppt: float = 33.5
+    battery_v: float = 24.0
+    yaw: plant_yaw.ThrusterYawParams | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.depth_m < self.water_depth_m:
+            raise ValueError(f"depth_m: {self.depth_m} m must lie in [0, water_depth_m "
+                             f"{self.water_depth_m} m)")
+        if len(self.initial_state) != vehicle.STATE_SIZE:
+            raise ValueError(f"initial_state: need {vehicle.STATE_SIZE} values "
+                             f"[X, u_r, F, n_port, n_stbd]")
