@@ -16,7 +16,7 @@ gamma). Heading and depth are held (the surge model has neither; the HIL plant k
 :func:`fly` flies it in-process (:func:`hil.study.simulate` with the ``open-loop``
 controller) and returns what the vehicle's own sensors saw - the study's simulated ADV
 (u_r, 6 Hz) and DVL (u_g, 2 Hz) replayed over the recorded truth with the run's sensor
-generator (:class:`hil.sensors_sim.SimulatedSensors`), the commanded n, the shaft speeds
+generator (:class:`hil.study.sensors.SimulatedSensors`), the commanded n, the shaft speeds
 and (``propulsion = "motor"``) the shaft voltages of the firmware's cubic maps - as the
 columns :mod:`hil.ident_data` reads (:data:`CSV_COLUMNS`).
 """
@@ -146,9 +146,9 @@ def firmware_params(s) -> dict:
 
 def fly(s) -> dict[str, np.ndarray]:
     """Fly ``s`` (controller ``open-loop``) in-process; the :data:`CSV_COLUMNS` arrays."""
-    from hil.sensors_sim import SimulatedSensors
     from hil.study import sensor_rngs, simulate
-    from hil.study_plant import MotorPlant, make_plant
+    from hil.study.plant import MotorPlant, make_plant
+    from hil.study.sensors import SimulatedSensors
 
     if s.controller.name != "open-loop":
         raise ValueError(f"controller.name: excite flies the open-loop input; scenario "

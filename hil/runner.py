@@ -294,7 +294,7 @@ def motor_maps(s: Scenario, step_v: float = 0.5) -> dict[str, dict[str, list[flo
 def dcc_params(s: Scenario) -> dict[str, Any]:
     """DccTask parameters of the scenario: the AR model fitted to the design record (as the
     study does), the EKF noise settings and the SMC gains."""
-    from hil.study_controllers import fit_disturbance_ar, smc_params
+    from hil.study.controllers import fit_disturbance_ar, smc_params
 
     if s.controller.name == "open-loop":  # the identification input (hil.excite)
         from hil.excite import firmware_params
@@ -955,7 +955,7 @@ class HilRun:
         """The run's JSON summary.
 
         ``sim`` keys (position_std_m, ground_velocity_std_mps, fluid_velocity_std_mps, drr,
-        rpm_std_norm, rpm_max_abs, ...; hil.metrics via StudyResult.stats on the plant's
+        rpm_std_norm, rpm_max_abs, ...; hil.study.metrics via StudyResult.stats on the plant's
         truth and the commanded rpm, after ``settle_s``; None with ``stats_note`` if the run
         stopped too early); ``mode``; ``wall_s`` (ticking phase; ``startup_s`` apart),
         ``sim_s``, ``speedup`` = sim_s / wall_s; ``ticks``; ``deadline_misses`` (the

@@ -8,7 +8,7 @@ negative), ``u_g`` = the DVL's forward bottom-track velocity (``dvl_vel_body[0]`
 has bottom lock. A channel the safety monitor degraded (``safety_use`` False for ``adv`` or
 ``dvl``) is not fused. The EKF predicts with the command held over the past tick; the SMC then
 computes the new command from the estimates (X, u_r, F) and the estimated water velocity
-u_f fed forward, exactly as the in-process study's DCC adapter (hil.study_controllers.DCC).
+u_f fed forward, exactly as the in-process study's DCC adapter (hil.study.controllers.DCC).
 
 Parameters (all from the configuration, nothing typed in): ``ar`` = {coeffs, innovation_var,
 mean} (the AR disturbance model the HIL side fitted to the design record), ``r_nav`` (mm^2),

@@ -22,7 +22,7 @@ taken as the axis. X starts at ``x0_m``.
 
 Consequence (documented in hil/runner.py): the navigation error is a random walk of the
 DVL noise (0.3 cm/s per 0.5 s ping: ~1.5 mm per ping, ~5 cm after 10 min), where the
-in-process study (hil.sensors_sim) models the filter's output as truth plus white noise.
+in-process study (hil.study.sensors) models the filter's output as truth plus white noise.
 """
 
 from __future__ import annotations

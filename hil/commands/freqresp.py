@@ -1,6 +1,6 @@
 """``phoenix-hil freqresp``: Fig 5.31 (disturbance -> position and ground velocity over the
 sea spectrum) and Figs 6.11-12 (ADV -> propeller for two R_ADV), estimated from the
-closed-loop simulation (cross-spectral H1 over seeds; see :mod:`hil.freqresp` for the
+closed-loop simulation (cross-spectral H1 over seeds; see :mod:`hil.study.freqresp` for the
 method). ``--analytic`` sets each gain's measured |u_g/u_f| beside the firmware SMC's
 closed-loop analysis (table, and dashed curves in the plot): at the u_f spectral peak, and
 as the DRR that analysis gives over the sea's spectrum against the simulated DRR."""
@@ -21,7 +21,8 @@ DEFAULT_R_ADV = "10,100"
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil import freqresp, study
+    from hil import study
+    from hil.study import freqresp
 
     etas = parse_gains(args.gains)
     r_advs = parse_gains(args.r_adv, "--r-adv-list") if args.r_adv else []

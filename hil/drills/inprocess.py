@@ -2,7 +2,7 @@
 
 * ``in-process (fallback)`` - :func:`simulate_faulted`: the study's closed loop
   (:mod:`hil.study`: seaway, simulated asynchronous sensors, the DCC's EKF + SMC, the
-  plant adapters of :mod:`hil.study_plant`) with the physical faults applied through
+  plant adapters of :mod:`hil.study.plant`) with the physical faults applied through
   :mod:`plant.faults`, the sensor-channel faults on the simulated measurements and the
   safety monitor (:class:`firmware_sim.safety.SafetyMonitor`) in the loop: it drops
   degraded channels from the EKF, and its thrust verdict gates the law's command through
@@ -34,7 +34,7 @@ from hil.study import LoopHooks
 from .core import FAILED_SHAFT_AT_S, FALLBACK, Check, DrillResult, gt, lt
 
 CHANNEL_OF_TARGET = {"dvl": "u_g", "adv": "u_r"}
-"""Simulated-sensor channel of each instrument target (hil.sensors_sim)."""
+"""Simulated-sensor channel of each instrument target (hil.study.sensors)."""
 INPROCESS_SENSOR_KINDS = ("off", "intermittent", "slow", "stuck", "wrong", "adv_noise",
                           "dvl_bottom_lock_lost")
 INPROCESS_PLANT_KINDS = ("shaft_stopped", "shaft_freewheel", "thrust_loss", "current_step",
@@ -62,8 +62,8 @@ class FaultRun:
     diverged: np.ndarray | None = None
 
     def stats(self, t0: float | None = None, t1: float = math.inf) -> dict[str, np.ndarray]:
-        """:func:`hil.metrics.summary` over t0 <= t < t1 (default: after run.settle_s)."""
-        from hil import metrics
+        """:func:`hil.study.metrics.summary` over t0 <= t < t1 (default: after run.settle_s)."""
+        from hil.study import metrics
 
         s = self.scenario
         t0 = s.run.settle_s if t0 is None else t0

@@ -1,5 +1,5 @@
 """Validation rows of the DCC and its chapter-V baselines (issue 3), computed at call time
-by running the in-process study (:mod:`hil.study`, :mod:`hil.freqresp`).
+by running the in-process study (:mod:`hil.study`, :mod:`hil.study.freqresp`).
 
 Which sea. The text states the chapter-V PM case as Hs = 1 m in 45 m of water with the
 vehicle at 25 m (scenario ``chapter5-pm``). There the short PM waves (Tp ~ 5 s) have
@@ -18,8 +18,9 @@ from functools import cache
 
 import numpy as np
 
-from hil import freqresp, study
+from hil import study
 from hil.scenario import load
+from hil.study import freqresp
 from hil.validate import Row
 
 SRC5 = "dissertation V.J.3.b, Figs 5.26-5.27"
@@ -57,7 +58,7 @@ def _analytic_ug(w: float) -> list[float]:
     """|u_g/u_f| of the firmware SMC's closed-loop analysis at ``w`` rad/s, per
     :data:`GAIN_ORDER_ETAS` (PM scenario's lam, phi)."""
     from firmware_sim.control.smc import SlidingModeController
-    from hil.study_controllers import smc_params
+    from hil.study.controllers import smc_params
 
     s = load(PM)
     return [float(abs(SlidingModeController(smc_params(s, e)).error_response(w, "u_g")))
@@ -76,7 +77,7 @@ def _spectrum_peak_rad_s(s) -> float:
 def _gain_ordering() -> dict:
     """The SMC on the PM sea at :data:`GAIN_ORDER_ETAS` (2 seeds) against its closed-loop
     analysis: |u_g/u_f| at the u_f spectral peak and the DRR over the sea
-    (:func:`hil.freqresp.compare_with_analysis`)."""
+    (:func:`hil.study.freqresp.compare_with_analysis`)."""
     s, seeds = load(PM), [1, 2]
     f, p = freqresp.sea_spectrum(s, seeds)
     ground = freqresp.disturbance_responses(s, GAIN_ORDER_ETAS, seeds)["u_g"][:-1]
@@ -172,7 +173,8 @@ def rows() -> list[Row]:
     out.append(Row("ADV->propeller |H|, R_ADV=100 below R_ADV=10: fraction of f > 0.1 Hz",
                    1.0, adv["frac_below"], (1.0, 1.0), "-", "dissertation VI.P, Figs 6.11-12",
                    f"largest |H100|/|H10| above 0.1 Hz {adv['min_ratio_db']:.1f} dB "
-                   "(paired-run cross-spectral estimate, hil.freqresp)", id="adv-attenuation"))
+                   "(paired-run cross-spectral estimate, hil.study.freqresp)",
+                   id="adv-attenuation"))
     out.append(Row("position std change R_ADV 10 -> 100", 0.0,
                    abs(adv["pos100"] / adv["pos10"] - 1.0), (0.0, 0.3), "-",
                    "dissertation VI.P (\"position response has remained unchanged\")",

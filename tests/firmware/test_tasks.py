@@ -89,12 +89,12 @@ def test_navigation_drops_the_held_velocity_after_hold_s(hold_s: float):
 # ------------------------------------------------------------------ DCC
 
 def test_dcc_task_equals_the_study_dcc_on_the_same_measurements():
-    """The firmware task and hil.study_controllers.DCC (filterpy bank) give the same
+    """The firmware task and hil.study.controllers.DCC (filterpy bank) give the same
     commands for the same asynchronous measurement stream."""
     from firmware_sim.tasks.dcc import DccTask
-    from hil import study_controllers as sc
     from hil.runner import dcc_params
     from hil.scenario import load
+    from hil.study import controllers as sc
 
     s = load("station-keep")
     task = DccTask(**dcc_params(s))

@@ -116,7 +116,7 @@ def test_set_eta_acts_on_reaches_the_firmware_law_and_changes_the_loop(tmp_path)
     import json
 
     from hil.commands.sim import scenario_from_args
-    from hil.study_controllers import smc_params
+    from hil.study.controllers import smc_params
 
     base = ["sim", "chapter5-pm-10m", "--controller", "smc", "--duration", "90", "--settle",
             "30", "--seed", "3"]

@@ -5,9 +5,9 @@ forward one control tick late)."""
 
 import pytest
 
-from hil import freqresp
-from hil import study_controllers as sc
 from hil.scenario import load
+from hil.study import controllers as sc
+from hil.study import freqresp
 
 ETAS = (10.0, 100.0, 1000.0)
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hil import metrics
+from hil.study import metrics
 
 
 def test_known_statistics():

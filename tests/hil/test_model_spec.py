@@ -13,7 +13,7 @@ from firmware_sim.model import SurgeModelParams
 from firmware_sim.tasks.dcc import DccTask
 from hil import identify, scenario, study
 from hil.runner import dcc_params
-from hil.study_controllers import ekf_design, firmware_model
+from hil.study.controllers import ekf_design, firmware_model
 
 
 def _summary(values: dict[str, float]) -> dict:

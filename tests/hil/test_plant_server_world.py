@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hil.scenario import load
-from hil.study_plant import MotorPlant
+from hil.study.plant import MotorPlant
 from hil.world import current_ned, disturbance_for_seeds, world_from_scenario
 from plant import vehicle
 from plant.server import PlantCore

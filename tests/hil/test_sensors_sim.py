@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hil.scenario import SensorSpec
-from hil.sensors_sim import SimulatedSensors, noise_std, schedule
+from hil.study.sensors import SimulatedSensors, noise_std, schedule
 
 DT = 0.125
 

@@ -7,7 +7,7 @@ together with numpy: every array carries the batch on its first axis. Per contro
 1. the truth at the tick (X, u_r, F from the plant state, u_f from the seaway) is recorded;
 2. the simulated sensors deliver the channels that updated (``dcc`` only);
 3. the controller computes the propeller command n (rev/s, one equivalent shaft);
-4. the plant (:mod:`hil.study_plant`: :func:`plant.surge.step` or, with motors,
+4. the plant (:mod:`hil.study.plant`: :func:`plant.surge.step` or, with motors,
    :func:`plant.vehicle.step`; RK4 with ``run.plant_substeps`` internal steps)
    advances one tick with both shafts held at n (zero-order hold).
 
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from hil import metrics
 from hil.scenario import Scenario
-from hil.sensors_sim import SimulatedSensors
+from hil.study import metrics
+from hil.study.sensors import SimulatedSensors
 from hil.world import GridDisturbance, current_along_hull, disturbance_for_seeds
 
 # ---------------------------------------------------------------- noise
@@ -80,7 +80,7 @@ def make_controller(s: Scenario, batch: int, gains: dict[str, np.ndarray] | None
     ``ekf``: ``filterpy`` (the firmware's SurgeEKF, one per run) or ``batch``
     (BatchSurgeEKF, numpy over the batch; equal to filterpy to 1e-9 per its tests).
     """
-    from hil import study_controllers as sc
+    from hil.study import controllers as sc
 
     gains = gains or {}
     name = s.controller.name
@@ -117,7 +117,7 @@ class StudyResult:
     diverged (B,) bool: the closed loop blew up (state non-finite or |X| > 1 km); such a
     run's series are NaN from then on and its statistics NaN - reported, never hidden.
     meas_noise: per channel the noise of the sample held at each tick (dcc only; the ADV
-    -> propeller transfer of :mod:`hil.freqresp` is estimated against it). shafts
+    -> propeller transfer of :mod:`hil.study.freqresp` is estimated against it). shafts
     (B, N, 2): actual [port, starboard] shaft speeds (rev/s; = n_cmd for ``ideal``).
     """
 
@@ -198,7 +198,7 @@ def simulate(s: Scenario, seeds: Sequence[int] | None = None,
     of ticks done since its last call (every 500 ticks and at the end) if given.
     ``hooks``: a :class:`LoopHooks` changing steps of the loop (default: none changed).
     """
-    from hil.study_plant import make_plant
+    from hil.study.plant import make_plant
 
     seeds = np.asarray([s.run.seed] if seeds is None else list(seeds), dtype=np.int64)
     batch = len(seeds)

@@ -84,7 +84,7 @@ def disturbance_responses(s: Scenario, etas: Sequence[float], seeds: Sequence[in
     dcc) for each eta, and free drift (last), from one batch; each Response's ``linear`` is
     the analytic closed loop of the firmware SMC at that eta (free drift: 1/w and 1)."""
     from firmware_sim.control.smc import SlidingModeController
-    from hil.study_controllers import smc_params
+    from hil.study.controllers import smc_params
 
     seeds = list(seeds)
     ns = len(seeds)
@@ -168,7 +168,7 @@ def linear_adv_to_propeller(s: Scenario, r_adv: float, f: np.ndarray) -> np.ndar
     """|n/u_ADV| of the firmware's linearised DCC loop at ``f`` (NaN at 0 and Nyquist)."""
     from firmware_sim.control import linear_dcc
     from firmware_sim.control.smc import SlidingModeController
-    from hil.study_controllers import ekf_design, smc_params
+    from hil.study.controllers import ekf_design, smc_params
 
     out = np.full(f.shape, np.nan)
     inside = (f > 0) & (f < 0.5 * s.run.control_rate_hz)
