@@ -87,7 +87,7 @@ def plant_compute_ms(s, n: int = 400) -> float:
 
 def ekf_step_ms(s, n: int = 400) -> float:
     from firmware_sim.tasks.dcc import DccTask
-    from hil.runner import dcc_params
+    from hil.firmware_params import dcc_params
 
     task = DccTask(**dcc_params(s))
     t = time.perf_counter()

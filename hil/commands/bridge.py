@@ -27,10 +27,12 @@ from hil.scenario import DEFAULT_SCENARIO
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil.children import HilError
     from hil.commands.sim import scenario_and_faults_from_args
     from hil.device_bridge import PortError, parse_port_specs
     from hil.device_bridge import run as run_bridge
-    from hil.runner import HilError, device_settings, fault_arg
+    from hil.fault_routes import fault_arg
+    from hil.firmware_params import device_settings
     from plant.faults import KINDS as PLANT_KINDS
 
     try:

@@ -143,7 +143,8 @@ def _start_and_run(cfg: Any, run_class: type, plant_faults: Sequence[str]
     import signal
 
     from drivers.zenoh_config import loopback_endpoint
-    from hil.runner import Child, load_scenario, plant_argv
+    from hil.children import Child, plant_argv
+    from hil.runner import load_scenario
 
     plant = None
     try:

@@ -120,7 +120,7 @@ def test_bad_params_name_them() -> None:
 
 
 def _motor_maps():
-    from hil.runner import motor_maps
+    from hil.firmware_params import motor_maps
     from hil.scenario import load
 
     return motor_maps(load("station-keep"))

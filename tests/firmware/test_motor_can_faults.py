@@ -20,7 +20,7 @@ T = 0.125
 
 
 def _maps():
-    from hil.runner import motor_maps
+    from hil.firmware_params import motor_maps
     from hil.scenario import load
 
     return motor_maps(load("station-keep"))

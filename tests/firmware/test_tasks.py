@@ -92,7 +92,7 @@ def test_dcc_task_equals_the_study_dcc_on_the_same_measurements():
     """The firmware task and hil.study.controllers.DCC (filterpy bank) give the same
     commands for the same asynchronous measurement stream."""
     from firmware_sim.tasks.dcc import DccTask
-    from hil.runner import dcc_params
+    from hil.firmware_params import dcc_params
     from hil.scenario import load
     from hil.study import controllers as sc
 
@@ -126,7 +126,7 @@ def test_dcc_task_equals_the_study_dcc_on_the_same_measurements():
 # ------------------------------------------------------------------ motor
 
 def _maps():
-    from hil.runner import motor_maps
+    from hil.firmware_params import motor_maps
     from hil.scenario import load
 
     return motor_maps(load("station-keep"))
@@ -254,7 +254,7 @@ def test_sensor_task_short_read_and_overflow_are_faults(adv_on_pty):
 def test_safety_abort_commands_zero_volts_and_degraded_channels_are_not_fused():
     from firmware_sim.tasks.dcc import DccTask
     from firmware_sim.tasks.motor import MotorOutputTask
-    from hil.runner import dcc_params
+    from hil.firmware_params import dcc_params
     from hil.scenario import load
 
     motor = MotorOutputTask(_maps())

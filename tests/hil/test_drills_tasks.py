@@ -13,8 +13,10 @@ import pytest
 
 from drivers.fault_injection import FaultSpec
 from hil import drills, faults
+from hil.children import HilError
 from hil.drills.tasks import expected_overrun_abort_s, expected_overruns, overrun_ticks
-from hil.runner import HilError, RunConfig, fault_arg, route_faults, run, with_faults
+from hil.fault_routes import fault_arg, route_faults, with_faults
+from hil.runner import RunConfig, run
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _hil_stack import leftovers  # noqa: E402

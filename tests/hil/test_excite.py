@@ -61,7 +61,7 @@ def test_open_loop_task_plays_the_schedule_then_holds_and_stops_at_zero():
 def test_runner_wires_the_open_loop_task_in_the_controller_slot():
     from firmware_sim.phoenix import phoenix_config
     from firmware_sim.tasks.serial_sensor import LINK_NAMES
-    from hil.runner import OPEN_LOOP_TASK, dcc_params
+    from hil.firmware_params import OPEN_LOOP_TASK, dcc_params
 
     s = scenario.load("excite", {"run.duration_s": 10.0})
     params = dcc_params(s)

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
+from hil.children import Child, HilError
 from hil.drills.core import completed
-from hil.runner import Child, HilError
 
 
 def test_a_dead_child_names_the_end_of_its_stderr():

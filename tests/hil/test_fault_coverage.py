@@ -10,7 +10,7 @@ from firmware_sim.task_faults import KINDS as TASK_KINDS
 from firmware_sim.tasks.motor import CAN_KINDS
 from hil import faults
 from hil.device_bridge import TruthLink
-from hil.runner import route_faults
+from hil.fault_routes import route_faults
 from plant.faults import KINDS as PLANT_KINDS
 
 

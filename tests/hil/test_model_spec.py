@@ -12,7 +12,7 @@ import pytest
 from firmware_sim.model import SurgeModelParams
 from firmware_sim.tasks.dcc import DccTask
 from hil import identify, scenario, study
-from hil.runner import dcc_params
+from hil.firmware_params import dcc_params
 from hil.study.controllers import ekf_design, firmware_model
 
 

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.runner import _PLANT_CHILD, RunConfig, run
+from hil.children import PLANT_CHILD
+from hil.runner import RunConfig, run
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _hil_stack import alive  # noqa: E402
@@ -63,7 +64,7 @@ def test_plant_in_another_network_namespace_holds_station(netns, tmp_path):
     endpoint = f"tcp/{ns_ip}:7447"
     overrides = {"run.duration_s": 20.0, "run.settle_s": 5.0}
     plant = subprocess.Popen(
-        ["ip", "netns", "exec", ns, sys.executable, "-c", _PLANT_CHILD, "plant", "--lockstep",
+        ["ip", "netns", "exec", ns, sys.executable, "-c", PLANT_CHILD, "plant", "--lockstep",
          "--listen", endpoint, "--set", "run.duration_s=20.0", "--set", "run.settle_s=5.0"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:

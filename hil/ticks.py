@@ -1,0 +1,208 @@
+"""The run's ticks: the lockstep protocol (:mod:`hil.runner`'s LOCKSTEP PROTOCOL, one
+plant step, bridge tick and executive tick per control period) and the realtime loop
+(the executive on its own clock, the runner reading the bus once per tick); both record
+the truth and the commands into the :class:`hil.summary.Series` and play the operator's
+drive-home override."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from typing import TYPE_CHECKING, Any
+
+import posix_ipc
+
+from firmware_sim.tasks.serial_sensor import LINK_NAMES
+from hil.children import HilError, boost
+from hil.fault_routes import FaultRoutes
+from hil.scenario import Scenario
+from hil.stack import Stack
+from hil.summary import Series
+
+if TYPE_CHECKING:
+    from hil.runner import RunConfig
+
+
+class TickLoop:
+    """Steps the started ``stack`` through scenario ``s`` (``cfg.mode``), recording into
+    ``series``; ``progress``: a :class:`hil.progress.Progress` or None. After a run:
+    ``ticks`` done, ``phase_ns`` (lockstep: plant step, bridge, executive and runner time
+    summed over the ticks), ``exit_reason`` (None, or the signal that stopped it), the
+    operator's ``override_sent_s`` and ``operator_blocked_ticks``. ``signal``: set (to a
+    signal name) from a handler to stop at the next tick."""
+
+    def __init__(self, cfg: RunConfig, s: Scenario, routes: FaultRoutes, stack: Stack,
+                 series: Series, progress: Any = None) -> None:
+        self.cfg, self.s, self.routes, self.stack = cfg, s, routes, stack
+        self.series, self.progress = series, progress
+        self.period = 1.0 / s.run.control_rate_hz
+        self.phase_ns = {"plant_step": 0, "bridge": 0, "executive": 0, "runner": 0}
+        self.ticks = 0
+        self.signal: str | None = None
+        self.exit_reason: str | None = None
+        self._override_sent = False
+        self.override_sent_s: float | None = None
+        self.operator_blocked_ticks = 0
+
+    def run(self) -> None:
+        """All ticks of the run in ``cfg.mode``."""
+        if self.cfg.mode == "lockstep":
+            self.run_lockstep()
+        else:
+            self.run_realtime()
+
+    def n_ticks(self) -> int:
+        """Control ticks of the run."""
+        return int(round(self.s.run.duration_s / self.period))
+
+    def _record_bus(self, k: int) -> int:
+        """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
+        newest command was written at). A task that skipped a run (an injected ``slow``)
+        leaves its last output in force."""
+        b = self.stack.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f"))
+        if b["n_cmd"].valid:
+            tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
+            self.series.cmd[tick] = float(b["n_cmd"].value)
+            self.series.volts[tick] = tuple(map(float, b["prop_voltage"].value))
+            self.series.est[tick] = (float(b["est_x"].value), float(b["est_u_f"].value))
+        return int(b["can_cmd_frames"].value)
+
+    def run_lockstep(self) -> None:
+        """The LOCKSTEP PROTOCOL (:mod:`hil.runner`), tick by tick; stops at a signal."""
+        n = self.n_ticks()
+        frames = None
+        clock = time.perf_counter_ns
+        for k in range(n):
+            if self.signal:
+                self.exit_reason = self.signal
+                return
+            t0 = clock()
+            self.stack.bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
+            if k >= 1:
+                self._step(k, frames)
+            t1 = clock()
+            got = self.stack.bridge.expect(f"bytes {k}", 10.0).split()
+            counts = [int(x) for x in got]
+            if len(counts) != len(LINK_NAMES):
+                raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
+            t2 = clock()
+            self.stack.exe.bus.write({"link_expect": counts}, k, k * self.period)
+            self._operator(k)
+            try:
+                self.stack.exe.step()
+            except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop here
+                if not self.signal:
+                    raise
+                self.exit_reason = self.signal
+                return
+            t3 = clock()
+            frames = self._record_bus(k)
+            if k >= 1:
+                self._truth_until(k)
+            self.ticks = k + 1
+            t4 = clock()
+            for key, dt in (("plant_step", t1 - t0), ("bridge", t2 - t1),
+                            ("executive", t3 - t2), ("runner", t4 - t3)):
+                self.phase_ns[key] += dt
+            self._status(k)
+
+    def _step(self, k: int, frames: int | None) -> None:
+        """Plant step k; a plant that vanished is named as such (not as a timeout)."""
+        from hil.plant_client import PlantLost, StepError
+
+        try:
+            self.stack.client.step(k, command_frames=frames)
+        except (StepError, PlantLost) as exc:
+            self.stack.check_plant_process()
+            if not self.stack.client.plant_alive or self.stack.client.wait_lost(1.0):
+                raise HilError(f"plant at {self.stack.endpoint} lost during step {k} (its "
+                               f"liveliness token vanished): {exc}") from exc
+            raise
+
+    def _truth_until(self, k: int) -> None:
+        while k not in self.series.truth:
+            msg = self.stack.feed.get(timeout=5.0)
+            if msg is None:
+                raise HilError(f"plant truth of step {k} not received within 5 s")
+            self.series.add_truth(msg)
+
+    def run_realtime(self) -> None:
+        """Watch the executive tick on its own clock for ``run.duration_s`` wall seconds
+        (the runner at SCHED_FIFO 50 where permitted); stops at a signal."""
+        end = time.monotonic() + self.s.run.duration_s
+        while self.stack.feed.get(timeout=0) is not None:  # the plant stepped before the firmware
+            pass  # ran: statistics start with the executive's ticks
+        # the runner reads the bus (its lock) each tick: at SCHED_OTHER on a loaded machine
+        # it could sit preempted on the lock while the FIFO tasks wait (priority inversion)
+        self.stack.rt_notes.append(boost(os.getpid(), 50, "runner"))
+        try:
+            self._realtime_loop(end)
+        finally:
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+
+    def _realtime_loop(self, end: float) -> None:
+        step0 = None
+        last_done = -2
+        while True:
+            if self.signal:
+                self.exit_reason = self.signal
+                return
+            if time.monotonic() >= end:
+                return
+            reason = self.stack.exe.check(0.02)
+            if reason:
+                raise HilError(f"executive: {reason}")
+            if self.stack.plant is not None and self.stack.plant.proc.poll() is not None:
+                self.stack.check_plant_process()
+            if not self.stack.client.plant_alive:
+                raise HilError(f"plant at {self.stack.endpoint} lost (liveliness token gone)")
+            while (msg := self.stack.feed.get(timeout=0)) is not None:
+                if step0 is None:
+                    step0 = msg["step"]
+                self.series.add_truth(msg)
+            done = self.stack.exe.bus.ticks_done
+            if done != last_done:  # once per tick, not per poll
+                last_done = done
+                self._record_bus(0)
+                self.ticks = max(0, done + 1)
+                self._operator(self.ticks)
+                self._status(self.ticks)
+
+    def _operator(self, k: int) -> None:
+        """The operator's drive-home override: ``safety_override`` True, written once at
+        the first tick k with k * period >= ``cfg.override_at_s`` at which the operator's
+        radio link is up (no ``lost_comms`` active; a deferred override is counted in
+        ``operator_blocked_ticks``); the field keeps it."""
+        from firmware_sim.tasks.safety import OVERRIDE_FIELD
+
+        at, t = self.cfg.override_at_s, k * self.period
+        if at is None or self._override_sent or t < at - 1e-9:
+            return
+        if any(f.active(t) for f in self.routes.operator):
+            self.operator_blocked_ticks += 1
+            return
+        self.stack.exe.bus.write({OVERRIDE_FIELD: True}, k, t)
+        self._override_sent = True
+        self.override_sent_s = t
+
+    def _status(self, k: int) -> None:
+        """Per-tick hook (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the live
+        progress line (hil.progress), with the station error, the commanded shaft speed and
+        the deadline misses on a terminal; updated every 8th tick in lockstep."""
+        done = k + 1 if self.cfg.mode == "lockstep" else k
+        if self.progress is None or (done % 8 and self.cfg.mode == "lockstep"):
+            return
+        note = ""
+        if self.progress.tty:
+            last = max(self.series.truth) if self.series.truth else None
+            x = self.series.truth[last][1] - self.s.run.setpoint_m if last is not None \
+                else math.nan
+            n = self.series.cmd[max(self.series.cmd)] * 60.0 if self.series.cmd else math.nan
+            misses = self.stack.exe.bus.stats("clock").get("missed")
+            note = f"X err={x:+.3f} m  n={n:+5.0f} rpm  misses={misses}"
+        self.progress.update(done * self.period, note)
+
