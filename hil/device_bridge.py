@@ -7,7 +7,7 @@ elsewhere). It opens a Zenoh session connecting to the plant's endpoint, subscri
 (:func:`hil.plant_client.instrument_truth`) and runs the six emulators of
 :mod:`drivers.catalog` (``dvl``, ``adv``, ``tcm2``, ``depth``, ``leak``, ``battery``), each on
 its own :class:`drivers.pty.PtyPort`. Emulator noise: one generator per device, from
-``SeedSequence(seed)`` child 2 (children 0 and 1 are the sea and the study's sensor noise),
+the run seed's child :data:`hil.seeds.DEVICES` (the others: the sea, the study's noise),
 spawned per device in :data:`DEVICES` order.
 
 Real ports (``--port DEVICE=URL``, realtime only; ``phoenix-hil bridge``): the named
@@ -152,13 +152,14 @@ def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
     faults on their target (``faults``: ``--fault`` strings) wrapped in FaultyDevice."""
     from drivers.catalog import emulator_class
     from drivers.fault_injection import TARGET_OF_DEVICE, FaultyDevice
+    from hil import seeds
     from hil.faults import plan
 
     unknown = sorted(set(settings) - set(DEVICES))
     if unknown:
         raise ValueError(f"devices: unknown device(s) {unknown}; known: {', '.join(DEVICES)}")
     fp = plan(cli=list(faults))
-    children = np.random.SeedSequence(int(seed)).spawn(3)[2].spawn(len(DEVICES))
+    children = seeds.stream(seed, seeds.DEVICES).spawn(len(DEVICES))
     out: dict[str, Any] = {}
     for n, ss in zip(DEVICES, children, strict=True):
         emu = emulator_class(n)(dict(settings.get(n, {})), np.random.default_rng(ss))

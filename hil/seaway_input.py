@@ -255,6 +255,7 @@ def from_scenario(s, speed_mps: float = 0.0, duration_s: float | None = None,
     """The scenario's sea at the vehicle (plant synthesis, the scenario's seed), sampled at
     the ADV rate along a straight track at ``speed_mps`` on the scenario heading."""
     from hil import world
+    from hil.seeds import sea_rng
 
     fs = float(fs or s.sensors.adv_rate_hz)
     dur = float(duration_s or s.run.duration_s)
@@ -269,12 +270,12 @@ def from_scenario(s, speed_mps: float = 0.0, duration_s: float | None = None,
         tr, vel, _ = world.record_kinematics(s)
         if tr[-1] < dur:
             raise InputError(f"--duration: {dur:.0f} s is longer than the record ({tr[-1]:.0f} s)")
-        t0 = world.record_offset(tr[-1], dur, world.sea_rng(s.run.seed))
+        t0 = world.record_offset(tr[-1], dur, sea_rng(s.run.seed))
         tt = t0 + np.arange(n) / fs
         un, ue, ud = (np.interp(tt, tr, vel[:, i]) for i in range(3))
         vne = (0.0, 0.0)
     elif s.sea.kind in ("regular", "spectrum"):
-        sea = world.build_seaway(s, world.sea_rng(s.run.seed))
+        sea = world.build_seaway(s, sea_rng(s.run.seed))
         h = math.radians(v.heading_deg)
         vne = (speed_mps * math.cos(h), speed_mps * math.sin(h))
         kin = sea.straight_track(0.0, 1.0 / fs, n, v.north_m, v.east_m, vne[0], vne[1],

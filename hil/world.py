@@ -1,10 +1,9 @@
 """A scenario (hil.scenario) turned into the world the vehicle meets: the sea, the current,
 the hull and where the run starts - for the plant process and the in-process study alike.
 
-Both sides draw the same sea from the same seed: :func:`sea_rng` (``SeedSequence(seed)``
-child 0; child 1 is the study's sensor noise) draws the random phases of a synthesised
-sea (:func:`build_seaway`) or the start offset inside a recorded sea
-(:func:`record_offset`), so a lockstep HIL run and ``phoenix-hil sim`` see the same waves.
+Both sides draw the same sea from the same seed: :func:`hil.seeds.sea_rng` draws the random
+phases of a synthesised sea (:func:`build_seaway`) or the start offset inside a recorded
+sea (:func:`record_offset`), so a lockstep HIL run and ``phoenix-hil sim`` see the same waves.
 
 * The plant process gets a :class:`plant.world.World` (:func:`world_from_scenario`): the
   water field in NED (:class:`plant.world.GridWater`, :class:`plant.world.RecordWater` or a
@@ -36,15 +35,11 @@ from typing import Any
 import numpy as np
 
 from hil.scenario import Scenario
+from hil.seeds import sea_rng
 from plant import vehicle
 from plant.world import GridWater, RecordWater, World, still_water_field
 
 # ---------------------------------------------------------------- seeds, current, hull
-
-
-def sea_rng(seed: int) -> np.random.Generator:
-    """The generator that draws the sea of ``seed`` (SeedSequence(seed) child 0)."""
-    return np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[0])
 
 
 def current_ned(s: Scenario) -> np.ndarray:
@@ -111,7 +106,7 @@ def plant_yaw_params(s: Scenario):
 
 def build_seaway(s: Scenario, rng: np.random.Generator):
     """The :mod:`plant.seaway` object of a ``regular`` or ``spectrum`` scenario (``rng``:
-    :func:`sea_rng` of the run's seed draws a spectrum's random phases)."""
+    :func:`hil.seeds.sea_rng` of the run's seed draws a spectrum's random phases)."""
     from plant.seaway.synthesis import Seaway
 
     sea = s.sea
@@ -162,7 +157,7 @@ def record_kinematics(s: Scenario):
 
 def record_offset(record_s: float, duration_s: float, rng: np.random.Generator) -> float:
     """The run's start (s) inside a record ``record_s`` s long: uniform over the starts that
-    leave ``duration_s`` of record, drawn from ``rng`` (:func:`sea_rng`)."""
+    leave ``duration_s`` of record, drawn from ``rng`` (:func:`hil.seeds.sea_rng`)."""
     span = record_s - duration_s
     if span < 0:
         raise ValueError(f"run.duration_s: {duration_s:.0f} s is longer than the recorded sea "

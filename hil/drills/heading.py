@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hil.faults import FaultPlan, plan
+from hil.seeds import noise_rng
 
 from .core import (
     FALLBACK,
@@ -63,7 +64,7 @@ def _heading_run(seed: int, start_deg: float, command_deg: float, run_s: float,
     k, tc = yaw.nomoto(p)
     gains = ap.pd_gains(k, tc, HEADING_WN_RAD_S, HEADING_ZETA, p.rudder_limit_rad)
     dt = ap.CONTROL_PERIOD_S
-    emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    emu = Tcm2Emulator({}, noise_rng(seed))
     dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
     dec = tcm2.Tcm2Decoder()
     y = np.array([math.radians(start_deg), 0.0])

@@ -29,6 +29,7 @@ import numpy as np
 
 from hil.faults import FaultPlan, plan
 from hil.scenario import Scenario
+from hil.seeds import noise_rng
 from hil.study import LoopHooks
 
 from .core import FAILED_SHAFT_AT_S, FALLBACK, Check, DrillResult, gt, lt
@@ -490,7 +491,7 @@ def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
 
     fp = plan(cli=[f"garbage:target=adv,start_s={start_s:g},duration_s={duration_s:g},"
                    f"rate={rate:g}"])
-    emu = AdvEmulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    emu = AdvEmulator({}, noise_rng(seed))
     dev = FaultyDevice(emu, fp, fp.rng_for("adv", seed))
 
     def water(t: float) -> tuple[float, float, float]:
@@ -546,7 +547,7 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
     from firmware_sim.safety import PHOENIX_CHANNELS, SafetyMonitor, SafetyPolicy
 
     fp = plan(cli=[f"stuck:target=compass,start_s={start_s:g},duration_s={duration_s:g}"])
-    emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    emu = Tcm2Emulator({}, noise_rng(seed))
     dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
     stream = poll_stream(dev, lambda t: InstrumentTruth(t, heading_deg=0.5), start_s +
                          duration_s + 20.0)

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from hil.scenario import Scenario
+from hil.seeds import noise_rng
 from hil.study import metrics
 from hil.study.sensors import SimulatedSensors
 from hil.world import GridDisturbance, current_along_hull, disturbance_for_seeds
@@ -41,8 +42,8 @@ from hil.world import GridDisturbance, current_along_hull, disturbance_for_seeds
 
 
 def sensor_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
-    """The sensor-noise generator of each seed (SeedSequence child 1)."""
-    return [np.random.default_rng(np.random.SeedSequence(int(sd)).spawn(2)[1]) for sd in seeds]
+    """The sensor-noise generator of each seed (:func:`hil.seeds.noise_rng`)."""
+    return [noise_rng(sd) for sd in seeds]
 
 
 # ---------------------------------------------------------------- controllers
