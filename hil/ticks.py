@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import posix_ipc
@@ -30,7 +31,8 @@ class TickLoop:
     ``ticks`` done, ``phase_ns`` (lockstep: plant step, bridge, executive and runner time
     summed over the ticks), ``exit_reason`` (None, or the signal that stopped it), the
     operator's ``override_sent_s`` and ``operator_blocked_ticks``. ``signal``: set (to a
-    signal name) from a handler to stop at the next tick."""
+    signal name) from a handler to stop at the next tick. ``on_tick``: called with ``k``
+    after every tick (as the progress line; e.g. a drill injecting its fault)."""
 
     def __init__(self, cfg: RunConfig, s: Scenario, routes: FaultRoutes, stack: Stack,
                  series: Series, progress: Any = None) -> None:
@@ -44,6 +46,7 @@ class TickLoop:
         self._override_sent = False
         self.override_sent_s: float | None = None
         self.operator_blocked_ticks = 0
+        self.on_tick: Callable[[int], None] | None = None
 
     def run(self) -> None:
         """All ticks of the run in ``cfg.mode``."""
@@ -190,9 +193,16 @@ class TickLoop:
         self.override_sent_s = t
 
     def _status(self, k: int) -> None:
-        """Per-tick hook (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the live
-        progress line (hil.progress), with the station error, the commanded shaft speed and
-        the deadline misses on a terminal; updated every 8th tick in lockstep."""
+        """After every tick (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the
+        progress line, then :attr:`on_tick` ``(k)`` if set."""
+        self._progress(k)
+        if self.on_tick is not None:
+            self.on_tick(k)
+
+    def _progress(self, k: int) -> None:
+        """The live progress line (hil.progress) at tick ``k`` (as :meth:`_status`), with
+        the station error, the commanded shaft speed and the deadline misses on a terminal;
+        updated every 8th tick in lockstep."""
         done = k + 1 if self.cfg.mode == "lockstep" else k
         if self.progress is None or (done % 8 and self.cfg.mode == "lockstep"):
             return

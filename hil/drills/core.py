@@ -116,12 +116,16 @@ def hil_run(seed: int, duration_s: float, at_tick: int | None = None,
 
     stamp = {"ns": 0}
 
-    class DrillRun(HilRun):
-        def _status(self, k: int) -> None:
-            super()._status(k)
+    def drill_run(cfg: RunConfig) -> HilRun:
+        run = HilRun(cfg)
+
+        def on_tick(k: int) -> None:
             if inject is not None and k == at_tick and not stamp["ns"]:
                 stamp["ns"] = rt.now_ns()
-                inject(self)
+                inject(run)
+
+        run.loop.on_tick = on_tick
+        return run
 
     ov = {"run.duration_s": duration_s, "run.settle_s": settle_s, "run.seed": seed,
           **(overrides or {})}
@@ -132,13 +136,13 @@ def hil_run(seed: int, duration_s: float, at_tick: int | None = None,
             out_dir = stack.enter_context(tempfile.TemporaryDirectory())
         cfg = RunConfig(scenario=scenario, overrides=ov, mode=mode, out_dir=out_dir, plot=False,
                         faults=tuple(faults), override_at_s=override_at_s)
-        summary, run = _start_and_run(cfg, DrillRun, plant_faults)
+        summary, run = _start_and_run(cfg, drill_run, plant_faults)
         yield summary, run, stamp["ns"]
 
 
-def _start_and_run(cfg: Any, run_class: type, plant_faults: Sequence[str]
+def _start_and_run(cfg: Any, make_run: Callable[[Any], Any], plant_faults: Sequence[str]
                    ) -> tuple[dict[str, Any], Any]:
-    """Run ``run_class(cfg)``; with ``plant_faults``, against a plant process started here
+    """Run ``make_run(cfg)``; with ``plant_faults``, against a plant process started here
     (stopped by SIGINT afterwards, whatever happened)."""
     import signal
 
@@ -157,7 +161,7 @@ def _start_and_run(cfg: Any, run_class: type, plant_faults: Sequence[str]
             plant = Child("plant", argv)
             plant.expect("phoenix-hil plant: ready", 60.0)
             cfg = replace(cfg, plant=endpoint)
-        run = run_class(cfg)
+        run = make_run(cfg)
         summary = run.run()
     finally:
         if plant is not None:
@@ -175,8 +179,8 @@ def _log_ticks(path: str, mtime_ns: int, size: int) -> tuple[dict[str, Any], ...
 
 
 def _ticks(run: Any) -> tuple[dict[str, Any], ...]:
-    st = os.stat(run.log_path)
-    return _log_ticks(str(run.log_path), st.st_mtime_ns, st.st_size)
+    st = os.stat(run.stack.log_path)
+    return _log_ticks(str(run.stack.log_path), st.st_mtime_ns, st.st_size)
 
 
 def log_series(run: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -258,11 +262,12 @@ def stack_checks(summary: dict[str, Any], run: Any, t_inject_ns: int, what: str,
 
     from firmware_sim.logger import read_log
 
-    exe = run.exe_summary or {}
+    exe = run.stack.exe_summary or {}
     stop_ns = exe.get("stop_ns") or 0
     react = (stop_ns - t_inject_ns) / 1e9 if stop_ns and t_inject_ns else math.nan
     safe = exe.get("safe_state", {}).get("prop_voltage", {})
-    log = read_log(run.log_path) if run.log_path and os.path.exists(run.log_path) else None
+    log_path = run.stack.log_path
+    log = read_log(log_path) if log_path and os.path.exists(log_path) else None
     children = [c.get("exit") for c in exe.get("children", {}).values()]
     m = {"stop_after_s": react, "exit_code": float(summary.get("exit_code", 0)),
          "log_ticks": float(len(log.ticks)) if log else 0.0,

@@ -201,7 +201,8 @@ def _stack_run(seed: int, schedule: tuple[tuple[float, float], ...], duration_s:
     ov = {**schedule_overrides(schedule), **(overrides or {})}
     with hil_run(seed, duration_s, mode=mode, overrides=ov, faults=faults,
                  settle_s=min(5.0, 0.5 * duration_s), scenario=SCENARIO) as (summary, run, _):
-        log = read_log(run.log_path) if run.log_path and run.log_path.exists() else None
+        log_path = run.stack.log_path
+        log = read_log(log_path) if log_path and log_path.exists() else None
     steps = sorted(run.series.heading)
     th = np.array([run.series.heading[k] for k in steps], float).reshape(-1, 2)
     t = th[:, 0] - (th[0, 0] if mode == "realtime" and len(th) else 0.0)

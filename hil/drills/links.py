@@ -178,7 +178,7 @@ def plant_link_off(seed: int = 1, start_s: float = 20.0, duration_s: float = 10.
                                   SafetyPolicy().plant_link_s + T, "plant link lost")
         from firmware_sim.logger import read_log
 
-        ticks = read_log(run.log_path).ticks
+        ticks = read_log(run.stack.log_path).ticks
         silent = _line_bytes(ticks, start_s, end)
         before = _line_bytes(ticks, start_s - duration_s, start_s)
         after = _line_bytes(ticks, end, min(run_s, end + duration_s))

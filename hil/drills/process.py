@@ -20,7 +20,7 @@ def plant_link_loss(seed: int = 1, at_s: float = 10.0, duration_s: float = 30.0,
 
     fp = plan(cli=[f"off:target=plant_link,start_s={at_s:g}"])
     with hil_run(seed, duration_s, int(round(at_s * 8)),
-                 lambda r: os.kill(r.plant.proc.pid, signal.SIGKILL), out_dir,
+                 lambda r: os.kill(r.stack.plant.proc.pid, signal.SIGKILL), out_dir,
                  mode) as (summary, run, ns):
         checks, m = stack_checks(summary, run, ns, "plant killed")
     checks.insert(0, Check("fault took effect: run ended early (ticks)", m["ticks_before"],

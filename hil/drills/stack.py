@@ -103,7 +103,7 @@ the full stack's alarm latency is up to one report plus one tick."""
 
 def _volts(run: Any, t0: float, t1: float) -> np.ndarray:
     """Commanded propeller voltages (V, port/stbd) of the ticks with t0 <= t < t1 (s)."""
-    ks = sorted(k for k in run.series.volts if t0 <= k * run.period < t1)
+    ks = sorted(k for k in run.series.volts if t0 <= k * run.stack.period < t1)
     return np.array([run.series.volts[k] for k in ks], float).reshape(-1, 2)
 
 
@@ -122,7 +122,7 @@ def leak_stack(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
     ab = first_event(ev, "leak", "abort", at_s)
     home = next((e for e in ev if e["action"] == "drive_home"), None)
     t_ab = ab["t"] if ab else at_s
-    v_abort = _volts(run, t_ab + run.period, override_s)
+    v_abort = _volts(run, t_ab + run.stack.period, override_s)
     x_abort = window_x(run, at_s, override_s)
     x_end = window_x(run, run_s - 30.0, run_s)
     m = {"abort_after_s": (ab["t"] - at_s) if ab else math.nan,
@@ -137,12 +137,12 @@ def leak_stack(seed: int = 1, at_s: float = 150.0, override_s: float = 210.0,
         completed(summary, run_s),
         Check(f"abort within {AUX_REPORT_S:g} s (1 Hz leak line) + 1 tick of the leak",
               m["abort_after_s"], ab is not None
-              and 0 <= m["abort_after_s"] <= AUX_REPORT_S + run.period + 1e-9, "s"),
+              and 0 <= m["abort_after_s"] <= AUX_REPORT_S + run.stack.period + 1e-9, "s"),
         lt("commanded voltage during the abort: max |V|", m["max_abs_volts_during_abort"],
             1e-9, "V"),
         gt("fault took effect: drift while aborted", m["drift_during_abort_m"], 0.5, "m"),
         Check("override -> drive home within 1 tick", m["drive_home_after_override_s"],
-              home is not None and 0 <= m["drive_home_after_override_s"] <= run.period
+              home is not None and 0 <= m["drive_home_after_override_s"] <= run.stack.period
               + 1e-9, "s"),
         lt("drive home works: mean |X| over the last 30 s", 100 * m["final_error_m"],
             20.0, "cm"),
@@ -169,7 +169,7 @@ def low_battery_stack(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
     warn = first_event(ev, "low_battery", "warn", at_s)
     deb = SafetyPolicy().battery_debounce_s
     t_ab = ab["t"] if ab else run_s
-    v_after = _volts(run, t_ab + run.period, run_s)
+    v_after = _volts(run, t_ab + run.stack.period, run_s)
     x_after = window_x(run, at_s, run_s)
     m = {"abort_after_s": (ab["t"] - at_s) if ab else math.nan,
          "warned": float(warn is not None),
@@ -182,7 +182,7 @@ def low_battery_stack(seed: int = 1, at_s: float = 150.0, volts: float = 20.5,
         completed(summary, run_s),
         Check(f"abort {deb:g} s (debounce) after the drop, + up to {AUX_REPORT_S:g} s "
               f"(1 Hz battery line) + 1 tick", m["abort_after_s"], ab is not None
-              and deb - 1e-9 <= m["abort_after_s"] <= deb + AUX_REPORT_S + run.period + 1e-9,
+              and deb - 1e-9 <= m["abort_after_s"] <= deb + AUX_REPORT_S + run.stack.period + 1e-9,
               "s"),
         Check("warning logged first", m["warned"], warn is not None
               and (ab is None or warn["t"] <= ab["t"])),

@@ -97,8 +97,8 @@ def task_hang(seed: int = 1, at_s: float = 10.0, duration_s: float = 40.0, task:
 
     def limit(r) -> float:
         if mode == "lockstep":
-            return float(r.exe.config.lockstep_timeout) + 1.0
-        return float(r.exe.config.watchdog_periods) / RATE_HZ + 0.5
+            return float(r.stack.exe.config.lockstep_timeout) + 1.0
+        return float(r.stack.exe.config.watchdog_periods) / RATE_HZ + 0.5
 
     return _process_drill("task-hang", "task_hang", seed, at_s, duration_s, task, out_dir,
                           mode, f"task {task} hung", limit,
@@ -186,7 +186,7 @@ def _process_drill_slow_realtime(seed: int, spec: str, start_s: float, run_s: fl
     fp = plan(cli=[spec])
     box: dict[str, float] = {}
     with hil_run(seed, run_s, int(round(start_s * RATE_HZ)) - 1,
-                 lambda r: box.setdefault("limit", r.exe.config.watchdog_periods / RATE_HZ
+                 lambda r: box.setdefault("limit", r.stack.exe.config.watchdog_periods / RATE_HZ
                                           + 0.5), out_dir, "realtime",
                  faults=[spec]) as (summary, run, ns):
         checks, m = stack_checks(summary, run, ns, f"task {task} slow",
