@@ -50,3 +50,40 @@ def test_the_wire_lives_below_the_plant_and_the_wiring():
     assert not (ROOT / "hil" / "zenoh_config.py").exists()
     for user in ("plant/server.py", "hil/plant_client.py", "hil/device_bridge.py"):
         assert "drivers" in imported_roots(ROOT / user), user
+
+
+ONE_ROOM = {
+    "World": "plant/world.py",
+    "still_water_field": "plant/world.py",
+    "world_from_scenario": "hil/world.py",
+    "build_seaway": "hil/world.py",
+    "record_kinematics": "hil/world.py",
+    "record_offset": "hil/world.py",
+    "surge_params": "hil/world.py",
+    "disturbance_for_seeds": "hil/world.py",
+    "sea_rng": "hil/seeds.py",
+    "noise_rng": "hil/seeds.py",
+    "StudyResult": "hil/study/__init__.py",
+    "LoopHooks": "hil/study/__init__.py",
+    "Child": "hil/children.py",
+    "Stack": "hil/stack.py",
+    "TickLoop": "hil/ticks.py",
+    "commands_digest": "hil/summary.py",
+    "HilRun": "hil/runner.py",
+}
+"""A job and the one module that does it: defined there, nowhere else in the tree."""
+
+
+def _top_level_names(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), str(path))
+    return {n.name for n in tree.body
+            if isinstance(n, ast.FunctionDef | ast.ClassDef | ast.AsyncFunctionDef)}
+
+
+def test_each_job_lives_in_one_module():
+    where: dict[str, list[str]] = {name: [] for name in ONE_ROOM}
+    for package in ("plant", "drivers", "firmware_sim", "hil"):
+        for f in sorted((ROOT / package).rglob("*.py")):
+            for name in _top_level_names(f) & set(ONE_ROOM):
+                where[name].append(str(f.relative_to(ROOT)))
+    assert where == {name: [home] for name, home in ONE_ROOM.items()}
