@@ -182,7 +182,7 @@ def plant_link_off(seed: int = 1, start_s: float = 20.0, duration_s: float = 10.
         silent = _line_bytes(ticks, start_s, end)
         before = _line_bytes(ticks, start_s - duration_s, start_s)
         after = _line_bytes(ticks, end, min(run_s, end + duration_s))
-    link = (getattr(run, "bridge_stats", None) or {}).get("plant_link") or {}
+    link = (run.stack.bridge_stats or {}).get("plant_link") or {}
     dropped = int(link.get("frames_dropped", -1))
     m.update({"bytes_in_window": silent, "bytes_window_before": before,
               "bytes_window_after": after, "truths_dropped": float(dropped)})
@@ -210,7 +210,7 @@ def plant_link_delayed(seed: int = 1, latency_s: float = 0.5, run_s: float = 60.
         pass
     with hil_run(seed, run_s, out_dir=out_dir, mode=mode, faults=[spec]) as (summary, run, _):
         pass
-    link = (getattr(run, "bridge_stats", None) or {}).get("plant_link") or {}
+    link = (run.stack.bridge_stats or {}).get("plant_link") or {}
     delayed = int(link.get("frames_delayed", 0))
     m = {"position_std_clean_m": float(clean.get("position_std_m") or math.nan),
          "position_std_delayed_m": float(summary.get("position_std_m") or math.nan),
