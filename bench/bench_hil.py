@@ -74,7 +74,7 @@ class CpuSampler(threading.Thread):
 
 def plant_compute_ms(s, n: int = 400) -> float:
     from drivers import plant_link as wire
-    from hil.plant_world import world_from_scenario
+    from hil.world import world_from_scenario
     from plant.server import PlantCore
 
     core = PlantCore(world_from_scenario(s), 1.0 / s.run.control_rate_hz, s.run.plant_substeps)
@@ -87,7 +87,7 @@ def plant_compute_ms(s, n: int = 400) -> float:
 
 def ekf_step_ms(s, n: int = 400) -> float:
     from firmware_sim.tasks.dcc import DccTask
-    from hil.runner import dcc_params
+    from hil.firmware_params import dcc_params
 
     task = DccTask(**dcc_params(s))
     t = time.perf_counter()

@@ -63,8 +63,8 @@ def model_alone(n: int) -> dict[str, float]:
 
 
 def plant_core(scenario: str, n: int) -> dict[str, float]:
-    from hil.plant_world import world_from_scenario
     from hil.scenario import load
+    from hil.world import world_from_scenario
     from plant.server import PlantCore
 
     out = {}

@@ -6,11 +6,7 @@ elsewhere). It opens a Zenoh session connecting to the plant's endpoint, subscri
 ``phoenix/<vehicle>/truth``, turns each message into :class:`drivers.truth.InstrumentTruth`
 (:func:`hil.plant_client.instrument_truth`) and runs the six emulators of
 :mod:`drivers.catalog` (``dvl``, ``adv``, ``tcm2``, ``depth``, ``leak``, ``battery``), each on
-its own :class:`drivers.pty.PtyPort`, plus those of :data:`OPTIONAL_DEVICES` (``sonar``)
-that ``--devices`` names (after the six, in that order: its pty, its byte count last on
-the ``bytes`` line). Emulator noise: one generator per device, from
-``SeedSequence(seed)`` child 2 (children 0 and 1 are the sea and the study's sensor noise),
-spawned per device in :data:`DEVICES` + :data:`OPTIONAL_DEVICES` order.
+    children = seeds.stream(seed, seeds.DEVICES).spawn(len(known))
 
 Real ports (``--port DEVICE=URL``, realtime only; ``phoenix-hil bridge``): the named
 devices run on a :class:`drivers.serial_link.SerialPort` - a serial port or any pyserial
@@ -157,6 +153,7 @@ def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
     (``faults``: ``--fault`` strings) wrapped in FaultyDevice."""
     from drivers.catalog import emulator_class
     from drivers.fault_injection import TARGET_OF_DEVICE, FaultyDevice
+    from hil import seeds
     from hil.faults import plan
 
     known = DEVICES + OPTIONAL_DEVICES
@@ -164,7 +161,7 @@ def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
     if unknown:
         raise ValueError(f"devices: unknown device(s) {unknown}; known: {', '.join(known)}")
     fp = plan(cli=list(faults))
-    children = np.random.SeedSequence(int(seed)).spawn(3)[2].spawn(len(known))
+    children = seeds.stream(seed, seeds.DEVICES).spawn(len(known))
     out: dict[str, Any] = {}
     for n, ss in zip(known, children, strict=True):
         if n in OPTIONAL_DEVICES and n not in settings:

@@ -65,7 +65,7 @@ model has the yaw). The truth's position, attitude, body velocities and rates ar
 the summary's ``sixdof`` gives the final position and attitude and the heading range.
 
 Water during a period: the world's water field is asked at every RK4 stage time for the
-hull's position at the start of the period (the scenario seas of :mod:`hil.plant_world`
+hull's position at the start of the period (the scenario seas of :mod:`hil.world`
 answer for the fixed scenario point, as the in-process study does).
 """
 
@@ -76,9 +76,9 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import can
 import numpy as np
@@ -95,16 +95,10 @@ from plant.fin_node import FinNode
 from plant.motor_node import MotorNode
 from plant.thruster_node import ThrusterNode
 from plant.vehicle import VehicleParams
-
-if TYPE_CHECKING:  # the 6-DOF model (numba) is imported only by a plant that flies it
-    from plant.sixdof import SixDofParams
+from plant.world import World
 
 KEY_PREFIX = "phoenix"
 MODES = ("realtime", "lockstep")
-
-WaterField = Callable[[float, float, float, float], tuple[np.ndarray, np.ndarray]]
-"""``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration NED (3,) m/s^2)``."""
-
 
 @dataclass(frozen=True)
 class PlantKeys:
@@ -147,70 +141,6 @@ def plant_keys(vehicle_name: str) -> PlantKeys:
         raise ValueError(f"vehicle: {vehicle_name!r} must be a non-empty name without "
                          f"'/', '*', '$', '#', '?' or spaces")
     return PlantKeys(vehicle_name)
-
-
-def still_water_field(current_ned=(0.0, 0.0, 0.0)) -> WaterField:
-    """A water field with only a steady uniform current (m/s NED)."""
-    c = np.asarray(current_ned, dtype=float)
-    if c.shape != (3,) or not np.all(np.isfinite(c)):
-        raise ValueError(f"current_ned: need 3 finite components (m/s NED), got {current_ned!r}")
-
-    def water(t: float, north: float, east: float, depth: float):
-        return c.copy(), np.zeros(3)
-
-    return water
-
-
-@dataclass(frozen=True)
-class World:
-    """What the plant integrates: vehicle parameters, placement and the water field.
-
-    heading_deg: surge axis (deg true); north_m/east_m: position of X = 0; depth_m: below
-    the still-water level; water_depth_m: to the seabed.  temperature_c, salinity_ppt,
-    battery_v: the nominal instrument environment.  yaw: the hovering yaw model's
-    coefficients (:func:`plant.yaw.thrusters`) to integrate the heading, or None (the
-    heading stays ``heading_deg``).  faults: scheduled physical faults
-    (objects with ``kind``, ``target``, ``params``, ``active(t)``, e.g.
-    :class:`hil.faults.FaultSpec`), applied through :mod:`plant.faults` at the start of
-    every period: shaft_stopped / shaft_freewheel / thrust_loss, current_step,
-    buoyancy_change, low_battery, leak; other kinds are not the plant's and are ignored.
-    targets: fixed reflectors of the world (:class:`drivers.truth.Reflector`, NED m), the
-    objects a scanning sonar sees; the dynamics ignore them (the vehicle cannot hit them).
-    sixdof: the 6-DOF model's parameters (:class:`plant.sixdof.SixDofParams`, its
-    ``vehicle`` the same as ``params``) to step the 6-DOF vehicle instead of the surge
-    model, or None (the surge model).
-    """
-
-    water: WaterField = field(default_factory=still_water_field)
-    params: VehicleParams = field(default_factory=VehicleParams)
-    initial_state: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
-    heading_deg: float = 0.0
-    north_m: float = 0.0
-    east_m: float = 0.0
-    depth_m: float = 10.0
-    water_depth_m: float = 45.0
-    faults: tuple[Any, ...] = ()
-    temperature_c: float = 14.0
-    salinity_ppt: float = 33.5
-    battery_v: float = 24.0
-    yaw: plant_yaw.ThrusterYawParams | None = None
-    targets: tuple[Any, ...] = ()
-    sixdof: SixDofParams | None = None
-
-    def __post_init__(self) -> None:
-        for i, r in enumerate(self.targets):
-            if not 0.0 <= r.depth_m < self.water_depth_m:
-                raise ValueError(f"targets[{i}].depth_m: {r.depth_m} m must lie in [0, "
-                                 f"water_depth_m {self.water_depth_m} m)")
-        if not 0.0 <= self.depth_m < self.water_depth_m:
-            raise ValueError(f"depth_m: {self.depth_m} m must lie in [0, water_depth_m "
-                             f"{self.water_depth_m} m)")
-        if len(self.initial_state) != vehicle.STATE_SIZE:
-            raise ValueError(f"initial_state: need {vehicle.STATE_SIZE} values "
-                             f"[X, u_r, F, n_port, n_stbd]")
-        if self.sixdof is not None and self.sixdof.vehicle != self.params:
-            raise ValueError("sixdof.vehicle: must be World.params (one hull, one set of "
-                             "shafts for the 6-DOF model and the motor controllers)")
 
 
 class PlantCore:

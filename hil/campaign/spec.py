@@ -109,7 +109,7 @@ class Run:
         """The fault as a ``--fault KIND:key=value,...`` string (None without one)."""
         if self.fault is None:
             return None
-        from hil.runner import fault_arg
+        from hil.fault_routes import fault_arg
 
         return fault_arg(hil_faults.make(self.fault))
 

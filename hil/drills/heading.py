@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hil.faults import FaultPlan, plan
+from hil.seeds import noise_rng
 
 from .core import (
     FALLBACK,
@@ -63,7 +64,7 @@ def _heading_run(seed: int, start_deg: float, command_deg: float, run_s: float,
     k, tc = yaw.nomoto(p)
     gains = ap.pd_gains(k, tc, HEADING_WN_RAD_S, HEADING_ZETA, p.rudder_limit_rad)
     dt = ap.CONTROL_PERIOD_S
-    emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    emu = Tcm2Emulator({}, noise_rng(seed))
     dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
     dec = tcm2.Tcm2Decoder()
     y = np.array([math.radians(start_deg), 0.0])
@@ -200,7 +201,8 @@ def _stack_run(seed: int, schedule: tuple[tuple[float, float], ...], duration_s:
     ov = {**schedule_overrides(schedule), **(overrides or {})}
     with hil_run(seed, duration_s, mode=mode, overrides=ov, faults=faults,
                  settle_s=min(5.0, 0.5 * duration_s), scenario=SCENARIO) as (summary, run, _):
-        log = read_log(run.log_path) if run.log_path and run.log_path.exists() else None
+        log_path = run.stack.log_path
+        log = read_log(log_path) if log_path and log_path.exists() else None
     steps = sorted(run.series.heading)
     th = np.array([run.series.heading[k] for k in steps], float).reshape(-1, 2)
     t = th[:, 0] - (th[0, 0] if mode == "realtime" and len(th) else 0.0)

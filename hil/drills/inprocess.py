@@ -2,7 +2,7 @@
 
 * ``in-process (fallback)`` - :func:`simulate_faulted`: the study's closed loop
   (:mod:`hil.study`: seaway, simulated asynchronous sensors, the DCC's EKF + SMC, the
-  plant adapters of :mod:`hil.study_plant`) with the physical faults applied through
+  plant adapters of :mod:`hil.study.plant`) with the physical faults applied through
   :mod:`plant.faults`, the sensor-channel faults on the simulated measurements and the
   safety monitor (:class:`firmware_sim.safety.SafetyMonitor`) in the loop: it drops
   degraded channels from the EKF, and its thrust verdict gates the law's command through
@@ -29,12 +29,13 @@ import numpy as np
 
 from hil.faults import FaultPlan, plan
 from hil.scenario import Scenario
+from hil.seeds import noise_rng
 from hil.study import LoopHooks
 
 from .core import FAILED_SHAFT_AT_S, FALLBACK, Check, DrillResult, gt, lt
 
 CHANNEL_OF_TARGET = {"dvl": "u_g", "adv": "u_r"}
-"""Simulated-sensor channel of each instrument target (hil.sensors_sim)."""
+"""Simulated-sensor channel of each instrument target (hil.study.sensors)."""
 INPROCESS_SENSOR_KINDS = ("off", "intermittent", "slow", "stuck", "wrong", "adv_noise",
                           "dvl_bottom_lock_lost")
 INPROCESS_PLANT_KINDS = ("shaft_stopped", "shaft_freewheel", "thrust_loss", "current_step",
@@ -62,8 +63,8 @@ class FaultRun:
     diverged: np.ndarray | None = None
 
     def stats(self, t0: float | None = None, t1: float = math.inf) -> dict[str, np.ndarray]:
-        """:func:`hil.metrics.summary` over t0 <= t < t1 (default: after run.settle_s)."""
-        from hil import metrics
+        """:func:`hil.study.metrics.summary` over t0 <= t < t1 (default: after run.settle_s)."""
+        from hil.study import metrics
 
         s = self.scenario
         t0 = s.run.settle_s if t0 is None else t0
@@ -490,7 +491,7 @@ def adv_garbage(seed: int = 1, start_s: float = 20.0, duration_s: float = 60.0,
 
     fp = plan(cli=[f"garbage:target=adv,start_s={start_s:g},duration_s={duration_s:g},"
                    f"rate={rate:g}"])
-    emu = AdvEmulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    emu = AdvEmulator({}, noise_rng(seed))
     dev = FaultyDevice(emu, fp, fp.rng_for("adv", seed))
 
     def water(t: float) -> tuple[float, float, float]:
@@ -546,7 +547,7 @@ def compass_stuck(seed: int = 1, start_s: float = 30.0, duration_s: float = 30.0
     from firmware_sim.safety import PHOENIX_CHANNELS, SafetyMonitor, SafetyPolicy
 
     fp = plan(cli=[f"stuck:target=compass,start_s={start_s:g},duration_s={duration_s:g}"])
-    emu = Tcm2Emulator({}, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1]))
+    emu = Tcm2Emulator({}, noise_rng(seed))
     dev = FaultyDevice(emu, fp, fp.rng_for("compass", seed))
     stream = poll_stream(dev, lambda t: InstrumentTruth(t, heading_deg=0.5), start_s +
                          duration_s + 20.0)

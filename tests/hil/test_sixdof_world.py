@@ -1,11 +1,11 @@
-"""``vehicle.model``: the one selection of the 6-DOF plant (hil.plant_world)."""
+"""``vehicle.model``: the one selection of the 6-DOF plant (hil.world)."""
 
 from __future__ import annotations
 
 import pytest
 
-from hil.plant_world import world_from_scenario
 from hil.scenario import load
+from hil.world import world_from_scenario
 
 
 def test_surge_is_the_default_and_6dof_selects_the_sixdof_world():

@@ -16,9 +16,9 @@ from drivers.truth import InstrumentTruth, Reflector
 from firmware_sim.sonar import SweepAssembler, find_targets
 from hil.cli import main
 from hil.device_bridge import make_devices
-from hil.plant_world import world_from_scenario, world_targets
-from hil.runner import device_settings
+from hil.firmware_params import device_settings
 from hil.scenario import from_dict, load
+from hil.world import world_from_scenario, world_targets
 
 POSE = (100.0, -40.0, 6.0)
 HEADING = 30.0

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from hil import study
+from hil import study, world
 from hil.scenario import Scenario
 
 
@@ -84,7 +84,7 @@ def disturbance_responses(s: Scenario, etas: Sequence[float], seeds: Sequence[in
     dcc) for each eta, and free drift (last), from one batch; each Response's ``linear`` is
     the analytic closed loop of the firmware SMC at that eta (free drift: 1/w and 1)."""
     from firmware_sim.control.smc import SlidingModeController
-    from hil.study_controllers import smc_params
+    from hil.study.controllers import smc_params
 
     seeds = list(seeds)
     ns = len(seeds)
@@ -168,12 +168,12 @@ def linear_adv_to_propeller(s: Scenario, r_adv: float, f: np.ndarray) -> np.ndar
     """|n/u_ADV| of the firmware's linearised DCC loop at ``f`` (NaN at 0 and Nyquist)."""
     from firmware_sim.control import linear_dcc
     from firmware_sim.control.smc import SlidingModeController
-    from hil.study_controllers import ekf_design, smc_params
+    from hil.study.controllers import ekf_design, smc_params
 
     out = np.full(f.shape, np.nan)
     inside = (f > 0) & (f < 0.5 * s.run.control_rate_hz)
     ctrl = SlidingModeController(smc_params(s))
-    u_c = study.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
+    u_c = world.current_along_hull(s) if s.current.speed_mps > 0 else 0.0
     out[inside] = np.abs(linear_dcc.adv_to_propeller(ekf_design(s, r_adv), ctrl, u_c,
                                                      f[inside]))
     return out
