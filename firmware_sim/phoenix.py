@@ -124,9 +124,57 @@ HEADING_FIELDS: tuple[Field, ...] = (
 )
 
 
+MISSION_FIELDS: tuple[Field, ...] = (
+    Field("nav_xy", "f8", (2,), "m", "navigation",
+          "dead-reckoned position [x, y] in the mission's reference frame (x along the "
+          "initialised reference heading, y to starboard of it)"),
+    Field("nav_heading_deg", "f8", (), "deg", "navigation",
+          "heading (true) with the directional-gyro offset applied, as navigation used it"),
+    Field("mission_mode", "i4", (), "", "heading_mission",
+          "mission mode: 0 idle, 1 time leg, 2 waypoint, 3 station, 4 done, 5 aborted"),
+    Field("mission_leg", "i4", (), "", "heading_mission", "index of the leg being flown"),
+    Field("mission_n_cmd", "f8", (), "rev/s",
+          "heading_mission", "the leg's shaft speed (NaN in a station leg: the DCC's)"),
+    Field("depth_cmd_m", "f8", (), "m", "heading_mission", "commanded depth, positive down"),
+    Field("mission_target", "f8", (2,), "m", "heading_mission",
+          "waypoint or station point [x, y], reference frame (NaN in a time leg)"),
+    Field("mission_dist_m", "f8", (), "m", "heading_mission", "distance to mission_target"),
+    Field("rudder_cmd_rad", "f8", (), "rad", "heading",
+          "bow and stern rudders (deflected together), positive = bow to starboard",
+          safe=0.0),
+    Field("heading_on_rudders", "b1", (), "", "heading",
+          "heading held on the rudders (at speed), not the tunnel thrusters"),
+)
+"""The fields of a mission (``phoenix_config(mission=...)``), besides HEADING_FIELDS."""
+
 MOTOR_TASK = "firmware_sim.tasks.motor:MotorOutputTask"
 HEADING_TASK = "firmware_sim.tasks.heading:HeadingTask"
 """The heading autopilot task class of :func:`phoenix_config` (``heading["autopilot"]``)."""
+
+
+MISSION_TASK = "firmware_sim.tasks.mission:MissionTask"
+MISSION_NAV_TASK = "firmware_sim.tasks.mission:MissionNavigationTask"
+MISSION_DCC_TASK = "firmware_sim.tasks.mission:MissionDccTask"
+SCRIPT_MANAGER_KEYS = ("legs", "reference_deg", "on_timeout", "model", "events_path")
+SCRIPT_HEADING_KEYS = ("offset_deg", "offset_sign", "shortest_turn", "rudder", "smc",
+                       "switch_speed_mps")
+
+
+def _script_heading(script: Mapping[str, Any], heading: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``heading`` of :func:`_heading_tasks` for a mission ``script``: the mission
+    manager in the heading_mission slot, the sliding-mode law, the script's gyro offset,
+    shortest-turn switch, rudder data and reference."""
+    known = set(SCRIPT_MANAGER_KEYS) | set(SCRIPT_HEADING_KEYS)
+    unknown = sorted(set(script) - known)
+    if unknown:
+        raise ValueError(f"script: unknown key(s) {unknown}; known: {sorted(known)}")
+    for key in ("legs", "reference_deg", "rudder"):
+        if key not in script:
+            raise ValueError(f"script: {key!r} is required")
+    return {**dict(heading), "law": "smc", "mission": MISSION_TASK,
+            "mission_params": {k: script[k] for k in SCRIPT_MANAGER_KEYS if k in script},
+            "reference_deg": float(script["reference_deg"]),
+            **{k: script[k] for k in SCRIPT_HEADING_KEYS if k in script}}
 
 
 def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
@@ -141,7 +189,8 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
     time schedule, e.g. ``firmware_sim.tasks.seaway:SeawayHeadingTask`` to head into the
     waves); the thruster volts go out through the motor task (see :func:`phoenix_config`)."""
     known = {"schedule", "design", "thrusters", "wn_rad_s", "zeta", "offset_deg",
-             "offset_sign", "rate_tau_s", "autopilot", "mission", "mission_params"}
+             "offset_sign", "rate_tau_s", "autopilot", "mission", "mission_params", "law",
+             "smc", "rudder", "switch_speed_mps", "shortest_turn", "reference_deg"}
     unknown = sorted(set(heading) - known)
     if unknown:
         raise ValueError(f"heading: unknown key(s) {unknown}; known: {sorted(known)}")
@@ -157,8 +206,15 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
                     if heading.get("mission") else
                     TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
                              schedule))
-    mission = [mission_spec,
-               TaskSpec("heading", heading.get("autopilot", HEADING_TASK), params)]
+    h_cls = heading.get("autopilot", HEADING_TASK)
+    if heading.get("law") == "smc":
+        from firmware_sim.tasks.heading import HeadingTask as H
+
+        h_spec = TaskSpec("heading", h_cls, params, consumes=H.consumes + H.MISSION_CONSUMES,
+                          produces=H.produces + H.MISSION_PRODUCES)
+    else:
+        h_spec = TaskSpec("heading", h_cls, params)
+    mission = [mission_spec, h_spec]
     task = MotorOutputTask
     motor_spec = TaskSpec("motor", MOTOR_TASK,
                           {**dict(motor), "thrusters": True,
@@ -173,6 +229,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                    nav: Mapping[str, Any] | None = None, log: str | None = None,
                    safety: Mapping[str, Any] | None = None,
                    heading: Mapping[str, Any] | None = None,
+                   script: Mapping[str, Any] | None = None,
                    dcc_task: str = "firmware_sim.tasks.dcc:DccTask",
                    configure: bool = True, period: float = 0.125,
                    clock_priority: int | None = None, task_priority: int | None = None,
@@ -186,6 +243,14 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     MotorOutputTask params (``maps``, ``can``). ``log``: MCAP path (adds the logger).
     ``safety``: SafetyTask params (``policy``, ``events_path``). ``heading``: the heading
     hold at hover (see :func:`_heading_tasks`; None: not wired, fields not declared).
+    ``script``: a mission (firmware_sim.tasks.mission; needs ``heading`` for the
+    autopilot's design data, whose law becomes the sliding mode): {"legs": [...],
+    "reference_deg", "on_timeout", "events_path", "model", "offset_deg", "offset_sign",
+    "shortest_turn", "rudder", "smc", "switch_speed_mps"}: the navigation slot
+    dead-reckons x, y (MissionNavigationTask); the heading_mission slot is the mission
+    manager (MissionTask), listed before the dcc slot (MissionDccTask: the leg's shaft
+    speed, or the DCC on station), the heading autopilot after it; fields
+    :data:`MISSION_FIELDS` besides :data:`HEADING_FIELDS`.
     ``configure``: set the instruments up through their command mode (False for replay).
     ``dcc_task``: the controller task class in the ``dcc`` slot (the open-loop
     identification input is ``firmware_sim.tasks.open_loop:OpenLoopTask``).
@@ -212,10 +277,24 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     motor_params = {"mode": mode, **dict(motor)}
     execution = [TaskSpec("motor", MOTOR_TASK, motor_params)]
     fields = PHOENIX_FIELDS
+    if script is not None:
+        if heading is None:
+            raise ValueError("script: a mission needs heading (the autopilot's design data)")
+        heading = _script_heading(script, heading)
+        mission[4] = TaskSpec("navigation", MISSION_NAV_TASK, {
+            "reference_deg": float(script["reference_deg"]),
+            **{k: script[k] for k in ("offset_deg", "offset_sign") if k in script}})
+        mission[6] = TaskSpec("dcc", MISSION_DCC_TASK,
+                              {**dict(dcc), "reference_deg": float(script["reference_deg"])})
     if heading is not None:
         h_mission, execution[0] = _heading_tasks(heading, motor_params)
-        mission += h_mission
-        fields = PHOENIX_FIELDS + HEADING_FIELDS
+        if script is not None:  # the manager before the dcc slot, the autopilot after it
+            mission[6:6] = h_mission[:1]
+            mission += h_mission[1:]
+            fields = PHOENIX_FIELDS + HEADING_FIELDS + MISSION_FIELDS
+        else:
+            mission += h_mission
+            fields = PHOENIX_FIELDS + HEADING_FIELDS
     if log:
         mission.append(TaskSpec("logger", "firmware_sim.logger:McapLogger", {"path": log}))
     return ExecutiveConfig(

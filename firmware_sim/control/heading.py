@@ -52,6 +52,28 @@ def heading_error_deg(command_deg: ArrayLike, heading_deg: ArrayLike) -> np.ndar
     return wrap_deg(np.asarray(command_deg, float) - np.asarray(heading_deg, float))
 
 
+def unwrapped_error_deg(command_deg: ArrayLike, heading_deg: ArrayLike,
+                        reference_deg: float = 0.0) -> np.ndarray:
+    """The sea-trial heading error WITHOUT the shortest-turn fix (deg, in (-360, 360)):
+    command and heading, relative to the mission's initialised reference ``reference_deg``
+    (the directional gyro's zero), each taken in (-180, 180] (the range of the atan2
+    bearing of the waypoint guidance) and subtracted as they are. Across +/-180 it turns
+    the long way: command +173 from heading -166 is +339 (starboard, the long way), not
+    -21. Kept only to reproduce Table D.1's timeout at (100, -85) (turn it on with the
+    mission's ``shortest_turn = false``)."""
+    return (wrap_deg(np.asarray(command_deg, float) - reference_deg)
+            - wrap_deg(np.asarray(heading_deg, float) - reference_deg))
+
+
+def turn_error_deg(command_deg: float, heading_deg: float, shortest: bool = True,
+                   reference_deg: float = 0.0) -> float:
+    """The heading error the autopilot acts on: :func:`heading_error_deg` (the shortest
+    turn, the fix of Table D.1) or, ``shortest=False``, :func:`unwrapped_error_deg`."""
+    if shortest:
+        return float(heading_error_deg(command_deg, heading_deg))
+    return float(unwrapped_error_deg(command_deg, heading_deg, reference_deg))
+
+
 def corrected_heading_deg(measured_deg: ArrayLike, offset_deg: float, sign: int = -1
                           ) -> np.ndarray:
     """Gyro heading with its calibrated offset applied, in [0, 360) deg.
@@ -226,3 +248,81 @@ def thruster_volts(moment_nm: float, th: TunnelThrusters) -> tuple[tuple[float, 
     sat = abs(v) > th.limit_v
     v = min(th.limit_v, max(-th.limit_v, v))
     return (v, -v), sat
+
+
+# ---------------------------------------------------------------- sliding mode (NPS AUV)
+
+
+@dataclass(frozen=True)
+class SlidingGains:
+    """Sliding-mode law after Healey & Lienard (1993), on a second-order design model
+    M x'' + D x' = b u of one degree of freedom (heading: x = psi rad, M = I_z with added
+    inertia kg m^2, D N m s; depth: x = z m, M kg, D N s/m; pitch: x = theta rad):
+
+        e = x - x_c                                      (error, x's unit)
+        sigma = x' + lam e                               (x's unit per s)
+        u = (D x' - M lam x' - M eta sat(sigma / phi)) / b,   saturated at +/- limit
+
+    so that sigma' = -eta sat(sigma/phi) while the actuator is not saturated: sigma
+    reaches the boundary layer |sigma| < phi in |sigma0|/eta s, then e decays with time
+    constant 1/lam (inside the layer the law is a PD with poles -lam and -eta/phi).
+    lam 1/s, eta (x unit)/s^2, phi (x unit)/s; limit in the actuator's unit."""
+
+    lam: float
+    eta: float
+    phi: float
+    inertia: float
+    damping: float
+    limit: float
+
+    def __post_init__(self) -> None:
+        _check_gains(self, ("lam", "eta", "phi", "inertia", "damping", "limit"),
+                     ("lam", "eta", "phi", "inertia", "limit"))
+
+
+def sliding_law(error: float, rate: float, gains: SlidingGains, effectiveness: float = 1.0
+                ) -> tuple[float, float, bool]:
+    """(actuator within the limit, sigma, saturated) of :class:`SlidingGains` for the error
+    e = x - x_c and the rate x'; ``effectiveness`` b (signed, non-zero: the model's
+    generalised force per unit of actuator)."""
+    if not (math.isfinite(error) and math.isfinite(rate)):
+        raise ValueError(f"sliding_law: error and rate must be finite, got {error!r}, {rate!r}")
+    if not (math.isfinite(effectiveness) and effectiveness != 0):
+        raise ValueError(f"sliding_law: effectiveness must be finite and non-zero, got "
+                         f"{effectiveness!r}")
+    g = gains
+    sigma = rate + g.lam * error
+    sat = max(-1.0, min(1.0, sigma / g.phi))
+    raw = (g.damping * rate - g.inertia * (g.lam * rate + g.eta * sat)) / effectiveness
+    return min(g.limit, max(-g.limit, raw)), sigma, abs(raw) > g.limit
+
+
+@dataclass(frozen=True)
+class SlidingCommand:
+    """One sliding-mode heading output: actuator (rudder rad or moment N m, within the
+    limit), the turn error used (deg, positive = to starboard), sigma (rad/s), saturated."""
+
+    output: float
+    error_deg: float
+    sigma: float
+    saturated: bool
+
+
+def sliding_step(command_deg: float, heading_deg: float, rate_deg_s: float,
+                 gains: SlidingGains, effectiveness: float = 1.0,
+                 shortest: bool = True, reference_deg: float = 0.0) -> SlidingCommand:
+    """The heading actuator for one tick: :func:`sliding_law` with e = -(turn error) in rad
+    and r in rad/s. ``effectiveness``: b, the yaw moment per unit of actuator (1 for a
+    moment command; b_delta u^2 N m/rad for the rudders at speed u), > 0 (positive actuator
+    = bow to starboard). ``shortest``, ``reference_deg``: the turn error of
+    :func:`turn_error_deg`."""
+    for name, v in (("command_deg", command_deg), ("heading_deg", heading_deg),
+                    ("rate_deg_s", rate_deg_s)):
+        if not math.isfinite(v):
+            raise ValueError(f"heading autopilot: {name} must be finite, got {v!r}")
+    if not effectiveness > 0:
+        raise ValueError(f"sliding_step: effectiveness must be > 0, got {effectiveness!r}")
+    err = turn_error_deg(command_deg, heading_deg, shortest, reference_deg)
+    out, sigma, sat = sliding_law(-math.radians(err), math.radians(rate_deg_s), gains,
+                                  effectiveness)
+    return SlidingCommand(out, err, sigma, sat)
