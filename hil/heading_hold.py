@@ -40,6 +40,49 @@ def heading_params(s: Scenario) -> dict[str, Any] | None:
             "autopilot": h.autopilot, **_mission(s)}
 
 
+def autopilot_design() -> dict[str, Any]:
+    """The heading autopilot's vehicle data "measured" on plant.yaw (as
+    :func:`heading_params` does): ``design`` (the hovering design model I r' + d r = N),
+    ``thrusters`` (the lateral tunnel thrusters) and ``rudder`` (the rudders' yaw moment per
+    rad per (m/s)^2, plant.yaw.phoenix at 1 m/s, their travel, and the surge-related yaw
+    damping d_ur per m/s)."""
+    from plant import yaw
+
+    tp = yaw.thrusters()
+    at1 = yaw.phoenix(1.0)
+    return {"design": {"inertia_kg_m2": tp.inertia_kg_m2, "damping_n_m_s": tp.damping_n_m_s},
+            "thrusters": {"arms_m": [abs(x) for x in tp.thruster_x_m],
+                          "force_ref_n": tp.thruster_force_n, "ref_v": tp.thruster_ref_v,
+                          "limit_v": tp.thruster_limit_v},
+            "rudder": {"moment_n_m_rad_per_mps2": at1.rudder_n_m_rad,
+                       "limit_rad": at1.rudder_limit_rad,
+                       "damping_ur": tp.surge_damping_n_s2}}
+
+
+def mission_params(s: Scenario, mission: Any, events_path: str | None = None
+                   ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(heading, script) of :func:`firmware_sim.phoenix.phoenix_config` for flying the
+    :class:`hil.mission.Mission` ``mission`` in scenario ``s``: the autopilot's design
+    data (:func:`autopilot_design`), the mission's legs, reference (the mission's
+    ``reference_deg``, else the vehicle's initial heading: the reference is initialised
+    at launch), gyro offset, shortest-turn switch and the firmware's surge model."""
+    from hil.scenario import firmware_model_params
+
+    ap = autopilot_design()
+    h = s.heading
+    ref = s.vehicle.heading_deg if mission.reference_deg is None else mission.reference_deg
+    heading = {"schedule": [[0.0, float(ref)]], "design": ap["design"],
+               "thrusters": ap["thrusters"], "rate_tau_s": h.rate_tau_s}
+    m = firmware_model_params(s)
+    script = {**mission.firmware_params(ref), "rudder": ap["rudder"],
+              "offset_deg": mission.offset_deg, "offset_sign": mission.offset_sign,
+              "shortest_turn": mission.shortest_turn,
+              "model": {"alpha": m.alpha, "beta": m.beta, "gamma": m.gamma, "tau": m.tau}}
+    if events_path:
+        script["events_path"] = events_path
+    return heading, script
+
+
 MISSIONS = {"schedule": None, "seaway": "firmware_sim.tasks.seaway:SeawayHeadingTask"}
 """``heading.mission`` -> the heading_mission task class (None: the time schedule)."""
 

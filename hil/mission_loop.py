@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from hil.heading_hold import autopilot_design
 from hil.mission import Mission
 
 PERIOD_S = 0.125
@@ -50,22 +51,6 @@ class Flight:
     rudder: np.ndarray
     leg: np.ndarray
     events: list[dict[str, Any]]
-
-
-def autopilot_design() -> dict[str, Any]:
-    """The heading autopilot's vehicle data (heading_hold's design model plus the rudders)
-    "measured" on plant.yaw: ``design``, ``thrusters``, ``rudder``."""
-    from plant import yaw
-
-    tp = yaw.thrusters()
-    at1 = yaw.phoenix(1.0)
-    return {"design": {"inertia_kg_m2": tp.inertia_kg_m2, "damping_n_m_s": tp.damping_n_m_s},
-            "thrusters": {"arms_m": [abs(x) for x in tp.thruster_x_m],
-                          "force_ref_n": tp.thruster_force_n, "ref_v": tp.thruster_ref_v,
-                          "limit_v": tp.thruster_limit_v},
-            "rudder": {"moment_n_m_rad_per_mps2": at1.rudder_n_m_rad,
-                       "limit_rad": at1.rudder_limit_rad,
-                       "damping_ur": tp.surge_damping_n_s2}}
 
 
 def fly(mission: Mission, *, reference_deg: float | None = None, shortest: bool | None = None,

@@ -161,6 +161,9 @@ class RunConfig:
     (``can.Bus`` keywords, :func:`drivers.motor_can.parse_can_spec`; None: CAN over Zenoh
     on the plant's can/motor key). ``serial``: line name -> pyserial URL of a real
     instrument the sensor task reads instead of the bridge's emulator (realtime only).
+    ``mission``: a :class:`hil.mission.Mission` the firmware flies (its mission manager,
+    dead reckoning and sliding-mode autopilots, hil.heading_hold.mission_params); the
+    summary gets a ``mission`` section (hil.mission_report) and DIR/track.png.
     """
 
     scenario: str | None = None
@@ -179,6 +182,7 @@ class RunConfig:
     gc_freeze: bool = True
     can: dict[str, Any] | None = None
     serial: dict[str, str] = field(default_factory=dict)
+    mission: Any = None
 
 
 def load_run(cfg: RunConfig):
@@ -476,9 +480,12 @@ class Series:
     cmd: dict[int, float] = field(default_factory=dict)
     volts: dict[int, tuple[float, float]] = field(default_factory=dict)
     est: dict[int, tuple[float, ...]] = field(default_factory=dict)
+    position: dict[int, tuple[float, float]] = field(default_factory=dict)
+    nav: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     def add_truth(self, msg: dict[str, Any]) -> None:
         st = msg["state"]
+        self.position[msg["step"]] = tuple(msg["position_ned"][:2])
         self.truth[msg["step"]] = (msg["t"], st[0], st[1], st[2], msg["u_f"],
                                    msg["ground_velocity_body"][0])
         self.heading[msg["step"]] = (msg["t"], msg["heading_deg"])
@@ -527,6 +534,8 @@ class HilRun:
             f"/tmp/.phoenix-safety-{os.getpid()}-{id(self)}.jsonl")
         self._motor_stats = (Path(out) / "motor_stats.json") if out else Path(
             f"/tmp/.phoenix-motor-{os.getpid()}-{id(self)}.json")
+        self._mission_events = (Path(out) / "mission_events.jsonl") if out else Path(
+            f"/tmp/.phoenix-mission-{os.getpid()}-{id(self)}.jsonl")
         self._last_fields: dict[str, int] = {}
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
@@ -556,7 +565,7 @@ class HilRun:
         from drivers.zenoh_config import loopback_endpoint
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
-        from hil.heading_hold import heading_params
+        from hil.heading_hold import heading_params, mission_params
         from plant.server import plant_keys
 
         cfg, s = self.cfg, self.s
@@ -590,12 +599,16 @@ class HilRun:
         keys = plant_keys(cfg.vehicle)
         can_bus = cfg.can if cfg.can is not None else {
             "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint]}
+        heading, script = heading_params(s), None
+        if cfg.mission is not None:
+            self._mission_events.unlink(missing_ok=True)
+            heading, script = mission_params(s, cfg.mission, str(self._mission_events))
         config = phoenix_config(  # --serial: those sensor tasks read the real instruments
             mode=cfg.mode, ports={**ports, **cfg.serial}, dcc=dcc,
             dcc_task=OPEN_LOOP_TASK if s.controller.name == "open-loop" else DCC_TASK,
             motor={"maps": motor_maps(s), "can": can_bus,
                    "stats_path": str(self._motor_stats)},
-            heading=heading_params(s),
+            heading=heading, script=script,
             sensors=sensor_params(s),
             nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
             log=str(self.log_path) if self.log_path else None, period=self.period,
@@ -677,12 +690,15 @@ class HilRun:
         """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
         newest command was written at). A task that skipped a run (an injected ``slow``)
         leaves its last output in force."""
-        b = self.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f"))
+        b = self.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f",
+                               *(("nav_xy",) if self.cfg.mission is not None else ())))
         if b["n_cmd"].valid:
             tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
             self.series.cmd[tick] = float(b["n_cmd"].value)
             self.series.volts[tick] = tuple(map(float, b["prop_voltage"].value))
             self.series.est[tick] = (float(b["est_x"].value), float(b["est_u_f"].value))
+            if "nav_xy" in b and b["nav_xy"].valid:
+                self.series.nav[tick] = tuple(map(float, b["nav_xy"].value))
         return int(b["can_cmd_frames"].value)
 
     def run_lockstep(self) -> None:
@@ -1062,7 +1078,42 @@ class HilRun:
             "leftover_names": self.exe_summary.get("leftover_names", []),
             "log": str(self.log_path) if self.log_path else None,
         }
+        if self.cfg.mission is not None:
+            out["mission"] = self.mission_summary()
         return out
+
+    def mission_track(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                     np.ndarray]:
+        """(reference deg, t s, truth x, y and nav x, y m in the mission's reference frame)
+        per tick with both, the truth relative to the start (the reference frame's
+        origin)."""
+        from hil.mission_report import ne_to_reference
+
+        m = self.cfg.mission
+        ref = self.s.vehicle.heading_deg if m.reference_deg is None else m.reference_deg
+        ticks = sorted(set(self.series.position) & set(self.series.nav))
+        if not ticks:
+            e = np.zeros(0)
+            return ref, e, e, e, e, e
+        p0 = self.series.position[min(self.series.position)]
+        pos = np.array([self.series.position[k] for k in ticks]) - p0
+        nav = np.array([self.series.nav[k] for k in ticks])
+        x, y = ne_to_reference(pos[:, 0], pos[:, 1], ref)
+        return ref, np.array(ticks) * self.period, x, y, nav[:, 0], nav[:, 1]
+
+    def mission_summary(self) -> dict[str, Any]:
+        """hil.mission_report.summary of this run (the manager's events from its file)."""
+        from hil.mission_report import summary as mission_summary
+
+        try:
+            events = [json.loads(line) for line in
+                      self._mission_events.read_text().splitlines() if line.strip()]
+        except OSError:
+            events = []
+        if not self.cfg.out_dir:
+            self._mission_events.unlink(missing_ok=True)
+        ref, t, x, y, xn, yn = self.mission_track()
+        return mission_summary(self.cfg.mission, ref, events, t, x, y, xn, yn)
 
     def _read_motor_stats(self) -> dict[str, Any]:
         """What the motor task wrote at its stop (CAN counters incl. its fault layer's), or
@@ -1115,6 +1166,14 @@ def run(cfg: RunConfig, hil_run: HilRun | None = None) -> dict[str, Any]:
 
             plots.plot_run(res, out / "run.png", title=f"HIL {cfg.mode}: {r.s.name}")
             summary["plot"] = str(out / "run.png")
+        if cfg.plot and cfg.mission is not None:
+            from hil.mission_report import plot_track
+
+            ref, t, x, y, xn, yn = r.mission_track()
+            if t.size >= 2:
+                summary["track_plot"] = str(plot_track(
+                    cfg.mission, ref, x, y, xn, yn, out / "track.png",
+                    f"HIL {cfg.mode}: {cfg.mission.name} ({r.s.name})"))
         (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True,
                                                      default=str))
     return summary

@@ -13,6 +13,14 @@ non-Zenoh bus is opened once first, so a bus that cannot open exits 2 naming it)
 ``--realtime --serial LINE=URL`` makes that sensor task configure and read the real
 instrument at URL instead of the bridge's emulator (refused in lockstep, exit 2).
 
+Missions: ``--mission FILE|NAME`` flies a mission file (hil.mission; the shipped ones in
+hil/missions/ by name, e.g. ``auvfest-1104-12``) through the same stack: the firmware's
+mission manager, dead reckoning and sliding-mode autopilots; the scenario is the
+mission's ``scenario`` unless one is given, the duration the mission's unless
+``--duration`` is; the summary gets the legs' outcomes (``mission``) and DIR/track.png
+the north/east track. A bad mission file exits 2 naming its line and field, before any
+process starts.
+
 Exit codes: 0 run completed (or stopped by Ctrl-C), 1 a part failed (the reason is printed
 and in ``exit_reason``), 2 bad usage (names the option).
 """
@@ -71,6 +79,30 @@ def serial_from_args(args: argparse.Namespace) -> dict[str, str]:
     return out
 
 
+def mission_from_args(args: argparse.Namespace):
+    """The ``--mission`` file parsed and validated (None without it); a bad file is a
+    UsageError naming its line and field (exit 2)."""
+    from hil.mission import MissionError, load
+
+    if getattr(args, "mission", None) is None:
+        return None
+    try:
+        return load(args.mission)
+    except MissionError as exc:
+        raise UsageError(f"--mission: {exc}") from None
+
+
+def print_mission(m: dict) -> None:
+    """One line per leg of a flown mission (hil.mission_report.summary)."""
+    print(f"{'mission':26s} {m['name']} (shortest_turn={m['shortest_turn']}): "
+          f"{m['arrived']} waypoints arrived, timed out: {m['timed_out'] or 'none'}")
+    for r in m["legs"]:
+        tgt = "" if r["target"] is None else f" to ({r['target'][0]:g}, {r['target'][1]:g})"
+        dur = "-" if r["duration_s"] is None else f"{r['duration_s']:.1f} s"
+        dist = "" if r["true_distance_m"] is None else f", {r['true_distance_m']:.2f} m off"
+        print(f"  leg {r['leg'] + 1:2d} {r['kind']:8s}{tgt}: {r['outcome']} after {dur}{dist}")
+
+
 def run(args: argparse.Namespace) -> int:
     from drivers.zenoh_config import parse_endpoint
     from hil.commands.sim import overrides_from_args, scenario_and_faults_from_args
@@ -83,6 +115,11 @@ def run(args: argparse.Namespace) -> int:
     scenario_and_faults_from_args(args)
     from hil.cli import scenario_argument
 
+    mission = mission_from_args(args)
+    if mission is not None:
+        if not (args.scenario_pos or args.scenario_opt):
+            args.scenario_pos = mission.scenario
+            scenario_and_faults_from_args(args)  # the mission's scenario named, exit 2
     name = scenario_argument(args) or default
     if args.plant is not None:
         try:
@@ -107,7 +144,12 @@ def run(args: argparse.Namespace) -> int:
         except CanSpecError as exc:
             raise UsageError(str(exc)) from None
     out_dir = args.out if args.out is not None else Path("out") / f"run-{Path(name).stem}"
-    cfg = RunConfig(scenario=name, overrides=overrides_from_args(args), faults=tuple(
+    overrides = overrides_from_args(args)
+    if mission is not None and "run.duration_s" not in overrides:
+        overrides["run.duration_s"] = mission.run_duration_s()
+    if mission is not None and "run.settle_s" not in overrides:
+        overrides["run.settle_s"] = 0.0  # a mission has no settling: its legs are the result
+    cfg = RunConfig(scenario=name, overrides=overrides, mission=mission, faults=tuple(
                     args.fault or ()),
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
@@ -121,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
     for key in PRINTED:
         v = summary.get(key)
         print(f"{key:26s} {v:.5g}" if isinstance(v, float) else f"{key:26s} {v}")
+    if "mission" in summary:
+        print_mission(summary["mission"])
     print(f"{'written to':26s} {out_dir}")
     write_json(summary, args.json)
     if summary["exit_code"]:
@@ -171,6 +215,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "leak, battery) reads the real instrument at this serial port / pyserial "
                    "URL instead of the emulator, configured through the same command "
                    "dialogue (repeatable); refused in lockstep (exit 2)")
+    p.add_argument("--mission", metavar="FILE|NAME",
+                   help="fly a mission file (TOML; shipped: auvfest-1104-12, "
+                   "auvfest-1104-13, auvfest-triangle): the scenario defaults to the "
+                   "mission's, the duration to the mission's; writes DIR/track.png")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
     p.add_argument("--quiet", action="store_true",
                    help="no live progress line (sim time, percent, speed-up, ETA on stderr: "
