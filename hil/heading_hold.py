@@ -59,6 +59,31 @@ def autopilot_design() -> dict[str, Any]:
                        "damping_ur": tp.surge_damping_n_s2}}
 
 
+def depth_design() -> dict[str, Any]:
+    """The depth autopilot's vehicle data (firmware_sim.tasks.depth) "measured" on the
+    6-DOF plant's parameters (plant.sixdof.DEFAULT_PARAMS, plant.hull): heave mass with
+    added mass, no linear heave damping at rest (cross-flow only), the net buoyancy, the
+    pitch inertia with added inertia and its linear damping M_q, the restoring stiffness
+    W z_G (per rad), the planes' pitch moment per rad per (m/s)^2 (bow and stern together:
+    |Z_uu_delta_p| 1/2 rho L^3 (0.283 + 0.377)), their travel; the vertical thrusters."""
+    from plant import hull, sixdof
+
+    p = sixdof.DEFAULT_PARAMS
+    m = p.mass_matrix
+    return {"design": {"heave_mass_kg": float(m[2, 2]), "heave_damping_n_s_m": 0.0,
+                       "net_buoyancy_n": float(p.buoyancy_n - p.weight_n),
+                       "pitch_inertia_kg_m2": float(m[4, 4]),
+                       "pitch_damping_n_m_s": float(-p.scale(5) * hull.M_Q),
+                       "restoring_n_m_rad": float(p.weight_n * p.r_g_m[2]
+                                                  - p.buoyancy_n * p.r_b_m[2]),
+                       "plane_n_m_rad_per_mps2": float(abs(hull.Z_UU_DELTA_P) * p.scale(3)
+                                                       * sum(hull.RUDDER_ARMS_L)),
+                       "plane_limit_rad": float(p.fin_limit_rad)},
+            "thrusters": {"force_ref_n": p.thrusters.thruster_force_n,
+                          "ref_v": p.thrusters.thruster_ref_v,
+                          "limit_v": p.thrusters.thruster_limit_v}}
+
+
 def mission_params(s: Scenario, mission: Any, events_path: str | None = None
                    ) -> tuple[dict[str, Any], dict[str, Any]]:
     """(heading, script) of :func:`firmware_sim.phoenix.phoenix_config` for flying the
