@@ -30,6 +30,7 @@ invalid and the sensor tasks read whatever arrived.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
@@ -144,6 +145,19 @@ MISSION_FIELDS: tuple[Field, ...] = (
           safe=0.0),
     Field("heading_on_rudders", "b1", (), "", "heading",
           "heading held on the rudders (at speed), not the tunnel thrusters"),
+    Field("plane_cmd_rad", "f8", (), "rad", "depth",
+          "bow and stern planes (deflected together), positive = bow up", safe=0.0),
+    Field("vthruster_cmd_v", "f8", (2,), "V", "depth",
+          "vertical tunnel thruster volts [bow, stern], positive = thrust down"),
+    Field("depth_error_m", "f8", (), "m", "depth", "depth - commanded depth"),
+    Field("pitch_cmd_deg", "f8", (), "deg", "depth",
+          "pitch commanded by the depth loop on the planes (NaN on the thrusters)"),
+    Field("depth_on_planes", "b1", (), "", "depth",
+          "depth held on the planes (at speed), not the vertical thrusters"),
+    Field("fin_angle_rad", "f8", (4,), "rad", "motor",
+          "FIN_CMD sent [rudder_bow, rudder_stern, plane_bow, plane_stern]", safe=0.0),
+    Field("vthruster_voltage", "f8", (2,), "V", "motor",
+          "VTHRUSTER_CMD volts sent [bow, stern]", safe=0.0),
 )
 """The fields of a mission (``phoenix_config(mission=...)``), besides HEADING_FIELDS."""
 
@@ -156,6 +170,7 @@ MISSION_TASK = "firmware_sim.tasks.mission:MissionTask"
 MISSION_NAV_TASK = "firmware_sim.tasks.mission:MissionNavigationTask"
 MISSION_DCC_TASK = "firmware_sim.tasks.mission:MissionDccTask"
 SCRIPT_MANAGER_KEYS = ("legs", "reference_deg", "on_timeout", "model", "events_path")
+DEPTH_TASK = "firmware_sim.tasks.depth:DepthTask"
 SCRIPT_HEADING_KEYS = ("offset_deg", "offset_sign", "shortest_turn", "rudder", "smc",
                        "switch_speed_mps")
 
@@ -164,11 +179,11 @@ def _script_heading(script: Mapping[str, Any], heading: Mapping[str, Any]) -> di
     """The ``heading`` of :func:`_heading_tasks` for a mission ``script``: the mission
     manager in the heading_mission slot, the sliding-mode law, the script's gyro offset,
     shortest-turn switch, rudder data and reference."""
-    known = set(SCRIPT_MANAGER_KEYS) | set(SCRIPT_HEADING_KEYS)
+    known = set(SCRIPT_MANAGER_KEYS) | set(SCRIPT_HEADING_KEYS) | {"depth"}
     unknown = sorted(set(script) - known)
     if unknown:
         raise ValueError(f"script: unknown key(s) {unknown}; known: {sorted(known)}")
-    for key in ("legs", "reference_deg", "rudder"):
+    for key in ("legs", "reference_deg", "rudder", "depth"):
         if key not in script:
             raise ValueError(f"script: {key!r} is required")
     return {**dict(heading), "law": "smc", "mission": MISSION_TASK,
@@ -246,11 +261,13 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     ``script``: a mission (firmware_sim.tasks.mission; needs ``heading`` for the
     autopilot's design data, whose law becomes the sliding mode): {"legs": [...],
     "reference_deg", "on_timeout", "events_path", "model", "offset_deg", "offset_sign",
-    "shortest_turn", "rudder", "smc", "switch_speed_mps"}: the navigation slot
+    "shortest_turn", "rudder", "smc", "switch_speed_mps", "depth"} (``depth``: the
+    DepthTask's params, required): the navigation slot
     dead-reckons x, y (MissionNavigationTask); the heading_mission slot is the mission
     manager (MissionTask), listed before the dcc slot (MissionDccTask: the leg's shaft
     speed, or the DCC on station), the heading autopilot after it; fields
-    :data:`MISSION_FIELDS` besides :data:`HEADING_FIELDS`.
+    :data:`MISSION_FIELDS` besides :data:`HEADING_FIELDS`; the depth autopilot after the
+    heading's; the motor task also sends VTHRUSTER_CMD and FIN_CMD (``fins``).
     ``configure``: set the instruments up through their command mode (False for replay).
     ``dcc_task``: the controller task class in the ``dcc`` slot (the open-loop
     identification input is ``firmware_sim.tasks.open_loop:OpenLoopTask``).
@@ -288,9 +305,14 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                               {**dict(dcc), "reference_deg": float(script["reference_deg"])})
     if heading is not None:
         h_mission, execution[0] = _heading_tasks(heading, motor_params)
-        if script is not None:  # the manager before the dcc slot, the autopilot after it
+        if script is not None:  # the manager before the dcc slot, the autopilots after it
             mission[6:6] = h_mission[:1]
-            mission += h_mission[1:]
+            mission += [*h_mission[1:], TaskSpec("depth", DEPTH_TASK, dict(script["depth"]))]
+            m = execution[0]
+            task = MotorOutputTask
+            execution[0] = replace(m, params={**m.params, "fins": True},
+                                   consumes=m.consumes + task.FIN_CONSUMES,
+                                   produces=m.produces + task.FIN_PRODUCES)
             fields = PHOENIX_FIELDS + HEADING_FIELDS + MISSION_FIELDS
         else:
             mission += h_mission

@@ -99,7 +99,7 @@ def mission_params(s: Scenario, mission: Any, events_path: str | None = None
     heading = {"schedule": [[0.0, float(ref)]], "design": ap["design"],
                "thrusters": ap["thrusters"], "rate_tau_s": h.rate_tau_s}
     m = firmware_model_params(s)
-    script = {**mission.firmware_params(ref), "rudder": ap["rudder"],
+    script = {**mission.firmware_params(ref), "rudder": ap["rudder"], "depth": depth_design(),
               "offset_deg": mission.offset_deg, "offset_sign": mission.offset_sign,
               "shortest_turn": mission.shortest_turn,
               "model": {"alpha": m.alpha, "beta": m.beta, "gamma": m.gamma, "tau": m.tau}}

@@ -22,7 +22,10 @@ every run; in ``realtime`` it takes what has arrived.
 An abort of the safety monitor (``safety_thrust_ok`` False) commands 0 V on both shafts and
 both thrusters; so does a thruster command that is not there (invalid, NaN); a thruster
 command beyond ``thruster_limit_v`` is an error of the autopilot (ValueError), not clipped.
-On stop the task sends 0 V on every actuator.
+On stop the task sends 0 V on every actuator. With ``fins=True`` (a mission on the 6-DOF
+vehicle) it also sends VTHRUSTER_CMD (the vertical tunnel thrusters, ``vthruster_cmd_v``
+of the depth autopilot) and FIN_CMD (both rudders at ``rudder_cmd_rad``, both planes at
+``plane_cmd_rad``) in the same transmission; 0 on an abort or stop.
 
 Link faults (target ``can``, :mod:`hil.faults`): ``can_faults`` (``FaultSpec.as_dict()``
 dicts) wrap the task's bus in :class:`drivers.fault_injection.FaultyBus` with the generator
@@ -83,13 +86,18 @@ class MotorOutputTask(Task):
     """What a task with ``thrusters=True`` reads besides :attr:`consumes`."""
     THRUSTER_PRODUCES = ("thruster_voltage",)
     """What a task with ``thrusters=True`` writes besides :attr:`produces`."""
+    FIN_CONSUMES = ("rudder_cmd_rad", "plane_cmd_rad", "vthruster_cmd_v")
+    """What a task with ``fins=True`` (a mission on the 6-DOF vehicle) reads besides."""
+    FIN_PRODUCES = ("fin_angle_rad", "vthruster_voltage")
+    """What a task with ``fins=True`` writes besides."""
 
     def __init__(self, maps: Mapping[str, Mapping[str, Any]], can: Mapping[str, Any] | None = None,
                  mode: str = "realtime", degree: int = 3, v_limit: float = 24.0,
                  status_timeout_s: float = 2.0, peer_timeout_s: float = 60.0,
                  can_faults: Sequence[Mapping[str, Any]] = (), fault_seed: int = 0,
                  stats_path: str | None = None, thrusters: bool = False,
-                 thruster_limit_v: float = 24.0) -> None:
+                 thruster_limit_v: float = 24.0, fins: bool = False,
+                 fin_limit_rad: float = 0.4) -> None:
         from drivers.fault_injection import FaultSpec
         from firmware_sim.control.voltage_map import VoltageMap
 
@@ -118,6 +126,12 @@ class MotorOutputTask(Task):
                              f"got {thruster_limit_v!r}")
         self.thrusters = thrusters
         self.thruster_limit_v = float(thruster_limit_v)
+        if not isinstance(fins, bool) or (fins and not thrusters):
+            raise ValueError(f"fins: true (with thrusters) or false, got {fins!r}")
+        if not (math.isfinite(fin_limit_rad) and 0 < fin_limit_rad <= 1.0):
+            raise ValueError(f"fin_limit_rad: must be in (0, 1] rad (the frame's range), "
+                             f"got {fin_limit_rad!r}")
+        self.fins, self.fin_limit_rad = fins, float(fin_limit_rad)
         self.bus_can = None
         self.faulty = None
         self.cmd = None
@@ -154,7 +168,7 @@ class MotorOutputTask(Task):
         shafts' status frames of one plant step)."""
         c = self.cmd.codec
         if c.is_command_frame(msg):
-            cmd = c.decode_command(msg) or c.decode_thruster(msg)
+            cmd = c.decode_command(msg) or c.decode_thruster(msg) or c.decode_fins(msg)
             return ("cmd", cmd.counter)
         st = c.decode_status(msg) if msg.arbitration_id in c.status_ids else None
         return ("status", st.counter) if st is not None else None
@@ -216,14 +230,37 @@ class MotorOutputTask(Task):
                              f"limit")
         return v
 
-    def _send(self, volts: list[float], thruster_v: list[float] | None) -> None:
-        """One transmission: the motor pair, then (with thrusters) THRUSTER_CMD, one
-        counter."""
+    def fin_commands(self, inputs: Mapping[str, Sample], ok: Sample | None
+                     ) -> tuple[list[float], list[float]]:
+        """([rudder_bow, rudder_stern, plane_bow, plane_stern] rad, vertical thrusters
+        [bow, stern] V) to send: 0 on an abort or without a finite command; beyond the
+        limits an error of the autopilots (ValueError), not clipped."""
+        abort = ok is not None and ok.valid and not ok.value
+        vals = []
+        for name, limit in (("rudder_cmd_rad", self.fin_limit_rad),
+                            ("plane_cmd_rad", self.fin_limit_rad)):
+            x = inputs[name]
+            v = float(x.value) if x.valid and not abort else 0.0
+            v = v if math.isfinite(v) else 0.0
+            if abs(v) > limit + 1e-9:
+                raise ValueError(f"{name} {v} rad beyond the +/-{limit:g} rad travel")
+            vals.append(v)
+        return [vals[0], vals[0], vals[1], vals[1]], self.thruster_volts(
+            inputs["vthruster_cmd_v"], ok)
+
+    def _send(self, volts: list[float], thruster_v: list[float] | None,
+              fins: tuple[list[float], list[float]] | None = None) -> None:
+        """One transmission: the motor pair, then (with thrusters) THRUSTER_CMD and (with
+        fins) VTHRUSTER_CMD and FIN_CMD, one counter."""
         self.sent_seq = self.cmd.send(volts)
         n = len(SHAFTS)
         if thruster_v is not None:
             self.cmd.send_thrusters(thruster_v)
             n += 1
+        if fins is not None:
+            self.cmd.send_thrusters(fins[1], pair="vertical")
+            self.cmd.send_fins(fins[0])
+            n += 2
         self.frames_sent += n
         if self.faulty is None:  # nothing between the task and the bus
             self.frames_out += n
@@ -239,12 +276,15 @@ class MotorOutputTask(Task):
         v = [float(x) for x in gate_thrust(v, thrust_ok)]  # the safety monitor's abort: 0 V
         sat = [bool(s) for s in gate_thrust(sat, thrust_ok)]
         tv = self.thruster_volts(inputs["thruster_cmd_v"], ok) if self.thrusters else None
-        self._send(v, tv)
+        fins = self.fin_commands(inputs, ok) if self.fins else None
+        self._send(v, tv, fins)
         self._steps += 1
         out = {"prop_voltage": v, "volt_saturated": sat, "motor_cmd_seq": self.sent_seq,
                "can_cmd_frames": self.frames_out, **self._status()}
         if tv is not None:
             out["thruster_voltage"] = tv
+        if fins is not None:
+            out["fin_angle_rad"], out["vthruster_voltage"] = fins
         return out
 
     def _status(self) -> dict[str, Any]:
@@ -275,13 +315,16 @@ class MotorOutputTask(Task):
 
     def on_stop(self) -> dict[str, Any]:
         if self.cmd is not None:
-            self._send([0.0, 0.0], [0.0, 0.0] if self.thrusters else None)
+            self._send([0.0, 0.0], [0.0, 0.0] if self.thrusters else None,
+                       ([0.0] * 4, [0.0, 0.0]) if self.fins else None)
         if self.stats_path:
             with open(self.stats_path, "w") as f:
                 json.dump(self.stats(), f)
         out = {"prop_voltage": [0.0, 0.0]}
         if self.thrusters:
             out["thruster_voltage"] = [0.0, 0.0]
+        if self.fins:
+            out["fin_angle_rad"], out["vthruster_voltage"] = [0.0] * 4, [0.0, 0.0]
         return out
 
     def teardown(self) -> None:

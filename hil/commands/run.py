@@ -110,16 +110,14 @@ def run(args: argparse.Namespace) -> int:
     from hil.runner import run as run_hil
     from hil.scenario import DEFAULT_SCENARIO as default
 
+    mission = mission_from_args(args)  # a bad mission file -> exit 2, line and field named
+    if mission is not None and not (args.scenario_pos or args.scenario_opt):
+        args.scenario_pos = mission.scenario
     # unknown scenario, bad override or bad fault (the file's [[faults]] or --fault) -> exit 2
     # naming it, before any process starts
     scenario_and_faults_from_args(args)
     from hil.cli import scenario_argument
 
-    mission = mission_from_args(args)
-    if mission is not None:
-        if not (args.scenario_pos or args.scenario_opt):
-            args.scenario_pos = mission.scenario
-            scenario_and_faults_from_args(args)  # the mission's scenario named, exit 2
     name = scenario_argument(args) or default
     if args.plant is not None:
         try:
