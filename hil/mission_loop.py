@@ -14,7 +14,9 @@ What it composes (nothing new is modelled here):
 * firmware: MissionNavigationTask, MissionTask, HeadingTask (law "smc") and DepthTask
   exactly as the executive runs them (their ``iterate`` with
   :class:`firmware_sim.bus.Sample` s, in the executive's order); the mission's shaft speed
-  goes to the voltage maps (transit legs; a station leg needs the DCC: the full stack).
+  goes to the voltage maps; with a station leg MissionDccTask (the DCC holding the point,
+  the AR model fitted as hil.runner.dcc_params fits it; ADV 6 Hz with 5 mm/s white noise:
+  the vendor's 1 % of the 50 cm/s range) commands the shafts instead.
   No CAN, serial bytes or device emulators (``phoenix-hil run --mission`` has them).
   The flight ends 5 s after the mission does.
 
@@ -66,10 +68,10 @@ def fly(mission: Mission, *, reference_deg: float | None = None, shortest: bool 
     from firmware_sim.task import Tick
     from firmware_sim.tasks.depth import DepthTask
     from firmware_sim.tasks.heading import HeadingTask
-    from firmware_sim.tasks.mission import MissionNavigationTask, MissionTask
+    from firmware_sim.tasks.mission import MissionDccTask, MissionNavigationTask, MissionTask
     from hil import scenario as scen
     from hil.heading_hold import depth_design
-    from hil.runner import motor_maps
+    from hil.runner import dcc_params, motor_maps
     from plant import sixdof as sd
 
     ref = float(mission.reference_deg if reference_deg is None else reference_deg)
@@ -85,8 +87,11 @@ def fly(mission: Mission, *, reference_deg: float | None = None, shortest: bool 
                       shortest_turn=short, reference_deg=ref, offset_deg=mission.offset_deg,
                       offset_sign=mission.offset_sign)
     dep = DepthTask(dd["design"], dd["thrusters"])
+    sc = scen.load(mission.scenario)
     maps = {k: VoltageMap.fit(v["voltages"], v["speeds"], 3, 24.0)
-            for k, v in motor_maps(scen.load(mission.scenario)).items()}
+            for k, v in motor_maps(sc).items()}
+    station = any(lg.kind == "station" for lg in mission.legs)
+    dcc = MissionDccTask(reference_deg=ref, **dcc_params(sc)) if station else None
     a_cur = math.radians(current_to_deg)
     water = sd.steady_current([current_mps * math.cos(a_cur), current_mps * math.sin(a_cur),
                                0.0])
@@ -116,6 +121,9 @@ def fly(mission: Mission, *, reference_deg: float | None = None, shortest: bool 
             noise = rng.normal(0.0, 0.003, 3)
             put(k, {"dvl_vel_body": y[sd.U:sd.W + 1] + noise, "dvl_valid": True,
                     "depth_m": float(y[sd.DOWN])})
+        if k % 4 in (0, 1, 3) and dcc is not None:  # ADV 6 Hz: water relative to the probe
+            put(k, {"adv_vel_body": -sd.relative_velocity(y, water[0])
+                    + rng.normal(0.0, 0.005, 3)})
         heading_word = round((math.degrees(psi) + gyro_bias_deg) % 360.0, 1) % 360.0
         put(k, {"compass_heading_deg": heading_word,
                 "compass_pitch_deg": round(math.degrees(theta), 1)})
@@ -126,9 +134,11 @@ def fly(mission: Mission, *, reference_deg: float | None = None, shortest: bool 
         if done_at is not None and t > done_at + 5.0:
             rows = rows[:k]
             break
+        if dcc is not None:
+            run(dcc, k)
         run(hdg, k, HeadingTask.MISSION_CONSUMES)
         run(dep, k)
-        n = float(get("mission_n_cmd").value)
+        n = float(get("n_cmd" if dcc is not None else "mission_n_cmd").value)
         n = 0.0 if not math.isfinite(n) else n
         delta = float(get("rudder_cmd_rad").value)
         plane = float(get("plane_cmd_rad").value)

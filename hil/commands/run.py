@@ -85,11 +85,18 @@ def mission_from_args(args: argparse.Namespace):
     from hil.mission import MissionError, load
 
     if getattr(args, "mission", None) is None:
+        if getattr(args, "no_shortest_turn", False):
+            raise UsageError("--no-shortest-turn: only with --mission")
         return None
     try:
-        return load(args.mission)
+        mission = load(args.mission)
     except MissionError as exc:
         raise UsageError(f"--mission: {exc}") from None
+    if args.no_shortest_turn:
+        from dataclasses import replace
+
+        mission = replace(mission, shortest_turn=False)
+    return mission
 
 
 def print_mission(m: dict) -> None:
@@ -217,6 +224,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fly a mission file (TOML; shipped: auvfest-1104-12, "
                    "auvfest-1104-13, auvfest-triangle): the scenario defaults to the "
                    "mission's, the duration to the mission's; writes DIR/track.png")
+    p.add_argument("--no-shortest-turn", action="store_true",
+                   help="with --mission: the sea-trial bug, heading commands not turned the "
+                   "shortest way (the mission file's shortest_turn = false; Table D.1's "
+                   "timeout at (100, -85))")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
     p.add_argument("--quiet", action="store_true",
                    help="no live progress line (sim time, percent, speed-up, ETA on stderr: "

@@ -79,3 +79,18 @@ def test_table_d1_long_run_times_out_at_100_85_without_the_fix(name):
     assert (m.legs[7].x_m, m.legs[7].y_m) == (100.0, -85.0)
     assert all(what == "arrived" for lg, what in out if lg != 7)  # and it came home
     assert _turn_on_leg(f, 7) > 300.0  # it was turning the long way
+
+
+@pytest.mark.slow
+def test_station_leg_holds_the_point_along_the_held_heading():
+    """The shipped station mission in still water: the DCC holds the point along the held
+    heading (after 30 s on station) and the heading is held on the tunnel thrusters. The
+    cross-track is not controlled (the DCC is a surge controller): not asserted."""
+    m = M.load("auvfest-station")
+    f = fly(m)
+    assert [e["what"] for e in f.events if e["what"] != "started"] == \
+        ["arrived", "elapsed", "elapsed", "done"]
+    on = (f.leg == 1) & (f.t > f.t[f.leg == 1][0] + 30.0)
+    along = f.x[on] - m.legs[1].x_m  # heading 000 relative: along = x
+    assert abs(np.mean(along)) < 0.1 and np.std(along) < 0.05
+    assert np.max(np.abs(f.heading_deg[on] - 85.0)) < 1.0
