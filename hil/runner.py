@@ -98,6 +98,7 @@ from typing import Any
 import numpy as np
 import posix_ipc
 
+from firmware_sim.mission import MODE_CODES
 from firmware_sim.rt import GcWatch, fifo_privilege_hint, freeze_heap
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.scenario import Scenario, firmware_model_params
@@ -112,6 +113,11 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
 STARTUP_TIMEOUT_S = 60.0
 EXEC_CLOCK_PRIORITY, EXEC_TASK_PRIORITY = 80, 60  # SCHED_FIFO, realtime runs (where permitted)
 DCC_TASK = "firmware_sim.tasks.dcc:DccTask"
+MISSION_OVER = (MODE_CODES["done"], MODE_CODES["aborted"])
+"""``mission_mode`` codes of a mission that has ended (done, aborted): a lockstep run with
+a mission stops :data:`MISSION_TAIL_TICKS` ticks (5 s) later (exit_reason "mission
+over")."""
+MISSION_TAIL_TICKS = 40
 OPEN_LOOP_TASK = "firmware_sim.tasks.open_loop:OpenLoopTask"
 
 
@@ -543,6 +549,7 @@ class HilRun:
         self.override_sent_s: float | None = None
         self.operator_blocked_ticks = 0
         self.progress = None
+        self.mission_over: int | None = None  # tick at which the mission ended
 
     def _check_executive_faults(self) -> None:
         """Refuse (ValueError naming the fault) task and CAN faults this run's executive
@@ -691,7 +698,8 @@ class HilRun:
         newest command was written at). A task that skipped a run (an injected ``slow``)
         leaves its last output in force."""
         b = self.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f",
-                               *(("nav_xy",) if self.cfg.mission is not None else ())))
+                               *(("nav_xy", "mission_mode") if self.cfg.mission is not None
+                                 else ())))
         if b["n_cmd"].valid:
             tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
             self.series.cmd[tick] = float(b["n_cmd"].value)
@@ -699,6 +707,9 @@ class HilRun:
             self.series.est[tick] = (float(b["est_x"].value), float(b["est_u_f"].value))
             if "nav_xy" in b and b["nav_xy"].valid:
                 self.series.nav[tick] = tuple(map(float, b["nav_xy"].value))
+            if self.mission_over is None and "mission_mode" in b and b["mission_mode"].valid \
+                    and int(b["mission_mode"].value) in MISSION_OVER:
+                self.mission_over = tick
         return int(b["can_cmd_frames"].value)
 
     def run_lockstep(self) -> None:
@@ -733,6 +744,9 @@ class HilRun:
             if k >= 1:
                 self._truth_until(k)
             self.ticks = k + 1
+            if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
+                self.exit_reason = "mission over"
+                return
             t4 = clock()
             for key, dt in (("plant_step", t1 - t0), ("bridge", t2 - t1),
                             ("executive", t3 - t2), ("runner", t4 - t3)):
