@@ -41,6 +41,7 @@ def _turn_on_leg(f, leg: int) -> float:
     return float(h[-1] - h[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shortest,turn", [(True, -21.1), (False, 360.0 - 21.1)])
 def test_long_way_across_180(shortest, turn):
     f = fly(M.parse(DRILL, "drill.toml"), shortest=shortest, duration_s=400.0)
