@@ -35,6 +35,7 @@ on ``ports["sonar"]``, and ``link_expect`` gets a seventh element.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
@@ -135,9 +136,71 @@ HEADING_FIELDS: tuple[Field, ...] = (
 )
 
 
+MISSION_FIELDS: tuple[Field, ...] = (
+    Field("nav_xy", "f8", (2,), "m", "navigation",
+          "dead-reckoned position [x, y] in the mission's reference frame (x along the "
+          "initialised reference heading, y to starboard of it)"),
+    Field("nav_heading_deg", "f8", (), "deg", "navigation",
+          "heading (true) with the directional-gyro offset applied, as navigation used it"),
+    Field("mission_mode", "i4", (), "", "heading_mission",
+          "mission mode: 0 idle, 1 time leg, 2 waypoint, 3 station, 4 done, 5 aborted"),
+    Field("mission_leg", "i4", (), "", "heading_mission", "index of the leg being flown"),
+    Field("mission_n_cmd", "f8", (), "rev/s",
+          "heading_mission", "the leg's shaft speed (NaN in a station leg: the DCC's)"),
+    Field("depth_cmd_m", "f8", (), "m", "heading_mission", "commanded depth, positive down"),
+    Field("mission_target", "f8", (2,), "m", "heading_mission",
+          "waypoint or station point [x, y], reference frame (NaN in a time leg)"),
+    Field("mission_dist_m", "f8", (), "m", "heading_mission", "distance to mission_target"),
+    Field("rudder_cmd_rad", "f8", (), "rad", "heading",
+          "bow and stern rudders (deflected together), positive = bow to starboard",
+          safe=0.0),
+    Field("heading_on_rudders", "b1", (), "", "heading",
+          "heading held on the rudders (at speed), not the tunnel thrusters"),
+    Field("plane_cmd_rad", "f8", (), "rad", "depth",
+          "bow and stern planes (deflected together), positive = bow up", safe=0.0),
+    Field("vthruster_cmd_v", "f8", (2,), "V", "depth",
+          "vertical tunnel thruster volts [bow, stern], positive = thrust down"),
+    Field("depth_error_m", "f8", (), "m", "depth", "depth - commanded depth"),
+    Field("pitch_cmd_deg", "f8", (), "deg", "depth",
+          "pitch commanded by the depth loop on the planes (NaN on the thrusters)"),
+    Field("depth_on_planes", "b1", (), "", "depth",
+          "depth held on the planes (at speed), not the vertical thrusters"),
+    Field("fin_angle_rad", "f8", (4,), "rad", "motor",
+          "FIN_CMD sent [rudder_bow, rudder_stern, plane_bow, plane_stern]", safe=0.0),
+    Field("vthruster_voltage", "f8", (2,), "V", "motor",
+          "VTHRUSTER_CMD volts sent [bow, stern]", safe=0.0),
+)
+"""The fields of a mission (``phoenix_config(mission=...)``), besides HEADING_FIELDS."""
+
 MOTOR_TASK = "firmware_sim.tasks.motor:MotorOutputTask"
 HEADING_TASK = "firmware_sim.tasks.heading:HeadingTask"
 """The heading autopilot task class of :func:`phoenix_config` (``heading["autopilot"]``)."""
+
+
+MISSION_TASK = "firmware_sim.tasks.mission:MissionTask"
+MISSION_NAV_TASK = "firmware_sim.tasks.mission:MissionNavigationTask"
+MISSION_DCC_TASK = "firmware_sim.tasks.mission:MissionDccTask"
+SCRIPT_MANAGER_KEYS = ("legs", "reference_deg", "on_timeout", "model", "events_path")
+DEPTH_TASK = "firmware_sim.tasks.depth:DepthTask"
+SCRIPT_HEADING_KEYS = ("offset_deg", "offset_sign", "shortest_turn", "rudder", "smc",
+                       "switch_speed_mps")
+
+
+def _script_heading(script: Mapping[str, Any], heading: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``heading`` of :func:`_heading_tasks` for a mission ``script``: the mission
+    manager in the heading_mission slot, the sliding-mode law, the script's gyro offset,
+    shortest-turn switch, rudder data and reference."""
+    known = set(SCRIPT_MANAGER_KEYS) | set(SCRIPT_HEADING_KEYS) | {"depth"}
+    unknown = sorted(set(script) - known)
+    if unknown:
+        raise ValueError(f"script: unknown key(s) {unknown}; known: {sorted(known)}")
+    for key in ("legs", "reference_deg", "rudder", "depth"):
+        if key not in script:
+            raise ValueError(f"script: {key!r} is required")
+    return {**dict(heading), "law": "smc", "mission": MISSION_TASK,
+            "mission_params": {k: script[k] for k in SCRIPT_MANAGER_KEYS if k in script},
+            "reference_deg": float(script["reference_deg"]),
+            **{k: script[k] for k in SCRIPT_HEADING_KEYS if k in script}}
 
 
 def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
@@ -152,7 +215,8 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
     time schedule, e.g. ``firmware_sim.tasks.seaway:SeawayHeadingTask`` to head into the
     waves); the thruster volts go out through the motor task (see :func:`phoenix_config`)."""
     known = {"schedule", "design", "thrusters", "wn_rad_s", "zeta", "offset_deg",
-             "offset_sign", "rate_tau_s", "autopilot", "mission", "mission_params"}
+             "offset_sign", "rate_tau_s", "autopilot", "mission", "mission_params", "law",
+             "smc", "rudder", "switch_speed_mps", "shortest_turn", "reference_deg"}
     unknown = sorted(set(heading) - known)
     if unknown:
         raise ValueError(f"heading: unknown key(s) {unknown}; known: {sorted(known)}")
@@ -168,8 +232,15 @@ def _heading_tasks(heading: Mapping[str, Any], motor: Mapping[str, Any]
                     if heading.get("mission") else
                     TaskSpec("heading_mission", "firmware_sim.tasks.heading:HeadingMissionTask",
                              schedule))
-    mission = [mission_spec,
-               TaskSpec("heading", heading.get("autopilot", HEADING_TASK), params)]
+    h_cls = heading.get("autopilot", HEADING_TASK)
+    if heading.get("law") == "smc":
+        from firmware_sim.tasks.heading import HeadingTask as H
+
+        h_spec = TaskSpec("heading", h_cls, params, consumes=H.consumes + H.MISSION_CONSUMES,
+                          produces=H.produces + H.MISSION_PRODUCES)
+    else:
+        h_spec = TaskSpec("heading", h_cls, params)
+    mission = [mission_spec, h_spec]
     task = MotorOutputTask
     motor_spec = TaskSpec("motor", MOTOR_TASK,
                           {**dict(motor), "thrusters": True,
@@ -185,6 +256,7 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
                    safety: Mapping[str, Any] | None = None,
                    heading: Mapping[str, Any] | None = None,
                    sonar: Mapping[str, Any] | None = None,
+                   script: Mapping[str, Any] | None = None,
                    dcc_task: str = "firmware_sim.tasks.dcc:DccTask",
                    configure: bool = True, period: float = 0.125,
                    clock_priority: int | None = None, task_priority: int | None = None,
@@ -200,6 +272,16 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     hold at hover (see :func:`_heading_tasks`; None: not wired, fields not declared).
     ``sonar``: SonarTask params (range_m, step_deg, threshold, min_cells, max_cells,
     origin_ne, axis_heading_deg) with its line ``ports["sonar"]`` (None: not wired).
+    ``script``: a mission (firmware_sim.tasks.mission; needs ``heading`` for the
+    autopilot's design data, whose law becomes the sliding mode): {"legs": [...],
+    "reference_deg", "on_timeout", "events_path", "model", "offset_deg", "offset_sign",
+    "shortest_turn", "rudder", "smc", "switch_speed_mps", "depth"} (``depth``: the
+    DepthTask's params, required): the navigation slot
+    dead-reckons x, y (MissionNavigationTask); the heading_mission slot is the mission
+    manager (MissionTask), listed before the dcc slot (MissionDccTask: the leg's shaft
+    speed, or the DCC on station), the heading autopilot after it; fields
+    :data:`MISSION_FIELDS` besides :data:`HEADING_FIELDS`; the depth autopilot after the
+    heading's; the motor task also sends VTHRUSTER_CMD and FIN_CMD (``fins``).
     ``configure``: set the instruments up through their command mode (False for replay).
     ``dcc_task``: the controller task class in the ``dcc`` slot (the open-loop
     identification input is ``firmware_sim.tasks.open_loop:OpenLoopTask``).
@@ -226,10 +308,29 @@ def phoenix_config(*, mode: str, ports: Mapping[str, str], dcc: Mapping[str, Any
     motor_params = {"mode": mode, **dict(motor)}
     execution = [TaskSpec("motor", MOTOR_TASK, motor_params)]
     fields = PHOENIX_FIELDS
+    if script is not None:
+        if heading is None:
+            raise ValueError("script: a mission needs heading (the autopilot's design data)")
+        heading = _script_heading(script, heading)
+        mission[4] = TaskSpec("navigation", MISSION_NAV_TASK, {
+            "reference_deg": float(script["reference_deg"]),
+            **{k: script[k] for k in ("offset_deg", "offset_sign") if k in script}})
+        mission[6] = TaskSpec("dcc", MISSION_DCC_TASK,
+                              {**dict(dcc), "reference_deg": float(script["reference_deg"])})
     if heading is not None:
         h_mission, execution[0] = _heading_tasks(heading, motor_params)
-        mission += h_mission
-        fields = PHOENIX_FIELDS + HEADING_FIELDS
+        if script is not None:  # the manager before the dcc slot, the autopilots after it
+            mission[6:6] = h_mission[:1]
+            mission += [*h_mission[1:], TaskSpec("depth", DEPTH_TASK, dict(script["depth"]))]
+            m = execution[0]
+            task = MotorOutputTask
+            execution[0] = replace(m, params={**m.params, "fins": True},
+                                   consumes=m.consumes + task.FIN_CONSUMES,
+                                   produces=m.produces + task.FIN_PRODUCES)
+            fields = PHOENIX_FIELDS + HEADING_FIELDS + MISSION_FIELDS
+        else:
+            mission += h_mission
+            fields = PHOENIX_FIELDS + HEADING_FIELDS
     if sonar is not None:
         from firmware_sim.tasks import sonar as sonar_task
 

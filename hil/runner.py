@@ -130,6 +130,9 @@ class RunConfig:
     (``can.Bus`` keywords, :func:`drivers.motor_can.parse_can_spec`; None: CAN over Zenoh
     on the plant's can/motor key). ``serial``: line name -> pyserial URL of a real
     instrument the sensor task reads instead of the bridge's emulator (realtime only).
+    ``mission``: a :class:`hil.mission.Mission` the firmware flies (its mission manager,
+    dead reckoning and sliding-mode autopilots, hil.heading_hold.mission_params); the
+    summary gets a ``mission`` section (hil.mission_report) and DIR/track.png.
     """
 
     scenario: str | None = None
@@ -148,6 +151,7 @@ class RunConfig:
     gc_freeze: bool = True
     can: dict[str, Any] | None = None
     serial: dict[str, str] = field(default_factory=dict)
+    mission: Any = None
 
 
 def load_run(cfg: RunConfig):
@@ -260,6 +264,14 @@ def run(cfg: RunConfig, hil_run: HilRun | None = None) -> dict[str, Any]:
 
             plots.plot_run(res, out / "run.png", title=f"HIL {cfg.mode}: {r.s.name}")
             summary["plot"] = str(out / "run.png")
+        if cfg.plot and cfg.mission is not None:
+            from hil.mission_report import plot_track, run_track
+
+            ref, t, x, y, xn, yn = run_track(r)
+            if t.size >= 2:
+                summary["track_plot"] = str(plot_track(
+                    cfg.mission, ref, x, y, xn, yn, out / "track.png",
+                    f"HIL {cfg.mode}: {cfg.mission.name} ({r.s.name})"))
         (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True,
                                                      default=str))
     return summary

@@ -61,6 +61,8 @@ class Stack:
             f"/tmp/.phoenix-safety-{os.getpid()}-{id(self)}.jsonl")
         self._motor_stats = (Path(out) / "motor_stats.json") if out else Path(
             f"/tmp/.phoenix-motor-{os.getpid()}-{id(self)}.json")
+        self.mission_events = (Path(out) / "mission_events.jsonl") if out else Path(
+            f"/tmp/.phoenix-mission-{os.getpid()}-{id(self)}.jsonl")
         self.last_fields: dict[str, int] = {}
         self.rt_notes: list[str] = []
         self._boot_error: BaseException | None = None
@@ -92,7 +94,7 @@ class Stack:
         from drivers.zenoh_config import loopback_endpoint
         from firmware_sim.phoenix import phoenix_config
         from firmware_sim.supervisor import Executive
-        from hil.heading_hold import heading_params
+        from hil.heading_hold import heading_params, mission_params
         from plant.server import plant_keys
 
         cfg, s = self.cfg, self.s
@@ -126,12 +128,16 @@ class Stack:
         keys = plant_keys(cfg.vehicle)
         can_bus = cfg.can if cfg.can is not None else {
             "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint]}
+        heading, script = heading_params(s), None
+        if cfg.mission is not None:
+            self.mission_events.unlink(missing_ok=True)
+            heading, script = mission_params(s, cfg.mission, str(self.mission_events))
         config = phoenix_config(  # --serial: those sensor tasks read the real instruments
             mode=cfg.mode, ports={**ports, **cfg.serial}, dcc=dcc,
             dcc_task=OPEN_LOOP_TASK if s.controller.name == "open-loop" else DCC_TASK,
             motor={"maps": motor_maps(s), "can": can_bus,
                    "stats_path": str(self._motor_stats)},
-            heading=heading_params(s),
+            heading=heading, script=script,
             sensors=sensor_params(s), sonar=sonar_params(s),
             nav={"x0_m": s.run.initial_position_m, "axis_heading_deg": s.vehicle.heading_deg},
             log=str(self.log_path) if self.log_path else None, period=self.period,

@@ -22,17 +22,21 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
 
 @dataclass
 class Series:
-    """Per-tick records: truth (t, X, u_r, F, u_f, u_g) and (t, heading deg) by plant step,
-    commands by tick."""
+    """Per-tick records: truth (t, X, u_r, F, u_f, u_g), (t, heading deg) and the true
+    position (north, east m) by plant step; commands, estimates and (with a mission) the
+    dead-reckoned position ``nav`` (x, y m, the mission's reference frame) by tick."""
 
     truth: dict[int, tuple[float, ...]] = field(default_factory=dict)
     heading: dict[int, tuple[float, float]] = field(default_factory=dict)
     cmd: dict[int, float] = field(default_factory=dict)
     volts: dict[int, tuple[float, float]] = field(default_factory=dict)
     est: dict[int, tuple[float, ...]] = field(default_factory=dict)
+    position: dict[int, tuple[float, float]] = field(default_factory=dict)
+    nav: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     def add_truth(self, msg: dict[str, Any]) -> None:
         st = msg["state"]
+        self.position[msg["step"]] = tuple(msg["position_ned"][:2])
         self.truth[msg["step"]] = (msg["t"], st[0], st[1], st[2], msg["u_f"],
                                    msg["ground_velocity_body"][0])
         self.heading[msg["step"]] = (msg["t"], msg["heading_deg"])
@@ -214,4 +218,8 @@ def summary(run: HilRun) -> dict[str, Any]:
         "safe_state": st.exe_summary.get("safe_state", {}),
         "log": str(st.log_path) if st.log_path else None,
     }
+    if cfg.mission is not None:
+        from hil.mission_report import run_summary
+
+        out["mission"] = run_summary(run)
     return out

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import posix_ipc
 
+from firmware_sim.mission import MODE_CODES
 from hil.children import HilError, boost
 from hil.fault_routes import FaultRoutes
 from hil.scenario import Scenario
@@ -22,6 +23,12 @@ from hil.summary import Series
 
 if TYPE_CHECKING:
     from hil.runner import RunConfig
+
+MISSION_OVER = (MODE_CODES["done"], MODE_CODES["aborted"])
+"""``mission_mode`` codes of a mission that has ended (done, aborted): a lockstep run with
+a mission stops :data:`MISSION_TAIL_TICKS` ticks (5 s) later (exit_reason "mission
+over")."""
+MISSION_TAIL_TICKS = 40
 
 
 class TickLoop:
@@ -46,6 +53,7 @@ class TickLoop:
         self.override_sent_s: float | None = None
         self.operator_blocked_ticks = 0
         self.on_tick: Callable[[int], None] | None = None
+        self.mission_over: int | None = None  # tick at which the mission ended
 
     def run(self) -> None:
         """All ticks of the run in ``cfg.mode``."""
@@ -62,12 +70,19 @@ class TickLoop:
         """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
         newest command was written at). A task that skipped a run (an injected ``slow``)
         leaves its last output in force."""
-        b = self.stack.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f"))
+        b = self.stack.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f",
+                                     *(("nav_xy", "mission_mode") if self.cfg.mission is not None
+                                       else ())))
         if b["n_cmd"].valid:
             tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
             self.series.cmd[tick] = float(b["n_cmd"].value)
             self.series.volts[tick] = tuple(map(float, b["prop_voltage"].value))
             self.series.est[tick] = (float(b["est_x"].value), float(b["est_u_f"].value))
+            if "nav_xy" in b and b["nav_xy"].valid:
+                self.series.nav[tick] = tuple(map(float, b["nav_xy"].value))
+            if self.mission_over is None and "mission_mode" in b and b["mission_mode"].valid \
+                    and int(b["mission_mode"].value) in MISSION_OVER:
+                self.mission_over = tick
         return int(b["can_cmd_frames"].value)
 
     def run_lockstep(self) -> None:
@@ -103,6 +118,9 @@ class TickLoop:
             if k >= 1:
                 self._truth_until(k)
             self.ticks = k + 1
+            if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
+                self.exit_reason = "mission over"
+                return
             t4 = clock()
             for key, dt in (("plant_step", t1 - t0), ("bridge", t2 - t1),
                             ("executive", t3 - t2), ("runner", t4 - t3)):
