@@ -70,8 +70,8 @@ def fly(mission: Mission, *, reference_deg: float | None = None, shortest: bool 
     from firmware_sim.tasks.heading import HeadingTask
     from firmware_sim.tasks.mission import MissionDccTask, MissionNavigationTask, MissionTask
     from hil import scenario as scen
-    from hil.heading_hold import depth_design
     from hil.firmware_params import dcc_params, motor_maps
+    from hil.heading_hold import depth_design
     from plant import sixdof as sd
 
     ref = float(mission.reference_deg if reference_deg is None else reference_deg)

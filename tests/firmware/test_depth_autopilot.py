@@ -69,9 +69,9 @@ def test_mission_wiring_plans_and_fits_the_lockstep_chain():
     from firmware_sim.phoenix import phoenix_config
     from firmware_sim.tasks.serial_sensor import LINK_NAMES
     from hil import scenario
+    from hil.firmware_params import dcc_params, motor_maps
     from hil.heading_hold import mission_params
     from hil.mission import load
-    from hil.firmware_params import dcc_params, motor_maps
 
     s = scenario.load("auvfest")
     heading, script = mission_params(s, load("auvfest-1104-12"))
