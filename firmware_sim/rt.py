@@ -5,6 +5,14 @@
   SCHED_OTHER with a note when not (no privilege, container, non-Linux).
   :func:`reset_policy` is called first thing in every child: a process never keeps a
   policy it inherited and was not configured for.
+* :func:`boost_threads` gives the *other* threads of a SCHED_FIFO process (Zenoh's runtime
+  threads ``app-``/``net-``/``rx-``/``tx-``/``acc-``, python threads) SCHED_FIFO too. They
+  run Python callbacks (a CAN frame, a truth sample, a liveliness change) and hold the GIL
+  while they do: one of them preempted by an ordinary process in the middle of a callback
+  keeps the FIFO main thread waiting for the GIL for as long as the CFS run queue makes it
+  wait (a priority inversion; 0.3 s at a load average of 14 stopped a realtime run's motor
+  task, and the 61-125 ms stalls of issue 13 are the same kind). A FIFO thread is never
+  preempted by a SCHED_OTHER one, so the GIL comes back within the callback's own time.
 * :class:`GcWatch` times the cyclic garbage collector's runs in this process, and
   :func:`freeze_heap` moves everything start-up allocated into the permanent generation.
   A full (generation-2) collection of a process that imported numpy, scipy, filterpy,
@@ -153,6 +161,26 @@ class PolicyResult:
     policy: str
     priority: int
     note: str
+
+
+def boost_threads(priority: int, pid: int | None = None) -> int:
+    """SCHED_FIFO ``priority`` for every thread of process ``pid`` (default: this one) that is
+    not SCHED_FIFO yet (module docstring: the GIL's priority inversion); without
+    SCHED_RESET_ON_FORK, so the threads Zenoh starts later from them inherit it. Returns how
+    many threads were set; raises PermissionError/OSError as sched_setscheduler does."""
+    pid = os.getpid() if pid is None else pid
+    n = 0
+    for t in os.listdir(f"/proc/{pid}/task"):
+        tid = int(t)
+        try:
+            if os.sched_getscheduler(tid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0) \
+                    == os.SCHED_FIFO:
+                continue
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except ProcessLookupError:  # the thread ended meanwhile
+            continue
+        n += 1
+    return n
 
 
 def reset_policy() -> None:

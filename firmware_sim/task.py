@@ -169,6 +169,8 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
         task = load_class(spec.cls)(**spec.params)
         task.name, task.period, task.bus = role, plan.period * spec.divisor, bus
         task.setup()
+        if pol.policy == "fifo":  # setup's threads (Zenoh's) hold the GIL in callbacks
+            stats.set(msg=f"{pol.note}; {rt.boost_threads(pol.priority)} more threads")
         if plan.gc_freeze:
             rt.freeze_heap()
         gcw = rt.GcWatch().install()  # the loop's collections, not start-up's

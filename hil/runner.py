@@ -115,23 +115,17 @@ DCC_TASK = "firmware_sim.tasks.dcc:DccTask"
 OPEN_LOOP_TASK = "firmware_sim.tasks.open_loop:OpenLoopTask"
 
 
-def boost(pid: int, priority: int, what: str, prefixes: tuple[str, ...] = ()) -> str:
-    """SCHED_FIFO ``priority`` for the main thread of process ``pid`` and its threads whose
-    name starts with one of ``prefixes`` (realtime runs; zenoh's own worker threads stay
-    SCHED_OTHER so none can starve the tasks); returns a note (what was set, or why not:
-    not root / no CAP_SYS_NICE)."""
+def boost(pid: int, priority: int, what: str) -> str:
+    """SCHED_FIFO ``priority`` for every thread of process ``pid`` (realtime runs; Zenoh's
+    threads too: they hold the GIL in their callbacks, firmware_sim.rt.boost_threads);
+    returns a note (what was set, or why not: not root / no CAP_SYS_NICE)."""
+    from firmware_sim.rt import boost_threads
+
     try:
-        tids = []
-        for t in os.listdir(f"/proc/{pid}/task"):
-            with open(f"/proc/{pid}/task/{t}/comm") as f:
-                name = f.read().strip()
-            if int(t) == pid or name.startswith(prefixes or ("\0",)):
-                tids.append(int(t))
-        for tid in tids:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        n = boost_threads(priority, pid)
     except (PermissionError, OSError) as exc:
         return f"{what}: SCHED_FIFO not set ({exc}); SCHED_OTHER"
-    return f"{what}: SCHED_FIFO {priority} on {len(tids)} threads"
+    return f"{what}: SCHED_FIFO {priority} on {n} threads"
 
 
 class HilError(RuntimeError):
@@ -622,7 +616,7 @@ class HilRun:
         if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)
             if self.plant is not None:
                 self.rt_notes.append(boost(self.plant.proc.pid, 70, "plant"))
-            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge", ("dev-",)))
+            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge"))
         self.t_ticking = time.monotonic()
         self._write_pids(ports)
 
