@@ -44,7 +44,7 @@ from typing import Any
 import can
 import zenoh
 
-from drivers.zenoh_config import open_session
+from drivers.zenoh_config import DEFAULT_LEASE_MS, open_session
 
 CAN_WIRE_VERSION = 1
 DEFAULT_CHANNEL = "phoenix/can/can0"
@@ -118,6 +118,7 @@ class ZenohBus(can.BusABC):
     (default ``client`` with only ``connect`` endpoints - reaching a peer or a router
     alike; a client fails at once if nothing listens - else ``peer``).
     ``receive_own_messages``: also deliver this bus's own frames to itself.
+    ``lease_ms``: the link lease of the session it opens (drivers.zenoh_config.lease_for).
     """
 
     def __init__(
@@ -131,6 +132,7 @@ class ZenohBus(can.BusABC):
         receive_own_messages: bool = False,
         fd: bool = False,
         mode: str | None = None,
+        lease_ms: int = DEFAULT_LEASE_MS,
         **kwargs: Any,
     ) -> None:
         key = str(channel or DEFAULT_CHANNEL)
@@ -145,7 +147,8 @@ class ZenohBus(can.BusABC):
             try:
                 lst, con = _endpoints(listen), _endpoints(connect)
                 mode = mode or ("client" if con and not lst else "peer")
-                session = open_session(listen=lst, connect=con, mode=mode)
+                session = open_session(listen=lst, connect=con, mode=mode,
+                                       lease_ms=int(lease_ms))
             except (OSError, ValueError) as exc:
                 raise can.CanInitializationError(f"ZenohBus {key}: {exc}") from exc
         self._session = session

@@ -8,9 +8,15 @@ through :func:`make_config`, so the defaults are the same everywhere:
   listen on every interface);
 * multicast scouting **off** and gossip **off** (two peers with explicit endpoints link
   directly; a Zenoh router, ``zenohd`` or a session in ``router`` mode, links three or more);
-* a short link lease (1000 ms, keep-alive every lease/4) so a *hung* peer is declared dead
-  in about 0.75 s instead of the 10 s default; a *killed* peer is seen within milliseconds
-  through its liveliness token regardless of the lease.
+* the link lease by run mode (:func:`lease_for`): realtime, a short one (1000 ms,
+  keep-alive every lease/4), so a *hung* peer is declared dead in about 0.75 s instead of
+  the 10 s default - its ticks could not wait longer; lockstep, zenoh's 10 s, since there
+  a hung plant is caught by the step timeout (a request unanswered for
+  ``step_timeout_s``), and a 1 s lease only turned a process that got no CPU for a second
+  on a loaded machine into a lost peer (the rare "plant lost during step N (its liveliness
+  token vanished)" of full-stack runs, issue 13). A *killed* peer is seen within
+  milliseconds through its liveliness token and its closed TCP link regardless of the
+  lease.
 
 Endpoints are zenoh locators ``tcp/HOST:PORT`` (also ``udp/``, ``tls/``, ``quic/``).  The
 loopback default is ``tcp/127.0.0.1:7447``; the distributed setup is
@@ -36,13 +42,25 @@ LOOPBACK_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 """Where the plant listens unless told otherwise."""
 
 DEFAULT_LEASE_MS = 1000
-"""Link lease (ms): a peer silent for this long is dropped (and its tokens vanish)."""
+"""Link lease (ms) of realtime runs: a peer silent for this long is dropped (and its tokens
+vanish)."""
+
+LOCKSTEP_LEASE_MS = 10000
+"""Link lease (ms) of lockstep runs (zenoh's default): their step timeout catches a hung
+plant; the lease only has to outlast a process starved of CPU by the rest of the machine."""
 
 DEFAULT_KEEP_ALIVE = 4
 """Keep-alive messages per lease period."""
 
 _ENDPOINT = re.compile(r"^(tcp|udp|tls|quic)/(\[[0-9A-Fa-f:.]+\]|[^:/\[\]\s]+):(\d{1,5})$")
 MODES = ("peer", "client", "router")
+
+
+def lease_for(mode: str) -> int:
+    """The link lease (ms) of a process of a ``realtime`` or ``lockstep`` run."""
+    if mode not in ("realtime", "lockstep"):
+        raise ValueError(f"mode: {mode!r} is not realtime or lockstep")
+    return DEFAULT_LEASE_MS if mode == "realtime" else LOCKSTEP_LEASE_MS
 
 
 def parse_endpoint(text: str, option: str = "endpoint") -> str:

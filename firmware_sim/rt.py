@@ -183,6 +183,19 @@ def boost_threads(priority: int, pid: int | None = None) -> int:
     return n
 
 
+def load_scaled(seconds: float) -> float:
+    """A start-up timeout of ``seconds`` (what an idle machine needs, with margin) stretched
+    by the number of runnable processes per CPU now (1-minute load average / CPUs, at
+    least 1): under a load of 25 on 2 cores a process gets a twelfth of a core, and a task
+    importing scipy.stats and filterpy took 34 s instead of 3 - a hang is still caught,
+    a starved start is not called one."""
+    try:
+        per_cpu = os.getloadavg()[0] / (os.cpu_count() or 1)
+    except OSError:  # no load average on this platform
+        per_cpu = 1.0
+    return float(seconds) * max(1.0, per_cpu)
+
+
 def reset_policy() -> None:
     """Put the calling process back to SCHED_OTHER (called first in every child)."""
     try:

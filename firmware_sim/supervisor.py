@@ -243,12 +243,13 @@ class Executive:
 
     def _spawn(self, role: str, computer: str) -> None:
         pgid = self.groups.get(computer, 0)
-        proc = self.spawner.spawn(role, pgid, self.plan.start_timeout)
+        proc = self.spawner.spawn(role, pgid, rt.load_scaled(self.plan.start_timeout))
         self.groups.setdefault(computer, proc.pid)
         self.children.append(_Child(role, computer, proc))
 
     def _wait_ready(self, roles: list[str]) -> None:
-        end = time.monotonic() + self.plan.start_timeout
+        limit = rt.load_scaled(self.plan.start_timeout)  # seconds of a fair share of CPU
+        end = time.monotonic() + limit
         while True:
             dead = self._dead_child()
             if dead:
@@ -262,7 +263,8 @@ class Executive:
                                      f"{self.bus.stats(bad[0]).get('msg')}")
             if time.monotonic() > end:
                 late = [r for r, s in states.items() if s != TASK_READY]
-                raise ExecutiveFault(f"not ready within {self.plan.start_timeout} s: {late}")
+                raise ExecutiveFault(f"not ready within {limit:.0f} s (start_timeout "
+                                     f"{self.plan.start_timeout:g} s x load per CPU): {late}")
             time.sleep(0.005)
 
     # ------------------------------------------------------------------ watchdog

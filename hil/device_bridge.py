@@ -340,7 +340,7 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
     from drivers import plant_link as wire
     from drivers.pty import DeviceRunner
     from drivers.serial_link import SerialPort
-    from drivers.zenoh_config import open_session
+    from drivers.zenoh_config import lease_for, open_session
     from hil.plant_client import instrument_truth
     from plant.server import plant_keys
 
@@ -404,7 +404,7 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
 
         def dial() -> tuple[Any, Any, Any]:
             """A session dialling the plant, the truth subscriber, the token subscriber."""
-            ses = open_session(connect=endpoint)
+            ses = open_session(connect=endpoint, lease_ms=lease_for(mode))
             return ses, ses.declare_subscriber(keys.truth, on_truth), \
                 ses.liveliness().declare_subscriber(
                     keys.alive,

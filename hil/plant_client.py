@@ -33,7 +33,7 @@ from typing import Any
 import zenoh
 
 from drivers import plant_link as wire
-from drivers.zenoh_config import LOOPBACK_ENDPOINT, open_session
+from drivers.zenoh_config import DEFAULT_LEASE_MS, LOOPBACK_ENDPOINT, open_session
 from plant.server import plant_keys
 
 
@@ -104,18 +104,22 @@ class PlantClient:
     and through a zenoh router) or ``peer`` (direct links only; peers behind a router
     do not see each other without gossip).
     ``wire_version``: the payload version to speak (tests of the version refusal only).
+    ``lease_ms``: this session's zenoh link lease (drivers.zenoh_config.lease_for: how long
+    the plant waits for a silent client before dropping it).
     """
 
     def __init__(self, endpoint: str | Sequence[str] = LOOPBACK_ENDPOINT,
                  vehicle: str = "phoenix", *, timeout_s: float = 3.0,
                  step_timeout_s: float = 10.0, session_mode: str = "client",
-                 wire_version: int = wire.WIRE_VERSION) -> None:
+                 wire_version: int = wire.WIRE_VERSION,
+                 lease_ms: int = DEFAULT_LEASE_MS) -> None:
         self.endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self.keys = plant_keys(vehicle)
         self.timeout_s = float(timeout_s)
         self.step_timeout_s = float(step_timeout_s)
         self.session_mode = session_mode
         self.wire_version = wire_version
+        self.lease_ms = int(lease_ms)
         self.session: zenoh.Session | None = None
         self.hello: dict[str, Any] = {}
         self.last_step = 0
@@ -131,7 +135,8 @@ class PlantClient:
         """Open the session; a client retries (every 0.2 s) while nothing listens yet."""
         while True:
             try:
-                return open_session(connect=self.endpoints, mode=self.session_mode)
+                return open_session(connect=self.endpoints, mode=self.session_mode,
+                                    lease_ms=self.lease_ms)
             except OSError as exc:
                 if self.session_mode != "client" or time.monotonic() + 0.2 > deadline:
                     raise PlantUnreachable(

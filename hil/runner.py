@@ -98,7 +98,8 @@ from typing import Any
 import numpy as np
 import posix_ipc
 
-from firmware_sim.rt import GcWatch, fifo_privilege_hint, freeze_heap
+from drivers.zenoh_config import lease_for
+from firmware_sim.rt import GcWatch, fifo_privilege_hint, freeze_heap, load_scaled
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.scenario import Scenario, firmware_model_params
 
@@ -579,11 +580,12 @@ class HilRun:
         dcc = dcc_params(s)
         # the executive boots (tasks configure their instruments through the ptys; the
         # motor task waits for the plant's motor node) while the plant finishes its start
-        ports = json.loads(self.bridge.expect("ports", STARTUP_TIMEOUT_S))
+        ports = json.loads(self.bridge.expect("ports", load_scaled(STARTUP_TIMEOUT_S)))
         rt = cfg.mode == "realtime"
         keys = plant_keys(cfg.vehicle)
         can_bus = cfg.can if cfg.can is not None else {
-            "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint]}
+            "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint],
+            "lease_ms": lease_for(cfg.mode)}
         config = phoenix_config(  # --serial: those sensor tasks read the real instruments
             mode=cfg.mode, ports={**ports, **cfg.serial}, dcc=dcc,
             dcc_task=OPEN_LOOP_TASK if s.controller.name == "open-loop" else DCC_TASK,
@@ -624,9 +626,10 @@ class HilRun:
         """(While the executive boots) the plant ready and connected, the bridge linked."""
         try:
             if own:
-                self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
+                self.plant.expect("phoenix-hil plant: ready",
+                                  load_scaled(STARTUP_TIMEOUT_S))
                 self._connect()
-            self.bridge.expect("ready", STARTUP_TIMEOUT_S)
+            self.bridge.expect("ready", load_scaled(STARTUP_TIMEOUT_S))
         except BaseException as exc:  # re-raised in start()
             self._boot_error = exc
 
@@ -649,7 +652,8 @@ class HilRun:
 
         cfg = self.cfg
         self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s,
-                                  step_timeout_s=cfg.step_timeout_s)
+                                  step_timeout_s=cfg.step_timeout_s,
+                                  lease_ms=lease_for(cfg.mode))
         self.client.open()
         hello = self.client.hello
         if hello["mode"] != cfg.mode:

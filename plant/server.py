@@ -15,7 +15,8 @@ key                            entity       payload / meaning
 =============================  ===========  ==============================================
 ``phoenix/<v>/alive``          liveliness   declared once everything below is ready; it
                                token        vanishes on exit or crash (ms) or when the
-                                            process hangs (after the 1 s lease)
+                                            process hangs (after the lease:
+                                            1 s realtime, 10 s lockstep)
 ``phoenix/<v>/info``           queryable    reply: wire ``hello`` (mode, period, step, t)
 ``phoenix/<v>/step``           queryable    lockstep only: request wire ``step_request``,
                                             reply ``step_reply`` or an ``error`` reply
@@ -78,7 +79,7 @@ import zenoh
 from drivers import plant_link as wire
 from drivers.can_zenoh import ZenohBus
 from drivers.motor_can import can_spec_text, open_can_spec
-from drivers.zenoh_config import DEFAULT_LEASE_MS, open_session
+from drivers.zenoh_config import lease_for, open_session
 from plant import faults as plant_faults
 from plant import vehicle
 from plant import yaw as plant_yaw
@@ -344,7 +345,7 @@ class PlantServer:
 
     def __init__(self, core: PlantCore, *, mode: str = "lockstep", vehicle_name: str = "phoenix",
                  listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
-                 session_mode: str = "peer", lease_ms: int = DEFAULT_LEASE_MS,
+                 session_mode: str = "peer", lease_ms: int | None = None,
                  barrier_timeout_s: float = 2.0, scenario: str = "", seed: int = 0,
                  can_bus: Mapping[str, Any] | None = None) -> None:
         if mode not in MODES:
@@ -353,7 +354,8 @@ class PlantServer:
         self.mode = mode
         self.keys = plant_keys(vehicle_name)
         self.listen, self.connect = tuple(listen), tuple(connect)
-        self.session_mode, self.lease_ms = session_mode, lease_ms
+        self.session_mode = session_mode
+        self.lease_ms = lease_for(mode) if lease_ms is None else int(lease_ms)
         self.barrier_timeout_s = barrier_timeout_s
         self.scenario, self.seed = scenario, int(seed)
         # the motor controllers' bus: ``can.Bus(**can_bus)`` (drivers.motor_can

@@ -20,7 +20,13 @@ import signal
 import sys
 import threading
 
-from drivers.zenoh_config import DEFAULT_LEASE_MS, LOOPBACK_ENDPOINT, MODES, parse_endpoint
+from drivers.zenoh_config import (
+    DEFAULT_LEASE_MS,
+    LOCKSTEP_LEASE_MS,
+    LOOPBACK_ENDPOINT,
+    MODES,
+    parse_endpoint,
+)
 from hil.cli import (
     UsageError,
     add_json_argument,
@@ -167,8 +173,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "kinds (shaft_*, thrust_loss, current_step, buoyancy_change, low_battery, "
                    "leak) and ignores the others")
     p.add_argument("--can", type=can_spec, metavar="INTERFACE:CHANNEL", help=CAN_HELP)
-    p.add_argument("--lease-ms", type=int, default=DEFAULT_LEASE_MS, metavar="MS",
-                   help=f"zenoh link lease (default {DEFAULT_LEASE_MS} ms)")
+    p.add_argument("--lease-ms", type=int, metavar="MS",
+                   help=f"zenoh link lease (default {DEFAULT_LEASE_MS} ms realtime, "
+                   f"{LOCKSTEP_LEASE_MS} ms lockstep, where the step timeout catches a hung "
+                   f"plant)")
     p.add_argument("--duration", dest="plant_duration", type=positive_float("--duration"),
                    metavar="S",
                    help="realtime: stop after S simulated seconds (default: run until stopped)")

@@ -71,3 +71,18 @@ def test_two_peers_link_on_loopback_and_dead_peer_is_seen():
         b.close()
         assert gone.wait(2.0), "closed peer's token did not vanish"
         sub.undeclare()
+
+
+def test_lease_by_run_mode():
+    """Realtime keeps the short lease (a hung peer is dropped within its ticks' reach);
+    lockstep has zenoh's 10 s, beyond the runner's step timeout that catches a hung plant
+    there, so a process starved of CPU for a second is not a lost peer."""
+    from hil.runner import RunConfig
+
+    assert zc.lease_for("realtime") == zc.DEFAULT_LEASE_MS == 1000
+    assert zc.lease_for("lockstep") == zc.LOCKSTEP_LEASE_MS == 10000
+    assert zc.lease_for("lockstep") > 1000 * RunConfig().step_timeout_s
+    d = zc.config_dict(connect=["tcp/127.0.0.1:7447"], lease_ms=zc.lease_for("lockstep"))
+    assert d["transport"]["link"]["tx"]["lease"] == 10000
+    with pytest.raises(ValueError, match="mode"):
+        zc.lease_for("fast")

@@ -7,15 +7,23 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
-from drivers.zenoh_config import loopback_endpoint, open_session
+from drivers.zenoh_config import (
+    DEFAULT_LEASE_MS,
+    LOCKSTEP_LEASE_MS,
+    lease_for,
+    loopback_endpoint,
+    open_session,
+)
+from firmware_sim.rt import load_scaled
 from hil.plant_client import PlantClient, PlantLost, StepError
 
 CLI = "import sys; from hil.cli import main; sys.exit(main())"
-START_TIMEOUT = 30.0  # a cold interpreter importing numpy/scipy on a loaded 2-core machine
+START_TIMEOUT = load_scaled(30.0)  # a cold interpreter importing numpy/scipy, loaded machine
 
 
 def _listening(port: int) -> bool:
@@ -103,10 +111,11 @@ def test_killed_plant_is_detected_and_frees_its_port():
 
 
 def test_hung_plant_is_declared_lost_after_the_lease():
-    """SIGSTOP: no exit, no FIN - only the 1 s link lease reveals it. A step pending on
-    the hung plant fails with PlantLost then, not after the 10 s step timeout."""
+    """SIGSTOP: no exit, no FIN - only the link lease reveals it (1 s, the realtime lease,
+    given explicitly to a lockstep plant here). A step pending on the hung plant fails with
+    PlantLost then, not after the 10 s step timeout."""
     ep = loopback_endpoint()
-    proc = _start("--lockstep", "--listen", ep)
+    proc = _start("--lockstep", "--listen", ep, "--lease-ms", str(DEFAULT_LEASE_MS))
     try:
         with PlantClient(ep, timeout_s=START_TIMEOUT, step_timeout_s=10.0) as c:
             c.step()
@@ -120,6 +129,38 @@ def test_hung_plant_is_declared_lost_after_the_lease():
         _reap(proc)
     assert 0.3 < waited < 5.0, f"hung plant declared lost after {waited:.2f} s"
     print(f"hung (SIGSTOPped) plant declared lost after {waited:.2f} s (lease 1 s)")
+
+
+def test_lockstep_plant_starved_for_longer_than_the_realtime_lease_is_not_lost():
+    """Lockstep's lease is zenoh's 10 s (drivers.zenoh_config.lease_for): a plant that gets
+    no CPU for 2 s (SIGSTOP, then SIGCONT - what a loaded machine does to a process now
+    and then) answers the pending step late, and the run goes on; a plant hung for longer
+    than the step timeout fails the step by that timeout (StepError 'timeout'), not as a
+    lost peer."""
+    assert lease_for("lockstep") == LOCKSTEP_LEASE_MS > 2000 + 1000
+    ep = loopback_endpoint()
+    proc = _start("--lockstep", "--listen", ep)
+    try:
+        with PlantClient(ep, timeout_s=START_TIMEOUT, step_timeout_s=6.0,
+                         lease_ms=lease_for("lockstep")) as c:
+            c.step()
+            os.kill(proc.pid, signal.SIGSTOP)
+            threading.Timer(2.0, os.kill, (proc.pid, signal.SIGCONT)).start()
+            t0 = time.monotonic()
+            assert c.step()["step"] == 2  # answered after the stall, link kept
+            assert time.monotonic() - t0 > 1.5
+            assert c.plant_alive
+            c.step_timeout_s = 1.5
+            os.kill(proc.pid, signal.SIGSTOP)
+            t0 = time.monotonic()
+            with pytest.raises(StepError) as err:
+                c.step()
+            waited = time.monotonic() - t0
+            assert err.value.code == "timeout" and c.plant_alive
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+        _reap(proc)
+    assert 1.4 < waited < 4.0, f"hung lockstep plant's step failed after {waited:.2f} s"
 
 
 def test_realtime_process_runs_its_duration_and_reports_lateness(tmp_path):
