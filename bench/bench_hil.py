@@ -27,6 +27,7 @@ Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -119,6 +120,7 @@ def main() -> int:
             sampler.join()
         hil_total = time.perf_counter() - t0
         log_mb = (Path(out) / "run.mcap").stat().st_size / 1e6
+        log_sha = hashlib.sha256((Path(out) / "run.mcap").read_bytes()).hexdigest()
     if hil["exit_code"]:
         print(f"HIL run failed: {hil['exit_reason']}")
         return 1
@@ -130,6 +132,8 @@ def main() -> int:
         sims[prop] = (time.perf_counter() - t, res)
     ticks = hil["ticks"]
     wall = hil["wall_s"]
+    print(f"determinism: commands digest {hil['commands_digest'][:16]}, log sha256 "
+          f"{log_sha[:16]} (one seed: both the same every run)")
     per_tick = wall / ticks * 1e3
     hour = 3600.0 * s.run.control_rate_hz * per_tick / 1e3
     print(f"scenario {s.name}, {a.duration:g} s of vehicle time = {ticks} ticks at "

@@ -1,15 +1,16 @@
 """Lockstep stage chaining: the last task of a stage to finish releases the next stage.
 
-In lockstep the clock releases the first stage of tick k with due tasks, and the tasks hand
-the tick on among themselves: before a stage's release it gets (due tasks - 1) tokens on
+In lockstep the supervisor's step releases the first stage of tick k with due tasks
+(firmware_sim.clock: in lockstep the step is the tick), and the tasks hand the tick on
+among themselves: before a stage's release it gets (due tasks - 1) tokens on
 its semaphore ``tok.<stage>``; a task that finishes its run takes a token without
 waiting, and the one that finds none is the stage's last: it gives the next stage with due
 tasks its tokens, stamps their release times and releases them - or, after the last
 stage, sets the header's ``ticks_done`` and posts ``tickdone`` (the supervisor's
-:meth:`~firmware_sim.supervisor.Executive.step` returns) and ``chain`` (the clock's own
-bookkeeping, off the tick's path). One process hand-over per stage instead of two (task ->
-clock -> next task). The stage order, hence every value read, is the clock's: tasks of one
-stage share no field (firmware_sim.computers).
+:meth:`~firmware_sim.supervisor.Executive.step` returns). One process hand-over per stage
+instead of two (task -> clock -> next task), and none to start the tick. The stage order,
+hence every value read, is the clock's: tasks of one stage share no field
+(firmware_sim.computers).
 
 Realtime keeps the clock in the middle of every stage: it must cut a tick short at its
 deadline (an overrun), which a chain could not.
@@ -26,7 +27,7 @@ from firmware_sim.computers import Plan
 
 def sem_names(plan: Plan) -> list[str]:
     """The auxiliary semaphores a chained lockstep tick uses (the supervisor creates them)."""
-    return ["chain"] + [f"tok.{i}" for i in range(len(plan.stages))]
+    return [f"tok.{i}" for i in range(len(plan.stages))]
 
 
 class StageChain:
@@ -40,7 +41,7 @@ class StageChain:
         self.tokens = [bus.sem(f"tok.{i}") for i in range(len(self.stages))]
         self.rel = {n: bus.sem(f"rel.{n}") for n in self.divisor}
         self.stats = {n: bus.stats(n) for n in self.divisor}
-        self.tickdone, self.chain = bus.sem("tickdone"), bus.sem("chain")
+        self.tickdone = bus.sem("tickdone")
 
     def release_from(self, i: int, k: int) -> None:
         """Release the first stage >= ``i`` that has tasks due at tick ``k``; past the last
@@ -56,7 +57,6 @@ class StageChain:
                 return
         self.bus.set_header(ticks_done=k)
         self.tickdone.release()
-        self.chain.release()
 
     def finished(self, role: str, k: int) -> None:
         """``role`` has finished (or answered) its run of tick ``k``: the stage's last task

@@ -1,27 +1,26 @@
-"""The clock (the OS-9 GESPAC's role): paces the tick and releases the tasks, stage by stage.
+"""The clock (the OS-9 GESPAC's role): paces the realtime tick and releases the tasks,
+stage by stage.
 
-One code path for both time modes; only the :class:`TimeSource` differs:
-
-* :class:`RealtimeSource`: tick k is due at ``t0 + k * period`` on CLOCK_MONOTONIC (absolute
-  deadlines through ``clock_nanosleep(TIMER_ABSTIME)``, never ``sleep(period)``);
-  executive time of tick k is ``k * period``. If the clock wakes after the *next* deadline it
-  skips to the first future one and counts the skipped ticks as overruns.
-* :class:`LockstepSource`: tick k starts when somebody posts the ``step`` semaphore
-  (:meth:`firmware_sim.supervisor.Executive.step`, driven by the plant reporting its step
-  done); executive time is still ``k * period`` and nothing depends on the wall clock, so
-  the same inputs give the same bus history.
+:class:`RealtimeSource`: tick k is due at ``t0 + k * period`` on CLOCK_MONOTONIC (absolute
+deadlines through ``clock_nanosleep(TIMER_ABSTIME)``, never ``sleep(period)``); executive
+time of tick k is ``k * period``. If the clock wakes after the *next* deadline it skips to
+the first future one and counts the skipped ticks as overruns.
 
 Per tick the clock writes (tick, time, release time) into the bus header, then for each
 stage posts the release semaphore of every task due this tick (``k % divisor == 0``) and
-waits for their done semaphores. In realtime the wait ends at the next deadline (an
-unfinished task is an overrun: the remaining stages are skipped for that tick, and the
-clock's ``msg`` names the task, ``overrun: task 'dcc' not done by the deadline of tick k``,
-for the supervisor's watchdog); in lockstep
-it lasts until the task finishes (the supervisor's watchdog handles a hung task). After the
-last stage it sets ``ticks_done`` and, in lockstep, posts ``tickdone``. In lockstep the
-clock releases only the first stage and the tasks release each next one themselves
-(:mod:`firmware_sim.chain`: one hand-over per stage instead of two); the last task of the
-tick sets ``ticks_done`` and posts ``tickdone``, and the clock records the tick after it.
+waits for their done semaphores until the next deadline (an unfinished task is an
+overrun: the remaining stages are skipped for that tick, and the clock's ``msg`` names the
+task, ``overrun: task 'dcc' not done by the deadline of tick k``, for the supervisor's
+watchdog). After the last stage it sets ``ticks_done``.
+
+Lockstep has no time to keep: the step is the tick. :meth:`Executive.step
+<firmware_sim.supervisor.Executive.step>` writes the header of tick k (executive time
+``k * period``, nothing from the wall clock, so the same inputs give the same bus history)
+and releases the first stage itself, the tasks release each next one
+(:mod:`firmware_sim.chain`), the tick's last task sets ``ticks_done`` and posts
+``tickdone``, and the supervisor records the tick in the clock's statistics. The clock
+process stays up and idle (its place on the execution computer, its realtime job): one
+process hand-over fewer per tick than a clock relaying the step.
 """
 
 from __future__ import annotations
@@ -82,29 +81,6 @@ class RealtimeSource:
         return nxt
 
 
-class LockstepSource:
-    """Ticks released by the ``step`` semaphore; as fast as the stepper goes."""
-
-    def __init__(self, bus: Bus, stop: StopFlag) -> None:
-        self.bus, self.stop = bus, stop
-        self.sem = bus.sem("step")
-
-    def start(self, now_ns: int) -> None:
-        pass
-
-    def wait(self, k: int) -> tuple[int, int] | None:
-        while not wait_sem(self.sem, WAIT_SLICE):
-            if self.stop or self.bus.state >= STATE_STOPPING:
-                return None
-        return rt.now_ns(), int(self.bus.header()["step_ns"])
-
-    def deadline(self, k: int) -> int | None:
-        return None
-
-    def after(self, k: int, now_ns: int) -> int:
-        return k + 1
-
-
 def run_clock(bus: Bus, stop: StopFlag) -> int:
     """The clock process: set its policy, wait for "go", tick until stopped."""
     plan = Plan.from_json(bus.schema.extra["plan"])
@@ -115,23 +91,22 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     pol = rt.set_policy(effective_priority(plan.clock_priority, plan.mode))
     stats.set(msg=pol.note, state=TASK_READY)
     period_ns = round(plan.period * 1e9)
-    source: TimeSource
-    if plan.mode == "realtime":
-        source = RealtimeSource(period_ns, round(plan.spin_us * 1e3))
-    else:
-        source = LockstepSource(bus, stop)
+    go = bus.sem("go")
+    if plan.mode != "realtime":  # the supervisor's step() is the tick (module docstring)
+        while not wait_sem(go, WAIT_SLICE):
+            if stop or bus.state >= STATE_STOPPING:
+                return 0
+        stats.set(state=TASK_RUNNING)
+        while not stop and bus.state < STATE_STOPPING:
+            wait_sem(go, WAIT_SLICE)  # posted again at stop
+        stats.set(state=TASK_STOPPED)
+        return 0
+    source: TimeSource = RealtimeSource(period_ns, round(plan.spin_us * 1e3))
     tasks = {t.name: t for t in plan.tasks}
     rel = {n: bus.sem(f"rel.{n}") for n in tasks}
     done = {n: bus.sem(f"done.{n}") for n in tasks}
     tstats = {n: bus.stats(n) for n in tasks}
     stages = plan.stages
-    chain = None
-    if plan.mode == "lockstep":
-        from firmware_sim.chain import StageChain
-
-        chain = StageChain(bus, plan)
-    go = bus.sem("go")
-    tickdone = bus.sem("tickdone")
     if plan.gc_freeze:
         rt.freeze_heap()
     gcw = rt.GcWatch().install()  # the loop's collections, not start-up's
@@ -143,8 +118,7 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
     bus.set_header(t0_ns=getattr(source, "t0", start), period_ns=period_ns)
     stats.set(state=TASK_RUNNING)
     k = 0
-    realtime = plan.mode == "realtime"
-    steal_mark = rt.host_steal_ns() if realtime else None
+    steal_mark = rt.host_steal_ns()
     while not stop and bus.state < STATE_STOPPING:
         got = source.wait(k)
         if got is None or stop or bus.state >= STATE_STOPPING:
@@ -153,35 +127,26 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         bus.set_header(tick=k, time=k * plan.period, release_ns=wake)
         deadline = source.deadline(k)
         complete = True
-        if chain is not None:  # lockstep: the tasks hand the tick on (firmware_sim.chain)
-            chain.release_from(0, k)
-            while not wait_sem(chain.chain, WAIT_SLICE):
-                if stop or bus.state >= STATE_STOPPING:
-                    complete = False
-                    break
-        for stage in (() if chain is not None else stages):
+        for stage in stages:
             due = [n for n in stage if k % tasks[n].divisor == 0]
             for n in due:
                 tstats[n].set_release_ns(rt.now_ns())
                 rel[n].release()
             for n in due:
                 if not _wait_done(bus, stop, done[n], tstats[n], k, deadline):
-                    if complete and deadline is not None:  # for the watchdog's reason
+                    if complete:  # for the watchdog's reason
                         stats.set(msg=f"overrun: task {n!r} not done by the deadline of "
                                       f"tick {k}")
                     complete = False
             if not complete:
                 break
-        if complete and chain is None:  # (the chain's last task did both)
+        if complete:
             bus.set_header(ticks_done=k)
-            if deadline is None:
-                tickdone.release()
         end = rt.now_ns()
         nxt = source.after(k, end)
-        missed = (not complete) or (deadline is not None and end > deadline)
+        missed = (not complete) or end > deadline
         stats.record(k, (wake - ref) * 1e-9, (end - wake) * 1e-9, missed, nxt - k - 1)
-        if realtime:
-            steal_mark = _attribute_miss(stats, missed, steal_mark)
+        steal_mark = _attribute_miss(stats, missed, steal_mark)
         if gcw.collections != stats.get("gc_n"):
             stats.set(gc_n=gcw.collections, gc_max=gcw.max_s)
         k = nxt

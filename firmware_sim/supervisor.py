@@ -194,6 +194,8 @@ class Executive:
         self._signal: str | None = None
         self._last_progress = 0
         self._last_done = -1
+        self._next_tick = 0  # lockstep: the tick the next step() releases
+        self._chain: Any = None  # lockstep: firmware_sim.chain.StageChain, on first step()
         self._start_ns = 0
         self._poller: select.poll | None = None
         self._polled = 0
@@ -219,7 +221,7 @@ class Executive:
                            period_ns=round(self.plan.period * 1e9))
             from firmware_sim.chain import sem_names
 
-            for n in ("go", "step", "tickdone", *sem_names(self.plan)):
+            for n in ("go", "tickdone", *sem_names(self.plan)):
                 bus.sem(n)
             for t in self.plan.tasks:
                 bus.sem(f"rel.{t.name}")
@@ -344,14 +346,24 @@ class Executive:
         if self.plan.mode != "lockstep":
             raise RuntimeError("step() is for lockstep mode")
         bus = self.bus
-        step, done = bus.sem("step"), bus.sem("tickdone")
+        done = bus.sem("tickdone")
+        if self._chain is None:
+            from firmware_sim.chain import StageChain
+
+            self._chain = StageChain(bus, self.plan)
+        clock = bus.stats("clock")
         timeout_ns = round(self.plan.lockstep_timeout * 1e9)
         for _ in range(n):
             reason = self.check()
             if reason is None:
+                # the step is the tick source: release tick k's first stage here (no
+                # hand-over to the clock process; firmware_sim.chain)
+                k = self._next_tick
                 t0 = rt.now_ns()
-                bus.set_header(step_ns=t0)
-                step.release()
+                bus.set_header(step_ns=t0, tick=k, time=k * self.plan.period,
+                               release_ns=t0)
+                self._chain.release_from(0, k)
+                released = rt.now_ns()
                 while True:
                     try:
                         done.acquire(0.05)
@@ -366,6 +378,9 @@ class Executive:
                             self.noticed_ns = rt.now_ns()
                         if reason:
                             break
+                if reason is None:
+                    clock.record(k, (released - t0) * 1e-9, (rt.now_ns() - t0) * 1e-9, False)
+                    self._next_tick = k + 1
             if reason:
                 summary = self.stop(reason, fault=True)
                 raise ExecutiveFault(reason, summary)
@@ -427,7 +442,7 @@ class Executive:
             safe_report = self._safe_state()
             for t in self.plan.tasks:
                 bus.sem(f"rel.{t.name}").release()
-            bus.sem("step").release()
+            bus.sem("go").release()  # (the lockstep clock idles on it)
         self._reap()
         if bus is not None:
             header = bus.header()
