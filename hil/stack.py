@@ -14,6 +14,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from drivers.zenoh_config import lease_for
+from firmware_sim.rt import load_scaled
 from firmware_sim.tasks.serial_sensor import LINK_NAMES
 from hil.children import STARTUP_TIMEOUT_S, Child, HilError, boost, plant_argv
 from hil.fault_routes import FaultRoutes, with_faults
@@ -123,11 +125,12 @@ class Stack:
         dcc = dcc_params(s)
         # the executive boots (tasks configure their instruments through the ptys; the
         # motor task waits for the plant's motor node) while the plant finishes its start
-        ports = json.loads(self.bridge.expect("ports", STARTUP_TIMEOUT_S))
+        ports = json.loads(self.bridge.expect("ports", load_scaled(STARTUP_TIMEOUT_S)))
         rt = cfg.mode == "realtime"
         keys = plant_keys(cfg.vehicle)
         can_bus = cfg.can if cfg.can is not None else {
-            "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint]}
+            "interface": "zenoh", "channel": keys.can_motor, "connect": [self.endpoint],
+            "lease_ms": lease_for(cfg.mode)}
         heading, script = heading_params(s), None
         if cfg.mission is not None:
             self.mission_events.unlink(missing_ok=True)
@@ -164,7 +167,7 @@ class Stack:
         if rt:  # the world and the wire keep time ahead of the firmware's tasks (60)
             if self.plant is not None:
                 self.rt_notes.append(boost(self.plant.proc.pid, 70, "plant"))
-            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge", ("dev-",)))
+            self.rt_notes.append(boost(self.bridge.proc.pid, 65, "device bridge"))
         self.t_ticking = time.monotonic()
         self._write_pids(ports)
 
@@ -172,9 +175,10 @@ class Stack:
         """(While the executive boots) the plant ready and connected, the bridge linked."""
         try:
             if own:
-                self.plant.expect("phoenix-hil plant: ready", STARTUP_TIMEOUT_S)
+                self.plant.expect("phoenix-hil plant: ready",
+                                  load_scaled(STARTUP_TIMEOUT_S))
                 self._connect()
-            self.bridge.expect("ready", STARTUP_TIMEOUT_S)
+            self.bridge.expect("ready", load_scaled(STARTUP_TIMEOUT_S))
         except BaseException as exc:  # re-raised in start()
             self._boot_error = exc
 
@@ -197,7 +201,8 @@ class Stack:
 
         cfg = self.cfg
         self.client = PlantClient(self.endpoint, cfg.vehicle, timeout_s=cfg.plant_timeout_s,
-                                  step_timeout_s=cfg.step_timeout_s)
+                                  step_timeout_s=cfg.step_timeout_s,
+                                  lease_ms=lease_for(cfg.mode))
         self.client.open()
         hello = self.client.hello
         if hello["mode"] != cfg.mode:
