@@ -91,7 +91,7 @@ class Reflector:
     (``north_m``, ``east_m``, ``depth_m``) m, NED about the scenario origin (depth below
     the still-water level), ``radius_m`` m, and ``reflectivity`` in (0, 1]: the echo on
     the beam axis as a fraction of a sonar head's full scale. Objects of the plant's
-    world (:class:`plant.server.World` ``targets``); the sonar emulator
+    world (:class:`plant.world.World` ``targets``); the sonar emulator
     (:mod:`drivers.sonar`) measures them from the vehicle's pose in the truth."""
 
     north_m: float

@@ -39,7 +39,7 @@ from plant.sixdof import SixDofParams
 class SixDofPlant:
     """One 6-DOF vehicle stepped a control period at a time (module docstring).
 
-    ``world``: a plant.server.World with ``sixdof`` set; ``period`` s; ``substeps`` RK4
+    ``world``: a plant.world.World with ``sixdof`` set; ``period`` s; ``substeps`` RK4
     steps per period."""
 
     def __init__(self, world, period: float, substeps: int) -> None:
