@@ -16,10 +16,10 @@ from drivers.zenoh_config import loopback_endpoint
 from hil.plant_client import instrument_truth
 from plant import sixdof, vehicle
 from plant.server import PlantCore, PlantServer
-from plant.world import World, still_water_field
 from plant.sixdof import SixDofParams
 from plant.surge import SurgeParams
 from plant.vehicle import VehicleParams
+from plant.world import World, still_water_field
 
 NEUTRAL = VehicleParams(surge=SurgeParams(net_buoyancy_n=0.0))
 
