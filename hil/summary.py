@@ -33,6 +33,7 @@ class Series:
     est: dict[int, tuple[float, ...]] = field(default_factory=dict)
     position: dict[int, tuple[float, float]] = field(default_factory=dict)
     nav: dict[int, tuple[float, float]] = field(default_factory=dict)
+    drive: dict[int, tuple[float, float, float]] = field(default_factory=dict)
 
     def add_truth(self, msg: dict[str, Any]) -> None:
         st = msg["state"]
@@ -40,6 +41,20 @@ class Series:
         self.truth[msg["step"]] = (msg["t"], st[0], st[1], st[2], msg["u_f"],
                                    msg["ground_velocity_body"][0])
         self.heading[msg["step"]] = (msg["t"], msg["heading_deg"])
+        v = msg.get("voltage_v") or (0.0, 0.0)
+        self.drive[msg["step"]] = (msg["t"], float(v[0]), float(v[1]))
+
+
+def drive_record(series: Series) -> dict[str, Any]:
+    """What the plant's drives applied (the truth's ``voltage_v``: after the motor
+    controllers' command watchdog, V [port, stbd]): ``last_nonzero_s`` - sim time (s, end of
+    the plant step) of the last step with a non-zero voltage on either shaft (None if
+    none), ``final_v`` - the last step's voltages, ``steps``."""
+    steps = sorted(series.drive)
+    nz = [series.drive[j][0] for j in steps if series.drive[j][1] or series.drive[j][2]]
+    return {"last_nonzero_s": nz[-1] if nz else None,
+            "final_v": list(series.drive[steps[-1]][1:]) if steps else None,
+            "steps": len(steps)}
 
 
 def study_result(s: Scenario, series: Series, mode: str):
@@ -131,7 +146,8 @@ def summary(run: HilRun) -> dict[str, Any]:
     frames_dropped, bits_flipped, frames_delayed) on a line with device faults; ``can``:
     command frames sent, status frames received/lost, ``faults`` (the motor task's CAN
     fault layer: frames_dropped, bits_flipped, frames_delayed; None without CAN faults)
-    and the plant's CAN counters; ``plant_link``: the device bridge's truth-feed
+    and the plant's CAN counters (``watchdog_trips``), ``drive`` (:func:`drive_record`: the
+    voltages the plant applied); ``plant_link``: the device bridge's truth-feed
     counters (truth messages used; dropped/delayed by plant-link faults); ``operator``:
     when the drive-home override was asked for and sent, ticks it waited for lost comms;
     ``commands_digest`` (sha256 of every tick's rpm and volts); ``faults``: the plant's
@@ -191,7 +207,8 @@ def summary(run: HilRun) -> dict[str, Any]:
                 "status_received": motor.get("can_status_rx"),
                 "status_lost": motor.get("can_status_lost"),
                 "faults": st.motor_stats.get("faults"),
-                "plant": plant_can},
+                "plant": plant_can,
+                "drive": drive_record(run.series)},
         "plant_link": st.bridge_stats.get("plant_link"),
         "operator": {"override_at_s": cfg.override_at_s,
                      "override_sent_s": loop.override_sent_s,

@@ -5,8 +5,13 @@ with ``action`` within ``within_s`` s of the onset; ``hold_m`` - the run complet
 sigma_x (truth position std after settling, m) stays below the bound; ``abort`` - within
 ``within_s`` s of the onset the monitor aborts for that cause (then every commanded
 propeller voltage from the next tick on is 0 V, read from the log), or with ``stop`` the
-run stops itself naming the cause and the executive commands 0 V at its stop. Times are
-sim time (s since the run start).
+run stops itself naming the cause and the executive commands 0 V at its stop. With
+``drive_within_s`` the 0 V is judged on the plant's side instead (the summary's
+``can.drive``: the voltages the drives applied, after the motor controllers' command
+watchdog): the drives are at 0 V within that many s of the abort - the contract for a
+fault of the motor task itself, whose logged ``prop_voltage`` is the faulted output
+(frozen or silent) and says nothing about the wire. Times are sim time (s since the run
+start). A run that stopped before the onset has no latency (NaN) and fails.
 """
 
 from __future__ import annotations
@@ -43,6 +48,24 @@ def _volts_after(log_path: Path, t0: float) -> float:
     return float(np.max(np.abs(np.asarray(v, float)))) if v else math.nan
 
 
+def drives_cut(summary: dict[str, Any], t_abort: float, within_s: float) -> Check:
+    """The plant's drives at 0 V within ``within_s`` s of the abort at ``t_abort`` s (NaN:
+    none) and to the end: measured = the end of the last plant step with a non-zero
+    applied voltage minus ``t_abort`` (s; <= 0 if none after it), NaN without the plant's
+    record. The detail names the drives' watchdog trips."""
+    can = summary.get("can") or {}
+    drive = can.get("drive") or {}
+    trips = (can.get("plant") or {}).get("watchdog_trips")
+    what = f"drives at 0 V within {within_s:g} s of the abort (plant side)"
+    if not drive.get("steps") or not math.isfinite(t_abort):
+        return Check(what, math.nan, False, "s", "no abort or no plant drive record")
+    last = drive.get("last_nonzero_s")
+    m = -math.inf if last is None else float(last) - t_abort
+    m = max(m, 0.0)
+    return Check(what, m, m <= within_s + 1e-9, "s",
+                 f"watchdog trips {trips}, final {drive.get('final_v')} V")
+
+
 def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
           log_path: Path, period_s: float = 0.125) -> tuple[list[Check], float]:
     """(checks, detection latency s or NaN) of ``expect`` on one fault run."""
@@ -63,6 +86,11 @@ def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
     cause = expect["abort"]
     if cause == "stop":
         stop_t = float(summary.get("ticks") or 0) * period_s
+        if stop_t < onset - period_s:  # died before the fault: nothing was measured
+            return [Check(f"run stops itself naming the cause within {within:g} s",
+                          math.nan, False, "s",
+                          f"the run stopped at {stop_t:g} s, before the onset "
+                          f"{onset:g} s: {summary.get('exit_reason')}")], math.nan
         lat = stop_t - onset
         safe = (summary.get("safe_state") or {}).get("prop_voltage", {}).get("value")
         ok = summary.get("exit_code") == 1 and bool(summary.get("exit_reason"))
@@ -72,10 +100,13 @@ def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
                       safe == 0.0, "V")], lat
     ev = first_event(events, cause, "abort", onset)
     lat = ev["t"] - onset if ev else math.nan
+    aborts = Check(f"monitor aborts ({cause}) within {within:g} s", lat,
+                   bool(ev and lat <= within), "s")
+    if "drive_within_s" in expect:
+        return [aborts, drives_cut(summary, ev["t"] if ev else math.nan,
+                                   expect["drive_within_s"])], lat
     v = _volts_after(log_path, ev["t"] + period_s) if ev else math.nan
-    return [Check(f"monitor aborts ({cause}) within {within:g} s", lat,
-                  bool(ev and lat <= within), "s"),
-            Check("0 V from the tick after the abort (max |V|)", v, v == 0.0, "V")], lat
+    return [aborts, Check("0 V from the tick after the abort (max |V|)", v, v == 0.0, "V")], lat
 
 
 def judge_refused(target: str, code: int | None, stderr: str) -> list[Check]:
@@ -95,4 +126,6 @@ def describe(expect: dict[str, Any] | None) -> str:
         return f"holds: sigma_x < {expect['hold_m']:g} m"
     if "cause" in expect:
         return f"{expect['cause']} {expect['action']} <= {expect['within_s']:g} s"
-    return f"abort ({expect['abort']}) to 0 V <= {expect['within_s']:g} s"
+    drive = (f", drives 0 V <= {expect['drive_within_s']:g} s"
+             if "drive_within_s" in expect else "")
+    return f"abort ({expect['abort']}) to 0 V <= {expect['within_s']:g} s{drive}"

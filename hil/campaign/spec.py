@@ -24,7 +24,8 @@ Spec layout (every key optional unless said; times s of sim time)::
     expect = {cause = "dvl", action = "degrade", within_s = 2.5}
     # or expect = {hold_m = 0.15}: station holds, sigma_x below the bound (m)
     # or expect = {abort = "leak", within_s = 1.25}: abort (cause, or "stop": the run
-    #    stops itself) within the time, 0 V commanded from then on
+    #    stops itself) within the time, 0 V commanded from then on; with
+    #    drive_within_s = S the 0 V is the plant's drives' (within S s of the abort)
     # or expect = {refused = true}: the run refuses the fault before starting (exit 2
     #    naming the target), e.g. a slowed serial sensor task in lockstep
 
@@ -66,7 +67,7 @@ CAMPAIGN_KEYS = ("name", "scenarios", "seeds", "onset_seed", "onset", "duration_
                  "settle_s", "mode", "timeout_s")
 TOP_KEYS = ("campaign", "grid", "cell", "drill", "study")
 CELL_KEYS = ("kind", "target", "duration_s", "onset_s", "expect", "timeout_s", "label")
-EXPECT_KEYS = ("cause", "action", "within_s", "hold_m", "abort", "refused")
+EXPECT_KEYS = ("cause", "action", "within_s", "hold_m", "abort", "refused", "drive_within_s")
 ONSET_TICK_S = 0.125
 """Onsets are rounded to the 8 Hz control period (s), so a fault starts on a tick."""
 
@@ -161,7 +162,7 @@ def _expect(e: Any, where: str) -> dict[str, Any] | None:
         raise SpecError(f"{where}: expected a table, got {e!r}")
     _unknown(e, tuple(EXPECT_KEYS), where)
     out = dict(e)
-    for k in ("within_s", "hold_m"):
+    for k in ("within_s", "hold_m", "drive_within_s"):
         if k in out:
             out[k] = _num(out[k], f"{where}.{k}")
     shapes = [k for k in ("cause", "hold_m", "abort", "refused") if k in out]
@@ -190,6 +191,8 @@ def _expect(e: Any, where: str) -> dict[str, Any] | None:
             raise SpecError(f"{where}: abort needs within_s")
     if "hold_m" in out and "within_s" in out:
         raise SpecError(f"{where}.within_s: not with hold_m")
+    if "drive_within_s" in out and out.get("abort") in (None, "stop"):
+        raise SpecError(f"{where}.drive_within_s: only with abort = CAUSE")
     return out
 
 

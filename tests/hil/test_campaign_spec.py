@@ -90,6 +90,8 @@ def test_grid_is_a_cartesian_product_of_scenario_keys(tmp_path):
     ('[[cell]]\nkind = "off"\ntarget = "sonar"', "sonar"),
     ('[[cell]]\nkind = "leak"\nexpect = {cause = "leak"}', "within_s"),
     ('[[cell]]\nkind = "leak"\nexpect = {cause = "flood", within_s = 1.0}', "flood"),
+    ('[[cell]]\nkind = "off"\ntarget = "task.motor"\n'
+     'expect = {hold_m = 0.15, drive_within_s = 1.0}', "drive_within_s"),
 ])
 def test_bad_spec_exits_2_naming_the_key_before_anything_starts(tmp_path, capsys, body,
                                                                  culprit):
@@ -136,6 +138,62 @@ def test_judge_hold_and_stop(tmp_path):
     assert not checks[0].passed
     checks, _ = expect.judge(stop, {**stopped, "safe_state": {}}, 10.0, tmp_path)
     assert not checks[1].passed  # no 0 V recorded: not passed
+
+
+def test_stop_latency_of_a_run_that_died_before_its_onset_is_nan_and_fails(tmp_path):
+    stop = {"abort": "stop", "within_s": 0.5}
+    died = _summary(exit_code=1, exit_reason="plant truth of step 9 not received within 5 s",
+                    ticks=8, safe_state={"prop_voltage": {"value": 0.0}})  # 1 s, onset 19.5
+    checks, lat = expect.judge(stop, died, 19.5, tmp_path)
+    assert math.isnan(lat) and not any(c.passed for c in checks)
+    assert math.isnan(checks[0].measured) and "before the onset" in checks[0].detail
+    assert "not received" in checks[0].detail  # the row says why
+
+
+def _truth(step: int, volts: tuple[float, float]) -> dict:
+    """A plant truth message of ``step`` (t = end of the 0.125 s step) with ``volts``."""
+    return {"t": 0.125 * (step + 1), "step": step, "state": [0.0, 0.0, 0.0],
+            "position_ned": [0.0, 0.0, 0.0], "u_f": 0.0, "ground_velocity_body": [0.0],
+            "heading_deg": 0.0, "voltage_v": list(volts)}
+
+
+def _drive(volts: list[tuple[float, float]], trips: int = 0) -> dict:
+    """A summary whose plant applied ``volts`` per step and aborted (motor_link) at 10 s."""
+    from hil.summary import Series, drive_record
+
+    ser = Series()
+    for k, v in enumerate(volts):
+        ser.add_truth(_truth(k, v))
+    return _summary([{"t": 10.0, "cause": "motor_link", "action": "abort"}],
+                    can={"drive": drive_record(ser), "plant": {"watchdog_trips": trips}})
+
+
+def test_judge_abort_at_the_drives_reads_the_plants_applied_voltage(tmp_path):
+    e = {"abort": "motor_link", "within_s": 1.0, "drive_within_s": 1.125}
+    # 0 V from the step that starts at the abort (10.0 s; 80 steps of 0.125 s end there)
+    at_once = [(7.9, 7.9)] * 80 + [(0.0, 0.0)] * 40
+    checks, lat = expect.judge(e, _drive(at_once), 9.5, tmp_path / "none.mcap")
+    assert lat == pytest.approx(0.5) and all(c.passed for c in checks)
+    assert checks[1].measured == 0.0
+    # the watchdog cuts 1 s after the last command: 8 steps + 1 after the abort
+    cut = [(7.9, 7.9)] * 89 + [(0.0, 0.0)] * 31
+    checks, _ = expect.judge(e, _drive(cut, trips=2), 9.5, tmp_path / "none.mcap")
+    assert checks[1].passed and checks[1].measured == pytest.approx(1.125)
+    assert "watchdog trips 2" in checks[1].detail
+    # one shaft driven on past the bound (a watchdog defeated by live frames): fails
+    held = [(7.9, 7.9)] * 89 + [(0.0, 7.9)] * 31
+    checks, _ = expect.judge(e, _drive(held), 9.5, tmp_path / "none.mcap")
+    assert not checks[1].passed and checks[1].measured == pytest.approx(5.0)
+    # driven again after a cut: the last non-zero step counts
+    again = at_once[:100] + [(3.0, 3.0)] + at_once[101:]
+    assert not expect.judge(e, _drive(again), 9.5, tmp_path / "none.mcap")[0][1].passed
+    # without the plant's record or without the abort: not passed, NaN
+    bare = _summary([{"t": 10.0, "cause": "motor_link", "action": "abort"}])
+    checks, _ = expect.judge(e, bare, 9.5, tmp_path / "none.mcap")
+    assert not checks[1].passed and math.isnan(checks[1].measured)
+    checks, lat = expect.judge(e, {**_drive(at_once), "safety_events": []}, 9.5,
+                               tmp_path / "none.mcap")
+    assert math.isnan(lat) and not any(c.passed for c in checks)
 
 
 def _study(tmp_path: Path, args: list[str], timeout_s: float = 120.0) -> spec.Run:
