@@ -4,8 +4,10 @@ Three shapes (:mod:`hil.campaign.spec`): ``cause`` - the safety monitor reports 
 with ``action`` within ``within_s`` s of the onset; ``hold_m`` - the run completes and
 sigma_x (truth position std after settling, m) stays below the bound; ``abort`` - within
 ``within_s`` s of the onset the monitor aborts for that cause (then every commanded
-propeller voltage from the next tick on is 0 V, read from the log), or with ``stop`` the
-run stops itself naming the cause and the executive commands 0 V at its stop. With
+propeller voltage from the tick after its abort reaches the bus - ``safety_thrust_ok``
+False in the log; the event's own time for a monitor on time, ticks later for a slowed
+one, whose decision exists only once it has computed - is 0 V, read from the log), or
+with ``stop`` the run stops itself naming the cause and the executive commands 0 V at its stop. With
 ``drive_within_s`` the 0 V is judged on the plant's side instead (the summary's
 ``can.drive``: the voltages the drives applied, after the motor controllers' command
 watchdog): the drives are at 0 V within that many s of the abort - the contract for a
@@ -33,18 +35,29 @@ def first_detection(events: list[dict[str, Any]], onset: float,
                  and (cause is None or e["cause"] == cause)), None)
 
 
-def _volts_after(log_path: Path, t0: float) -> float:
-    """max |commanded propeller voltage| (V, both shafts) of the logged ticks at t >= t0 s
-    (NaN without such ticks or without a log)."""
-    import numpy as np
-
+def _log_ticks(log_path: Path) -> list[dict[str, Any]]:
+    """The logged ticks' fields (empty without a log)."""
     from firmware_sim.logger import read_log
 
-    if not log_path.is_file():
-        return math.nan
-    ticks = read_log(str(log_path)).ticks
+    return list(read_log(str(log_path)).ticks) if log_path.is_file() else []
+
+
+def abort_lands(ticks: list[dict[str, Any]], t_event: float) -> float:
+    """Stamp (s) of the first logged ``safety_thrust_ok`` False at or after the abort event
+    at ``t_event`` s: when the abort reaches the bus (NaN if never). The monitor stamps
+    its event with its release's time; a slowed monitor's output lands ticks later."""
+    return next((float(r["safety_thrust_ok"]["stamp"]) for r in ticks
+                 if "safety_thrust_ok" in r and not r["safety_thrust_ok"]["value"]
+                 and r["safety_thrust_ok"]["stamp"] >= t_event - 1e-9), math.nan)
+
+
+def volts_after(ticks: list[dict[str, Any]], t0: float) -> float:
+    """max |commanded propeller voltage| (V, both shafts) of the logged ticks at t >= t0 s
+    (NaN without such ticks)."""
+    import numpy as np
+
     v = [r["prop_voltage"]["value"] for r in ticks
-         if "prop_voltage" in r and r["prop_voltage"]["stamp"] >= t0]
+         if "prop_voltage" in r and r["prop_voltage"]["stamp"] >= t0 - 1e-9]
     return float(np.max(np.abs(np.asarray(v, float)))) if v else math.nan
 
 
@@ -105,8 +118,12 @@ def judge(expect: dict[str, Any], summary: dict[str, Any], onset: float,
     if "drive_within_s" in expect:
         return [aborts, drives_cut(summary, ev["t"] if ev else math.nan,
                                    expect["drive_within_s"])], lat
-    v = _volts_after(log_path, ev["t"] + period_s) if ev else math.nan
-    return [aborts, Check("0 V from the tick after the abort (max |V|)", v, v == 0.0, "V")], lat
+    ticks = _log_ticks(log_path) if ev else []
+    land = abort_lands(ticks, ev["t"]) if ev else math.nan
+    v = volts_after(ticks, land + period_s) if math.isfinite(land) else math.nan
+    return [aborts, Check("0 V from the tick after the abort reaches the bus (max |V|)", v,
+                          v == 0.0, "V", f"abort event {ev['t']:g} s, on the bus {land:g} s"
+                          if ev else "")], lat
 
 
 def judge_refused(target: str, code: int | None, stderr: str) -> list[Check]:

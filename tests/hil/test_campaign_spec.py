@@ -196,6 +196,35 @@ def test_judge_abort_at_the_drives_reads_the_plants_applied_voltage(tmp_path):
     assert math.isnan(lat) and not any(c.passed for c in checks)
 
 
+def _ticks(t_land: float, v_until: float, n: int = 120) -> list[dict]:
+    """Logged ticks (0.125 s): safety_thrust_ok False from ``t_land`` s, 8 V commanded up
+    to ``v_until`` s (inclusive), 0 V after."""
+    out = []
+    for k in range(n):
+        t = 0.125 * k
+        out.append({"safety_thrust_ok": {"value": t < t_land - 1e-9, "stamp": t},
+                    "prop_voltage": {"value": [8.0 if t <= v_until + 1e-9 else 0.0] * 2,
+                                     "stamp": t}})
+    return out
+
+
+def test_the_zero_volts_count_from_when_the_abort_reaches_the_bus():
+    # a monitor on time: its abort (event 10 s) is on the bus at 10 s, 0 V from 10.125 s
+    ticks = _ticks(10.0, 10.0)
+    assert expect.abort_lands(ticks, 10.0) == 10.0
+    assert expect.volts_after(ticks, 10.125) == 0.0
+    # a slowed monitor (0.2 s, two ticks): the event says 10 s, the bus 10.25 s; the motor
+    # task obeys from 10.375 s - 8 V at 10.125 s is its late decision, not a disobedience
+    slow = _ticks(10.25, 10.25)
+    land = expect.abort_lands(slow, 10.0)
+    assert land == 10.25 and expect.volts_after(slow, 10.125) == 8.0
+    assert expect.volts_after(slow, land + 0.125) == 0.0
+    # a motor task that ignores the landed abort still fails
+    assert expect.volts_after(_ticks(10.25, 11.0), land + 0.125) == 8.0
+    # an abort that never lands: NaN (the judge fails it)
+    assert math.isnan(expect.abort_lands(_ticks(99.0, 99.0), 10.0))
+
+
 def _study(tmp_path: Path, args: list[str], timeout_s: float = 120.0) -> spec.Run:
     text = SMALL + f"""
     [[study]]
