@@ -3,6 +3,7 @@ behind per worker, resume, the same table whatever the worker count, Ctrl-C."""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import signal
@@ -142,7 +143,11 @@ def test_small_campaign_on_two_workers(tmp_path):
 
     t = pq.read_table(pq_path)
     assert t.num_rows == len(sp.runs) and "checks" in t.column_names
-    assert csv_path.read_text().count("\n") == len(sp.runs) + 1
+    with csv_path.open(newline="") as f:  # a stderr tail is a multi-line quoted field
+        csv_rows = list(csv.DictReader(f))
+    assert [r["run_id"] for r in csv_rows] == [r["run_id"] for r in sorted(
+        rows, key=lambda r: r["index"])]
+    assert sum(r["status"] == "timeout" for r in csv_rows) == 2
 
 
 DET = """
