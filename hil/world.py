@@ -6,8 +6,9 @@ phases of a synthesised sea (:func:`build_seaway`) or the start offset inside a 
 sea (:func:`record_offset`), so a lockstep HIL run and ``phoenix-hil sim`` see the same waves.
 
 * The plant process gets a :class:`plant.world.World` (:func:`world_from_scenario`): the
-  water field in NED (:class:`plant.world.GridWater`, :class:`plant.world.RecordWater` or a
-  still current), the flown voltage chain's :func:`vehicle_params` (the HIL link carries
+  water field in NED (:class:`plant.world.GridWater` at the fixed point for the surge
+  model, :class:`plant.world.SeawayWater` at the hull for the 6-DOF model,
+  :class:`plant.world.RecordWater` or a still current), the flown voltage chain's :func:`vehicle_params` (the HIL link carries
   motor voltages), the initial state, the placement and the yaw model.
 * The study gets the along-hull disturbance u_f, du_f/dt of each seed on its grid of RK4
   stage times (:func:`disturbance_for_seeds`, a :class:`GridDisturbance`) and the hull's
@@ -16,7 +17,10 @@ sea (:func:`record_offset`), so a lockstep HIL run and ``phoenix-hil sim`` see t
 Differences between the two, by design: the plant evaluates the wave kinematics exactly at
 every RK4 stage time, the study interpolates a Hermite grid between the ticks
 (:func:`hermite_fill`: differences of order 1e-5 of the wave amplitude); both evaluate at
-the fixed scenario point, not following the hull's centimetres of surge.  A recorded sea
+the fixed scenario point, not following the hull's centimetres of surge.  The 6-DOF
+vehicle (``vehicle.model = "6dof"``), which flies missions hundreds of metres long, meets
+a synthesised sea where it is (:class:`plant.world.SeawayWater`, evaluated at the hull at
+every RK4 stage time); a recorded sea stays the single point of the buoy record for it too.  A recorded sea
 (``sea.kind = "record"``, e.g. harbor-buoy) is the record's NED velocity and acceleration
 at the vehicle depth (:func:`record_kinematics`: the FFT depth transfer of the scaled buoy
 displacements, chapter III.E).
@@ -41,7 +45,7 @@ import numpy as np
 from hil.scenario import Scenario
 from hil.seeds import sea_rng
 from plant import vehicle
-from plant.world import GridWater, RecordWater, World, still_water_field
+from plant.world import GridWater, RecordWater, SeawayWater, World, still_water_field
 
 # ---------------------------------------------------------------- seeds, current, hull
 
@@ -179,6 +183,8 @@ def water_field(s: Scenario, seed: int, substeps: int):
     if s.sea.kind == "none":
         return still_water_field(cur)
     if s.sea.kind in ("regular", "spectrum"):
+        if s.vehicle.model == "6dof":  # met where the vehicle is (plant.sixdof_plant)
+            return SeawayWater(build_seaway(s, sea_rng(seed)), cur)
         grid = 1.0 / (s.run.control_rate_hz * 2 * substeps)
         return GridWater(build_seaway(s, sea_rng(seed)), cur,
                          (s.vehicle.north_m, s.vehicle.east_m, s.vehicle.depth_m), grid)

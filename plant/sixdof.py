@@ -475,8 +475,16 @@ def energy(state: ArrayLike, params: SixDofParams | None = None) -> np.ndarray:
 
 def _water_samples(water, t: float, h: float, substeps: int) -> np.ndarray:
     """[v_f, a_f] NED at the 2*substeps + 1 stage times t + j h/2, shape
-    (..., 2S+1, 6) with the water's own batch shape (() for one point)."""
+    (..., 2S+1, 6) with the water's own batch shape (() for one point); an array of that
+    shape is taken as the samples themselves."""
     n = 2 * substeps + 1
+    if isinstance(water, np.ndarray):
+        if water.shape[-2:] != (n, 6):
+            raise ValueError(f"water: samples need shape (..., {n}, 6) for {substeps} "
+                             f"substeps, got {water.shape}")
+        if not np.all(np.isfinite(water)):
+            raise ValueError(f"water: non-finite particle velocity/acceleration near t={t}")
+        return water
     if callable(water):
         samples = [water(t + 0.5 * h * j) for j in range(n)]
     else:
@@ -504,8 +512,8 @@ def step(state: ArrayLike, actuators: ArrayLike, water: Water | tuple = STILL_WA
     """Advance the state (..., 16) from ``t`` over ``dt`` (s) with ``actuators`` (..., 10)
     held: ``substeps`` RK4 steps of dt/substeps, the water sampled at every stage time.
 
-    ``water``: :data:`Water` callable or a (velocity, acceleration) NED pair held over the
-    step; ``failures`` / ``thrust_loss`` per shaft [port, starboard] (plant.propulsion).
+    ``water``: :data:`Water` callable, a (velocity, acceleration) NED pair held over the
+    step, or the samples [v_f, a_f] (..., 2*substeps + 1, 6) at the stage times t + j h/2; ``failures`` / ``thrust_loss`` per shaft [port, starboard] (plant.propulsion).
     Voltages beyond the drives' limits and surfaces beyond +/-fin_limit_rad saturate;
     NaN/inf, a wrong shape or dt <= 0 raise ValueError naming the argument."""
     p = DEFAULT_PARAMS if params is None else params

@@ -18,9 +18,13 @@ water in sway and heave (relative velocity [u_r, 0, 0] at t = 0).
 
 Start-up compiles the 6-DOF kernel (numba; seconds, or its cache) before the first step.
 
-Water: the world's water field at the hull's position at the start of each period (the
-scenario seas answer for the fixed scenario point, as for the surge model), sampled at
-every RK4 stage time; a ``current_step`` fault adds its delta along the station axis.
+Water: the world's water field at the hull, sampled at every RK4 stage time: the position
+at the start of the period carried along the ground velocity to each stage time
+(:meth:`SixDofPlant.stage_water`; within a period the hull moves centimetres). A
+synthesised sea (hil.world: plant.world.SeawayWater) answers at that point, so a vehicle
+on a mission meets the sea where it is (the encounter frequency omega - k U cos beta); a
+recorded sea is the buoy's single point wherever the hull goes. A ``current_step`` fault
+adds its delta along the station axis.
 """
 
 from __future__ import annotations
@@ -88,18 +92,28 @@ class SixDofPlant:
                 ) -> np.ndarray:
         """Integrate one period from ``t`` (s) with ``actuators`` (10,) held."""
         y0 = self.state
-        n, e, d = (float(v) for v in y0[:3])
-        water, axis = self.world.water, self.axis
-        delta_at = self._current_delta
-
-        def water_at(tt: float):
-            vel, acc = water(tt, n, e, d)
-            delta = delta_at(tt)[0]
-            return (np.asarray(vel, float) + delta * axis if delta else vel), acc
-
-        self.state = sixdof.step(y0, actuators, water_at, self.params_for(pf), self.period,
+        _, samples = self.stage_water(t, y0)
+        self.state = sixdof.step(y0, actuators, samples, self.params_for(pf), self.period,
                                  t, self.substeps, pf.failures, pf.thrust_loss)
         return self.state
+
+    def stage_water(self, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(stage times (2S+1,) s, [v_f, a_f] NED (2S+1, 6)): the water at the hull's
+        position carried along its ground velocity (NED, held over the period) to every
+        RK4 stage time t + j h/2, one vectorised call of the world's water field; the
+        current-step faults in force added."""
+        n = 2 * self.substeps + 1
+        tt = t + (0.5 * self.period / self.substeps) * np.arange(n)
+        v_ned = sixdof.rotation(y[sixdof.PHI:sixdof.PSI + 1]) @ y[sixdof.U:sixdof.W + 1]
+        pos = y[:3] + (tt - t)[:, None] * v_ned
+        vel, acc = self.world.water(tt, pos[:, 0], pos[:, 1], pos[:, 2])
+        out = np.empty((n, 6))
+        out[:, :3], out[:, 3:] = vel, acc
+        for j, tj in enumerate(tt.tolist()):
+            delta = self._current_delta(tj)[0]
+            if delta:
+                out[j, :3] += delta * self.axis
+        return tt, out
 
     def heading_deg(self) -> float:
         """True heading (deg, NOT wrapped): psi."""

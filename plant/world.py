@@ -9,6 +9,9 @@ imports hil/).
 * :func:`still_water_field` - a steady uniform current only;
 * :class:`GridWater` - a synthesised :class:`plant.seaway.synthesis.Seaway` plus a current,
   at a fixed point, on the grid of RK4 stage times;
+* :class:`SeawayWater` - a synthesised seaway plus a current evaluated directly at the
+  point asked (float64, vectorised over points and components): the 6-DOF plant's sea,
+  met where the vehicle is;
 * :class:`RecordWater` - a recorded sea's velocity and acceleration at a fixed point plus a
   current, as a cubic Hermite interpolant from an offset inside the record.
 """
@@ -29,7 +32,9 @@ if TYPE_CHECKING:  # the 6-DOF model (numba) is imported only by a plant that fl
     from plant.sixdof import SixDofParams
 
 WaterField = Callable[[float, float, float, float], tuple[np.ndarray, np.ndarray]]
-"""``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration NED (3,) m/s^2)``."""
+"""``(t s, north m, east m, depth m) -> (velocity NED (3,) m/s, acceleration NED (3,) m/s^2)``;
+given arrays (the 6-DOF plant's RK4 stage points, (P,)) the fields here answer (P, 3) or a
+(3,) that broadcasts (still water)."""
 
 
 def still_water_field(current_ned=(0.0, 0.0, 0.0)) -> WaterField:
@@ -67,6 +72,10 @@ class GridWater:
         return vel, np.asarray(kin.acceleration, float).reshape(-1, 3)
 
     def __call__(self, t: float, north: float, east: float, depth: float):
+        if np.ndim(t):  # several times (the 6-DOF plant's stage times): one by one
+            pairs = [self(tj, north, east, depth) for tj in np.ravel(t).tolist()]
+            return (np.array([p[0] for p in pairs]).reshape(np.shape(t) + (3,)),
+                    np.array([p[1] for p in pairs]).reshape(np.shape(t) + (3,)))
         s = t / self.h
         j = int(round(s))
         if abs(s - j) > 1e-6 or j < 0:
@@ -77,6 +86,54 @@ class GridWater:
             self._vel, self._acc = self._exact((j + np.arange(self.chunk)) * self.h)
         i = j - self._j0
         return self._vel[i].copy(), self._acc[i].copy()
+
+
+class SeawayWater:
+    """Water field of a :class:`plant.seaway.synthesis.Seaway` plus a steady current
+    ``current`` (m/s NED), evaluated exactly at the points asked: ``t`` (s), ``north``,
+    ``east`` (m), ``depth`` (m below still water, clipped into the water column) broadcast
+    together; returns velocity and acceleration (..., 3) NED (m/s, m/s^2).
+
+    The Airy sums of plant.seaway.synthesis in plain float64 (phase chi per point and
+    component, one cos and one sin pass, the depth factors Fc/Fs per point, seven dot
+    products): for the handful of RK4 stage points of one control period this costs tens
+    of microseconds, where :meth:`Seaway.kinematics` (chunked float32 kernel for long
+    series) costs milliseconds per call.
+    """
+
+    def __init__(self, seaway, current) -> None:
+        self.seaway = seaway
+        self.current = np.asarray(current, float)
+        cb, sb = -np.cos(seaway.direction_from), -np.sin(seaway.direction_from)
+        self._kn, self._ke = seaway.k * cb, seaway.k * sb
+        aw = seaway.amplitude * seaway.omega
+        aw2 = aw * seaway.omega
+        # weights of [Fc cos, Fc sin, Fs sin, Fs cos] -> (uN, uE), (aN, aE), uD, aD
+        self._w_cos_c = np.stack([aw * cb, aw * sb], axis=1)
+        self._w_sin_c = np.stack([aw2 * cb, aw2 * sb], axis=1)
+        self._w_sin_s, self._w_cos_s = -aw, aw2
+        kh = seaway.k * seaway.water_depth
+        self._e2kh = np.exp(-2.0 * kh)
+        self._den = -np.expm1(-2.0 * kh)
+
+    def __call__(self, t, north, east, depth):
+        sw = self.seaway
+        t, north, east, depth = (np.asarray(x, float)[..., None]
+                                 for x in (t, north, east, depth))
+        chi = north * self._kn + east * self._ke - t * sw.omega + sw.phase
+        c, s = np.cos(chi), np.sin(chi)
+        # Fc, Fs = (e^{-kd} +/- e^{-k(2h-d)}) / (1 - e^{-2kh}) with one exp per point
+        a = np.exp(-sw.k * np.clip(depth, 0.0, sw.water_depth))
+        b = np.divide(self._e2kh, a, out=np.zeros(a.shape), where=a > 0)
+        fc, fs = (a + b) / self._den, (a - b) / self._den
+        cc, sc = c * fc, s * fc
+        vel = np.empty(chi.shape[:-1] + (3,))
+        acc = np.empty_like(vel)
+        vel[..., :2] = cc @ self._w_cos_c
+        vel[..., 2] = (s * fs) @ self._w_sin_s
+        acc[..., :2] = sc @ self._w_sin_c
+        acc[..., 2] = (c * fs) @ self._w_cos_s
+        return vel + self.current, acc
 
 
 class RecordWater:
