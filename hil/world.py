@@ -8,8 +8,9 @@ sea (:func:`record_offset`), so a lockstep HIL run and ``phoenix-hil sim`` see t
 * The plant process gets a :class:`plant.world.World` (:func:`world_from_scenario`): the
   water field in NED (:class:`plant.world.GridWater` at the fixed point for the surge
   model, :class:`plant.world.SeawayWater` at the hull for the 6-DOF model,
-  :class:`plant.world.RecordWater` or a still current), the flown voltage chain's :func:`vehicle_params` (the HIL link carries
-  motor voltages), the initial state, the placement and the yaw model.
+  :class:`plant.world.RecordWater` or a still current), the flown voltage chain's
+  :func:`vehicle_params` (the HIL link carries motor voltages), the initial state, the
+  placement and the yaw model.
 * The study gets the along-hull disturbance u_f, du_f/dt of each seed on its grid of RK4
   stage times (:func:`disturbance_for_seeds`, a :class:`GridDisturbance`) and the hull's
   :func:`surge_params`.
@@ -20,10 +21,10 @@ every RK4 stage time, the study interpolates a Hermite grid between the ticks
 the fixed scenario point, not following the hull's centimetres of surge.  The 6-DOF
 vehicle (``vehicle.model = "6dof"``), which flies missions hundreds of metres long, meets
 a synthesised sea where it is (:class:`plant.world.SeawayWater`, evaluated at the hull at
-every RK4 stage time); a recorded sea stays the single point of the buoy record for it too.  A recorded sea
-(``sea.kind = "record"``, e.g. harbor-buoy) is the record's NED velocity and acceleration
-at the vehicle depth (:func:`record_kinematics`: the FFT depth transfer of the scaled buoy
-displacements, chapter III.E).
+every RK4 stage time); a recorded sea stays the single point of the buoy record for it too.
+A recorded sea (``sea.kind = "record"``, e.g. harbor-buoy) is the record's NED velocity
+and acceleration at the vehicle depth (:func:`record_kinematics`: the FFT depth transfer
+of the scaled buoy displacements, chapter III.E).
 
 The steady current is ``current.speed_mps`` toward ``current.direction_to_deg`` (NED).
 ``heading.yaw`` turns the plant's yaw on (plant.yaw's hovering model, hil.heading_hold).

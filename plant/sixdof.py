@@ -513,7 +513,8 @@ def step(state: ArrayLike, actuators: ArrayLike, water: Water | tuple = STILL_WA
     held: ``substeps`` RK4 steps of dt/substeps, the water sampled at every stage time.
 
     ``water``: :data:`Water` callable, a (velocity, acceleration) NED pair held over the
-    step, or the samples [v_f, a_f] (..., 2*substeps + 1, 6) at the stage times t + j h/2; ``failures`` / ``thrust_loss`` per shaft [port, starboard] (plant.propulsion).
+    step, or the samples [v_f, a_f] (..., 2*substeps + 1, 6) at the stage times t + j h/2;
+    ``failures`` / ``thrust_loss`` per shaft [port, starboard] (plant.propulsion).
     Voltages beyond the drives' limits and surfaces beyond +/-fin_limit_rad saturate;
     NaN/inf, a wrong shape or dt <= 0 raise ValueError naming the argument."""
     p = DEFAULT_PARAMS if params is None else params
