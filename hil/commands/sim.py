@@ -113,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
     from hil import study  # heavy imports only when a run happens
 
     scenario = scenario_from_args(args)
+    if scenario.vehicle.model != "surge":
+        raise UsageError(f"vehicle.model: {scenario.vehicle.model!r} is not flown by `sim` "
+                         f"(the in-process study is the surge model); use `phoenix-hil run` "
+                         f"(full stack) for the {scenario.vehicle.model} vehicle")
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise UsageError(f"--plot: expected a .png file name, got {str(args.plot)!r}")
     result = study.simulate(scenario)

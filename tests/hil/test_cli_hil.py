@@ -46,6 +46,16 @@ def test_bad_input_exit_2(argv, option, capsys, no_run):
     assert option in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv", [["sim", "auvfest"],
+                                  ["sim", "station-keep", "--set", "vehicle.model=6dof"]])
+def test_sim_refuses_the_6dof_vehicle(argv, capsys, no_run):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "vehicle.model" in err and "'6dof'" in err and "phoenix-hil run" in err
+
+
 def test_sweep_writes_csv_png_json(tmp_path, capsys):
     import csv
     import json
