@@ -14,9 +14,14 @@ from plant.seaway import spreading as spr
 @settings(max_examples=60, deadline=None)
 @given(s=st.floats(0.0, 300.0), theta0=st.floats(-10.0, 10.0))
 def test_integrates_to_one_over_the_circle(s, theta0):
-    val, _ = quad(lambda th: spr.cos2s(th, theta0, s), -math.pi, math.pi, points=[
-        (theta0 + math.pi) % (2 * math.pi) - math.pi], limit=200)
+    # One full turn about theta0 (the density is 2 pi periodic: checked at the ends): the
+    # cusp |x|^(2s) opposite the mean lies at the interval's ends, where QUADPACK's
+    # endpoint extrapolation is exact enough; with the cusp inside (a breakpoint), a small s
+    # (0.045, found by hypothesis) made quad miss by 7e-6 while it estimated 1e-8.
+    f = lambda th: spr.cos2s(th, theta0, s)  # noqa: E731
+    val, _ = quad(f, theta0 - math.pi, theta0 + math.pi, limit=200)
     assert val == pytest.approx(1.0, abs=1e-6)
+    assert f(theta0 + 1.0) == pytest.approx(f(theta0 + 1.0 - 2 * math.pi), rel=1e-9)
 
 
 @settings(max_examples=40, deadline=None)
