@@ -172,6 +172,9 @@ class DeviceEmulator(ABC):
     wake_sequences: tuple[bytes, ...] = ()
     #: default settings; subclasses extend with {**DeviceEmulator.DEFAULTS, ...}
     DEFAULTS: Mapping[str, Any] = {"baud": 9600, "framing": "8N1", "start_mode": "pinging"}
+    max_burst: int = 1
+    """Frames one :meth:`poll` may send when several pings fell due (a scanning sonar's
+    pings come faster than the control rate: all of them, up to its limit)."""
     #: output formats selectable for ``devices capture --format``: name (also the file
     #: extension) -> config overrides that select it, e.g. {"pd0": {"output_format": "PD0"}}
     FORMATS: Mapping[str, Mapping[str, Any]] = {}
@@ -285,8 +288,9 @@ class DeviceEmulator(ABC):
     def poll(self, t: float) -> bytes:
         """Output due at time t: queued answers plus every frame whose ping time has come.
 
-        Pings follow the configured period from the start time; if the caller fell more than
-        one period behind, missed pings are dropped (the schedule restarts at t).
+        Pings follow the configured period from the start time; at most :attr:`max_burst`
+        frames per poll (1: an instrument pinging slower than the control rate): if the
+        caller fell further behind, the missed pings are dropped (the schedule restarts at t).
         """
         self.t_last = t
         out = bytearray(self._pending)
@@ -295,12 +299,14 @@ class DeviceEmulator(ABC):
             period = self.ping_period_s()
             if self._next_ping is None:
                 self._next_ping = t + period
-            if t >= self._next_ping:
+            n = 0
+            while t >= self._next_ping and n < self.max_burst:
                 out += self._ping(self._next_ping)
                 # on a nanosecond grid so that k periods add up without float drift
                 self._next_ping = round((self._next_ping + period) * 1e9) / 1e9
-                if t >= self._next_ping:
-                    self._next_ping = t + period
+                n += 1
+            if t >= self._next_ping:
+                self._next_ping = t + period
         return bytes(out)
 
     def next_event_time(self) -> float | None:

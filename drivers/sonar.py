@@ -237,6 +237,7 @@ class SonarEmulator(DeviceEmulator):
     DEFAULTS: Mapping[str, Any] = {**DeviceEmulator.DEFAULTS, "baud": 115200, "range_m": 20.0,
                                    "step_deg": 1.8, "nbins": 0, "noise_mean": 2.0,
                                    "speck_rate": 2e-3, "targets": ()}
+    max_burst = MAX_BURST  # every ping due by a poll (several per control period)
 
     def __init__(self, config: Mapping[str, Any] | None, rng: np.random.Generator) -> None:
         super().__init__(config, rng)
@@ -292,25 +293,6 @@ class SonarEmulator(DeviceEmulator):
         h = self.head
         line = (16 + h.nbins) * self.bits_per_byte / self.baud
         return max(2.0 * h.range_m / SOUND_SPEED_MPS + PROCESS_S, line)
-
-    def poll(self, t: float) -> bytes:
-        """Like :meth:`DeviceEmulator.poll` but every ping due by ``t`` (several per
-        control period), at most :data:`MAX_BURST`."""
-        self.t_last = t
-        out = bytearray(self._pending)
-        self._pending.clear()
-        if self.pinging and not self.in_command_mode and self.truth is not None:
-            period = self.ping_period_s()
-            if self._next_ping is None:
-                self._next_ping = t + period
-            n = 0
-            while t >= self._next_ping and n < MAX_BURST:
-                out += self._ping(self._next_ping)
-                self._next_ping = round((self._next_ping + period) * 1e9) / 1e9
-                n += 1
-            if t >= self._next_ping:
-                self._next_ping = t + period
-        return bytes(out)
 
     def _ping(self, t: float) -> bytes:
         assert self.truth is not None
