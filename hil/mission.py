@@ -322,7 +322,7 @@ def resolve(name_or_path: str) -> Path:
     if q.is_file():
         return q
     names = ", ".join(sorted(m.stem for m in MISSION_DIR.glob("*.toml")))
-    raise MissionError(f"--mission {name_or_path!r}: no such file or shipped mission "
+    raise MissionError(f"{name_or_path!r}: no such file or shipped mission "
                        f"(shipped: {names})")
 
 
