@@ -23,8 +23,9 @@ SIM_KEYS = ("position_std_m", "position_mean_m", "position_rms_error_m",
 @dataclass
 class Series:
     """Per-tick records: truth (t, X, u_r, F, u_f, u_g), (t, heading deg), the true
-    position (north, east m) and the drives' applied volts (t, port, stbd) by plant step; commands, estimates and (with a mission) the
-    dead-reckoned position ``nav`` (x, y m, the mission's reference frame) by tick."""
+    position (north, east m) and the drives' applied volts (t, port, stbd) by plant step;
+    commands, estimates and (with a mission) the dead-reckoned position ``nav`` (x, y m,
+    the mission's reference frame) by tick."""
 
     truth: dict[int, tuple[float, ...]] = field(default_factory=dict)
     heading: dict[int, tuple[float, float]] = field(default_factory=dict)
