@@ -11,7 +11,9 @@ stage posts the release semaphore of every task due this tick (``k % divisor == 
 waits for their done semaphores until the next deadline (an unfinished task is an
 overrun: the remaining stages are skipped for that tick, and the clock's ``msg`` names the
 task, ``overrun: task 'dcc' not done by the deadline of tick k``, for the supervisor's
-watchdog). After the last stage it sets ``ticks_done``.
+watchdog). After the last stage it sets ``ticks_done``. A tick that completes after its
+deadline is a miss too. After any miss the ``msg`` also says how late the clock woke and how
+long each stage took (:func:`miss_note`), so that the summary alone tells where the time went.
 
 Lockstep has no time to keep: the step is the tick. :meth:`Executive.step
 <firmware_sim.supervisor.Executive.step>` writes the header of tick k (executive time
@@ -126,18 +128,22 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         wake, ref = got
         bus.set_header(tick=k, time=k * plan.period, release_ns=wake)
         deadline = source.deadline(k)
-        complete = True
+        complete, pending = True, ""
+        spans: list[tuple[list[str], int]] = []  # (due tasks, ns the stage took)
         for stage in stages:
             due = [n for n in stage if k % tasks[n].divisor == 0]
+            begin = rt.now_ns()
             for n in due:
                 tstats[n].set_release_ns(rt.now_ns())
                 rel[n].release()
             for n in due:
                 if not _wait_done(bus, stop, done[n], tstats[n], k, deadline):
                     if complete:  # for the watchdog's reason
-                        stats.set(msg=f"overrun: task {n!r} not done by the deadline of "
-                                      f"tick {k}")
+                        pending = f"task {n!r} not done by the deadline of tick {k}"
+                        stats.set(msg=f"overrun: {pending}")
                     complete = False
+            if due:
+                spans.append((due, rt.now_ns() - begin))
             if not complete:
                 break
         if complete:
@@ -145,6 +151,8 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         end = rt.now_ns()
         nxt = source.after(k, end)
         missed = (not complete) or end > deadline
+        if missed:  # say where the tick's time went
+            stats.set(msg=miss_note(k, wake - ref, end - deadline, spans, pending))
         stats.record(k, (wake - ref) * 1e-9, (end - wake) * 1e-9, missed, nxt - k - 1)
         steal_mark = _attribute_miss(stats, missed, steal_mark)
         if gcw.collections != stats.get("gc_n"):
@@ -152,6 +160,20 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
         k = nxt
     stats.set(state=TASK_STOPPED)
     return 0
+
+
+def miss_note(k: int, late_ns: int, over_ns: int, spans: list[tuple[list[str], int]],
+              pending: str = "") -> str:
+    """The clock's note on a missed tick ``k``: what was not done (``pending``, or how far
+    past the deadline the tick completed, ``over_ns``), how late the clock woke
+    (``late_ns``) and the stages' durations (ns; the unfinished one up to the deadline),
+    slowest first, so that a miss is diagnosed from the summary alone. In ms:
+    ``overrun: task 'logger' not done by the deadline of tick 12; woke +0.1; stages
+    dcc 118.0, logger 5.9, dvl+adv 1.2``."""
+    what = pending or f"tick {k} done {over_ns * 1e-6:.1f} ms after its deadline"
+    parts = [f"{'+'.join(due)} {ns * 1e-6:.1f}"
+             for due, ns in sorted(spans, key=lambda s: -s[1])]
+    return f"overrun: {what}; woke +{late_ns * 1e-6:.1f}; stages " + ", ".join(parts)
 
 
 def _attribute_miss(stats, missed: bool, mark: int | None) -> int | None:

@@ -179,6 +179,27 @@ def test_slow_in_realtime_overruns_on_the_wall_clock(nothing_left):
     nothing_left(s, ex.prefix)
 
 
+def test_realtime_miss_says_where_the_tick_went(nothing_left):
+    """realtime: one dcc run slowed by 0.2 s (the fault is active for one tick) misses its
+    tick; the clock's note names the task and gives the stages' durations, slowest first -
+    the slowed dcc's stage lasting until the deadline - and, with the watchdog's patience
+    above the two ticks the run spoils, the run then goes on."""
+    ex = Executive(_cfg(FaultSpec("slow", "task.dcc", 0.5, 0.1, {"delay_s": 0.2}),
+                        mode="realtime", watchdog_periods=8))
+    ex.start()
+    s = ex.run(duration=2.0)
+    assert s["exit_code"] == 0, s["reason"]
+    clock = s["timing"]["clock"]
+    assert 1 <= clock["missed"] <= 3 and s["ticks_done"] >= 12
+    note = clock["msg"]
+    assert note.startswith("overrun: task 'dcc' not done by the deadline of tick 4; woke +"), \
+        note
+    stages = [p.rsplit(" ", 1) for p in note.split("; stages ")[1].split(", ")]
+    assert stages[0][0] == "dcc" and 100.0 <= float(stages[0][1]) <= 130.0, note
+    assert all(float(ms) < 50.0 for _, ms in stages[1:]), note
+    nothing_left(s, ex.prefix)
+
+
 def test_output_faults_off_stuck_delayed_on_the_bus(nothing_left):
     """From t = 1 s (tick 8) for 1 s: ``off`` - rpm_cmd not written (tick and value held
     from tick 7); ``stuck`` - written every tick with tick 8's value; ``delayed`` 0.25 s -

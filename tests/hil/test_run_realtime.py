@@ -32,8 +32,9 @@ def _realtime(tmp_path: Path, duration: float) -> dict:
     assert s["wall_s"] == pytest.approx(duration, abs=0.5)
     clock_missed = s["task_timing"]["clock"]["missed"]
     host_only = clock_missed and clock_missed == s["deadline_misses_host"]
-    assert s["deadline_misses"] == 0 or host_only, {r: t for r, t in s["task_timing"].items()
-                                                    if t["missed"]}
+    assert s["deadline_misses"] == 0 or host_only, (
+        s["task_timing"]["clock"]["msg"],
+        {r: t for r, t in s["task_timing"].items() if t["missed"]})
     for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
         assert isinstance(s[key], float) and np.isfinite(s[key]) and s[key] >= 0.0
     # platform-notes: p99 <= 5 ms without SCHED_FIFO (~0.1 ms with it)
