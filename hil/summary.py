@@ -136,7 +136,9 @@ def summary(run: HilRun) -> dict[str, Any]:
     truth and the commanded rpm, after ``settle_s``; None with ``stats_note`` if the run
     stopped too early); ``mode``; ``wall_s`` (ticking phase; ``startup_s`` apart),
     ``sim_s``, ``speedup`` = sim_s / wall_s; ``ticks``; ``deadline_misses`` (the
-    executive clock's and the tasks' missed deadlines); ``lateness_*_ms`` of the
+    executive clock's and the tasks' missed deadlines; ``deadline_miss_note``: the clock's
+    note on the last missed tick - what was not done, how late the clock woke, how long each
+    stage took - or None); ``lateness_*_ms`` of the
     executive clock (realtime: wake - deadline; lockstep: wake - step request);
     ``plant_timing`` (realtime: the plant process's own pacing over its whole life,
     start-up included); ``host_steal_ms``: CPU time the hypervisor took from this VM
@@ -193,6 +195,8 @@ def summary(run: HilRun) -> dict[str, Any]:
             int(t.get("missed", 0) or 0) for r, t in timing.items() if r != "clock"),
         "deadline_misses_host": int(clock.get("missed_host", 0) or 0),
         "steal_in_missed_ms": clock.get("steal_in_missed_ms"),
+        "deadline_miss_note": clock.get("msg") if str(clock.get("msg", "")).startswith(
+            "overrun") else None,
         "gc_max_ms": max((float(t.get("gc_max_ms") or 0.0) for t in timing.values()),
                          default=0.0),
         "lateness_p50_ms": clock.get("late_p50_ms"),

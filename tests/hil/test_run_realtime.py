@@ -24,7 +24,8 @@ def _realtime(tmp_path: Path, duration: float) -> dict:
     if s["deadline_misses"]:  # reported, with the numbers; only the host's may pass
         print(f"realtime: {s['deadline_misses']} missed deadlines, the host's (clock ticks "
               f"with steal): {s['deadline_misses_host']}, {s['steal_in_missed_ms']} ms "
-              f"stolen in them; host steal over the run {s['host_steal_ms']} ms")
+              f"stolen in them; host steal over the run {s['host_steal_ms']} ms; "
+              f"{s['deadline_miss_note']}")
     assert s["exit_code"] == 0, s["exit_reason"]
     assert s["mode"] == "realtime"
     ticks = duration / 0.125
@@ -33,7 +34,7 @@ def _realtime(tmp_path: Path, duration: float) -> dict:
     clock_missed = s["task_timing"]["clock"]["missed"]
     host_only = clock_missed and clock_missed == s["deadline_misses_host"]
     assert s["deadline_misses"] == 0 or host_only, (
-        s["task_timing"]["clock"]["msg"],
+        s["deadline_miss_note"],
         {r: t for r, t in s["task_timing"].items() if t["missed"]})
     for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
         assert isinstance(s[key], float) and np.isfinite(s[key]) and s[key] >= 0.0
