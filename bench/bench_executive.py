@@ -5,7 +5,9 @@
 * lockstep: wall time of one ``Executive.step()`` (tick request -> every stage released,
   run, done -> tick done) with no-op tasks, for several wirings. Goal < 200 us per tick
   (the executive adds < 2 % to a 100x-real-time HIL budget of 12.5 ms per 8 Hz tick).
-  Lockstep runs every process SCHED_OTHER (see task.effective_priority).
+  Lockstep runs every process SCHED_OTHER (see task.effective_priority). Beside it the
+  CPU (user + system, from /proc) per tick of the stepping process and per run of one
+  task process: with no-op tasks that is the task framework's own cost.
 
 Run: python3 bench/bench_executive.py [--ticks N]. Prints measured values side by side.
 Machine load matters a lot (a wake-up behind other runnable processes costs ms): the load
@@ -19,6 +21,7 @@ import os
 import time
 
 import numpy as np
+from profile_hil import cpu_s  # bench/ is the script's directory
 
 from firmware_sim import rt
 from firmware_sim.bus import Bus
@@ -59,7 +62,8 @@ def bench_bus(n: int = 20000) -> None:
 
 def bench_lockstep(ticks: int) -> None:
     print(f"\nlockstep tick cost (Executive.step), {ticks} ticks, us")
-    print(f"  {'wiring':44s} {'stages':>6s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'goal':>6s}")
+    print(f"  {'wiring':44s} {'stages':>6s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'goal':>6s}"
+          f" {'step CPU':>8s} {'CPU/run':>8s}")
     cases = [
         ("1 no-op task, SCHED_OTHER", noop_config(1)),
         ("4 independent no-op tasks, SCHED_OTHER", noop_config(4)),
@@ -72,17 +76,23 @@ def bench_lockstep(ticks: int) -> None:
         ex.start()
         try:
             ex.step(50)  # warm up
+            pids = [ex.bus.stats(t.name).get("pid") for t in ex.plan.tasks]
+            runs = sum(ticks // t.divisor for t in ex.plan.tasks)
+            c0, s0 = sum(cpu_s(p) for p in pids), sum(os.times()[:2])
             dt = np.empty(ticks)
             for i in range(ticks):
                 t = rt.now_ns()
                 ex.step()
                 dt[i] = (rt.now_ns() - t) / 1e3
+            step_cpu = (sum(os.times()[:2]) - s0) / ticks * 1e6
+            run_cpu = (sum(cpu_s(p) for p in pids) - c0) / runs * 1e6
         finally:
             s = ex.stop("bench")
         assert s["exit_code"] == 0 and not s["leftover_names"], s["reason"]
         p50, p99 = np.percentile(dt, [50, 99])
         print(f"  {label:44s} {len(ex.plan.stages):6d} {dt.mean():7.1f} {p50:7.1f} "
-              f"{p99:7.1f} {'ok' if dt.mean() < 200 else 'MISS':>6s}")
+              f"{p99:7.1f} {'ok' if dt.mean() < 200 else 'MISS':>6s} {step_cpu:8.1f} "
+              f"{run_cpu:8.1f}")
 
 
 def main() -> None:

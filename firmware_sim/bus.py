@@ -143,10 +143,19 @@ def _sem_name(prefix: str, what: str) -> str:
 
 _HDR = struct.Struct("<Qqd")  # seq, tick, stamp at the start of every slot
 _SEQ = struct.Struct("<Q")
+_I64 = struct.Struct("<q")
+_I32 = struct.Struct("<i")
+_TICK_TIME = struct.Struct("<qd")  # the header's tick and time, adjacent
+_TICK_TIME_REL = struct.Struct("<qdq")  # ... and release_ns after them
 _VALUE_OFF = 24
 _CODES = {("f", 8): "d", ("f", 4): "f", ("f", 2): "e", ("i", 1): "b", ("i", 2): "h",
           ("i", 4): "i", ("i", 8): "q", ("u", 1): "B", ("u", 2): "H", ("u", 4): "I",
           ("u", 8): "Q", ("b", 1): "?"}
+
+
+def _word(dt: np.dtype) -> struct.Struct:
+    """The little-endian struct codec of one scalar dtype."""
+    return struct.Struct("<" + _CODES[(dt.kind, dt.itemsize)])
 
 
 @dataclass
@@ -237,6 +246,16 @@ class Bus:
         mm, lay = self._mm, self.layout
         hv = np.frombuffer(mm, HEADER_DTYPE, 1, 0)
         self._h = {k: hv[k] for k in HEADER_DTYPE.names}
+        # the words the tick path touches, read and written with struct at their offsets
+        # (a numpy scalar access costs several times a struct pack/unpack)
+        self._hs = {k: (HEADER_DTYPE.fields[k][1], _word(HEADER_DTYPE[k]))
+                    for k in HEADER_DTYPE.names}
+        off = {k: HEADER_DTYPE.fields[k][1] for k in HEADER_DTYPE.names}
+        assert off["time"] == off["tick"] + 8 and off["release_ns"] == off["tick"] + 16
+        self._o_holder, self._o_tick = off["lock_holder"], off["tick"]
+        self._o_state, self._o_done = off["state"], off["ticks_done"]
+        self._pid_bytes, self._zero_bytes = _I64.pack(self._pid), _I64.pack(0)
+        self._slot_lists: dict[tuple[str, ...], list[tuple[str, _Slot]]] = {}
         self._slots: dict[str, _Slot] = {}
         for f, off in zip(self.schema.fields, lay.field_offs, strict=True):
             sd = f.slot_dtype()
@@ -259,6 +278,7 @@ class Bus:
             return
         self._h = {}
         self._slots = {}
+        self._slot_lists = {}
         self._stats = {}
         try:
             self._mm.close()
@@ -302,10 +322,12 @@ class Bus:
             except posix_ipc.BusyError:
                 self._take_over()
                 break
-        self._h["lock_holder"][0] = self._pid
+        o = self._o_holder
+        self._mm[o:o + 8] = self._pid_bytes
 
     def _release(self) -> None:
-        self._h["lock_holder"][0] = 0
+        o = self._o_holder
+        self._mm[o:o + 8] = self._zero_bytes
         self._lock.release()
 
     def _take_over(self) -> None:
@@ -349,9 +371,18 @@ class Bus:
             value = s.value.copy()
         return Sample(value, raw >> 1, tick, stamp, raw > 0 and tick >= 0)
 
+    def _slot_list(self, names: Iterable[str]) -> list[tuple[str, _Slot]]:
+        """The slots of ``names``; cached for a tuple (a task's ``consumes``)."""
+        if type(names) is tuple:
+            slots = self._slot_lists.get(names)
+            if slots is None:
+                slots = self._slot_lists[names] = [(n, self._get(n)) for n in names]
+            return slots
+        return [(n, self._get(n)) for n in names]
+
     def read(self, names: Iterable[str]) -> dict[str, Sample]:
         """A consistent snapshot of ``names`` (one lock around all of them)."""
-        slots = [(n, self._get(n)) for n in names]
+        slots = self._slot_list(names)
         self._acquire()
         try:
             return {n: self._sample(s) for n, s in slots}
@@ -360,11 +391,12 @@ class Bus:
 
     def read_tick(self, names: Iterable[str]) -> tuple[int, float, dict[str, Sample]]:
         """(current tick, its time, snapshot of ``names``) in one critical section."""
-        slots = [(n, self._get(n)) for n in names]
+        slots = self._slot_list(names)
+        sample = self._sample
         self._acquire()
         try:
-            return (int(self._h["tick"][0]), float(self._h["time"][0]),
-                    {n: self._sample(s) for n, s in slots})
+            tick, t = _TICK_TIME.unpack_from(self._mm, self._o_tick)
+            return tick, t, {n: sample(s) for n, s in slots}
         finally:
             self._release()
 
@@ -381,8 +413,8 @@ class Bus:
         lay = self.layout
         self._acquire()
         try:
-            return (int(self._h["tick"][0]), float(self._h["time"][0]),
-                    bytes(self._mm[lay.data_off:lay.data_end]))
+            tick, t = _TICK_TIME.unpack_from(self._mm, self._o_tick)
+            return tick, t, self._mm[lay.data_off:lay.data_end]
         finally:
             self._release()
 
@@ -419,7 +451,9 @@ class Bus:
     def _coerce(name: str, s: _Slot, v: Any) -> Any:
         """Check a value against the field: scalars as Python numbers, arrays as bytes."""
         if s.scalar:
-            if s.kind == "f" and type(v) is float:  # the common case, fast
+            if s.kind == "f" and type(v) is float:  # the common cases, fast
+                return v
+            if s.kind == "b" and type(v) is bool:
                 return v
             if np.ndim(v) != 0:
                 raise BusError(f"field {name!r}: value of shape {np.shape(v)}, declared ()")
@@ -455,29 +489,43 @@ class Bus:
 
     @property
     def state(self) -> int:
-        return int(self._h["state"][0])
+        return _I32.unpack_from(self._mm, self._o_state)[0]
 
     def set_state(self, state: int) -> None:
-        self._acquire()
-        try:
-            self._h["state"][0] = state
-        finally:
-            self._release()
+        self.set_header(state=state)
 
     @property
     def tick(self) -> int:
-        return int(self._h["tick"][0])
+        return _I64.unpack_from(self._mm, self._o_tick)[0]
 
     @property
     def ticks_done(self) -> int:
-        return int(self._h["ticks_done"][0])
+        return _I64.unpack_from(self._mm, self._o_done)[0]
 
     def set_header(self, **values: Any) -> None:
         """Set header words under the lock (clock: tick, time, release_ns...)."""
+        hs, mm = self._hs, self._mm
+        packs = []
+        for k, v in values.items():
+            try:
+                off, st = hs[k]
+            except KeyError:
+                raise BusError(f"unknown header word {k!r}") from None
+            packs.append((st, off, v))
         self._acquire()
         try:
-            for k, v in values.items():
-                self._h[k][0] = v
+            for st, off, v in packs:
+                st.pack_into(mm, off, v)
+        finally:
+            self._release()
+
+    def begin_tick(self, tick: int, t: float, release_ns: int) -> None:
+        """Lockstep step: set the header's tick, its time (s) and release (and step) ns."""
+        mm = self._mm
+        self._acquire()
+        try:
+            _TICK_TIME_REL.pack_into(mm, self._o_tick, tick, t, release_ns)
+            _I64.pack_into(mm, self._hs["step_ns"][0], release_ns)
         finally:
             self._release()
 
@@ -485,8 +533,7 @@ class Bus:
         """(tick, time, release_ns) of the current tick, consistently."""
         self._acquire()
         try:
-            return (int(self._h["tick"][0]), float(self._h["time"][0]),
-                    int(self._h["release_ns"][0]))
+            return _TICK_TIME_REL.unpack_from(self._mm, self._o_tick)
         finally:
             self._release()
 
@@ -513,6 +560,7 @@ def decode_raw(schema: Schema, raw: bytes) -> dict[str, Sample]:
 
 _COUNTERS = struct.Struct("<qqQQQQdd")  # last_tick .. exec_max, at offset 16 of a stats slot
 _COUNTERS_OFF = 16
+_F4 = struct.Struct("<f")  # one ring entry (s: far inside float32's range)
 
 
 class RoleStats:
@@ -521,6 +569,8 @@ class RoleStats:
     Single writer (the role itself; ``release_ns`` is written by the clock), lock-free:
     readers (``bus dump``, the supervisor) may see one update half applied, which is
     acceptable for monitoring; the final summary is read after the writer has stopped.
+    Scalar words are read and written with struct at their offsets (the tick path), the
+    rings and the message through numpy views.
     """
 
     def __init__(self, mm: mmap.mmap, off: int) -> None:
@@ -530,15 +580,29 @@ class RoleStats:
         self._v = {k: arr[k] for k in STATS_DTYPE.names}
         self._late = arr["late"][0]
         self._exec = arr["exec"][0]
-        self._rel = off + STATS_DTYPE.fields["release_ns"][1]
+        self._words = {k: (off + STATS_DTYPE.fields[k][1],
+                           _word(STATS_DTYPE[k]))
+                       for k in STATS_DTYPE.names if STATS_DTYPE[k].shape == ()
+                       and STATS_DTYPE[k].kind != "S"}
+        self._rel = self._words["release_ns"][0]
+        self._late_off = off + STATS_DTYPE.fields["late"][1]
+        self._exec_off = off + STATS_DTYPE.fields["exec"][1]
 
     def set(self, **values: Any) -> None:
+        words, mm = self._words, self._mm
         for k, v in values.items():
+            w = words.get(k)
+            if w is not None:
+                w[1].pack_into(mm, w[0], v)
+                continue
             if k == "msg":
                 v = str(v).encode("utf-8", "replace")[:STATS_MSG]
             self._v[k][0] = v
 
     def get(self, key: str) -> Any:
+        w = self._words.get(key)
+        if w is not None:
+            return w[1].unpack_from(self._mm, w[0])[0]
         v = self._v[key][0]
         if key == "msg":
             return bytes(v).decode("utf-8", "replace")
@@ -555,9 +619,9 @@ class RoleStats:
         """One completed run: lateness and execution time in seconds."""
         mm, o = self._mm, self._off + _COUNTERS_OFF
         _, rel, runs, ovr, mis, n, lmax, emax = _COUNTERS.unpack_from(mm, o)
-        i = n % STATS_RING
-        self._late[i] = late
-        self._exec[i] = exec_s
+        i = (n % STATS_RING) * 4
+        _F4.pack_into(mm, self._late_off + i, late)
+        _F4.pack_into(mm, self._exec_off + i, exec_s)
         _COUNTERS.pack_into(mm, o, tick, rel, runs + 1, ovr + overruns, mis + bool(missed),
                             n + 1, max(lmax, late), max(emax, exec_s))
 

@@ -18,10 +18,12 @@ deadline (an overrun), which a chain could not.
 
 from __future__ import annotations
 
+import math
+
 import posix_ipc
 
 from firmware_sim import rt
-from firmware_sim.bus import Bus
+from firmware_sim.bus import Bus, RoleStats
 from firmware_sim.computers import Plan
 
 
@@ -42,29 +44,45 @@ class StageChain:
         self.rel = {n: bus.sem(f"rel.{n}") for n in self.divisor}
         self.stats = {n: bus.stats(n) for n in self.divisor}
         self.tickdone = bus.sem("tickdone")
+        # which tasks of each stage are due repeats with the divisors' least common
+        # multiple: (semaphore, stats) of the due tasks per stage, made once per phase
+        self.cycle = math.lcm(1, *self.divisor.values())
+        self._due: dict[int, list[list[tuple[posix_ipc.Semaphore, RoleStats]]]] = {}
+
+    def due(self, k: int) -> list[list[tuple[posix_ipc.Semaphore, RoleStats]]]:
+        """Per stage, (release semaphore, stats) of its tasks due at tick ``k``."""
+        phase = k % self.cycle
+        due = self._due.get(phase)
+        if due is None:
+            due = self._due[phase] = [
+                [(self.rel[n], self.stats[n]) for n in stage if k % self.divisor[n] == 0]
+                for stage in self.stages]
+        return due
 
     def release_from(self, i: int, k: int) -> None:
         """Release the first stage >= ``i`` that has tasks due at tick ``k``; past the last
         stage, end the tick."""
+        phase = self.due(k)
         for j in range(i, len(self.stages)):
-            due = [n for n in self.stages[j] if k % self.divisor[n] == 0]
+            due = phase[j]
             if due:
                 for _ in range(len(due) - 1):  # tokens first: a quick task must not
                     self.tokens[j].release()  # think itself the last
-                for n in due:
-                    self.stats[n].set_release_ns(rt.now_ns())
-                    self.rel[n].release()
+                for rel, stats in due:
+                    stats.set_release_ns(rt.now_ns())
+                    rel.release()
                 return
         self.bus.set_header(ticks_done=k)
         self.tickdone.release()
 
     def finished(self, role: str, k: int) -> None:
         """``role`` has finished (or answered) its run of tick ``k``: the stage's last task
-        hands the tick on."""
+        hands the tick on (a task due alone in its stage is its last: no token to try)."""
         i = self.stage_of[role]
-        try:
-            self.tokens[i].acquire(0)
-            return  # others of the stage are still running
-        except posix_ipc.BusyError:
-            pass
+        if len(self.due(k)[i]) > 1:
+            try:
+                self.tokens[i].acquire(0)
+                return  # others of the stage are still running
+            except posix_ipc.BusyError:
+                pass
         self.release_from(i + 1, k)

@@ -360,8 +360,7 @@ class Executive:
                 # hand-over to the clock process; firmware_sim.chain)
                 k = self._next_tick
                 t0 = rt.now_ns()
-                bus.set_header(step_ns=t0, tick=k, time=k * self.plan.period,
-                               release_ns=t0)
+                bus.begin_tick(k, k * self.plan.period, t0)
                 self._chain.release_from(0, k)
                 released = rt.now_ns()
                 while True:

@@ -174,15 +174,20 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
         if plan.gc_freeze:
             rt.freeze_heap()
         gcw = rt.GcWatch().install()  # the loop's collections, not start-up's
+        gc_n = 0
         stats.set(state=TASK_READY)
-        last_seq: dict[str, int] = {}
+        consumes, divisor, now_ns = tuple(spec.consumes), spec.divisor, rt.now_ns
+        # no injected faults (the usual case): the fault hooks are skipped altogether
+        has_faults = bool(faults)
+        added_s, overran = 0.0, False
+        last_seq = dict.fromkeys(consumes, 0)
         last_tick = -1
         while True:
             if not wait_sem(rel, WAIT_SLICE):
                 if stop or bus.state >= STATE_STOPPING or os.getppid() != ppid:
                     break
                 continue
-            wake = rt.now_ns()
+            wake = now_ns()
             if stop or bus.state >= STATE_STOPPING:
                 break
             if last_tick < 0:
@@ -191,44 +196,51 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             while rel.value > 0:  # surplus releases pile up only if we overran
                 if wait_sem(rel, 0):
                     extra += 1
-            number, t, inputs = bus.read_tick(spec.consumes)
+            number, t, inputs = bus.read_tick(consumes)
             release_ns = stats.release_ns()
             if snapshot_done:
                 stats.set(last_tick=number)
                 finish(number)
-            if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
-                stats.set(last_tick=number)  # answered, not run: the clock goes on
-                finish(number)
-                continue
-            pending = faults.take_pending()
-            if pending is not None:  # lockstep: an overrun completes now, at this tick
-                _write(bus, role, number, t, faults.outputs(
-                    t, _run_hooks(task, role, produces, *pending)))
-            faults.before_run(t)
-            skipped = max(0, (number - last_tick) // spec.divisor - 1) if last_tick >= 0 else 0
-            mail = {n: s for n, s in inputs.items() if s.seq != last_seq.get(n, 0)}
-            for n, s in mail.items():
-                last_seq[n] = s.seq
+            skipped = max(0, (number - last_tick) // divisor - 1) if last_tick >= 0 else 0
+            mail = {n: s for n, s in inputs.items() if s.seq != last_seq[n]}
             tick = Tick(number, t, task.period, release_ns)
-            added_s = faults.delay(t)
-            overran = faults.defer(t, added_s, (tick, inputs, mail))
-            if not overran:
-                faults.sleep(added_s)  # realtime: a real wait; lockstep: nothing to wait
-                _write(bus, role, number, t, faults.outputs(
-                    t, _run_hooks(task, role, produces, tick, inputs, mail)))
-            end = rt.now_ns()
+            if has_faults:
+                if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
+                    stats.set(last_tick=number)  # answered, not run: the clock goes on
+                    finish(number)
+                    continue
+                pending = faults.take_pending()
+                if pending is not None:  # lockstep: an overrun completes now, at this tick
+                    _write(bus, role, number, t, faults.outputs(
+                        t, _run_hooks(task, role, produces, *pending)))
+                faults.before_run(t)
+                for n, s in mail.items():
+                    last_seq[n] = s.seq
+                added_s = faults.delay(t)
+                overran = faults.defer(t, added_s, (tick, inputs, mail))
+                if not overran:
+                    faults.sleep(added_s)  # realtime: a real wait; lockstep: nothing to wait
+                    _write(bus, role, number, t, faults.outputs(
+                        t, _run_hooks(task, role, produces, tick, inputs, mail)))
+            else:
+                for n, s in mail.items():
+                    last_seq[n] = s.seq
+                _write(bus, role, number, t,
+                       _run_hooks(task, role, produces, tick, inputs, mail))
+            end = now_ns()
             # missed: the next release came (realtime: or its time passed - the clock may
             # have skipped ahead without releasing yet) before this run completed
             # (lockstep: a snapshot-done observer overlaps the next tick by design)
-            missed = (overran or (bus.tick >= number + spec.divisor
+            missed = (overran or (bus.tick >= number + divisor
                                   and (realtime or not snapshot_done))
                       or (realtime and (end - release_ns) * 1e-9 > task.period))
             stats.record(number, (wake - release_ns) * 1e-9,
                          (end - wake) * 1e-9 + (0.0 if realtime else added_s), missed,
                          max(skipped, extra))
             last_tick = number
-            if gcw.collections != stats.get("gc_n"):
-                stats.set(gc_n=gcw.collections, gc_max=gcw.max_s)
+            if gcw.collections != gc_n:
+                gc_n = gcw.collections
+                stats.set(gc_n=gc_n, gc_max=gcw.max_s)
             if not snapshot_done:
                 finish(number)
     except BaseException as exc:  # report, then still try to reach the safe state
