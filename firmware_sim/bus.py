@@ -392,13 +392,20 @@ class Bus:
     def read_tick(self, names: Iterable[str]) -> tuple[int, float, dict[str, Sample]]:
         """(current tick, its time, snapshot of ``names``) in one critical section."""
         slots = self._slot_list(names)
-        sample = self._sample
+        mm, out = self._mm, {}
         self._acquire()
         try:
-            tick, t = _TICK_TIME.unpack_from(self._mm, self._o_tick)
-            return tick, t, {n: sample(s) for n, s in slots}
+            tick, t = _TICK_TIME.unpack_from(mm, self._o_tick)
+            for n, s in slots:  # _sample, inlined: this is every task's every run
+                if s.scalar:
+                    raw, k, stamp, value = s.full.unpack_from(mm, s.off)
+                else:
+                    raw, k, stamp = _HDR.unpack_from(mm, s.off)
+                    value = s.value.copy()
+                out[n] = Sample(value, raw >> 1, k, stamp, raw > 0 and k >= 0)
         finally:
             self._release()
+        return tick, t, out
 
     def read_one(self, name: str) -> Sample:
         return self.read((name,))[name]
@@ -427,16 +434,19 @@ class Bus:
         Shapes must match exactly and integer/bool fields refuse values they cannot hold.
         """
         staged = []
+        slots = self._slots
         for n, v in values.items():
-            s = self._get(n)
+            s = slots.get(n) or self._get(n)
             if owner is not None and s.writer != owner:
                 raise BusError(f"task {owner!r} may not write field {n!r} "
                                f"(writer is {s.writer!r})")
-            staged.append((n, s, self._coerce(n, s, v)))
+            if not (s.kind == "f" and type(v) is float):  # else the common case, as is
+                v = self._coerce(n, s, v)
+            staged.append((s, v))
         mm = self._mm
         self._acquire()
         try:
-            for _, s, v in staged:
+            for s, v in staged:
                 raw = _SEQ.unpack_from(mm, s.off)[0] | 1  # odd: write in progress
                 _SEQ.pack_into(mm, s.off, raw)
                 if s.scalar:

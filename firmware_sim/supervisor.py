@@ -196,6 +196,7 @@ class Executive:
         self._last_done = -1
         self._next_tick = 0  # lockstep: the tick the next step() releases
         self._chain: Any = None  # lockstep: firmware_sim.chain.StageChain, on first step()
+        self._lags: list[tuple[str, Any, int]] | None = None  # check(): (task, stats, lag)
         self._start_ns = 0
         self._poller: select.poll | None = None
         self._polled = 0
@@ -319,11 +320,14 @@ class Executive:
                               f"{(now - self._last_progress) * 1e-9:.3f} s (last {done})")
                 else:
                     tick = self.bus.tick
-                    for t in self.plan.tasks:
-                        last = self.bus.stats(t.name).get("last_tick")
-                        lag = self.plan.watchdog_periods * t.divisor
+                    if self._lags is None:
+                        self._lags = [(t.name, self.bus.stats(t.name),
+                                       self.plan.watchdog_periods * t.divisor)
+                                      for t in self.plan.tasks]
+                    for name, stats, lag in self._lags:
+                        last = stats.get("last_tick")
                         if tick - last > lag and tick >= lag:
-                            reason = (f"task {t.name!r} not ticking: last run tick {last}, "
+                            reason = (f"task {name!r} not ticking: last run tick {last}, "
                                       f"clock at {tick}")
                             break
         if reason:

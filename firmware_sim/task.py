@@ -188,7 +188,7 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
                     break
                 continue
             wake = now_ns()
-            if stop or bus.state >= STATE_STOPPING:
+            if stop.reason or bus.state >= STATE_STOPPING:
                 break
             if last_tick < 0:
                 stats.set(state=TASK_RUNNING)
