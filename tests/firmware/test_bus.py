@@ -137,6 +137,34 @@ def test_schema_refusals():
         Field("q", shape=(0,), writer="w")
 
 
+def test_stats_and_header_words_land_where_the_block_layout_says(bus):
+    """The struct fast paths write the same bytes the numpy dtypes of the block read
+    (signed, unsigned and float words; a wrong code would shift or truncate them)."""
+    from firmware_sim.schema import HEADER_DTYPE, STATS_DTYPE
+
+    st = bus.stats("w")
+    words = {"pid": 2**40 + 3, "state": -2, "last_tick": -(2**33), "release_ns": 2**62 + 1,
+             "gc_n": 2**63 + 5, "gc_max": 0.125, "missed_host": 7, "steal_missed": 1.5e-3}
+    st.set(**words, msg="hello")
+    off = bus.layout.stats_offs[bus.schema.roles.index("w")]
+    block = np.frombuffer(bus._mm, STATS_DTYPE, 1, off)[0]
+    assert {k: block[k].item() for k in words} == words
+    assert {k: st.get(k) for k in words} == words and st.get("msg") == "hello"
+    st.record(4, late=0.25, exec_s=0.5, missed=True, overruns=2)
+    assert (block["late"][0], block["exec"][0], block["runs"], block["overruns"]) == \
+        (0.25, 0.5, 1, 2)
+    bus.begin_tick(2**35, 12.5, 2**61)
+    bus.set_header(ticks_done=-1, state=3)
+    h = np.frombuffer(bus._mm, HEADER_DTYPE, 1, 0)[0]
+    assert (h["tick"], h["time"], h["release_ns"], h["step_ns"], h["ticks_done"]) == \
+        (2**35, 12.5, 2**61, 2**61, -1)
+    assert (bus.tick, bus.ticks_done, bus.state) == (2**35, -1, 3)
+    assert bus.tick_info() == (2**35, 12.5, 2**61)
+    del block, h
+    with pytest.raises(BusError, match="'nope'"):
+        bus.set_header(nope=1)
+
+
 def test_stats_block_percentiles(bus):
     st = bus.stats("w")
     for i in range(100):

@@ -1,0 +1,47 @@
+"""Lockstep stage chaining with tasks of several rates (firmware_sim.chain): which tasks are
+due repeats with the divisors' least common multiple, a task due alone in its stage hands
+the tick on without a token, several due together hand it on exactly once."""
+
+from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
+from firmware_sim.demo import NoOp
+from firmware_sim.schema import Field
+from firmware_sim.supervisor import Executive
+
+# stage 0: a 8 Hz, b 4 Hz, c 2 Hz (independent); stage 1: d 2 Hz (reads c), e 8 Hz (reads a)
+RATES = {"a": 8.0, "b": 4.0, "c": 2.0, "d": 2.0, "e": 8.0}
+READS = {"d": ("f_c",), "e": ("f_a",)}
+
+
+def _cfg() -> ExecutiveConfig:
+    fields = tuple(Field(f"f_{n}", "f8", (), "", n) for n in RATES)
+    tasks = tuple(TaskSpec(n, NoOp, consumes=READS.get(n, ()), produces=(f"f_{n}",),
+                           frequency=hz) for n, hz in RATES.items())
+    return ExecutiveConfig(fields=fields, computers=(Computer("mission", tasks),
+                                                     Computer("execution", ())),
+                           clock=ClockSpec(period=0.125, priority=None), mode="lockstep")
+
+
+def test_multirate_stages_hand_each_tick_on_once(nothing_left):
+    ex = Executive(_cfg())
+    ex.start()
+    try:
+        assert [sorted(s) for s in ex.plan.stages] == [["a", "b", "c"], ["d", "e"]]
+        done = []
+        for _ in range(17):  # tick 0 .. 16: every phase of the 4-tick cycle, four times
+            done.append(ex.step())
+            # every task due at this tick has run it, none of a later one
+            k = done[-1]
+            for t in ex.plan.tasks:
+                last = ex.bus.stats(t.name).get("last_tick")
+                assert last == k - k % t.divisor, (t.name, k, last)
+    finally:
+        s = ex.stop("test")
+    # one tick done per step: a stage handed on twice would end a tick early
+    assert done == list(range(17))
+    for n, hz in RATES.items():
+        timing = s["timing"][n]
+        div = round(8.0 / hz)
+        assert timing["runs"] == 16 // div + 1, n
+        assert (timing["overruns"], timing["missed"]) == (0, 0), n
+    assert s["exit_code"] == 0
+    nothing_left(s, ex.prefix)
