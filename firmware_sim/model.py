@@ -41,9 +41,15 @@ __all__ = [
 ]
 
 
+def _finite(v: object) -> bool:
+    if type(v) is float or type(v) is int:  # the per-tick scalars: no array round trip
+        return math.isfinite(v)
+    return bool(np.all(np.isfinite(np.asarray(v, float))))
+
+
 def check_finite(**values: object) -> None:
     """Raise ValueError naming every argument that holds a NaN or infinite entry."""
-    bad = [name for name, v in values.items() if not np.all(np.isfinite(np.asarray(v, float)))]
+    bad = [name for name, v in values.items() if not _finite(v)]
     if bad:
         raise ValueError(f"non-finite value in {', '.join(bad)}")
 
@@ -83,11 +89,43 @@ def solve_thrust_equation(y: ArrayLike, u_r: ArrayLike, beta: float, gamma: floa
     whose non-negative root is returned with sign s. With gamma = 0 it is the signed square
     root n = sign(y) * sqrt(|y| / beta). Broadcasts over arrays.
     """
-    y = np.asarray(y, float)
-    s = np.sign(y)
-    b = s * gamma * np.asarray(u_r, float)
-    m = (-b + np.sqrt(b * b + 4.0 * beta * np.abs(y))) / (2.0 * beta)
+    if type(y) is float and type(u_r) is float:
+        return thrust_root(y, u_r, beta, gamma, SCALAR)
+    return thrust_root(np.asarray(y, float), np.asarray(u_r, float), beta, gamma, np)
+
+
+def thrust_root(y, u_r, beta: float, gamma: float, ops):
+    """:func:`solve_thrust_equation` on arrays (``ops`` = numpy) or Python floats (``ops`` =
+    :data:`SCALAR`): one formula, the same IEEE operations in the same order either way."""
+    s = ops.sign(y)
+    b = s * gamma * u_r
+    m = (-b + ops.sqrt(b * b + 4.0 * beta * ops.abs(y))) / (2.0 * beta)
     return s * m
+
+
+def _sign(x: float) -> float:
+    """numpy.sign of a float: 1.0, -1.0, 0.0 for both zeros, NaN for NaN."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == 0.0 else x
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """numpy.clip of a float (NaN stays NaN; -0.0 stays -0.0)."""
+    return min(max(x, lo), hi)
+
+
+class _ScalarOps:
+    """The numpy element functions the per-tick laws use, for Python floats: a 0-d array's
+    round trip costs more than the arithmetic, and IEEE doubles give the same bits."""
+
+    abs = staticmethod(abs)
+    sqrt = staticmethod(math.sqrt)
+    sign = staticmethod(_sign)
+    clip = staticmethod(_clip)
+
+
+SCALAR = _ScalarOps()
+"""Element functions for one run's scalars (``ops`` of :func:`thrust_root` and the surge
+model's rate terms); numpy itself is the array version."""
 
 
 @dataclass(frozen=True)
@@ -122,14 +160,19 @@ class SurgeModel:
     # ---- nonlinear dynamics -------------------------------------------------------------
     def deriv(self, x: ArrayLike, n: ArrayLike, u_f: ArrayLike) -> np.ndarray:
         """Time derivative of x = [X, u_r, F] (last axis) for propeller n, water velocity u_f."""
-        p = self.params
         x = np.asarray(x, float)
-        n = np.asarray(n, float)
-        u_r, F = x[..., 1], x[..., 2]
-        dX = u_r + np.asarray(u_f, float)
-        du = p.alpha * u_r * np.abs(u_r) + F
-        dF = (-F + p.beta * n * np.abs(n) + p.gamma * np.abs(n) * u_r) / p.tau
-        return np.stack(np.broadcast_arrays(dX, du, dF), axis=-1)
+        rates = self.rates(x[..., 1], x[..., 2], np.asarray(n, float), np.asarray(u_f, float),
+                           np)
+        return np.stack(np.broadcast_arrays(*rates), axis=-1)
+
+    def rates(self, u_r, F, n, u_f, ops=np) -> tuple:
+        """(dX/dt, du_r/dt, dF/dt) of :meth:`deriv` from its components: arrays with ``ops``
+        numpy, or Python floats with ``ops`` :data:`SCALAR` (one run's tick)."""
+        p = self.params
+        dX = u_r + u_f
+        du = p.alpha * u_r * ops.abs(u_r) + F
+        dF = (-F + p.beta * n * ops.abs(n) + p.gamma * ops.abs(n) * u_r) / p.tau
+        return dX, du, dF
 
     def euler_step(self, x: ArrayLike, n: ArrayLike, u_f: ArrayLike,
                    dt: float | None = None) -> np.ndarray:
@@ -150,15 +193,20 @@ class SurgeModel:
         shape = np.broadcast_shapes(u_r.shape, n.shape, np.shape(u_f))
         A = np.zeros(shape + (3, 3))
         A[..., 0, 1] = 1.0
-        A[..., 1, 1] = 2.0 * p.alpha * np.abs(u_r)
+        A[..., 1, 1], A[..., 2, 1] = self.jacobian_terms(u_r, n, np)
         A[..., 1, 2] = 1.0
-        A[..., 2, 1] = p.gamma * np.abs(n) / p.tau
         A[..., 2, 2] = -1.0 / p.tau
         B = np.zeros(shape + (3,))
         B[..., 2] = (2.0 * p.beta * np.abs(n) + p.gamma * np.sign(n) * u_r) / p.tau
         E = np.zeros(shape + (3,))
         E[..., 0] = 1.0
         return A, B, E
+
+    def jacobian_terms(self, u_r, n, ops=np) -> tuple:
+        """The state-dependent entries of :meth:`jacobians`' A: (d(du_r/dt)/du_r,
+        d(dF/dt)/du_r), arrays (``ops`` numpy) or floats (``ops`` :data:`SCALAR`)."""
+        p = self.params
+        return 2.0 * p.alpha * ops.abs(u_r), p.gamma * ops.abs(n) / p.tau
 
     # ---- holding station -------------------------------------------------------------------
     def holding_point(self, u_c: float, X_d: float = 0.0) -> tuple[np.ndarray, float]:

@@ -53,7 +53,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import ArrayLike
 
 from firmware_sim.control.ar import ARModel
-from firmware_sim.model import SurgeModel, check_finite
+from firmware_sim.model import SCALAR, SurgeModel, check_finite
 
 __all__ = ["CHANNELS", "EKFDesign", "SurgeEKF", "BatchSurgeEKF"]
 
@@ -170,14 +170,43 @@ class EKFDesign:
 
 
 class _NonlinearEKF(ExtendedKalmanFilter):
-    """filterpy EKF whose state prediction is the nonlinear design model."""
+    """filterpy EKF whose state prediction is the nonlinear design model.
+
+    One run's tick in Python floats where the arithmetic is elementwise (the surge model's
+    rates and Jacobian entries: :meth:`SurgeModel.rates`, :meth:`SurgeModel.jacobian_terms`
+    with :data:`firmware_sim.model.SCALAR`), numpy where it is a product of matrices (the
+    AR block, the covariances): the same operations in the same order as
+    :meth:`EKFDesign.f` / :meth:`EKFDesign.F_jac`, so the same bits, without a dozen small
+    arrays per tick. ``F`` is one array rewritten in place each tick (filterpy reads it in
+    ``predict`` only)."""
 
     def __init__(self, design: EKFDesign):
         super().__init__(dim_x=design.dim, dim_z=len(CHANNELS))
         self._design = design
+        self._model = design.model
+        self._T = design.model.params.T
+        self._mean = design.ar.mean
+        Phi, _, _ = design.ar.companion()
+        self._PhiT = Phi.T  # the view f() multiplies by (same layout, same BLAS call)
+        self._J = design.F_jac(np.zeros(design.dim), 0.0)  # constant entries; 2 set per tick
+
+    def set_jacobian(self, n: float) -> None:
+        """F = :meth:`EKFDesign.F_jac` at the current state and propeller ``n`` (rev/s)."""
+        a11, a21 = self._model.jacobian_terms(float(self.x[1, 0]), n, SCALAR)
+        T, J = self._T, self._J
+        J[1, 1] = 1.0 + T * a11  # np.eye(3) + T * A, entry by entry
+        J[2, 1] = 0.0 + T * a21
+        self.F = J
 
     def predict_x(self, u: ArrayLike = 0) -> None:
-        self.x = self._design.f(self.x[:, 0], u).reshape(-1, 1)
+        x = self.x[:, 0]
+        X, u_r, F, d0 = x[:4].tolist()
+        rates = self._model.rates(u_r, F, float(u), self._mean + d0, SCALAR)
+        T = self._T
+        out = np.empty(x.shape[0])
+        out[0], out[1], out[2] = X + T * rates[0], u_r + T * rates[1], F + T * rates[2]
+        out[3:] = x[3:] @ self._PhiT
+        self.x = out.reshape(-1, 1)
 
 
 class SurgeEKF:
@@ -194,6 +223,7 @@ class SurgeEKF:
         self.stale_dropped = {c: 0 for c in CHANNELS}
         self.last_channels: tuple[str, ...] = ()
         self._last_stamp: dict[str, float] = {}
+        self._meas: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def select(self, z: Mapping[str, float], stamps: Mapping[str, float] | None) -> list[str]:
         """Channels of z to fuse this tick (known, fresh), in CHANNELS order."""
@@ -225,16 +255,13 @@ class SurgeEKF:
         Returns the posterior (X, u_r, F, u_f).
         """
         check_finite(n_cmd=n_cmd, **{f"z[{k!r}]": v for k, v in z.items()})
-        d = self.design
         chosen = self.select(z, stamps)
         kf = self.kf
-        kf.F = d.F_jac(kf.x[:, 0], n_cmd)
+        kf.set_jacobian(float(n_cmd))
         kf.predict(u=float(n_cmd))
         if chosen:
-            H = np.stack([d.h_row(c) for c in chosen])
-            off = np.array([[d.h_offset(c)] for c in chosen])
+            H, off, R = self._measurement(tuple(chosen))
             zv = np.array([[float(z[c])] for c in chosen])
-            R = np.diag([d.r_of(c) for c in chosen])
             kf.update(zv, HJacobian=lambda _x: H, Hx=lambda x: H @ x + off, R=R)
             for c in chosen:
                 self.fused_counts[c] += 1
@@ -243,8 +270,20 @@ class SurgeEKF:
         else:
             kf.update(None, HJacobian=None, Hx=None)
         self.last_channels = tuple(chosen)
-        X, u_r, F, u_f = d.outputs(kf.x[:, 0])
-        return float(X), float(u_r), float(F), float(u_f)
+        X, u_r, F, d0 = kf.x[:4, 0].tolist()
+        return X, u_r, F, self.design.ar.mean + d0  # EKFDesign.outputs
+
+    def _measurement(self, chosen: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray,
+                                                                np.ndarray]:
+        """(H (m, dim), offset (m, 1), R (m, m)) of a set of channels, built once per set."""
+        got = self._meas.get(chosen)
+        if got is None:
+            d = self.design
+            got = (np.stack([d.h_row(c) for c in chosen]),
+                   np.array([[d.h_offset(c)] for c in chosen]),
+                   np.diag([d.r_of(c) for c in chosen]))
+            self._meas[chosen] = got
+        return got
 
     @property
     def x(self) -> np.ndarray:

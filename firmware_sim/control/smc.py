@@ -82,7 +82,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from firmware_sim.model import SurgeModel, check_finite, solve_thrust_equation
+from firmware_sim.model import SCALAR, SurgeModel, check_finite, thrust_root
 
 __all__ = ["SMCParams", "SlidingModeController", "RPM_PER_REV_S"]
 
@@ -139,9 +139,10 @@ class SlidingModeController:
     def __init__(self, params: SMCParams | None = None, model: SurgeModel | None = None) -> None:
         self.params = params if params is not None else SMCParams()
         self.model = model if model is not None else SurgeModel()
-        self.last_sigma: np.ndarray | None = None
-        self.last_n_unsat: np.ndarray | None = None
-        self.last_saturated: np.ndarray | None = None
+        # of the last step: arrays for a batch, floats / bool for one run's scalars
+        self.last_sigma: np.ndarray | float | None = None
+        self.last_n_unsat: np.ndarray | float | None = None
+        self.last_saturated: np.ndarray | bool | None = None
 
     def error_response(self, omega: ArrayLike, output: Literal["x", "u_g"] = "x"
                        ) -> np.ndarray:
@@ -175,18 +176,28 @@ class SlidingModeController:
         eq. 5.27 (Case IIIa, "perfect cancellation"); the flown law leaves them 0.
         """
         check_finite(X=X, u_r=u_r, F=F, u_f=u_f, X_d=X_d, u_f_dot=u_f_dot, u_f_ddot=u_f_ddot)
+        args = (X, u_r, F, u_f, X_d, Xd_dot, Xd_ddot, Xd_dddot, u_f_dot, u_f_ddot)
+        if all(type(v) is float or type(v) is int for v in args):  # one run's tick
+            out = self._law(float(X), float(u_r), float(F), float(u_f), *args[4:], ops=SCALAR)
+            return float(out)
+        out = self._law(np.asarray(X, float), np.asarray(u_r, float), np.asarray(F, float),
+                        np.asarray(u_f, float), *args[4:], ops=np)
+        return float(out) if out.ndim == 0 else out
+
+    def _law(self, X, u_r, F, u_f, X_d, Xd_dot, Xd_ddot, Xd_dddot, u_f_dot, u_f_ddot, ops):
+        """The law of :meth:`step` on arrays (``ops`` numpy) or floats (``ops``
+        :data:`firmware_sim.model.SCALAR`): one formula, the same operations in the same
+        order either way."""
         mp, cp = self.model.params, self.params
         a, lam = mp.alpha, cp.lam
-        u_r = np.asarray(u_r, float)
-        F = np.asarray(F, float)
-        e = np.asarray(X, float) - X_d
-        e1 = u_r + np.asarray(u_f, float) - Xd_dot
-        acc = a * u_r * np.abs(u_r) + F
+        e = X - X_d
+        e1 = u_r + u_f - Xd_dot
+        acc = a * u_r * ops.abs(u_r) + F
         e2 = acc + u_f_dot - Xd_ddot
         s = e2 + 2.0 * lam * e1 + lam * lam * e
-        sat = np.clip(s / cp.phi, -1.0, 1.0)
+        sat = ops.clip(s / cp.phi, -1.0, 1.0)
         # Known part of e''' (without the n-dependent thrust) and the target sigma'.
-        known = 2.0 * a * np.abs(u_r) * acc - F / mp.tau + u_f_ddot - Xd_dddot
+        known = 2.0 * a * ops.abs(u_r) * acc - F / mp.tau + u_f_ddot - Xd_dddot
         target = -2.0 * lam * e2 - lam * lam * e1
         if cp.eta_acts_on == "sigma_dot":
             target = target - cp.eta * sat
@@ -194,10 +205,10 @@ class SlidingModeController:
         else:
             y = mp.tau * (target - known) - mp.beta * cp.eta * sat
         gamma = 0.0 if cp.drop_thrust_reduction else mp.gamma
-        n = solve_thrust_equation(y, u_r, mp.beta, gamma)
+        n = thrust_root(y, u_r, mp.beta, gamma, ops)
         n_max = cp.n_max
-        out = np.clip(n, -n_max, n_max)
+        out = ops.clip(n, -n_max, n_max)
         self.last_sigma = s
         self.last_n_unsat = n
-        self.last_saturated = np.abs(n) > n_max
-        return float(out) if out.ndim == 0 else out
+        self.last_saturated = ops.abs(n) > n_max
+        return out

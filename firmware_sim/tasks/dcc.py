@@ -66,11 +66,11 @@ class DccTask(Task):
         if fresh_finite(inputs["nav_x"], tick):
             z["x"] = float(inputs["nav_x"].value)
         if ok.get("adv", True) and fresh_finite(inputs["adv_vel_body"], tick, (0,)):
-            z["u_r"] = -float(np.asarray(inputs["adv_vel_body"].value)[0])
+            z["u_r"] = -float(inputs["adv_vel_body"].value[0])
         dv, lock = inputs["dvl_vel_body"], inputs["dvl_valid"]
         if ok.get("dvl", True) and fresh_finite(dv, tick, (0,)) and fresh(lock, tick) \
                 and lock.value:
-            z["u_g"] = float(np.asarray(dv.value)[0])
+            z["u_g"] = float(dv.value[0])
         return z
 
     def iterate(self, tick: Tick, inputs: Mapping[str, Sample]) -> dict[str, Any]:

@@ -187,5 +187,10 @@ def fresh_finite(s: Sample, tick: Tick, keys: Sequence[int] = ()) -> bool:
     """Fresh and finite (all elements, or the given indices)."""
     if not fresh(s, tick):
         return False
-    v = np.asarray(s.value, float)
+    v = s.value
+    if type(v) is float or type(v) is int or type(v) is bool:  # a scalar field's sample
+        return math.isfinite(v)
+    if keys and type(v) is np.ndarray:  # a few elements of a vector field
+        return all(math.isfinite(v[k]) for k in keys)
+    v = np.asarray(v, float)
     return bool(np.all(np.isfinite(v[list(keys)] if keys else v)))
