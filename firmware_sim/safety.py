@@ -50,6 +50,7 @@ Every transition is a :class:`SafetyEvent` (time s, cause, action, detail) in
 from __future__ import annotations
 
 import math
+import struct
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -64,6 +65,7 @@ MODE_NAMES = {NOMINAL: "nominal", DEGRADED: "degraded", ABORT: "abort",
 CAUSES = ("dvl", "adv", "compass", "depth", "battery_sensor", "leak", "low_battery",
           "motor_link", "plant_link", "overrun", "depth_limit", "controller")
 CAUSE_BIT = {c: 1 << i for i, c in enumerate(CAUSES)}
+_F8 = struct.Struct("d")  # a scalar's bytes as np.asarray(v, float).tobytes() has them
 OVERRIDABLE = frozenset({"leak", "low_battery"})
 ACTIONS = ("degrade", "abort", "warn", "log", "recovered", "override", "drive_home")
 
@@ -276,14 +278,19 @@ class SafetyMonitor:
         age = t - float(s.stamp)
         if age > c.stale_s:
             return "stale", f"age {age:.2f} s > {c.stale_s} s"
-        value = np.asarray(s.value, dtype=float)
+        v = s.value
+        scalar = type(v) is float or type(v) is int or type(v) is bool
         if s.seq != st.last_seq:
-            raw = value.tobytes()
+            raw = _F8.pack(v) if scalar else np.asarray(v, dtype=float).tobytes()
             if raw != st.last_value or math.isnan(st.last_change_t):
                 st.last_value, st.last_change_t = raw, t
             st.last_seq = s.seq
-        if not np.all(np.isfinite(value)) or np.any(value < c.lo) or np.any(value > c.hi):
-            return "implausible", f"value {np.round(value, 4).tolist()} outside [{c.lo}, {c.hi}]"
+        lo, hi = c.lo, c.hi
+        # every component finite and inside [lo, hi], on Python floats (a field has 1-3)
+        if not all(math.isfinite(x) and lo <= x <= hi for x in (
+                (float(v),) if scalar else np.asarray(v, dtype=float).ravel().tolist())):
+            value = np.asarray(v, dtype=float)
+            return "implausible", f"value {np.round(value, 4).tolist()} outside [{lo}, {hi}]"
         if c.valid_field:
             v = samples.get(c.valid_field)
             if v is not None and _valid(v) and not bool(v.value):
@@ -405,10 +412,11 @@ def gate_thrust(command: Any, thrust_ok: Any) -> np.ndarray:
     aborted (thrust_ok False). ``thrust_ok`` None (no verdict on the bus yet) allows.
     The motor task (:mod:`firmware_sim.tasks.motor`) and the in-process drills apply
     this one function, so an abort check measures the firmware's own output."""
-    cmd = np.asarray(command, dtype=float)
-    if thrust_ok is None:
-        return cmd
-    return np.where(np.asarray(thrust_ok, dtype=bool), cmd, 0.0)
+    if thrust_ok is None or thrust_ok is True:  # one verdict (the motor task's tick)
+        return np.array(command, dtype=float)
+    if thrust_ok is False:
+        return np.zeros(np.shape(command))
+    return np.where(np.asarray(thrust_ok, dtype=bool), np.asarray(command, dtype=float), 0.0)
 
 
 def _valid(s: Any) -> bool:
@@ -416,4 +424,6 @@ def _valid(s: Any) -> bool:
 
 
 def _finite(v: Any) -> bool:
+    if type(v) is float or type(v) is int or type(v) is bool:
+        return math.isfinite(v)
     return bool(np.all(np.isfinite(np.asarray(v, dtype=float))))
