@@ -17,10 +17,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.polynomial import Polynomial
+from numpy.polynomial import polyutils as pu
 from numpy.typing import ArrayLike
+
+from firmware_sim.model import SCALAR
 
 __all__ = ["VoltageMap", "ShaftVoltageMaps"]
 
@@ -72,6 +76,30 @@ class VoltageMap:
         if self.odd_extension:
             return np.sign(n) * self.poly(np.abs(n))
         return self.poly(n)
+
+    @cached_property
+    def _scalar_terms(self) -> tuple[float, float, tuple[float, ...]]:
+        """(off, scl, coefficients low to high) of ``poly`` as Python floats: what
+        numpy.polynomial's ``__call__`` maps and Horner-evaluates."""
+        off, scl = pu.mapparms(self.poly.domain, self.poly.window)
+        return float(off), float(scl), tuple(float(c) for c in self.poly.coef)
+
+    def voltage_of(self, n_cmd: float) -> tuple[float, bool]:
+        """:meth:`voltage` of one commanded speed (rev/s) as (V, saturated), on Python
+        floats: numpy.polynomial's own steps (domain map, Horner from the top coefficient)
+        in the same order, hence the same bits, without the arrays (the motor task's tick)."""
+        n = float(n_cmd)
+        if not math.isfinite(n):
+            raise ValueError("n_cmd contains NaN or inf")
+        off, scl, c = self._scalar_terms
+        x = off + scl * (abs(n) if self.odd_extension else n)
+        v = c[-1] + x * 0.0
+        for ci in c[-2::-1]:
+            v = ci + v * x
+        if self.odd_extension:
+            v = SCALAR.sign(n) * v
+        lim = self.v_limit
+        return SCALAR.clip(v, -lim, lim), abs(v) > lim
 
     def voltage(self, n_cmd: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(voltage clipped to +/- v_limit, saturated flag) for commanded speed(s) n (rev/s)."""

@@ -63,8 +63,6 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from firmware_sim.bus import Sample
 from firmware_sim.safety import gate_thrust
 from firmware_sim.task import Task, Tick
@@ -212,9 +210,9 @@ class MotorOutputTask(Task):
     def volts(self, n_rps: float) -> tuple[list[float], list[bool]]:
         v, sat = [], []
         for s in SHAFTS:
-            vv, ss = self.maps[s].voltage(n_rps)
-            v.append(float(vv))
-            sat.append(bool(ss))
+            vv, ss = self.maps[s].voltage_of(n_rps)
+            v.append(vv)
+            sat.append(ss)
         return v, sat
 
     def thruster_volts(self, cmd: Sample, ok: Sample | None) -> list[float]:
@@ -272,7 +270,7 @@ class MotorOutputTask(Task):
         n = inputs["n_cmd"]
         ok = inputs.get("safety_thrust_ok")
         thrust_ok = bool(ok.value) if ok is not None and ok.valid else None
-        v, sat = self.volts(float(n.value) if n.valid and np.isfinite(n.value) else 0.0)
+        v, sat = self.volts(float(n.value) if n.valid and math.isfinite(n.value) else 0.0)
         v = [float(x) for x in gate_thrust(v, thrust_ok)]  # the safety monitor's abort: 0 V
         sat = [bool(s) for s in gate_thrust(sat, thrust_ok)]
         tv = self.thruster_volts(inputs["thruster_cmd_v"], ok) if self.thrusters else None
