@@ -124,6 +124,26 @@ class MotorCodec:
         self._status_ids = {m.frame_id: s for s, m in self._status.items()}
         self._command_frame_ids = (frozenset(self._cmd_ids) | frozenset(self._pair_ids)
                                    | {self._fin.frame_id})
+        # per frame id, every signal's (name, lowest, highest) encodable value: the DBC's
+        # range with cantools' own tolerance of 1e-6 of a step
+        inf = float("inf")
+        self._ranges = {m.frame_id: tuple(
+            (g.name, -inf if g.minimum is None else g.minimum - abs(g.conversion.scale) * 1e-6,
+             inf if g.maximum is None else g.maximum + abs(g.conversion.scale) * 1e-6)
+            for g in m.signals) for m in self.db.messages}
+
+    def _encode(self, m: cantools.database.Message, values: dict[str, float | int]) -> bytes:
+        """``m``'s data for ``values`` (one value per signal of the frame); ValueError naming
+        the frame and the signal outside its DBC range (or NaN). Checked here, then encoded
+        by cantools unchecked: cantools' strict mode validates the same ranges but costs
+        more than the encoding itself, for the frames sent every tick."""
+        for name, lo, hi in self._ranges[m.frame_id]:
+            v = values[name]
+            if not lo <= v <= hi:
+                g = m.get_signal_by_name(name)
+                raise ValueError(f"{m.name}: signal {name!r} value {v} outside its range "
+                                 f"[{g.minimum}, {g.maximum}]")
+        return m.encode(values, strict=False)
 
     @property
     def command_ids(self) -> dict[int, str]:
@@ -148,10 +168,11 @@ class MotorCodec:
 
     def encode_command(self, shaft: str, voltage_v: float, counter: int,
                        enable: bool = True) -> can.Message:
-        """One command frame; ValueError (cantools EncodeError) outside -30..30 V."""
+        """One command frame; ValueError naming the signal outside -30..30 V (or a counter
+        outside 0..255)."""
         m = self._cmd[_shaft(shaft)]
-        data = m.encode({"Voltage": float(voltage_v), "Enable": int(bool(enable)),
-                         "Counter": int(counter)}, strict=True)
+        data = self._encode(m, {"Voltage": float(voltage_v), "Enable": int(bool(enable)),
+                                "Counter": int(counter)})
         return can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False)
 
     def encode_status(self, shaft: str, speed_rps: float, current_a: float, cmd_counter: int,
@@ -160,9 +181,9 @@ class MotorCodec:
         if fault not in FAULTS:
             raise ValueError(f"fault: {fault!r} is not one of {', '.join(FAULTS)}")
         m = self._status[_shaft(shaft)]
-        data = m.encode({"ShaftSpeed": float(speed_rps), "Current": float(current_a),
-                         "CmdCounter": int(cmd_counter), "Counter": int(counter),
-                         "Fault": FAULTS.index(fault)}, strict=True)
+        data = self._encode(m, {"ShaftSpeed": float(speed_rps), "Current": float(current_a),
+                                "CmdCounter": int(cmd_counter), "Counter": int(counter),
+                                "Fault": FAULTS.index(fault)})
         return can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False)
 
     def decode_command(self, msg: can.Message) -> MotorCommand | None:
@@ -190,11 +211,8 @@ class MotorCodec:
                              f"{voltages_v!r}")
         m = self._pairs[pair]
         bow, stern = (float(v) for v in voltages_v)
-        try:
-            data = m.encode({"BowVoltage": bow, "SternVoltage": stern,
-                             "Enable": int(bool(enable)), "Counter": int(counter)}, strict=True)
-        except cantools.database.EncodeError as exc:  # names the signal and its range
-            raise ValueError(f"{m.name}: {exc}") from None
+        data = self._encode(m, {"BowVoltage": bow, "SternVoltage": stern,
+                                "Enable": int(bool(enable)), "Counter": int(counter)})
         return can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False)
 
     def decode_thruster(self, msg: can.Message) -> ThrusterCommand | None:
@@ -218,11 +236,8 @@ class MotorCodec:
             raise ValueError(f"angles_rad: need {len(FINS)} values {list(FINS)}, got "
                              f"{angles_rad!r}")
         values = {sig: float(a) for sig, a in zip(_FIN_SIGNALS, angles_rad, strict=True)}
-        try:
-            data = self._fin.encode({**values, "Enable": int(bool(enable)),
-                                     "Counter": int(counter)}, strict=True)
-        except cantools.database.EncodeError as exc:
-            raise ValueError(f"{FIN_NAME}: {exc}") from None
+        data = self._encode(self._fin, {**values, "Enable": int(bool(enable)),
+                                        "Counter": int(counter)})
         return can.Message(arbitration_id=self._fin.frame_id, data=data, is_extended_id=False)
 
     def decode_fins(self, msg: can.Message) -> FinCommand | None:
