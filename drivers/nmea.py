@@ -8,10 +8,13 @@ The payload is printable ASCII without ``$`` or ``*``.
 
 from __future__ import annotations
 
+import re
 from functools import reduce
 from operator import xor
 
 _HEX = b"0123456789ABCDEF"
+_NOT_PAYLOAD = re.compile(rb"[^\x20-\x7e]|[$*]")
+"""A byte no sentence payload may hold: a non-printable, ``$`` or ``*``."""
 
 
 def xor_checksum(payload: bytes) -> int:
@@ -38,7 +41,7 @@ def parse_sentence(line: bytes) -> bytes:
     payload, hh = body[1:-3], body[-2:]
     if any(c not in _HEX for c in hh):
         raise ValueError(f"sentence checksum {hh!r} is not two upper-case hex digits")
-    if any(b < 0x20 or b > 0x7E or b in b"$*" for b in payload):
+    if _NOT_PAYLOAD.search(payload):
         raise ValueError("sentence payload holds a non-printable, '$' or '*'")
     want, got = int(hh, 16), xor_checksum(payload)
     if want != got:

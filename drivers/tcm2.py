@@ -119,7 +119,7 @@ def decode(sentence: bytes) -> Tcm2Word:
     for m in _WORD.finditer(payload):
         if m.start() != pos:
             break
-        idx = next(i for i, g in enumerate(m.groups()) if g is not None)
+        idx = m.lastindex - 1  # one group per alternative: the field that matched
         if idx <= last:
             raise ValueError(f"TCM2 field {_LETTERS[idx]} out of order in {payload!r}")
         last = idx

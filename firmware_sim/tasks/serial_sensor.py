@@ -63,6 +63,10 @@ class Link:
     capacity: int
     closer: Callable[[], None]
     total: int = 0
+    fields: tuple[str, ...] = ()  # its bus fields, link_fields(name): named once
+
+    def __post_init__(self) -> None:
+        self.fields = link_fields(self.name)
 
 
 class LinkFault(RuntimeError):
@@ -139,7 +143,8 @@ class SerialSensorTask(Task):
                             f"more than its raw capacity {link.capacity}")
         if n == 0:
             return b""
-        ser.timeout = self.read_timeout_s
+        if ser.timeout != self.read_timeout_s:  # pyserial reconfigures the port on every set
+            ser.timeout = self.read_timeout_s
         data = ser.read(n)
         if len(data) != n:
             raise LinkFault(f"{self.name}: link {link.name!r} read {len(data)} of {n} bytes "
@@ -156,15 +161,18 @@ class SerialSensorTask(Task):
         records: dict[str, list] = {}
         for link in self.links:
             data = self._read(link, expect)
-            link.total += len(data)
-            records[link.name] = link.decode(data, tick.time) if data else []
+            n = len(data)
+            link.total += n
             raw = np.zeros(link.capacity, np.uint8)
-            raw[:len(data)] = np.frombuffer(data, np.uint8)
+            if n:
+                records[link.name] = link.decode(data, tick.time)
+                raw[:n] = np.frombuffer(data, np.uint8)
+            else:
+                records[link.name] = []
             st = link.decoder.stats
-            out.update({f"{link.name}_raw": raw, f"{link.name}_raw_n": len(data),
-                        f"{link.name}_frames_ok": int(st.frames_ok),
-                        f"{link.name}_frames_bad": int(st.frames_bad),
-                        f"{link.name}_bytes": link.total})
+            f_raw, f_n, f_ok, f_bad, f_bytes = link.fields
+            out[f_raw], out[f_n], out[f_bytes] = raw, n, link.total
+            out[f_ok], out[f_bad] = int(st.frames_ok), int(st.frames_bad)
         out.update(self.measure(records, tick, inputs))
         return out
 
