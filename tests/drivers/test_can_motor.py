@@ -94,3 +94,23 @@ def test_motor_node_applies_commands_and_reports():
         exec_bus.send(MotorCodec().encode_command("port", 15.0, counter=seq + 1, enable=False))
         node.poll(1.0)
         assert node.voltages()[0] == 0.0
+
+
+def test_checked_encoding_gives_strict_cantools_bytes_and_refuses_nan(codec):
+    """MotorCodec checks the DBC ranges itself and encodes unchecked: the bytes of every
+    frame must be cantools' strict encoding's, and NaN (which cantools' range check lets
+    through) is refused naming the signal."""
+    import numpy as np
+
+    rng = np.random.default_rng(4)
+    for m in codec.db.messages:
+        for _ in range(300):
+            vals = {g.name: (int(rng.integers(g.minimum, g.maximum + 1))
+                             if g.conversion.scale == 1 and g.conversion.offset == 0
+                             else float(rng.uniform(g.minimum, g.maximum)))
+                    for g in m.signals}
+            assert codec._encode(m, vals) == m.encode(vals, strict=True)
+    with pytest.raises(ValueError, match="MOTOR_CMD_PORT.*Voltage"):
+        codec.encode_command("port", float("nan"), counter=0)
+    with pytest.raises(ValueError, match="Counter"):
+        codec.encode_command("stbd", 1.0, counter=256)

@@ -219,3 +219,22 @@ def test_bad_inputs_raise_naming_them():
         ekf.step(float("inf"), {})
     with pytest.raises(ValueError, match="u_g"):
         ekf.step(0.0, {"u_g": 0.0}, stamps={"x": 1.0})
+
+
+def test_one_run_tick_on_floats_gives_the_design_model_bits():
+    """SurgeEKF's per-tick prediction and Jacobian (Python floats, F rewritten in place)
+    equal EKFDesign.f / F_jac (numpy) bit for bit, at zero and negative-zero speeds too."""
+    d = EKFDesign(MODEL, AR4)
+    kf = SurgeEKF(d).kf
+    rng = np.random.default_rng(5)
+    for k in range(400):
+        x = rng.normal(0.0, [1.0, 0.3, 0.1, 0.05, 0.05, 0.05, 0.05])
+        n = float(rng.normal(0.0, 5.0)) if k % 4 else (0.0, -0.0, 0.0, 8.0)[k // 4 % 4]
+        if k % 7 == 0:
+            x[1] = (0.0, -0.0)[k % 2]
+        kf.x = x.reshape(-1, 1).copy()
+        kf.set_jacobian(n)
+        assert kf.F.tobytes() == d.F_jac(x, n).tobytes(), k
+        kf.predict_x(n)
+        assert kf.x.shape == (d.dim, 1)
+        assert kf.x[:, 0].tobytes() == d.f(x, n).tobytes(), k

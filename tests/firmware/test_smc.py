@@ -208,3 +208,27 @@ def test_propeller_activity_scales_as_sqrt_eta_like_table_8_1():
     ratio = sn / np.sqrt(etas)
     assert np.all(np.diff(sn) < 0)
     assert np.max(ratio) / np.min(ratio) < 1.5
+
+
+@pytest.mark.parametrize("params", [SMCParams(), SMCParams(eta=10.0, lam=0.3),
+                                    SMCParams(drop_thrust_reduction=False),
+                                    SMCParams(eta=5.0, eta_acts_on="sigma_dot")])
+def test_one_run_float_path_gives_the_array_path_bits(params):
+    """One run's tick goes through Python floats (firmware_sim.model.SCALAR): every output
+    and diagnostic must equal the numpy path's bit for bit (lockstep digests rely on it)."""
+    rng = np.random.default_rng(8)
+    X = np.concatenate([rng.normal(0.0, 3.0, 300), [0.0, -0.0, 0.0, 40.0]])
+    u_r = np.concatenate([rng.normal(0.0, 0.3, 300), [0.0, -0.0, 0.1, -0.0]])
+    F = np.concatenate([rng.normal(0.0, 0.1, 300), [0.0, 0.0, -0.0, 0.0]])
+    u_f = np.concatenate([rng.normal(-0.1, 0.1, 300), [0.0, 0.0, -0.1, 0.0]])
+    arr = SlidingModeController(params)
+    nb = arr.step(X, u_r, F, u_f, 0.25)
+    one = SlidingModeController(params)
+    for i in range(X.size):
+        n = one.step(float(X[i]), float(u_r[i]), float(F[i]), float(u_f[i]), 0.25)
+        assert type(n) is float
+        assert np.float64(n).tobytes() == nb[i].tobytes(), i
+        assert np.float64(one.last_n_unsat).tobytes() == arr.last_n_unsat[i].tobytes(), i
+        assert np.float64(one.last_sigma).tobytes() == arr.last_sigma[i].tobytes(), i
+        assert one.last_saturated == arr.last_saturated[i]
+    assert arr.last_saturated.any() and not arr.last_saturated.all()

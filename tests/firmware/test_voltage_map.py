@@ -85,3 +85,26 @@ def test_bad_inputs_raise_naming_them():
     m = VoltageMap.fit(*motor_data(0.3, rng))
     with pytest.raises(ValueError, match="n_cmd"):
         m.voltage(np.nan)
+
+
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_voltage_of_one_speed_gives_voltage_bits(two_sided):
+    """The motor task's per-tick map (Python floats) equals voltage() bit for bit, at the
+    limits, at +-0 and beyond saturation; a non-finite speed is refused like voltage()."""
+    rng = np.random.default_rng(2)
+    n = np.array([0.0, 1.5, 3.0, 4.4, 5.8, 7.1, 8.4])
+    v = np.array([0.0, 4.0, 8.0, 12.0, 16.0, 20.0, 24.0]) + rng.normal(0.0, 0.1, 7)
+    if two_sided:
+        n, v = np.concatenate([-n[:0:-1], n]), np.concatenate([-v[:0:-1] - 0.3, v])
+    vm = VoltageMap.fit(v, n)
+    assert vm.odd_extension is not two_sided
+    speeds = np.concatenate([rng.uniform(-12.0, 12.0, 3000), [0.0, -0.0, 8.4, -8.4, 1e-300]])
+    for s in speeds:
+        ref, ref_sat = vm.voltage(float(s))
+        got, sat = vm.voltage_of(float(s))
+        assert type(got) is float and type(sat) is bool
+        assert np.float64(got).tobytes() == np.asarray(ref).tobytes(), s
+        assert sat == bool(ref_sat)
+    assert vm.voltage_of(12.0)[1] and not vm.voltage_of(1.0)[1]
+    with pytest.raises(ValueError, match="n_cmd"):
+        vm.voltage_of(float("nan"))
