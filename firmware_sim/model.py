@@ -38,10 +38,14 @@ __all__ = [
     "LinearSurgeModel",
     "solve_thrust_equation",
     "check_finite",
+    "finite",
+    "thrust_root",
+    "SCALAR",
 ]
 
 
-def _finite(v: object) -> bool:
+def finite(v: object) -> bool:
+    """True if every entry of ``v`` (a number or an array) is finite."""
     if type(v) is float or type(v) is int:  # the per-tick scalars: no array round trip
         return math.isfinite(v)
     return bool(np.all(np.isfinite(np.asarray(v, float))))
@@ -49,7 +53,7 @@ def _finite(v: object) -> bool:
 
 def check_finite(**values: object) -> None:
     """Raise ValueError naming every argument that holds a NaN or infinite entry."""
-    bad = [name for name, v in values.items() if not _finite(v)]
+    bad = [name for name, v in values.items() if not finite(v)]
     if bad:
         raise ValueError(f"non-finite value in {', '.join(bad)}")
 

@@ -53,7 +53,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import ArrayLike
 
 from firmware_sim.control.ar import ARModel
-from firmware_sim.model import SCALAR, SurgeModel, check_finite
+from firmware_sim.model import SCALAR, SurgeModel, check_finite, finite
 
 __all__ = ["CHANNELS", "EKFDesign", "SurgeEKF", "BatchSurgeEKF"]
 
@@ -254,7 +254,8 @@ class SurgeEKF:
         z maps channel ("x" m, "u_r" m/s, "u_g" m/s) to the sample that arrived this tick.
         Returns the posterior (X, u_r, F, u_f).
         """
-        check_finite(n_cmd=n_cmd, **{f"z[{k!r}]": v for k, v in z.items()})
+        if not (finite(n_cmd) and all(finite(v) for v in z.values())):  # names them
+            check_finite(n_cmd=n_cmd, **{f"z[{k!r}]": v for k, v in z.items()})
         chosen = self.select(z, stamps)
         kf = self.kf
         kf.set_jacobian(float(n_cmd))
