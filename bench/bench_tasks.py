@@ -16,6 +16,9 @@ timed call). Printed per task: wall and CPU time per ``iterate`` (us, best pass 
 baseline worktree of main, ``git worktree add --detach /work/wt/NAME-base main``) in a
 subprocess, alternating with this tree's, and prints both side by side with the ratio
 and whether the outputs' digests agree (they must: the per-tick outputs bit for bit).
+(The same comparison of whole runs: ``bench_hil.py`` of each tree, each started from its
+own tree's directory with ``PYTHONPATH`` set to it - the executive's children start with
+``python -c``, which puts the working directory first on ``sys.path``.)
 ``--profile TASK`` prints cProfile's top functions of that task's iterate instead.
 """
 

@@ -29,7 +29,7 @@ bytes back reproduces every output bit for bit (``phoenix-hil replay``).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -63,7 +63,7 @@ class Link:
     capacity: int
     closer: Callable[[], None]
     total: int = 0
-    fields: tuple[str, ...] = ()  # its bus fields, link_fields(name): named once
+    fields: tuple[str, ...] = field(init=False, default=())  # link_fields(name), named once
 
     def __post_init__(self) -> None:
         self.fields = link_fields(self.name)
