@@ -203,6 +203,9 @@ class DeviceEmulator(ABC):
         self._pending = bytearray()
         self._wake_tail = b""
         self._emitted: deque[EmittedFrame] = deque(maxlen=self.EMITTED_KEEP)
+        #: keep :class:`EmittedFrame` records for :meth:`pop_emitted` (``capture``, tests);
+        #: a transport that never reads them (the device bridge) sets it False
+        self.keep_emitted = True
         self.shell: CommandShell | None = None
         #: s, time of the latest receive/poll call (command handlers read it)
         self.t_last = 0.0
@@ -293,6 +296,9 @@ class DeviceEmulator(ABC):
         caller fell further behind, the missed pings are dropped (the schedule restarts at t).
         """
         self.t_last = t
+        nxt = self._next_ping
+        if not self._pending and nxt is not None and t < nxt:
+            return b""  # nothing queued and no ping due: the common case in lockstep
         out = bytearray(self._pending)
         self._pending.clear()
         if self.pinging and not self.in_command_mode and self.truth is not None:
@@ -331,7 +337,9 @@ class DeviceEmulator(ABC):
     def _record(self, t: float, nbytes: int, encoded: Mapping[str, float]) -> None:
         """Log one emitted frame (called by _ping) and advance the frame counter."""
         assert self.truth is not None
-        self._emitted.append(EmittedFrame(t, self.frames, nbytes, self.truth, dict(encoded)))
+        if self.keep_emitted:
+            self._emitted.append(EmittedFrame(t, self.frames, nbytes, self.truth,
+                                              dict(encoded)))
         self.frames += 1
 
     def pop_emitted(self) -> list[EmittedFrame]:

@@ -147,10 +147,12 @@ def open_ports(devices: Mapping[str, Any], urls: Mapping[str, str],
 
 
 def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
-                 faults: Sequence[str] = ()) -> dict[str, Any]:
+                 faults: Sequence[str] = (), keep_emitted: bool = True) -> dict[str, Any]:
     """The emulators, in :data:`DEVICES` order then the :data:`OPTIONAL_DEVICES` named in
     ``settings``, with their seeded generators; those with faults on their target
-    (``faults``: ``--fault`` strings) wrapped in FaultyDevice."""
+    (``faults``: ``--fault`` strings) wrapped in FaultyDevice. ``keep_emitted`` False: the
+    emulators keep no frame records (:attr:`drivers.device.DeviceEmulator.keep_emitted`;
+    the bridge never reads them)."""
     from drivers.catalog import emulator_class
     from drivers.fault_injection import TARGET_OF_DEVICE, FaultyDevice
     from hil import seeds
@@ -167,6 +169,7 @@ def make_devices(settings: Mapping[str, Mapping[str, Any]], seed: int,
         if n in OPTIONAL_DEVICES and n not in settings:
             continue
         emu = emulator_class(n)(dict(settings.get(n, {})), np.random.default_rng(ss))
+        emu.keep_emitted = keep_emitted
         target = TARGET_OF_DEVICE.get(n)
         if target is not None and fp.for_target(target):
             emu = FaultyDevice(emu, fp, fp.rng_for(target, seed), target)
@@ -247,7 +250,10 @@ class LinkGate:
 
 def write_all(port: Any, data: bytes, timeout: float = WRITE_TIMEOUT_S) -> None:
     """Write every byte to the pty master (waiting while the client's buffer is full)."""
-    view = memoryview(data)
+    n = port.write(data)
+    if n == len(data):  # the usual case: one write, no copy
+        return
+    view = memoryview(data)[n:]
     end = time.monotonic() + timeout
     while view:
         n = port.write(bytes(view))
@@ -270,6 +276,10 @@ class LockstepPump:
         self.t = 0.0
         self.bytes_out = {n: 0 for n in devices}
         self.bytes_in = {n: 0 for n in devices}
+        # ports with a file descriptor are read only when select says so (one syscall a
+        # tick for all of them); others (test doubles) are read every tick
+        self._fds = {p.fileno(): n for n, p in self.ports.items() if hasattr(p, "fileno")}
+        self._unselectable = [n for n, p in self.ports.items() if not hasattr(p, "fileno")]
 
     def serve_input(self, name: str) -> None:
         """Answer what the client typed (command dialogue), at the frozen sim time."""
@@ -298,20 +308,32 @@ class LockstepPump:
                 raise BridgeError(f"truth of step {msg['step']} arrived while waiting for "
                                   f"step {k} (tick/step mismatch)")
 
-    def tick(self, k: int) -> list[int]:
-        self.t = k * self.period
-        truth = self.link.feed(self.t, self.truth_for(k)) if k >= 1 else None
-        counts = []
-        for name in self.devices:
+    def serve_waiting(self) -> None:
+        """:meth:`serve_input` for every device whose client typed something."""
+        if self._fds:
+            ready, _, _ = select.select(list(self._fds), [], [], 0.0)
+            for fd in ready:
+                self.serve_input(self._fds[fd])
+        for name in self._unselectable:
             self.serve_input(name)
-            dev = self.devices[name]
+
+    def tick(self, k: int) -> list[int]:
+        """Tick ``k``: answer the typed input, give the truth of step k to every emulator,
+        poll each at t_K and write its output; returns the byte counts (devices' order)."""
+        self.t = t = k * self.period
+        truth = self.link.feed(t, self.truth_for(k)) if k >= 1 else None
+        self.serve_waiting()
+        counts = []
+        ports, bytes_out = self.ports, self.bytes_out
+        for name, dev in self.devices.items():
             if truth is not None:
                 dev.set_truth(truth)
-            out = dev.poll(self.t)
-            if out:
-                write_all(self.ports[name], out)
-            self.bytes_out[name] += len(out)
-            counts.append(len(out))
+            out = dev.poll(t)
+            n = len(out)
+            if n:
+                write_all(ports[name], out)
+                bytes_out[name] += n
+            counts.append(n)
         return counts
 
     def stats(self) -> dict[str, Any]:
@@ -363,7 +385,8 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
 
     keys = plant_keys(vehicle)
     link = TruthLink(plan(cli=list(faults)).for_target("plant_link"), seed)
-    devices = {n: LinkGate(d, link) for n, d in make_devices(settings, seed, faults).items()}
+    emulators = make_devices(settings, seed, faults, keep_emitted=False)
+    devices = {n: LinkGate(d, link) for n, d in emulators.items()}
     link_lock = threading.Lock()
     ports = open_ports(devices, urls, _log)
     truths: queue.SimpleQueue = queue.SimpleQueue()
