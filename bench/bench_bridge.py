@@ -50,8 +50,10 @@ def pump_once(s, msgs: list[dict]) -> tuple[float, float, float, dict[str, tuple
 
     period = 1.0 / s.run.control_rate_hz
     link = TruthLink((), s.run.seed)
-    devices = {n: LinkGate(d, link) for n, d in
-               make_devices(device_settings(s), s.run.seed, keep_emitted=False).items()}
+    raw = make_devices(device_settings(s), s.run.seed)
+    for d in raw.values():  # as the bridge makes them (an attribute main's tree ignores)
+        d.keep_emitted = False
+    devices = {n: LinkGate(d, link) for n, d in raw.items()}
     ports = {n: PtyPort() for n in devices}
     clients = {n: os.open(p.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
                for n, p in ports.items()}

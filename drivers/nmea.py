@@ -12,6 +12,8 @@ from functools import reduce
 from operator import xor
 
 _HEX = b"0123456789ABCDEF"
+_PAYLOAD_OK = bytes(b for b in range(0x20, 0x7F) if b not in b"$*")
+"""The bytes a sentence payload may hold (printable ASCII but ``$`` and ``*``)."""
 
 
 def xor_checksum(payload: bytes) -> int:
@@ -22,7 +24,7 @@ def xor_checksum(payload: bytes) -> int:
 def frame_sentence(payload: str | bytes) -> bytes:
     """``$payload*hh\\r\\n``; ValueError if the payload holds ``$``, ``*`` or non-printables."""
     raw = payload.encode("ascii") if isinstance(payload, str) else bytes(payload)
-    if any(b < 0x20 or b > 0x7E or b in b"$*" for b in raw):
+    if raw.translate(None, _PAYLOAD_OK):  # a byte that is not printable or is '$' or '*'
         raise ValueError(f"sentence payload {raw!r} must be printable ASCII without '$' or '*'")
     return b"$" + raw + b"*%02X\r\n" % xor_checksum(raw)
 

@@ -123,6 +123,8 @@ class Tcm2Emulator(DeviceEmulator):
         if hard.shape != (3,) or not np.all(np.isfinite(hard)):
             raise ValueError(f"tcm2: hard_iron_ut {s['hard_iron_ut']!r} must be 3 finite uT")
         self.hard_iron = hard
+        self._field_key: tuple[float, float, float] | None = None
+        self._field = np.zeros(3)
         require_numbers("tcm2", s, positive=("field_total_ut", "tilt_range_deg", "mag_range_ut",
                                              "distortion_frac", "distortion_dip_deg"),
                         nonnegative=("mag_noise_ut", "tilt_noise_deg"))
@@ -202,30 +204,40 @@ class Tcm2Emulator(DeviceEmulator):
             raise CommandError("003")
         s, rng = self.settings, self.rng
         f_total = float(s["field_total_ut"])
-        f_ned = earth_field_ned(f_total, float(s["inclination_deg"]),
-                                float(s["declination_deg"]))
+        incl = float(s["inclination_deg"])
+        f_ned = self._field_ned(f_total, incl, float(s["declination_deg"]))
         b = body_field(truth.heading_deg, truth.pitch_deg, truth.roll_deg, f_ned)
         b = b + self.hard_iron + rng.normal(0.0, float(s["mag_noise_ut"]), 3)
         err = 0
         lim_b = float(s["mag_range_ut"])
-        if np.any(np.abs(b) > lim_b):
+        bx, by, bz = b.tolist()  # the limit checks on floats: numpy reductions of 3
+        if abs(bx) > lim_b or abs(by) > lim_b or abs(bz) > lim_b:  # values cost more
             err |= tcm2.ERR_MAGNETOMETER
             b = np.clip(b, -lim_b, lim_b)
-        tilt = np.array([truth.pitch_deg, truth.roll_deg]) + rng.normal(
-            0.0, float(s["tilt_noise_deg"]), 2)
+            bx, by, bz = b.tolist()
+        n_pitch, n_roll = rng.normal(0.0, float(s["tilt_noise_deg"]), 2).tolist()
+        pitch, roll = truth.pitch_deg + n_pitch, truth.roll_deg + n_roll
         lim_t = float(s["tilt_range_deg"])
-        if np.any(np.abs(tilt) > lim_t):
+        if abs(pitch) > lim_t or abs(roll) > lim_t:
             err |= tcm2.ERR_INCLINOMETER
-            tilt = np.clip(tilt, -lim_t, lim_t)
-        heading, dip = tilt_compensated_heading(b, tilt[0], tilt[1])
-        if (abs(float(np.linalg.norm(b)) - f_total) > float(s["distortion_frac"]) * f_total
-                or abs(dip - float(s["inclination_deg"])) > float(s["distortion_dip_deg"])):
+            pitch, roll = min(max(pitch, -lim_t), lim_t), min(max(roll, -lim_t), lim_t)
+        heading, dip = tilt_compensated_heading(b, pitch, roll)
+        norm = math.sqrt(float(b.dot(b)))  # numpy.linalg.norm's own formula for a vector
+        if (abs(norm - f_total) > float(s["distortion_frac"]) * f_total
+                or abs(dip - incl) > float(s["distortion_dip_deg"])):
             err |= tcm2.ERR_DISTORTION
         return tcm2.Tcm2Word(
-            heading_deg=round(heading, 1) % 360.0, pitch_deg=round(float(tilt[0]), 1),
-            roll_deg=round(float(tilt[1]), 1), bx_ut=round(float(b[0]), 2),
-            by_ut=round(float(b[1]), 2), bz_ut=round(float(b[2]), 2),
-            temperature_c=round(truth.temperature_c, 1), error=err)
+            heading_deg=round(heading, 1) % 360.0, pitch_deg=round(pitch, 1),
+            roll_deg=round(roll, 1), bx_ut=round(bx, 2), by_ut=round(by, 2),
+            bz_ut=round(bz, 2), temperature_c=round(truth.temperature_c, 1), error=err)
+
+    def _field_ned(self, total_ut: float, inclination_deg: float, declination_deg: float
+                   ) -> np.ndarray:
+        """:func:`earth_field_ned`, computed again only when a setting changed."""
+        key = (total_ut, inclination_deg, declination_deg)
+        if self._field_key != key:
+            self._field_key, self._field = key, earth_field_ned(*key)
+        return self._field
 
     def _shape(self, word: tcm2.Tcm2Word, compass_only: bool) -> tcm2.Tcm2Word:
         """Drop the disabled fields (and all but heading/error for ``c?``)."""
