@@ -378,15 +378,20 @@ class WorkhorseNavigator(DeviceEmulator):
     def _ping(self, t: float) -> bytes:
         m = self.measure(t)
         fmt = self.settings["output_format"]
+        keep = self.keep_emitted  # what a frame encodes is read back only to be kept
+        enc: dict[str, float] = {}
         if fmt == "PD0":
             frame = pd0.encode(to_pd0(m, self.settings))
-            enc = encoded_pd0(pd0.decode(frame))
+            if keep:
+                enc = encoded_pd0(pd0.decode(frame))
         elif fmt in ("PD4", "PD5"):
             frame = pd4.encode(to_pd4(m, pd5=fmt == "PD5"))
-            enc = encoded_pd4(pd4.decode(frame))
+            if keep:
+                enc = encoded_pd4(pd4.decode(frame))
         else:
             frame = b"".join(pd6.format_line(x) for x in to_pd6(m))
-            enc = encoded_pd6([pd6.parse_line(x) for x in frame.split(b"\r\n") if x])
+            if keep:
+                enc = encoded_pd6([pd6.parse_line(x) for x in frame.split(b"\r\n") if x])
         enc["locked"] = float(m.locked)
         self._record(t, len(frame), enc)
         return frame

@@ -18,7 +18,8 @@ def _vec3(name: str, value: object) -> np.ndarray:
     arr = np.array(value, dtype=float).reshape(-1)
     if arr.shape != (3,):
         raise ValueError(f"{name} must have 3 components (body x, y, z), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    x, y, z = arr.tolist()  # math on 3 floats: cheaper than a numpy reduction
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     arr.setflags(write=False)
     return arr
@@ -57,14 +58,11 @@ class InstrumentTruth:
         object.__setattr__(self, "water_velocity_body",
                            _vec3("water_velocity_body", self.water_velocity_body))
         object.__setattr__(self, "position_ned", _vec3("position_ned", self.position_ned))
-        for f in fields(self):
-            if f.name in ("ground_velocity_body", "water_velocity_body", "leak",
-                          "position_ned"):
-                continue
-            v = float(getattr(self, f.name))
+        for name in _SCALARS:
+            v = float(getattr(self, name))
             if not math.isfinite(v):
-                raise ValueError(f"InstrumentTruth.{f.name} must be finite, got {v}")
-            object.__setattr__(self, f.name, v)
+                raise ValueError(f"InstrumentTruth.{name} must be finite, got {v}")
+            object.__setattr__(self, name, v)
         if self.altitude_m < 0.0:
             raise ValueError(f"altitude_m must be >= 0 (above the bottom), got {self.altitude_m}")
         if not 0.0 <= self.heading_deg < 360.0:
@@ -116,6 +114,11 @@ class Reflector:
     def as_list(self) -> list[float]:
         """[north, east, depth, radius, reflectivity] (a device setting in JSON)."""
         return [self.north_m, self.east_m, self.depth_m, self.radius_m, self.reflectivity]
+
+
+_SCALARS = tuple(f.name for f in fields(InstrumentTruth) if f.name not in (
+    "ground_velocity_body", "water_velocity_body", "leak", "position_ned"))
+"""The float fields of :class:`InstrumentTruth` (checked finite in its ``__post_init__``)."""
 
 
 @dataclass(frozen=True)

@@ -343,8 +343,11 @@ class LockstepPump:
 
 
 def _say(text: str) -> None:
-    sys.stdout.write(text + "\n")
-    sys.stdout.flush()
+    """One line to the runner: straight to fd 1 (one write(2), no TextIOWrapper; nothing
+    else in this process writes to stdout)."""
+    data = memoryview((text + "\n").encode())
+    while data:
+        data = data[os.write(1, data):]
 
 
 def _log(text: str) -> None:
