@@ -78,7 +78,7 @@ def measure_velocity(water_velocity: np.ndarray, velocity_range_cm_s: float,
     v = v + rng.normal(0.0, sigma, size=v.shape)
     lim = velocity_range_cm_s / 100.0
     clipped = np.abs(v) > lim
-    return np.clip(v, -lim, lim), clipped
+    return np.minimum(np.maximum(v, -lim), lim), clipped  # np.clip's values, as ufuncs
 
 
 class AdvEmulator(DeviceEmulator):
@@ -234,16 +234,18 @@ class AdvEmulator(DeviceEmulator):
         vel, clipped = measure_velocity(truth.water_velocity_body, s["velocity_range_cm_s"],
                                         s["sample_rate_hz"], float(s["excess_noise"]), self.rng)
         scale = self.velocity_scale
-        vel = np.round(vel / scale) * scale
-        amp = tuple(int(a) for a in s["amplitude_counts"] + self.rng.integers(-2, 3, size=3))
-        cor = tuple(adv.CLIP_CORRELATION if c else int(s["correlation_pct"]) for c in clipped)
+        vx, vy, vz = (np.rint(vel / scale) * scale).tolist()  # np.round's values, a ufunc
+        jitter = self.rng.integers(-2, 3, size=3).tolist()
+        amp = tuple(int(s["amplitude_counts"]) + a for a in jitter)
+        cor_ok = int(s["correlation_pct"])
+        cor = tuple(adv.CLIP_CORRELATION if c else cor_ok for c in clipped.tolist())
         rid = int(s["record_id"])
         compass = rid in (adv.ID_COMPASS, adv.ID_ALL)
         tp = rid in (adv.ID_TEMP_PRESSURE, adv.ID_ALL)
         pressure = max(0, min(0xFFFF, round(truth.depth_m * DBAR_PER_M
                                             / adv.PRESSURE_DBAR_PER_COUNT)))
         sample = adv.AdvSample(
-            self.sample_number, (float(vel[0]), float(vel[1]), float(vel[2])),
+            self.sample_number, (vx, vy, vz),
             amp, cor, rid,  # type: ignore[arg-type]
             heading_deg=round(truth.heading_deg, 1) % 360.0 if compass else None,
             pitch_deg=round(truth.pitch_deg, 1) if compass else None,
