@@ -106,8 +106,12 @@ class Child:
                 return line[len(prefix):].strip()
 
     def send(self, text: str) -> None:
-        self.proc.stdin.write((text + "\n").encode())
-        self.proc.stdin.flush()
+        """One line to the child's stdin: one write(2) on the pipe, past the BufferedWriter
+        (nothing else writes through it, and every line must reach the child at once)."""
+        data = memoryview((text + "\n").encode())
+        fd = self.proc.stdin.fileno()
+        while data:
+            data = data[os.write(fd, data):]
 
     def stop(self, sig: int = signal.SIGTERM, grace: float = 5.0) -> int | None:
         """Signal, wait, then SIGKILL the child's session; returns its exit code."""

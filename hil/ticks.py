@@ -54,6 +54,9 @@ class TickLoop:
         self.operator_blocked_ticks = 0
         self.on_tick: Callable[[int], None] | None = None
         self.mission_over: int | None = None  # tick at which the mission ended
+        self._bus_fields = ("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f",
+                            *(("nav_xy", "mission_mode") if cfg.mission is not None else ()))
+        """The bus fields :meth:`_record_bus` reads every tick."""
 
     def run(self) -> None:
         """All ticks of the run in ``cfg.mode``."""
@@ -70,9 +73,7 @@ class TickLoop:
         """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
         newest command was written at). A task that skipped a run (an injected ``slow``)
         leaves its last output in force."""
-        b = self.stack.exe.bus.read(("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f",
-                                     *(("nav_xy", "mission_mode") if self.cfg.mission is not None
-                                       else ())))
+        b = self.stack.exe.bus.read(self._bus_fields)
         if b["n_cmd"].valid:
             tick = k if self.cfg.mode == "lockstep" else b["n_cmd"].tick
             self.series.cmd[tick] = float(b["n_cmd"].value)
@@ -90,42 +91,51 @@ class TickLoop:
         n = self.n_ticks()
         frames = None
         clock = time.perf_counter_ns
-        for k in range(n):
-            if self.signal:
-                self.exit_reason = self.signal
-                return
-            t0 = clock()
-            self.stack.bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
-            if k >= 1:
-                self._step(k, frames)
-            t1 = clock()
-            got = self.stack.bridge.expect(f"bytes {k}", 10.0).split()
-            counts = [int(x) for x in got]
-            if len(counts) != len(self.stack.lines()):
-                raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
-            t2 = clock()
-            self.stack.exe.bus.write({"link_expect": counts}, k, k * self.period)
-            self._operator(k)
-            try:
-                self.stack.exe.step()
-            except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop here
-                if not self.signal:
-                    raise
-                self.exit_reason = self.signal
-                return
-            t3 = clock()
-            frames = self._record_bus(k)
-            if k >= 1:
-                self._truth_until(k)
-            self.ticks = k + 1
-            if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
-                self.exit_reason = "mission over"
-                return
-            t4 = clock()
-            for key, dt in (("plant_step", t1 - t0), ("bridge", t2 - t1),
-                            ("executive", t3 - t2), ("runner", t4 - t3)):
+        bridge, exe, period = self.stack.bridge, self.stack.exe, self.period
+        n_lines = len(self.stack.lines())
+        # summed here, into phase_ns at the end (or when a signal stops the run)
+        plant_ns = bridge_ns = exe_ns = runner_ns = 0
+        try:
+            for k in range(n):
+                if self.signal:
+                    self.exit_reason = self.signal
+                    return
+                t0 = clock()
+                bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
+                if k >= 1:
+                    self._step(k, frames)
+                t1 = clock()
+                counts = [int(x) for x in bridge.expect(f"bytes {k}", 10.0).split()]
+                if len(counts) != n_lines:
+                    raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
+                t2 = clock()
+                exe.bus.write({"link_expect": counts}, k, k * period)
+                self._operator(k)
+                try:
+                    exe.step()
+                except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop
+                    if not self.signal:
+                        raise
+                    self.exit_reason = self.signal
+                    return
+                t3 = clock()
+                frames = self._record_bus(k)
+                if k >= 1:
+                    self._truth_until(k)
+                self.ticks = k + 1
+                if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
+                    self.exit_reason = "mission over"
+                    return
+                t4 = clock()
+                plant_ns += t1 - t0
+                bridge_ns += t2 - t1
+                exe_ns += t3 - t2
+                runner_ns += t4 - t3
+                self._status(k)
+        finally:
+            for key, dt in (("plant_step", plant_ns), ("bridge", bridge_ns),
+                            ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
-            self._status(k)
 
     def _step(self, k: int, frames: int | None) -> None:
         """Plant step k; a plant that vanished is named as such (not as a timeout)."""
