@@ -8,13 +8,12 @@ The payload is printable ASCII without ``$`` or ``*``.
 
 from __future__ import annotations
 
-import re
 from functools import reduce
 from operator import xor
 
 _HEX = b"0123456789ABCDEF"
-_NOT_PAYLOAD = re.compile(rb"[^\x20-\x7e]|[$*]")
-"""A byte no sentence payload may hold: a non-printable, ``$`` or ``*``."""
+_PAYLOAD_OK = bytes(b for b in range(0x20, 0x7F) if b not in b"$*")
+"""The bytes a sentence payload may hold (printable ASCII but ``$`` and ``*``)."""
 
 
 def xor_checksum(payload: bytes) -> int:
@@ -25,7 +24,7 @@ def xor_checksum(payload: bytes) -> int:
 def frame_sentence(payload: str | bytes) -> bytes:
     """``$payload*hh\\r\\n``; ValueError if the payload holds ``$``, ``*`` or non-printables."""
     raw = payload.encode("ascii") if isinstance(payload, str) else bytes(payload)
-    if any(b < 0x20 or b > 0x7E or b in b"$*" for b in raw):
+    if raw.translate(None, _PAYLOAD_OK):  # a byte that is not printable or is '$' or '*'
         raise ValueError(f"sentence payload {raw!r} must be printable ASCII without '$' or '*'")
     return b"$" + raw + b"*%02X\r\n" % xor_checksum(raw)
 
@@ -41,7 +40,7 @@ def parse_sentence(line: bytes) -> bytes:
     payload, hh = body[1:-3], body[-2:]
     if any(c not in _HEX for c in hh):
         raise ValueError(f"sentence checksum {hh!r} is not two upper-case hex digits")
-    if _NOT_PAYLOAD.search(payload):
+    if payload.translate(None, _PAYLOAD_OK):
         raise ValueError("sentence payload holds a non-printable, '$' or '*'")
     want, got = int(hh, 16), xor_checksum(payload)
     if want != got:
