@@ -255,8 +255,9 @@ class PlantClient:
         try:
             if self._lost.is_set():
                 return None
+            # express: not held up to the batching time_limit (1 ms) of zenoh's tx queue
             self.session.get(key, zenoh.handlers.Callback(on_reply, done.set, indirect=False),
-                             payload=payload, timeout=self.step_timeout_s)
+                             payload=payload, timeout=self.step_timeout_s, express=True)
             done.wait(self.step_timeout_s + 1.0)
         finally:
             self._waiters.discard(done)

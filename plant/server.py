@@ -583,7 +583,9 @@ class PlantServer:
             reply = {"step": self.core.step_count, "t": self.core.t,
                      "command_frames": self.motor.command_frames,
                      "command_seq": self.motor.last_command_counter()}
-            query.reply(self.keys.step, wire.encode("step_reply", reply))
+            # express: zenoh's tx queue holds a non-express message up to its batching
+            # time_limit (1 ms) for company; the runner waits on this reply
+            query.reply(self.keys.step, wire.encode("step_reply", reply), express=True)
         except StepRefused as exc:
             self.step_errors.append(exc.fields)
             print(f"phoenix-hil plant: refused step: {exc}", flush=True)
