@@ -34,8 +34,10 @@ Time modes:
   the server sleeps to each deadline (no accumulated drift), steps, publishes, and counts
   lateness (wake - deadline) and deadline misses (a step finished after the next deadline).
 * ``lockstep``: the server advances exactly one period per ``step_request`` and replies
-  when done.  Requests are numbered: step k must follow step k-1.  A repeated number
-  (duplicate) or a jump (a lost request) is refused with an ``error`` reply of code
+  as soon as the state has advanced, then sends the period's status frames and truth (a
+  requester waits for those on their own channels: the runner for the truth, the motor
+  task for the status frames).  Requests are numbered: step k must follow step k-1.  A
+  repeated number (duplicate) or a jump (a lost request) is refused with an ``error`` reply of code
   ``step`` naming the expected and received numbers; the plant does not move.  A request
   carrying ``command_frames`` waits (up to ``barrier_timeout_s``) until the CAN node has
   received at least that many command frames (MOTOR_CMD_*, THRUSTER_CMD; cumulative, any
@@ -77,7 +79,7 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -513,14 +515,20 @@ class PlantServer:
     def _publish_truth(self, currents=(0.0, 0.0)) -> None:
         self._truth_pub.put(wire.encode("truth", self.core.truth(currents)))
 
-    def period_step(self) -> None:
-        """Advance one control period with the latest voltages; publish truth and status."""
+    def period_step(self, advanced: Callable[[], None] | None = None) -> None:
+        """Advance one control period with the latest voltages; publish truth and status.
+
+        ``advanced`` (lockstep: the step reply) is called once the state has advanced,
+        before the status frames and the truth go out: the requester wakes while they are
+        being encoded and sent (its next move waits for the truth and the status anyway)."""
         assert self.motor is not None
         volts = self._voltages()
         thr, fins = self.motor.thrusters, self.motor.fins
         self.core.advance(volts, None if thr is None else thr.voltages(),
                           None if thr is None else thr.vertical_voltages(),
                           None if fins is None else fins.angles())
+        if advanced is not None:
+            advanced()
         n = self.core.state[vehicle.N_PORT:]
         t_prev = self.core.t - self.core.period  # the faults that acted during the period
         pf = self.core.faults_at(t_prev)
@@ -579,19 +587,23 @@ class PlantServer:
             req = self._check_request(query)
             if req["command_frames"] is not None:
                 self._await_command(req["command_frames"], stop)
-            self.period_step()
-            reply = {"step": self.core.step_count, "t": self.core.t,
-                     "command_frames": self.motor.command_frames,
-                     "command_seq": self.motor.last_command_counter()}
-            # express: zenoh's tx queue holds a non-express message up to its batching
-            # time_limit (1 ms) for company; the runner waits on this reply
-            query.reply(self.keys.step, wire.encode("step_reply", reply), express=True)
+            self.period_step(lambda: self._reply_step(query))
         except StepRefused as exc:
             self.step_errors.append(exc.fields)
             print(f"phoenix-hil plant: refused step: {exc}", flush=True)
             query.reply_err(wire.encode("error", exc.fields))
         finally:
             query.drop()  # finalise the query now: the requester's get completes at once
+
+    def _reply_step(self, query: zenoh.Query) -> None:
+        """The ``step_reply`` of the step just advanced."""
+        assert self.motor is not None
+        reply = {"step": self.core.step_count, "t": self.core.t,
+                 "command_frames": self.motor.command_frames,
+                 "command_seq": self.motor.last_command_counter()}
+        # express: zenoh's tx queue holds a non-express message up to its batching
+        # time_limit (1 ms) for company; the runner waits on this reply
+        query.reply(self.keys.step, wire.encode("step_reply", reply), express=True)
 
     def serve_lockstep(self, stop: threading.Event) -> None:
         while not stop.is_set():
