@@ -173,9 +173,8 @@ def main() -> int:
           f"(semaphores, wake-ups, 2 cores) ~{clock - work:.3f}")
     print("  (bus reads/writes are inside each task's exec time; see bench_executive.py)")
     ps = hil.get("plant_steps", {})
-    print(f"  plant steps served in its queryable callback {ps.get('steps_in_callback')}, "
-          f"handed to its main loop (command frames not there yet) "
-          f"{ps.get('steps_handed_over')}")
+    print(f"  plant steps served {ps.get('steps_served')}, of which waited for command "
+          f"frames still in flight {ps.get('steps_waited_for_frames')}")
     cpu = sampler.per_tick_ms(ticks)
     total = sum(cpu.values())
     cores = os.cpu_count() or 1

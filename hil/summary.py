@@ -227,7 +227,7 @@ def summary(run: HilRun) -> dict[str, Any]:
                                for k, v in loop.phase_ns.items()}
         if cfg.mode == "lockstep" else {},
         "plant_steps": {k: st.plant_summary.get(k)
-                        for k in ("steps_in_callback", "steps_handed_over")},
+                        for k in ("steps_served", "steps_waited_for_frames")},
         "task_timing": {r: {k: t.get(k) for k in ("runs", "missed", "late_p99_ms",
                                                   "exec_p50_ms", "exec_p99_ms",
                                                   "gc_collections", "gc_max_ms")}

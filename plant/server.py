@@ -76,7 +76,6 @@ from __future__ import annotations
 
 import math
 import os
-import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -374,9 +373,8 @@ class PlantServer:
         self.step_errors: list[dict[str, Any]] = []
         self.session: zenoh.Session | None = None
         self._entities: list[Any] = []
-        self._queries: queue.SimpleQueue = queue.SimpleQueue()
         self._step_lock = threading.Lock()
-        self._no_stop = threading.Event()
+        self._closing = threading.Event()  # set by close(): a waiting step gives up
         self._direct_voltage: tuple[int, np.ndarray] | None = None
         self._voltage_lock = threading.Lock()
         self.bus: can.BusABC | None = None
@@ -384,7 +382,7 @@ class PlantServer:
         self._token = None
         self._truth_pub = None
         self._can_counters: dict[str, Any] = {}
-        self.steps_in_callback = self.steps_handed_over = 0
+        self.steps_served = self.steps_waited_for_frames = 0
 
     # ------------------------------------------------------------------ lifecycle
     def open(self) -> PlantServer:
@@ -425,6 +423,7 @@ class PlantServer:
 
     def close(self) -> None:
         """Undeclare the token, then everything else, then close the session."""
+        self._closing.set()  # a step waiting for its command frames gives up at once
         if self._token is not None:
             self._token.undeclare()
             self._token = None
@@ -465,32 +464,17 @@ class PlantServer:
         query.reply(self.keys.info, wire.encode("hello", self.hello()))
 
     def _on_step(self, query: zenoh.Query) -> None:
-        """Fast path: serve the step in zenoh's callback thread (half the round trip of a
-        hand-over); a step whose motor command has not arrived yet, or any step while
-        others wait, goes to the main loop, so the callback never blocks a zenoh thread."""
+        """Serve the step in the queryable's callback thread, waiting there for command
+        frames still in flight. That thread is zenoh-python's own Python thread of this
+        queryable (``indirect`` callback), not a network thread: the CAN frames it waits
+        for keep arriving through the bus subscriber's thread meanwhile. (A hand-over to
+        the main loop cost two more thread wake-ups per such step.)"""
         if self.mode != "lockstep":  # refused at once (the reply depends on no state)
             self.handle_step(query, threading.Event())
             return
         with self._step_lock:
-            if self._queries.empty() and self._command_ready(query):
-                self.steps_in_callback += 1
-                self.handle_step(query, self._no_stop)
-                return
-            self.steps_handed_over += 1
-            self._queries.put(query)
-
-    def _command_ready(self, query: zenoh.Query) -> bool:
-        """True unless the request names more command frames than the node has received."""
-        try:
-            req = wire.decode(query.payload.to_bytes(), "step_request")
-        except (AttributeError, wire.WireError):
-            return True  # handle_step refuses it with the reason
-        frames = req["command_frames"]
-        if frames is None:
-            return True
-        assert self.motor is not None
-        self.motor.poll(0.0)
-        return self.motor.has_received(frames)
+            self.steps_served += 1
+            self.handle_step(query, self._closing)
 
     def _on_voltage(self, sample: zenoh.Sample) -> None:
         try:
@@ -568,6 +552,10 @@ class PlantServer:
         """Wait until the CAN node has received ``frames`` command frames (StepRefused
         ``timeout`` after ``barrier_timeout_s``, naming both counts)."""
         assert self.motor is not None
+        self.motor.poll(0.0)
+        if self.motor.has_received(frames):
+            return
+        self.steps_waited_for_frames += 1
         deadline = time.monotonic() + self.barrier_timeout_s
         while not self.motor.has_received(frames):
             left = deadline - time.monotonic()
@@ -606,13 +594,10 @@ class PlantServer:
         query.reply(self.keys.step, wire.encode("step_reply", reply), express=True)
 
     def serve_lockstep(self, stop: threading.Event) -> None:
-        while not stop.is_set():
-            try:
-                query = self._queries.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            with self._step_lock:
-                self.handle_step(query, stop)
+        """Steps are served in the queryable's callback (:meth:`_on_step`): wait for
+        ``stop`` (checked every second too: a signal handler sets it)."""
+        while not stop.wait(1.0):
+            pass
 
     # ------------------------------------------------------------------ realtime
     def serve_realtime(self, stop: threading.Event, duration_s: float | None = None) -> None:
@@ -652,8 +637,8 @@ class PlantServer:
         yaw on)."""
         out: dict[str, Any] = {"mode": self.mode, "steps": self.core.step_count,
                                "t": self.core.t, "step_errors": len(self.step_errors),
-                               "steps_in_callback": self.steps_in_callback,
-                               "steps_handed_over": self.steps_handed_over}
+                               "steps_served": self.steps_served,
+                               "steps_waited_for_frames": self.steps_waited_for_frames}
         if self.mode == "realtime":
             out.update(self.timing.summary())
         out["can"] = self._can_summary() if self.bus is not None else self._can_counters
