@@ -160,6 +160,45 @@ def test_motor_can_barrier_and_steady_speed(plant):
     assert server.motor.cmd_seq["port"].lost == 0
 
 
+def test_step_overtaking_its_command_frames_waits_for_them_then_applies_them(plant):
+    """A step request that reaches the plant before its CAN command frames is served as
+    soon as they arrive (waiting in the queryable's thread, counted as such), with those
+    frames applied; its reply, status frames and truth all come, in that step."""
+    server, ep = plant
+    with PlantClient(ep) as c, ZenohBus(server.keys.can_motor, connect=[ep]) as bus:
+        cmd = MotorCommander(bus)
+        feed = c.subscribe_truth()
+        assert bus.wait_for_peers(5.0)
+        seq = cmd.send([12.0, 12.0])
+        assert c.step(command_frames=2)["command_seq"] == seq
+        waited = server.steps_waited_for_frames
+        late = threading.Timer(0.3, lambda: cmd.send([-8.0, 6.0]))
+        t0 = time.monotonic()
+        late.start()
+        try:
+            r = c.step(command_frames=4)  # sent now: the frames leave 0.3 s later
+        finally:
+            late.join()
+        assert time.monotonic() - t0 >= 0.25  # it did wait for them ...
+        assert r["command_frames"] == 4 and r["command_seq"] == (seq + 1) % 256
+        assert server.steps_waited_for_frames == waited + 1  # ... and says so
+        m = feed.get(5.0)
+        while m is not None and m["step"] < 2:
+            m = feed.get(5.0)
+        assert m is not None and m["step"] == 2
+        assert m["voltage_v"] == pytest.approx([-8.0, 6.0], abs=1e-9)
+        status = {}
+        deadline = time.monotonic() + 5
+        while len(status) < 2 and time.monotonic() < deadline:
+            frame = bus.recv(0.5)
+            st = None if frame is None else cmd.on_message(frame)
+            if st is not None and st.counter == 1:
+                status[st.shaft] = st
+        assert set(status) == {"port", "stbd"}
+        assert all(st.cmd_counter == (seq + 1) % 256 for st in status.values())
+    assert server.summary()["steps_served"] == 2
+
+
 def test_plant_death_is_seen_by_the_client():
     ep = loopback_endpoint()
     core = PlantCore(World(), 0.125, 2)
