@@ -253,33 +253,49 @@ def _check_scalar(base: str, value: Any, where: str) -> Any:
     raise AssertionError(f"bad type spec {base!r}")  # pragma: no cover - schema bug
 
 
-def _check_value(spec: str, value: Any, where: str) -> Any:
-    if spec.endswith("?"):
-        return None if value is None else _check_value(spec[:-1], value, where)
+def _parse_spec(spec: str) -> tuple[str, int | None, bool]:
+    """``"float[3]"`` -> ("float", 3, False); ``"int?"`` -> ("int", None, True)."""
+    nullable = spec.endswith("?")
+    spec = spec[:-1] if nullable else spec
     if spec.endswith("]"):
         base, n = spec[:-1].split("[")
+        return base, int(n), nullable
+    return spec, None, nullable
+
+
+def _check_value(parsed: tuple[str, int | None, bool], value: Any, where: str) -> Any:
+    base, n, nullable = parsed
+    if nullable and value is None:
+        return None
+    if n is not None:
         if hasattr(value, "tolist"):
             value = value.tolist()
-        if not isinstance(value, list | tuple) or len(value) != int(n):
+        if not isinstance(value, list | tuple) or len(value) != n:
             raise WireError(f"{where}: expected a list of {n} values, got {value!r}")
         if base == "float" and all(type(v) is float and math.isfinite(v) for v in value):
             return list(value)  # the common case, without a message per element
         return [_check_scalar(base, v, f"{where}[{i}]") for i, v in enumerate(value)]
-    return _check_scalar(spec, value, where)
+    return _check_scalar(base, value, where)
+
+
+_PARSED = {kind: [(name, _parse_spec(t), f"{kind}.{name}") for name, t in spec.items()]
+           for kind, spec in KINDS.items()}
+"""Per kind: (field, parsed type spec, name for messages), parsed once."""
 
 
 def check(kind: str, fields: Mapping[str, Any]) -> dict[str, Any]:
     """Validate ``fields`` against the schema of ``kind``; return them as plain values."""
-    if kind not in KINDS:
+    parsed = _PARSED.get(kind)
+    if parsed is None:
         raise WireError(f"unknown message kind {kind!r}; known: {', '.join(KINDS)}")
-    spec = KINDS[kind]
-    missing = [k for k in spec if k not in fields]
-    unknown = [k for k in fields if k not in spec]
-    if missing:
-        raise WireError(f"{kind}: missing field(s) {', '.join(missing)}")
-    if unknown:
+    if len(fields) != len(parsed) or any(name not in fields for name, _, _ in parsed):
+        spec = KINDS[kind]
+        missing = [k for k in spec if k not in fields]
+        unknown = [k for k in fields if k not in spec]
+        if missing:
+            raise WireError(f"{kind}: missing field(s) {', '.join(missing)}")
         raise WireError(f"{kind}: unknown field(s) {', '.join(unknown)}")
-    return {k: _check_value(t, fields[k], f"{kind}.{k}") for k, t in spec.items()}
+    return {name: _check_value(p, fields[name], where) for name, p, where in parsed}
 
 
 def _split(spec: str) -> tuple[str, int | None]:
