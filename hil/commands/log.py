@@ -9,9 +9,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil.cli import UsageError
+
+if TYPE_CHECKING:
+    from firmware_sim.logger import LogContents
 
 
 def _existing(path: Path) -> Path:
@@ -20,10 +25,19 @@ def _existing(path: Path) -> Path:
     return path
 
 
-def run_export(args: argparse.Namespace) -> int:
-    from firmware_sim.logger import export_csv
+def _read(path: Path, read: Callable[[Path], LogContents]) -> LogContents:
+    """``read(path)``; a missing file or a log of another format (ValueError) is a usage
+    error naming LOG."""
+    try:
+        return read(_existing(path))
+    except ValueError as exc:
+        raise UsageError(f"LOG: {exc}") from None
 
-    log = _existing(args.log)
+
+def run_export(args: argparse.Namespace) -> int:
+    from firmware_sim.logger import export_csv, read_log
+
+    log = _read(args.log, read_log)
     if str(args.csv) == "-":
         try:
             export_csv(log, sys.stdout, meta=args.meta, units=args.units)
@@ -41,7 +55,7 @@ def run_export(args: argparse.Namespace) -> int:
 def run_info(args: argparse.Namespace) -> int:
     from firmware_sim.logger import read_log
 
-    c = read_log(_existing(args.log))
+    c = _read(args.log, read_log)
     print(f"{args.log}: {len(c.ticks)} complete ticks, "
           f"{'closed cleanly' if c.complete else 'cut short (' + str(c.error) + ')'}")
     print(f"{'field':16s} {'dtype':6s} {'shape':8s} {'unit':8s} writer")
