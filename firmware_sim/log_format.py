@@ -7,24 +7,27 @@ as it is. The group's schema ``phoenix_hil/msg/<Writer>`` (the writer in CamelCa
 
     int64 tick                          # executive tick of this log entry
     float64 time                        # executive time of the tick, s
-    phoenix_hil/<Sample> <member>       # one per field the task writes, in bus order
+    phoenix_hil/<Sample> <member>       # one per field the task writes: its scalar
+                                        # fields in bus order, then its array fields
 
 and each field is a nested ``phoenix_hil/msg/Sample<Type>[x<N>]`` (``SampleFloat64``,
 ``SampleUint8x512``, ...; one definition per value type, appended to the schema after
-``===`` / ``MSG:`` lines)::
+``===`` / ``MSG:`` lines), the members of the bus's ``Sample`` in its order::
 
-    uint64 seq      # completed writes of the field
-    float64 stamp   # executive time of the last write, s (NaN: never written)
     T value         # or T[N]: T from the dtype (f8 float64, i4 int32, u1 uint8, b1 bool,
                     # ...), N the product of the shape (row-major)
+    uint64 seq      # completed writes of the field
+    int64 tick      # executive tick of the last write (-1: left half-written, repaired)
+    float64 stamp   # executive time of the last write, s (meaningful when valid)
     bool valid      # written and not torn
 
 CDR aligns every primitive to its size counted from the end of the 4-byte encapsulation
-header ``00 01 00 00``; after a field's ``valid`` byte the next field's ``seq`` is padded
-to 8. The member name is the field's name in lower case (ros2msg member names are
-lower-case: ``est_F`` is ``est_f``); the field's own name, unit, dtype, shape and doc are
-in the member's comment, and the channel metadata ``fields`` lists the group's field names
-(JSON) in message order. Plotting in Foxglove: ``/bus/dcc.est_x.value``.
+header ``00 01 00 00``, so the packing pads before a value and before ``seq`` (offsets
+fixed per group: one precompiled ``struct`` per group, the scalar samples packed straight
+from the bus's tuples). The member name is the field's name in lower case (ros2msg member
+names are lower-case: ``est_F`` is ``est_f``); the field's own name, unit, dtype, shape
+and doc are in the member's comment, and the channel metadata ``fields`` lists the
+group's field names (JSON) in message order. Plotting in Foxglove: ``/bus/dcc.est_x.value``.
 
 The version: the ``phoenix-hil/bus`` metadata record carries ``log_format`` (:data:`LOG_FORMAT`).
 Format 1 (no ``log_format``) had a channel per field (``/bus/<field>``, 66 messages per
@@ -45,6 +48,7 @@ import operator
 import re
 import struct
 from collections.abc import Mapping, Sequence
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -128,48 +132,48 @@ def _sample_msgdef(f: Field) -> str:
     return "\n".join([
         f"MSG: {PACKAGE}/msg/{sample_type(f)}",
         "# one bus field as the logger read it at the tick",
-        "uint64 seq  # completed writes of the field",
-        "float64 stamp  # executive time of the last write, s (NaN: never written)",
         f"{ros}{f'[{_count(f)}]' if f.shape else ''} value"
         + ("  # row-major array" if f.shape else ""),
+        "uint64 seq  # completed writes of the field",
+        "int64 tick  # executive tick of the last write (-1: left half-written, repaired)",
+        "float64 stamp  # executive time of the last write, s (meaningful when valid)",
         "bool valid  # written and not torn"])
 
 
 class GroupCodec:
-    """Packs and unpacks the CDR messages of one writer's fields (module docstring)."""
+    """Packs and unpacks the CDR messages of one writer's fields (module docstring);
+    ``fields`` in message order (scalars, then arrays, each in the given order)."""
 
     def __init__(self, writer: str, fields: Sequence[Field]) -> None:
         if not fields:
             raise LogFormatError(f"writer {writer!r}: no fields to log")
         self.writer = writer
-        self.fields = tuple(fields)
+        self.fields = (*(f for f in fields if not f.shape), *(f for f in fields if f.shape))
         self.members = [member_name(f) for f in self.fields]
         dup = {m for m in self.members if self.members.count(m) > 1}
         if dup:
             raise LogFormatError(f"writer {writer!r}: fields {[f.name for f in self.fields]} "
                                  f"share the member name(s) {sorted(dup)} (lower case)")
         fmt, off = ["<4sqd"], 16  # tick, time; offsets count from after the header
-        # per field: (little-endian dtype, value bytes) of an array, None for a scalar
-        self._arrays: list[tuple[np.dtype, int] | None] = []
         for f in self.fields:
             _, code = _kind(f)
-            dt = np.dtype(f.dtype).newbyteorder("<")
-            pad = -off % 8  # seq and stamp
-            fmt.append(f"{pad}xQd" if pad else "Qd")
-            off += pad + 16
-            vpad = -off % dt.itemsize
-            fmt.append(f"{vpad}x" if vpad else "")
-            off += vpad
+            size = np.dtype(f.dtype).itemsize
             n = _count(f)
-            nbytes = dt.itemsize * max(n, 1)
-            fmt.append(f"{nbytes}s?" if n else f"{code}?")
-            off += nbytes + 1
-            self._arrays.append((dt, nbytes) if n else None)
+            pad = -off % size
+            nbytes = size * max(n, 1)
+            off += pad + nbytes
+            tail = -off % 8  # seq, tick, stamp
+            off += tail + 25
+            fmt.append(f"{pad or ''}{'x' if pad else ''}{f'{nbytes}s' if n else code}"
+                       f"{tail or ''}{'x' if tail else ''}Qqd?")
         self._struct = struct.Struct("".join(fmt))
         self.size = self._struct.size
-        names = [f.name for f in self.fields]
-        self._get = (operator.itemgetter(*names) if len(names) > 1
-                     else lambda d: (d[names[0]],))
+        scalars = [f.name for f in self.fields if not f.shape]
+        self._scalars = (operator.itemgetter(*scalars) if len(scalars) > 1
+                         else (lambda d: (d[scalars[0]],)) if scalars else (lambda d: ()))
+        # the array fields: (name, little-endian dtype, value bytes)
+        self._arrays = [(f.name, np.dtype(f.dtype).newbyteorder("<"),
+                         np.dtype(f.dtype).itemsize * _count(f)) for f in self.fields if f.shape]
 
     def msgdef(self) -> str:
         """The group's ros2msg definition with its nested sample types appended."""
@@ -190,36 +194,36 @@ class GroupCodec:
         return {"writer": self.writer, "fields": json.dumps([f.name for f in self.fields])}
 
     def pack(self, tick: int, time: float, inputs: Mapping[str, Sample]) -> bytes:
-        """One message: the group's fields as read at ``tick`` (executive time ``time``, s)."""
-        args: list[Any] = [CDR_LE, tick, time]
-        nan = math.nan
-        for (value, seq, _, stamp, valid), arr in zip(self._get(inputs), self._arrays,
-                                                      strict=True):
-            if arr is not None:
-                value = np.asarray(value, dtype=arr[0]).tobytes()
-                if len(value) != arr[1]:
-                    raise ValueError(f"{TOPIC_PREFIX}{self.writer}: an array value of "
-                                     f"{len(value)} bytes where its field has {arr[1]}")
-            args += (seq, stamp if valid else nan, value, valid)
+        """One message: the group's fields as read at ``tick`` (executive time ``time``, s),
+        each ``inputs[name]`` a :class:`~firmware_sim.bus.Sample`."""
+        args: list[Any] = [CDR_LE, tick, time, *chain.from_iterable(self._scalars(inputs))]
+        for name, dt, nbytes in self._arrays:
+            value, *rest = inputs[name]
+            v = np.asarray(value, dtype=dt).tobytes()
+            if len(v) != nbytes:
+                raise ValueError(f"field {name!r}: an array value of {len(v)} bytes where "
+                                 f"the field has {nbytes}")
+            args += (v, *rest)
         return self._struct.pack(*args)
 
     def unpack(self, data: bytes) -> tuple[int, float, dict[str, dict[str, Any]]]:
         """(tick, time, {field: {"tick", "time", "seq", "stamp", "valid", "value"}}) of one
-        message (stamp None when never written, a non-finite scalar value None, arrays
-        nested lists in the field's shape)."""
+        message: ``tick``/``time`` the log entry's, ``stamp`` None unless valid and finite,
+        a non-finite scalar value None, arrays nested lists in the field's shape."""
         if len(data) != self.size:
             raise LogFormatError(f"{TOPIC_PREFIX}{self.writer}: message of {len(data)} bytes,"
                                  f" the group's layout has {self.size}")
         _, tick, time, *vals = self._struct.unpack(data)
         out = {}
-        for i, (f, arr) in enumerate(zip(self.fields, self._arrays, strict=True)):
-            seq, stamp, value, valid = vals[4 * i:4 * i + 4]
-            if arr is not None:
-                value = np.frombuffer(value, arr[0]).reshape(f.shape).tolist()
+        for i, f in enumerate(self.fields):
+            value, seq, _, stamp, valid = vals[5 * i:5 * i + 5]
+            if f.shape:
+                value = np.frombuffer(value, np.dtype(f.dtype).newbyteorder("<")).reshape(
+                    f.shape).tolist()
             elif isinstance(value, float) and not math.isfinite(value):
                 value = None
             out[f.name] = {"tick": tick, "time": time, "seq": seq,
-                           "stamp": stamp if math.isfinite(stamp) else None,
+                           "stamp": stamp if valid and math.isfinite(stamp) else None,
                            "valid": bool(valid), "value": value}
         return tick, time, out
 

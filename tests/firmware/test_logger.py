@@ -54,7 +54,9 @@ def test_mcap_reader_sees_one_message_per_writer_per_tick_with_units(clean_log):
             c = chans[f"/bus/{w}"]
             mine = [fld for fld in DEMO_FIELDS if fld.writer == w]
             assert c.message_encoding == "cdr" and c.metadata["writer"] == w
-            assert json.loads(c.metadata["fields"]) == [fld.name for fld in mine]
+            # scalars, then arrays (the order the packing wants), each in bus order
+            assert json.loads(c.metadata["fields"]) == [
+                fld.name for fld in sorted(mine, key=lambda fld: bool(fld.shape))]
             sch = summ.schemas[c.schema_id]
             assert sch.encoding == "ros2msg"
             text = sch.data.decode()
