@@ -2,7 +2,7 @@
 
 Encoding (log format 2, firmware_sim.log_format): one channel per writer task, topic
 ``/bus/<writer>``, one CDR message per writer per tick holding every field that task
-writes (seq, stamp, value, valid each), schema encoding ``ros2msg`` with the definitions
+writes (value, seq, write tick, stamp, valid each), schema encoding ``ros2msg`` with the definitions
 in the file, which Foxglove decodes as it is. The whole bus schema, the run's plan
 (run-local parameters, :data:`RUN_LOCAL`, blanked) and the format version are in a
 metadata record ``phoenix-hil/bus``. log_time = publish_time = tick time in ns, sequence
@@ -11,7 +11,7 @@ repeated with the same seed).
 
 Size: chunks of ``chunk_ticks`` ticks (default 8, one second at 8 Hz) compressed with zstd
 (or lz4), and no per-message index (the chunk index still lets a reader seek by time, and
-Foxglove reads such a file): about 0.5 kB per tick of the Phoenix bus (2.7 MB for 600 s).
+Foxglove reads such a file): about 0.5 kB per tick of the Phoenix bus (2.3 MB for 600 s).
 
 Crash safety: ``Writer.flush()`` after every ``chunk_ticks`` ticks closes the chunk and
 flushes the stream to the kernel (no fsync, so a process kill loses only the ticks of the
