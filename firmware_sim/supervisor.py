@@ -12,8 +12,10 @@ slack) or a step within ``lockstep_timeout`` (lockstep), and every task must com
 runs (realtime: within 2 of its periods).
 
 Shutdown (Ctrl-C, SIGTERM, end of run, or fault): bus state -> stopping (the clock stops
-releasing ticks); the actuator tasks (writers of fields that declare a ``safe`` value) are
-woken first and command their safe state (motor voltage 0) in ``on_stop``; any safe field
+releasing ticks; a child stopped or hung inside the bus lock is killed first, so that the
+bus can recover the lock: ``lock_breaks``); the actuator tasks (writers of fields that
+declare a ``safe`` value) are woken first and command their safe state (motor voltage 0) in
+``on_stop``; any safe field
 not at its safe value afterwards (its writer dead) is written by the supervisor itself and
 ``safe_hook`` is called. Then every other process is woken to exit; stragglers get SIGTERM
 then SIGKILL per process group; every child is reaped; every segment/semaphore of the run is
@@ -41,6 +43,7 @@ from firmware_sim.bus import (
     STATE_STOPPED,
     STATE_STOPPING,
     Bus,
+    BusTimeout,
     leftovers,
     pid_alive,
     unlink_all,
@@ -190,6 +193,7 @@ class Executive:
         self.reason: str | None = None
         self.summary: dict | None = None
         self.noticed_ns: int | None = None
+        self.lock_breaks: list[str] = []  # roles killed at shutdown for holding the bus lock
         self._steal0: int | None = None
         self._signal: str | None = None
         self._last_progress = 0
@@ -441,7 +445,7 @@ class Executive:
         timing: dict[str, Any] = {}
         header: dict[str, Any] = {}
         if bus is not None:
-            bus.set_state(STATE_STOPPING)
+            self._unlocked(lambda: bus.set_state(STATE_STOPPING))
             safe_report = self._safe_state()
             for t in self.plan.tasks:
                 bus.sem(f"rel.{t.name}").release()
@@ -471,6 +475,7 @@ class Executive:
             "stop_ns": t_stop,
             "safe_state": safe_report,
             "lock_recoveries": header.get("recoveries", 0),
+            "lock_breaks": list(self.lock_breaks),
             "torn_repairs": header.get("torn_repairs", 0),
             "timing": timing,
             "host_steal_ms": (steal - self._steal0) / 1e6
@@ -482,6 +487,26 @@ class Executive:
             "notes": list(self.plan.notes),
         }
         return self.summary
+
+    def _unlocked(self, call: Callable[[], Any]) -> Any:
+        """``call``, a bus operation of the shutdown. A child that holds the bus lock and
+        does not let go (stopped or hung inside a critical section: the bus raises
+        BusTimeout after its lock timeout, the holder alive) would keep every other process
+        from its safe state: it is killed (SIGKILL), named in ``lock_breaks``, and the call
+        retried - the bus then recovers the lock of a dead holder."""
+        try:
+            return call()
+        except BusTimeout:
+            holder = self.bus.header()["lock_holder"]
+            c = next((c for c in self.children if c.proc.pid == holder), None)
+            if c is None:
+                raise
+            os.kill(holder, signal.SIGKILL)
+            end = time.monotonic() + 2.0
+            while pid_alive(holder) and time.monotonic() < end:
+                time.sleep(0.005)
+            self.lock_breaks.append(c.role)
+            return call()
 
     def _safe_state(self) -> dict[str, Any]:
         """Actuators to their safe values, first. Returns {field: {value, by}}."""

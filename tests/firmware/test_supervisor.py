@@ -185,6 +185,26 @@ def test_stopped_process_is_noticed_by_the_watchdog(victim, what, nothing_left):
     nothing_left(s, ex.prefix)
 
 
+def test_task_stopped_inside_the_bus_lock_is_killed_at_shutdown(nothing_left):
+    """A task stopped (SIGSTOP) while it holds the bus lock - here staged: the lock taken
+    in its name, then the task stopped - blocks every other process, and the bus cannot
+    recover the lock of a live holder. The shutdown kills the holder (``lock_breaks``), the
+    bus recovers the lock, and the motors still reach their safe state."""
+    ex = Executive(demo_config())
+    ex.start()
+    victim = next(c.proc.pid for c in ex.children if c.role == "navigation")
+    ex.bus._lock.acquire()  # the victim's critical section, as it would have it
+    ex.bus._h["lock_holder"][0] = victim
+    os.kill(victim, signal.SIGSTOP)
+    s = ex.run(duration=4.0)
+    assert s["fault"], s["reason"]
+    assert s["lock_breaks"] == ["navigation"]
+    assert s["lock_recoveries"] >= 1
+    assert s["children"]["navigation"]["exit"] == -signal.SIGKILL
+    assert s["safe_state"]["prop_voltage"]["value"] == 0.0
+    nothing_left(s, ex.prefix)
+
+
 def _descendants(root: int) -> set[int]:
     kids: dict[int, list[int]] = {}
     for e in os.listdir("/proc"):
