@@ -268,8 +268,7 @@ class DeviceEmulator(ABC):
         """Enter command mode: stop pinging, drop output not yet on the line (the
         transport reads ``discard_output``), return the banner and prompt."""
         self.in_command_mode = True
-        self.pinging = False
-        self._next_ping = None
+        self.stop()
         self.discard_output = True
         self._pending.clear()
         if self.shell is not None:
@@ -286,6 +285,12 @@ class DeviceEmulator(ABC):
         self.in_command_mode = False
         self.pinging = True
         self._next_ping = (self.t_last if t is None else t) + self.ping_period_s()
+
+    def stop(self) -> None:
+        """Stop the ping schedule and stay in data mode: no frame after this (an
+        instrument's stop/halt command; a capture that has recorded for long enough)."""
+        self.pinging = False
+        self._next_ping = None
 
     # -- device -> host ---------------------------------------------------------------------
     def poll(self, t: float) -> bytes:

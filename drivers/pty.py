@@ -228,6 +228,7 @@ class DeviceRunner:
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
         self._break_requested = False
+        self._stop_pinging = False
         self.error: BaseException | None = None
 
     def baud(self) -> int:
@@ -250,6 +251,12 @@ class DeviceRunner:
         """Inject a hardware BREAK (a pty cannot carry one from the client)."""
         with self._lock:
             self._break_requested = True
+
+    def stop_pinging(self) -> None:
+        """Stop the device's ping schedule at the runner's next pass (within ``tick`` s):
+        bytes already queued still cross the line, no new frame starts."""
+        with self._lock:
+            self._stop_pinging = True
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
@@ -274,6 +281,9 @@ class DeviceRunner:
                 out = bytearray()
                 with self._lock:
                     brk, self._break_requested = self._break_requested, False
+                    halt, self._stop_pinging = self._stop_pinging, False
+                if halt:
+                    dev.stop()
                 if brk:
                     out += dev.send_break(t)
                 data = port.read()

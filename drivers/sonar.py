@@ -280,8 +280,7 @@ class SonarEmulator(DeviceEmulator):
         return "OK"
 
     def _cmd_stop(self, arg: str) -> str:
-        self.pinging = False
-        self._next_ping = None
+        self.stop()
         return "OK"
 
     def _cmd_go(self, arg: str) -> str:

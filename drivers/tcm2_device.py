@@ -145,8 +145,7 @@ class Tcm2Emulator(DeviceEmulator):
         return self.shell.feed(data)
 
     def _cmd_halt(self, arg: str) -> str:
-        self.pinging = False
-        self._next_ping = None
+        self.stop()
         return ":"
 
     def _cmd_go(self, arg: str) -> str:

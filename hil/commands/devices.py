@@ -153,6 +153,7 @@ def _capture_realtime(dev, truth, duration: float) -> bytes:
             with DeviceRunner(dev, port, truth=truth) as runner:
                 while runner.now() < duration:
                     got += client.read(4096)
+                runner.stop_pinging()  # no frame after the duration, while the line drains
                 # let the last frame finish crossing the line
                 drain_end = time.monotonic() + 0.2 + runner.writer.queued * \
                     dev.bits_per_byte / dev.baud
