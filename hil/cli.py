@@ -15,7 +15,9 @@ import importlib
 import json
 import math
 import pkgutil
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -154,9 +156,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: parse, dispatch, map :class:`UsageError` to exit code 2."""
+    """Entry point: parse, dispatch, map :class:`UsageError` to exit code 2.
+
+    While a command runs, SIGINT raises KeyboardInterrupt even if the process inherited it
+    ignored (a shell without job control starts background commands so; Python then
+    leaves it ignored): ``devices serve`` or ``canbus`` started in the background of a
+    script still stop cleanly on Ctrl-C or ``kill -INT PID``. Restored afterwards; only in
+    the main thread (signal handlers live there)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.default_int_handler) if main_thread else None
     try:
         return int(args.handler(args) or 0)
     except UsageError as exc:
@@ -164,6 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shlex
 import subprocess
 import sys
 import textwrap
@@ -176,7 +177,8 @@ def test_serve_prints_each_slave_path_and_stops(capsys):
 
 def test_serve_applies_config_and_stops_on_ctrl_c(tmp_path):
     """A real process: [dvl] settings from the config, the printed path is a working DVL
-    port (a pyserial client gets PD0 at the configured rate), SIGINT stops it cleanly."""
+    port (a pyserial client gets PD0 at the configured rate), SIGINT stops it cleanly -
+    even started as a script's background job is, with SIGINT ignored (``trap '' INT``)."""
     import signal
     import time
 
@@ -185,8 +187,10 @@ def test_serve_applies_config_and_stops_on_ctrl_c(tmp_path):
 
     cfg = tmp_path / "serve.toml"
     cfg.write_text("seed = 3\n[dvl]\nbaud = 19200\ntp_s = 0.25\n")
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "devices", "serve", "--only",
-                             "dvl", "--config", str(cfg)], stdout=subprocess.PIPE, text=True)
+    cmd = shlex.join([sys.executable, "-m", "hil.cli", "devices", "serve", "--only", "dvl",
+                      "--config", str(cfg)])
+    proc = subprocess.Popen(["sh", "-c", f"trap '' INT; exec {cmd}"],
+                            stdout=subprocess.PIPE, text=True)
     try:
         name, path, baud, framing = proc.stdout.readline().split()
         assert (name, baud, framing) == ("dvl", "19200", "8N1")
