@@ -46,8 +46,8 @@ __all__ = [
 
 def finite(v: object) -> bool:
     """True if every entry of ``v`` (a number or an array) is finite."""
-    if type(v) is float or type(v) is int:  # the per-tick scalars: no array round trip
-        return math.isfinite(v)
+    if type(v) is float or type(v) is int or type(v) is bool:  # the per-tick scalars:
+        return math.isfinite(v)  # no array round trip
     return bool(np.all(np.isfinite(np.asarray(v, float))))
 
 

@@ -58,6 +58,8 @@ from typing import Any
 
 import numpy as np
 
+from firmware_sim.model import finite
+
 NOMINAL, DEGRADED, ABORT, DRIVE_HOME = 0, 1, 2, 3
 MODE_NAMES = {NOMINAL: "nominal", DEGRADED: "degraded", ABORT: "abort",
               DRIVE_HOME: "drive_home"}
@@ -243,7 +245,7 @@ class SafetyMonitor:
         self._check_command(t, samples)
         self._check_overrun(t, tick)
         depth = samples.get(self._depth_field) if self._depth_field else None
-        deep = depth is not None and _valid(depth) and _finite(depth.value) \
+        deep = depth is not None and _valid(depth) and finite(depth.value) \
             and float(depth.value) > p.max_depth_m
         self._transition(t, "depth_limit", "too deep" if deep else "",
                          f"depth {float(depth.value):.2f} m" if deep else "", abort=True)
@@ -307,7 +309,7 @@ class SafetyMonitor:
     def _check_battery(self, t: float, samples: Mapping[str, Any]) -> None:
         p = self.policy
         s = samples.get(p.battery_field)
-        if s is None or not _valid(s) or not _finite(s.value):
+        if s is None or not _valid(s) or not finite(s.value):
             return
         v = float(s.value)
         if v < p.battery_warn_v and not self._battery_warned:
@@ -422,8 +424,3 @@ def gate_thrust(command: Any, thrust_ok: Any) -> np.ndarray:
 def _valid(s: Any) -> bool:
     return bool(getattr(s, "valid", True)) and math.isfinite(float(getattr(s, "stamp", 0.0)))
 
-
-def _finite(v: Any) -> bool:
-    if type(v) is float or type(v) is int or type(v) is bool:
-        return math.isfinite(v)
-    return bool(np.all(np.isfinite(np.asarray(v, dtype=float))))

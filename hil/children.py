@@ -30,6 +30,15 @@ STARTUP_TIMEOUT_S = 60.0
 STDERR_TAIL_LINES = 20
 
 
+def write_line(fd: int, text: str) -> None:
+    """``text`` and a newline to file descriptor ``fd`` in as few write(2)s as the pipe
+    takes (one, normally), past any Python buffer: a line protocol's lines reach the peer
+    at once."""
+    data = memoryview((text + "\n").encode())
+    while data:
+        data = data[os.write(fd, data):]
+
+
 class HilError(RuntimeError):
     """The stack could not start or broke down; the message names the part."""
 
@@ -106,12 +115,9 @@ class Child:
                 return line[len(prefix):].strip()
 
     def send(self, text: str) -> None:
-        """One line to the child's stdin: one write(2) on the pipe, past the BufferedWriter
-        (nothing else writes through it, and every line must reach the child at once)."""
-        data = memoryview((text + "\n").encode())
-        fd = self.proc.stdin.fileno()
-        while data:
-            data = data[os.write(fd, data):]
+        """One line to the child's stdin, past the BufferedWriter (nothing else writes
+        through it): :func:`write_line`."""
+        write_line(self.proc.stdin.fileno(), text)
 
     def stop(self, sig: int = signal.SIGTERM, grace: float = 5.0) -> int | None:
         """Signal, wait, then SIGKILL the child's session; returns its exit code."""

@@ -79,6 +79,8 @@ from typing import Any
 
 import numpy as np
 
+from hil.children import write_line
+
 DEVICES = ("dvl", "adv", "tcm2", "depth", "leak", "battery")
 OPTIONAL_DEVICES = ("sonar",)
 """Run only when ``--devices`` has settings for them (a scenario's ``[devices.sonar]``)."""
@@ -343,11 +345,9 @@ class LockstepPump:
 
 
 def _say(text: str) -> None:
-    """One line to the runner: straight to fd 1 (one write(2), no TextIOWrapper; nothing
-    else in this process writes to stdout)."""
-    data = memoryview((text + "\n").encode())
-    while data:
-        data = data[os.write(1, data):]
+    """One line to the runner: straight to fd 1 (no TextIOWrapper; nothing else in this
+    process writes to stdout)."""
+    write_line(1, text)
 
 
 def _log(text: str) -> None:

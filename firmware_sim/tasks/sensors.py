@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from firmware_sim.bus import Sample
+from firmware_sim.model import finite
 from firmware_sim.task import Tick
 from firmware_sim.tasks.serial_sensor import LINK_NAMES, Link, SerialSensorTask, host_link, names
 
@@ -188,9 +189,8 @@ def fresh_finite(s: Sample, tick: Tick, keys: Sequence[int] = ()) -> bool:
     if not fresh(s, tick):
         return False
     v = s.value
-    if type(v) is float or type(v) is int or type(v) is bool:  # a scalar field's sample
-        return math.isfinite(v)
-    if keys and type(v) is np.ndarray:  # a few elements of a vector field
+    if not keys or type(v) is float or type(v) is int or type(v) is bool:
+        return finite(v)  # the whole value (a scalar field's sample has no elements)
+    if type(v) is np.ndarray:  # a few elements of a vector field
         return all(math.isfinite(v[k]) for k in keys)
-    v = np.asarray(v, float)
-    return bool(np.all(np.isfinite(v[list(keys)] if keys else v)))
+    return finite(np.asarray(v, float)[list(keys)])
