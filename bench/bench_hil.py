@@ -1,7 +1,8 @@
 """Lockstep full HIL stack vs the in-process study, same scenario, same run; where the time
 per tick goes.
 
-    python bench/bench_hil.py [--duration S] [--scenario NAME]
+    python bench/bench_hil.py [--duration S] [--scenario NAME] [--processes computer|task|both]
+                              [--pairs N]
 
 Runs ``phoenix-hil run --lockstep`` (plant process, device bridge on ptys, executive with
 every Phoenix task and the MCAP logger, CAN over Zenoh) for S seconds of vehicle time
@@ -21,6 +22,10 @@ breakdown per tick:
   ticks): on a 2-core machine the sum over the processes, halved, bounds the wall time
   per tick from below whatever the hand-overs, hence the best speed-up the plumbing could
   reach as it stands (printed as "CPU bound").
+``--processes both`` (the default) runs the HIL stack twice, alternating, with
+``lockstep_processes`` "task" (a process per task) and "computer" (a computer's tasks share
+one process), prints both breakdowns and their ratio, and checks that both give the same
+commands digest and the same log bytes.
 Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 """
 
@@ -97,17 +102,17 @@ def ekf_step_ms(s, n: int = 400) -> float:
     return (time.perf_counter() - t) / n * 1e3
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--duration", type=float, default=300.0, help="vehicle seconds (300)")
-    p.add_argument("--scenario", default="station-keep")
-    a = p.parse_args()
-    from hil import study
-    from hil.runner import RunConfig, load_scenario, run
+def overrides(a: argparse.Namespace) -> dict:
+    """The scenario keys the bench sets: its duration (and a settling time within it)."""
+    return {"run.duration_s": a.duration, "run.settle_s": min(60.0, a.duration / 4)}
 
-    ovr = {"run.duration_s": a.duration, "run.settle_s": min(60.0, a.duration / 4)}
-    cfg = RunConfig(scenario=a.scenario, overrides=ovr)
-    s = load_scenario(cfg)
+
+def hil_run(a: argparse.Namespace, processes: str) -> dict:
+    """One lockstep HIL run with ``lockstep_processes`` = ``processes``: its summary plus
+    wall times, log size and digest, and the CPU per tick of every process."""
+    from hil.runner import RunConfig, run
+
+    cfg = RunConfig(scenario=a.scenario, overrides=overrides(a), lockstep_processes=processes)
     with tempfile.TemporaryDirectory() as out:
         cfg.out_dir, cfg.plot = Path(out), False
         sampler = CpuSampler(Path(out))
@@ -118,29 +123,30 @@ def main() -> int:
         finally:
             sampler.stop.set()
             sampler.join()
-        hil_total = time.perf_counter() - t0
-        log_mb = (Path(out) / "run.mcap").stat().st_size / 1e6
-        log_sha = hashlib.sha256((Path(out) / "run.mcap").read_bytes()).hexdigest()
-    if hil["exit_code"]:
-        print(f"HIL run failed: {hil['exit_reason']}")
-        return 1
-    sims = {}
-    for prop in ("ideal", "motor"):
-        sp = replace(s, vehicle=replace(s.vehicle, propulsion=prop))
-        t = time.perf_counter()
-        res = study.run_summary(sp, study.simulate(sp))
-        sims[prop] = (time.perf_counter() - t, res)
+        hil["total_s"] = time.perf_counter() - t0
+        hil["log_mb"] = (Path(out) / "run.mcap").stat().st_size / 1e6
+        hil["log_sha"] = hashlib.sha256((Path(out) / "run.mcap").read_bytes()).hexdigest()
+    hil["cpu"] = sampler.per_tick_ms(hil["ticks"])
+    hil["processes"] = processes
+    return hil
+
+
+def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
+    """The breakdown of one run (see the module docstring)."""
     ticks = hil["ticks"]
     wall = hil["wall_s"]
+    shared = hil["processes"] == "computer"
+    print(f"== lockstep_processes = {hil['processes']!r} ("
+          + ("a computer's tasks share a process" if shared else "a process per task") + ")")
     print(f"determinism: commands digest {hil['commands_digest'][:16]}, log sha256 "
-          f"{log_sha[:16]} (one seed: both the same every run)")
+          f"{hil['log_sha'][:16]} (one seed: both the same every run)")
     per_tick = wall / ticks * 1e3
     hour = 3600.0 * s.run.control_rate_hz * per_tick / 1e3
     print(f"scenario {s.name}, {a.duration:g} s of vehicle time = {ticks} ticks at "
           f"{s.run.control_rate_hz:g} Hz")
     print(f"HIL lockstep: ticking {wall:.2f} s ({per_tick:.2f} ms/tick, "
           f"{hil['speedup']:.1f}x real time), start-up {hil['startup_s']:.1f} s, "
-          f"total {hil_total:.1f} s, log {log_mb:.1f} MB")
+          f"total {hil['total_s']:.1f} s, log {hil['log_mb']:.1f} MB")
     print(f"  extrapolated 1 h of vehicle time: {hour:.0f} s ticking "
           f"({3600 / hour:.1f}x real time; goal >= 100x, i.e. <= 36 s)")
     for prop, (t, res) in sims.items():
@@ -157,25 +163,26 @@ def main() -> int:
     print(f"  executive tick, all stages {ph['executive']:.3f}")
     print(f"  runner bookkeeping (bus reads, truth feed) {ph['runner']:.3f}")
     tt = hil["task_timing"]
-    serial = sum(tt[r]["exec_p50_ms"] for r in ("dvl", "adv", "compass", "aux"))
+    sensors = ("dvl", "adv", "compass", "aux")
+    serial = sum(tt[r]["exec_p50_ms"] for r in sensors)
     print("  inside the executive (exec p50 per task, ms; stages run in sequence, the 4 "
-          "sensor tasks in parallel):")
+          "sensor tasks " + ("one after the other" if shared else "in parallel") + "):")
     print(f"    serial tasks (sum of 4) {serial:.3f}: " + ", ".join(
-        f"{r} {tt[r]['exec_p50_ms']:.3f}" for r in ("dvl", "adv", "compass", "aux")))
+        f"{r} {tt[r]['exec_p50_ms']:.3f}" for r in sensors))
     print(f"    navigation {tt['navigation']['exec_p50_ms']:.3f}, dcc (EKF + SMC + bus) "
           f"{tt['dcc']['exec_p50_ms']:.3f} (one SurgeEKF step in process "
           f"{ekf_step_ms(s):.3f}), motor (map + CAN send + status wait) "
           f"{tt['motor']['exec_p50_ms']:.3f}, logger {tt['logger']['exec_p50_ms']:.3f}")
     clock = tt["clock"]["exec_p50_ms"]
-    work = max(tt[r]["exec_p50_ms"] for r in ("dvl", "adv", "compass", "aux")) + sum(
-        tt[r]["exec_p50_ms"] for r in ("navigation", "dcc", "motor", "logger"))
+    first = serial if shared else max(tt[r]["exec_p50_ms"] for r in sensors)
+    work = first + sum(tt[r]["exec_p50_ms"] for r in ("navigation", "dcc", "motor", "logger"))
     print(f"    clock's tick (release -> all done) p50 {clock:.3f}; hand-over overhead "
           f"(semaphores, wake-ups, 2 cores) ~{clock - work:.3f}")
     print("  (bus reads/writes are inside each task's exec time; see bench_executive.py)")
     ps = hil.get("plant_steps", {})
     print(f"  plant steps served {ps.get('steps_served')}, of which waited for command "
           f"frames still in flight {ps.get('steps_waited_for_frames')}")
-    cpu = sampler.per_tick_ms(ticks)
+    cpu = hil["cpu"]
     total = sum(cpu.values())
     cores = os.cpu_count() or 1
     print(f"CPU per tick (ms, user+system, all threads): total {total:.2f} = " + ", ".join(
@@ -185,6 +192,51 @@ def main() -> int:
           f"{1e3 / s.run.control_rate_hz / bound:.0f}x real time if every core ran this "
           f"run alone and nothing waited (100x needs a total <= {1.25 * cores:.1f} ms)")
     print(f"  load average during the run: {os.getloadavg()[0]:.1f} on {cores} cores")
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--duration", type=float, default=300.0, help="vehicle seconds (300)")
+    p.add_argument("--scenario", default="station-keep")
+    p.add_argument("--processes", choices=("computer", "task", "both"), default="both",
+                   help="lockstep_processes of the HIL run: a computer's tasks share a "
+                   "process, a process per task, or both side by side (default)")
+    p.add_argument("--pairs", type=int, default=1, metavar="N",
+                   help="with --processes both: N alternating pairs of runs (default 1)")
+    a = p.parse_args()
+    from hil import study
+    from hil.runner import RunConfig, load_scenario
+
+    s = load_scenario(RunConfig(scenario=a.scenario, overrides=overrides(a)))
+    modes = ("task", "computer") if a.processes == "both" else (a.processes,)
+    runs = [hil_run(a, m) for _ in range(a.pairs if a.processes == "both" else 1)
+            for m in modes]
+    for hil in runs:
+        if hil["exit_code"]:
+            print(f"HIL run ({hil['processes']}) failed: {hil['exit_reason']}")
+            return 1
+    sims = {}
+    for prop in ("ideal", "motor"):
+        sp = replace(s, vehicle=replace(s.vehicle, propulsion=prop))
+        t = time.perf_counter()
+        res = study.run_summary(sp, study.simulate(sp))
+        sims[prop] = (time.perf_counter() - t, res)
+    for hil in runs[-len(modes):]:
+        report(hil, s, sims, a)
+    if len(modes) == 2:
+        print("== side by side (alternating runs, this machine, this load):")
+        for m in modes:
+            mine = [h for h in runs if h["processes"] == m]
+            print(f"  {m:8s}: " + ", ".join(f"{h['speedup']:.1f}x" for h in mine)
+                  + " real time; CPU per tick " + ", ".join(
+                      f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms")
+        task, comp = ([h for h in runs if h["processes"] == m] for m in modes)
+        ratio = sum(c["speedup"] for c in comp) / sum(t["speedup"] for t in task)
+        same = {(h["commands_digest"], h["log_sha"]) for h in runs}
+        print(f"  computer / task speed-up: {ratio:.2f}; commands digest and log sha256 "
+              + ("identical in every run" if len(same) == 1 else f"DIFFER: {sorted(same)}"))
+        if len(same) != 1:
+            return 1
     return 0
 
 

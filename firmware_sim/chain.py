@@ -8,7 +8,9 @@ waiting, and the one that finds none is the stage's last: it gives the next stag
 tasks its tokens, stamps their release times and releases them - or, after the last
 stage, sets the header's ``ticks_done`` and posts ``tickdone`` (the supervisor's
 :meth:`~firmware_sim.supervisor.Executive.step` returns). One process hand-over per stage
-instead of two (task -> clock -> next task), and none to start the tick. The stage order,
+instead of two (task -> clock -> next task), and none to start the tick. A computer's
+shared process (``lockstep_processes`` "computer") is one participant of each stage it has
+due tasks in, so it hands the tick on to itself when its next stage is its own. The stage order,
 hence every value read, is the clock's: tasks of one stage share no field
 (firmware_sim.computers).
 
@@ -33,31 +35,45 @@ def sem_names(plan: Plan) -> list[str]:
 
 
 class StageChain:
-    """One process's view of the chain (the clock's, or a task's)."""
+    """One process's view of the chain (the supervisor's, or a task process's).
+
+    The chain releases processes (:attr:`~firmware_sim.computers.Plan.units`), not tasks: a
+    computer's shared process is released once per stage in which any of its tasks is due,
+    runs them, and counts as one finisher of that stage."""
 
     def __init__(self, bus: Bus, plan: Plan) -> None:
         self.bus = bus
         self.stages = plan.stages
         self.divisor = {t.name: t.divisor for t in plan.tasks}
-        self.stage_of = {n: i for i, stage in enumerate(self.stages) for n in stage}
+        self.stage_of = {t.name: t.stage for t in plan.tasks}
+        self.units = plan.units
         self.tokens = [bus.sem(f"tok.{i}") for i in range(len(self.stages))]
-        self.rel = {n: bus.sem(f"rel.{n}") for n in self.divisor}
+        self.rel = {u: bus.sem(f"rel.{u}") for u in self.units}
         self.stats = {n: bus.stats(n) for n in self.divisor}
         self.tickdone = bus.sem("tickdone")
         # which tasks of each stage are due repeats with the divisors' least common
-        # multiple: (semaphore, stats) of the due tasks per stage, made once per phase
+        # multiple: per stage, (process, release semaphore, stats of its due tasks), made
+        # once per phase
         self.cycle = math.lcm(1, *self.divisor.values())
-        self._due: dict[int, list[list[tuple[posix_ipc.Semaphore, RoleStats]]]] = {}
+        self._due: dict[int, list[list[tuple[str, posix_ipc.Semaphore, list[RoleStats]]]]] = {}
 
-    def due(self, k: int) -> list[list[tuple[posix_ipc.Semaphore, RoleStats]]]:
-        """Per stage, (release semaphore, stats) of its tasks due at tick ``k``."""
+    def due(self, k: int) -> list[list[tuple[str, posix_ipc.Semaphore, list[RoleStats]]]]:
+        """Per stage, (process, its release semaphore, stats of its tasks due) at tick
+        ``k``, processes in plan order."""
         phase = k % self.cycle
         due = self._due.get(phase)
         if due is None:
-            due = self._due[phase] = [
-                [(self.rel[n], self.stats[n]) for n in stage if k % self.divisor[n] == 0]
-                for stage in self.stages]
+            due = self._due[phase] = []
+            for stage in self.stages:
+                now = [n for n in stage if k % self.divisor[n] == 0]
+                due.append([(u, self.rel[u], [self.stats[n] for n in now if n in roles])
+                            for u, roles in self.units.items()
+                            if any(n in roles for n in now)])
         return due
+
+    def stages_due(self, unit: str, k: int) -> list[int]:
+        """The stages in which process ``unit`` has tasks due at tick ``k``, in order."""
+        return [i for i, stage in enumerate(self.due(k)) if any(u == unit for u, _, _ in stage)]
 
     def release_from(self, i: int, k: int) -> None:
         """Release the first stage >= ``i`` that has tasks due at tick ``k``; past the last
@@ -66,19 +82,22 @@ class StageChain:
         for j in range(i, len(self.stages)):
             due = phase[j]
             if due:
-                for _ in range(len(due) - 1):  # tokens first: a quick task must not
+                for _ in range(len(due) - 1):  # tokens first: a quick process must not
                     self.tokens[j].release()  # think itself the last
-                for rel, stats in due:
-                    stats.set_release_ns(rt.now_ns())
+                for _, rel, stats in due:
+                    now = rt.now_ns()
+                    for st in stats:
+                        st.set_release_ns(now)
                     rel.release()
                 return
         self.bus.set_header(ticks_done=k)
         self.tickdone.release()
 
-    def finished(self, role: str, k: int) -> None:
-        """``role`` has finished (or answered) its run of tick ``k``: the stage's last task
-        hands the tick on (a task due alone in its stage is its last: no token to try)."""
-        i = self.stage_of[role]
+    def finished(self, unit: str, k: int, stage: int | None = None) -> None:
+        """Process ``unit`` has finished (or answered) its runs of tick ``k`` in ``stage``
+        (default: the stage of the task ``unit`` names): the stage's last process hands the
+        tick on (a process due alone in its stage is its last: no token to try)."""
+        i = self.stage_of[unit] if stage is None else stage
         if len(self.due(k)[i]) > 1:
             try:
                 self.tokens[i].acquire(0)

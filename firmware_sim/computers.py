@@ -12,6 +12,14 @@ later-listed of the two runs in a later stage: a task sees this tick's values of
 written by tasks listed before it and last tick's values of fields written by tasks listed
 after it (e.g. navigation listed before the DCC reads last tick's commanded rpm). Tasks in
 one stage share no field, so running them concurrently cannot change any value read.
+
+Processes (:attr:`Plan.units`): realtime runs every task in its own process (the clock
+releases each at its deadline and cuts an overrun short). Lockstep has no deadline; with
+``lockstep_processes`` "computer" (the default) the tasks of one computer share one
+process, ``computer.<name>``, which runs their stages in order, so a tick wakes one process
+per computer instead of one per task - the same values in the same order, since a stage's
+tasks share no field. Observers (the logger, which overlaps the next tick) and tasks with
+a ``task_crash`` or ``task_hang`` fault (a fault of their own process) keep a process each.
 """
 
 from __future__ import annotations
@@ -27,6 +35,9 @@ from firmware_sim.schema import Field, Schema, field_list
 
 RESERVED = ("clock", "supervisor")
 MODES = ("realtime", "lockstep")
+LOCKSTEP_PROCESSES = ("computer", "task")
+PROCESS_FAULTS = ("task_crash", "task_hang")
+"""Task faults that act on the task's process: such a task never shares one."""
 
 
 class ConfigError(ValueError):
@@ -82,7 +93,9 @@ class ExecutiveConfig:
     ``watchdog_periods``: realtime, a fault if no tick completes for this many periods
     (a dead process is noticed at once, through its pidfd, whatever this is).
     ``gc_freeze``: every executive process freezes its heap after start-up
-    (:func:`firmware_sim.rt.freeze_heap`); False only to measure what that prevents."""
+    (:func:`firmware_sim.rt.freeze_heap`); False only to measure what that prevents.
+    ``lockstep_processes``: "computer" (a computer's tasks share a process in lockstep, see
+    the module docstring) or "task" (a process per task, as realtime always has)."""
 
     fields: tuple[Field, ...]
     computers: tuple[Computer, ...]
@@ -94,6 +107,7 @@ class ExecutiveConfig:
     lockstep_timeout: float = 5.0
     watchdog_periods: float = 2.5
     gc_freeze: bool = True
+    lockstep_processes: str = "computer"
 
     def task_names(self) -> tuple[str, ...]:
         """Every configured task name, computer by computer."""
@@ -162,11 +176,36 @@ class Plan:
     watchdog_periods: float = 2.5
     gc_freeze: bool = True
     notes: tuple[str, ...] = ()
+    lockstep_processes: str = "computer"
 
     @property
     def stages(self) -> list[list[str]]:
         n = max((t.stage for t in self.tasks), default=-1) + 1
         return [[t.name for t in self.tasks if t.stage == s] for s in range(n)]
+
+    @property
+    def units(self) -> dict[str, tuple[str, ...]]:
+        """The executive's task processes: name -> the tasks it runs, in plan order (see
+        the module docstring). A process of one task is named after it, a computer's shared
+        one ``computer.<name>`` (a dot no task name has)."""
+        units: dict[str, tuple[str, ...]] = {}
+        share = self.mode == "lockstep" and self.lockstep_processes == "computer"
+        for comp in self.computers:
+            alone = [t.name for t in self.tasks if t.computer == comp and (
+                not share or t.observer or any(f.get("kind") in PROCESS_FAULTS
+                                               for f in t.faults))]
+            shared = tuple(t.name for t in self.tasks
+                           if t.computer == comp and t.name not in alone)
+            if len(shared) > 1:
+                units[f"computer.{comp}"] = shared
+            else:
+                alone += shared
+            units.update((n, (n,)) for n in alone)
+        return units
+
+    def unit_of(self) -> dict[str, str]:
+        """Task name -> the name of the process that runs it."""
+        return {r: u for u, roles in self.units.items() for r in roles}
 
     def task(self, name: str) -> PlannedTask:
         for t in self.tasks:
@@ -233,6 +272,9 @@ def plan(config: ExecutiveConfig) -> Plan:
                           f"to complete), got {config.watchdog_periods}")
     if config.mode not in MODES:
         raise ConfigError(f"mode: must be one of {MODES}, got {config.mode!r}")
+    if config.lockstep_processes not in LOCKSTEP_PROCESSES:
+        raise ConfigError(f"lockstep_processes: must be one of {LOCKSTEP_PROCESSES}, "
+                          f"got {config.lockstep_processes!r}")
     if config.clock.spin_us < 0 or config.clock.spin_us * 1e-6 >= period:
         raise ConfigError(f"clock spin_us: must be in [0, period), got {config.clock.spin_us}")
     if config.clock.priority is not None and not 1 <= config.clock.priority <= 99:
@@ -355,7 +397,8 @@ def plan(config: ExecutiveConfig) -> Plan:
                 start_timeout=float(config.start_timeout),
                 lockstep_timeout=float(config.lockstep_timeout),
                 watchdog_periods=float(config.watchdog_periods),
-                gc_freeze=bool(config.gc_freeze), notes=tuple(notes))
+                gc_freeze=bool(config.gc_freeze), notes=tuple(notes),
+                lockstep_processes=config.lockstep_processes)
 
 
 def bus_schema(config: ExecutiveConfig, p: Plan) -> Schema:

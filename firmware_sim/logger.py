@@ -110,8 +110,11 @@ class McapLogger(Task):
     def _schema_text(self) -> str:
         """The bus schema and plan, with the run-local task parameters blanked (this
         run's pty paths, output files and Zenoh endpoints, :data:`RUN_LOCAL`: not inputs of
-        the run, so two runs of one seed log identical bytes wherever they ran)."""
+        the run, so two runs of one seed log identical bytes wherever they ran), and without
+        how the tasks were spread over processes (``lockstep_processes``: the same values
+        either way)."""
         d = json.loads(self.bus.schema.to_json())
+        d.get("extra", {}).get("plan", {}).pop("lockstep_processes", None)
         for t in d.get("extra", {}).get("plan", {}).get("tasks", []):
             t["params"] = _blank_local(t["params"])
         return json.dumps(d, sort_keys=True, separators=(",", ":"))

@@ -4,7 +4,9 @@
 error at start-up), creates the bus, starts each computer as its own process group
 (``subprocess`` with a fresh interpreter per task: no fork-after-threads, no inherited
 scheduling policy), computer by computer in the configured order, waiting for each task
-to report ready; the clock (in its computer's group) starts last and is released with "go".
+to report ready - a process per task, or in lockstep one shared by a computer's tasks
+(:attr:`~firmware_sim.computers.Plan.units`); the clock (in its computer's group) starts
+last and is released with "go".
 
 Watchdog: every child has a pidfd, so a dead child is seen at once (``poll``), not at the
 next polling interval; the clock must complete a tick every period (realtime, 2 periods of
@@ -14,13 +16,13 @@ runs (realtime: within 2 of its periods).
 Shutdown (Ctrl-C, SIGTERM, end of run, or fault): bus state -> stopping (the clock stops
 releasing ticks; a child stopped or hung inside the bus lock is killed first, so that the
 bus can recover the lock: ``lock_breaks``); the actuator tasks (writers of fields that
-declare a ``safe`` value) are woken first and command their safe state (motor voltage 0) in
-``on_stop``; any safe field
-not at its safe value afterwards (its writer dead) is written by the supervisor itself and
-``safe_hook`` is called. Then every other process is woken to exit; stragglers get SIGTERM
-then SIGKILL per process group; every child is reaped; every segment/semaphore of the run is
-unlinked and the summary records what is left (nothing, normally), the reason, and per-role
-timing. ``exit_code`` is 1 on a fault, else 0.
+declare a ``safe`` value) are woken first (their processes) and command their safe state
+(motor voltage 0) in ``on_stop``; any safe field not at its safe value afterwards (its
+writer dead) is written by the supervisor itself and ``safe_hook`` is called. Then every
+other process is woken to exit; stragglers get SIGTERM then SIGKILL per process group; every
+child is reaped; every segment/semaphore of the run is unlinked and the summary records what
+is left (nothing, normally), the reason, and per-role timing. ``exit_code`` is 1 on a fault,
+else 0.
 """
 
 from __future__ import annotations
@@ -150,8 +152,12 @@ class ExecutiveFault(RuntimeError):
 
 
 class _Child:
-    def __init__(self, role: str, computer: str, proc: subprocess.Popen | ForkedProc) -> None:
-        self.role, self.computer, self.proc = role, computer, proc
+    """A child process: ``role`` the clock, the spawner or a task process (its ``tasks``:
+    one, or a computer's shared process's)."""
+
+    def __init__(self, role: str, computer: str, proc: subprocess.Popen | ForkedProc,
+                 tasks: tuple[str, ...] = ()) -> None:
+        self.role, self.computer, self.proc, self.tasks = role, computer, proc, tasks
         try:
             self.pidfd: int | None = os.pidfd_open(proc.pid)
         except (AttributeError, OSError):  # gone already, or a pre-5.3 kernel: polled
@@ -205,6 +211,7 @@ class Executive:
         self._poller: select.poll | None = None
         self._polled = 0
         self._fds: dict[int, _Child] = {}
+        self.units = self.plan.units  # task process -> its tasks
 
     # ------------------------------------------------------------------ start
     def __enter__(self) -> Executive:
@@ -228,16 +235,18 @@ class Executive:
 
             for n in ("go", "tickdone", *sem_names(self.plan)):
                 bus.sem(n)
-            for t in self.plan.tasks:
-                bus.sem(f"rel.{t.name}")
-                bus.sem(f"done.{t.name}")
+            for u in self.units:
+                bus.sem(f"rel.{u}")
+                bus.sem(f"done.{u}")
             self.spawner = _Spawner(self.python, self.prefix)
             self.children.append(_Child("spawner", "-", self.spawner.proc))
+            computer = {t.name: t.computer for t in self.plan.tasks}
             for comp in self.plan.computers:
-                roles = [t.name for t in self.plan.tasks if t.computer == comp]
-                for r in roles:
-                    self._spawn(r, comp)
-                self._wait_ready(roles)
+                units = {u: roles for u, roles in self.units.items()
+                         if computer[roles[0]] == comp}
+                for u, roles in units.items():
+                    self._spawn(u, comp, roles)
+                self._wait_ready([r for roles in units.values() for r in roles])
             self._spawn("clock", self.plan.clock_computer)
             self._wait_ready(["clock"])
             bus.set_state(STATE_RUNNING)
@@ -248,11 +257,11 @@ class Executive:
             self.stop(f"start-up failed: {exc}", fault=True)
             raise ExecutiveFault(f"start-up failed: {exc}", self.summary) from exc
 
-    def _spawn(self, role: str, computer: str) -> None:
+    def _spawn(self, role: str, computer: str, tasks: tuple[str, ...] = ()) -> None:
         pgid = self.groups.get(computer, 0)
         proc = self.spawner.spawn(role, pgid, rt.load_scaled(self.plan.start_timeout))
         self.groups.setdefault(computer, proc.pid)
-        self.children.append(_Child(role, computer, proc))
+        self.children.append(_Child(role, computer, proc, tasks))
 
     def _wait_ready(self, roles: list[str]) -> None:
         limit = rt.load_scaled(self.plan.start_timeout)  # seconds of a fair share of CPU
@@ -273,6 +282,14 @@ class Executive:
                 raise ExecutiveFault(f"not ready within {limit:.0f} s (start_timeout "
                                      f"{self.plan.start_timeout:g} s x load per CPU): {late}")
             time.sleep(0.005)
+
+    def pid_of(self, task: str) -> int:
+        """The pid of the process that runs ``task`` (its own, or its computer's shared
+        one); KeyError if no such task process was started."""
+        for c in self.children:
+            if task in c.tasks:
+                return c.proc.pid
+        raise KeyError(task)
 
     # ------------------------------------------------------------------ watchdog
     def _dead_child(self, timeout: float = 0.0) -> str | None:
@@ -296,11 +313,25 @@ class Executive:
                 except subprocess.TimeoutExpired:
                     rc = None
             if rc is not None:
-                msg = self.bus.stats(c.role).get("msg") if self.bus else ""
-                tail = f": {msg}" if msg and self.bus.stats(c.role).get("state") == TASK_FAULT \
-                    else ""
-                return f"{c.role} (pid {c.proc.pid}, {c.computer}) {_exit_text(rc)}{tail}"
+                where = c.computer if c.tasks in ((), (c.role,)) else \
+                    f"{c.computer}: tasks {', '.join(c.tasks)}"
+                return f"{c.role} (pid {c.proc.pid}, {where}) {_exit_text(rc)}" \
+                    + self._fault_text(c)
         return None
+
+    def _fault_text(self, c: _Child) -> str:
+        """": <the fault message>" of the (first) task of child ``c`` in the fault state
+        (a shared process names the task), or ""."""
+        if self.bus is None:
+            return ""
+        for role in c.tasks or (c.role,):
+            if role not in self.bus.schema.roles:  # the spawner
+                continue
+            st = self.bus.stats(role)
+            msg = st.get("msg")
+            if msg and st.get("state") == TASK_FAULT:
+                return f": {msg}" if role == c.role else f": task {role!r}: {msg}"
+        return ""
 
     def check(self, timeout: float = 0.0) -> str | None:
         """One watchdog pass; returns the fault reason (and records it) or None."""
@@ -447,8 +478,8 @@ class Executive:
         if bus is not None:
             self._unlocked(lambda: bus.set_state(STATE_STOPPING))
             safe_report = self._safe_state()
-            for t in self.plan.tasks:
-                bus.sem(f"rel.{t.name}").release()
+            for u in self.units:
+                bus.sem(f"rel.{u}").release()
             bus.sem("go").release()  # (the lockstep clock idles on it)
         self._reap()
         if bus is not None:
@@ -481,7 +512,8 @@ class Executive:
             "host_steal_ms": (steal - self._steal0) / 1e6
             if steal is not None and self._steal0 is not None else None,
             "children": {c.role: {"pid": c.proc.pid, "computer": c.computer,
-                                  "exit": c.proc.returncode} for c in self.children},
+                                  "exit": c.proc.returncode, "tasks": list(c.tasks)}
+                         for c in self.children},
             "unlinked_at_stop": left,
             "leftover_names": remaining,
             "notes": list(self.plan.notes),
@@ -515,10 +547,11 @@ class Executive:
         if not safe:
             return {}
         writers = {f.writer for f in safe.values()}
-        alive = {c.role: c for c in self.children if c.proc.poll() is None}
-        for w in writers:
-            if w in alive:
-                bus.sem(f"rel.{w}").release()
+        unit = self.plan.unit_of()
+        alive = {r: c for c in self.children if c.proc.poll() is None
+                 for r in c.tasks or (c.role,)}
+        for u in {unit[w] for w in writers if w in alive}:
+            bus.sem(f"rel.{u}").release()
         end = time.monotonic() + 1.0
         for w in writers:
             c = alive.get(w)

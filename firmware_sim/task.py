@@ -131,57 +131,165 @@ def wait_sem(sem: posix_ipc.Semaphore, timeout: float) -> bool:
         return False
 
 
-def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
-    """The loop of one task process; returns the exit code."""
-    from firmware_sim.computers import Plan, load_class
+class TaskRun:
+    """One task in its process: its instance, fault schedule and per-run bookkeeping.
+
+    :func:`run_unit` owns the process (its release semaphore, scheduling policy, heap
+    freeze, stop flag) and calls :meth:`run` for each release of the task; ``finish_early``
+    is what an observer that signals done after its snapshot calls (its process's hand-on).
+    """
+
+    def __init__(self, bus: Bus, plan: Any, role: str, stop: StopFlag) -> None:
+        self.bus, self.role, self.stop = bus, role, stop
+        self.spec = spec = plan.task(role)
+        self.stats = bus.stats(role)
+        self.safe = {f.name: f.safe_value() for f in bus.schema.fields
+                     if f.name in spec.produces and f.safe is not None}
+        self.produces = set(spec.produces)
+        self.realtime = plan.mode == "realtime"
+        self.period = plan.period * spec.divisor
+        # an observer with no outputs and no faults (the logger) owes the tick only its
+        # snapshot: it signals done right after reading, and its hooks (encoding, writing)
+        # run while the clock goes on; the next release waits until they are finished
+        self.snapshot_done = spec.observer and not self.produces and not spec.faults
+        self.finish_early: Any = None
+        self.task: Task | None = None
+        self.faults: TaskFaults | None = None
+        self.consumes = tuple(spec.consumes)
+        self.last_seq = dict.fromkeys(self.consumes, 0)
+        self.last_tick = -1
+        self.code = 0
+
+    def setup(self) -> None:
+        """Build the task, run its ``setup`` (in this process), and report ready."""
+        from firmware_sim.computers import load_class
+
+        spec, stop = self.spec, self.stop
+        self.stats.set(pid=os.getpid())
+        self.faults = TaskFaults(self.role, spec.faults, self.period, "realtime"
+                                 if self.realtime else "lockstep", lambda: bool(stop))
+        task = self.task = load_class(spec.cls)(**spec.params)
+        task.name, task.period, task.bus = self.role, self.period, self.bus
+        task.setup()
+
+    def run(self, wake: int, extra: int = 0, now_ns: Any = rt.now_ns) -> int:
+        """One release: read the consumed fields, run the hooks (and the injected faults),
+        write the outputs and record the timing; ``wake``: CLOCK_MONOTONIC ns when the
+        process woke for it (lateness is measured to it, execution from the call).
+        Returns the tick number it belonged to."""
+        bus, stats, task, faults, role = self.bus, self.stats, self.task, self.faults, self.role
+        start = now_ns()
+        if self.last_tick < 0:
+            stats.set(state=TASK_RUNNING)
+        number, t, inputs = bus.read_tick(self.consumes)
+        release_ns = stats.release_ns()
+        if self.snapshot_done:
+            stats.set(last_tick=number)
+            self.finish_early(number)
+        last_tick, divisor = self.last_tick, self.spec.divisor
+        skipped = max(0, (number - last_tick) // divisor - 1) if last_tick >= 0 else 0
+        last_seq = self.last_seq
+        mail = {n: s for n, s in inputs.items() if s.seq != last_seq[n]}
+        tick = Tick(number, t, self.period, release_ns)
+        added_s, overran = 0.0, False
+        if faults:  # no injected faults (the usual case): the hooks are skipped altogether
+            if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
+                stats.set(last_tick=number)  # answered, not run: the clock goes on
+                return number
+            pending = faults.take_pending()
+            if pending is not None:  # lockstep: an overrun completes now, at this tick
+                _write(bus, role, number, t, faults.outputs(
+                    t, _run_hooks(task, role, self.produces, *pending)))
+            faults.before_run(t)
+            for n, s in mail.items():
+                last_seq[n] = s.seq
+            added_s = faults.delay(t)
+            overran = faults.defer(t, added_s, (tick, inputs, mail))
+            if not overran:
+                faults.sleep(added_s)  # realtime: a real wait; lockstep: nothing to wait
+                _write(bus, role, number, t, faults.outputs(
+                    t, _run_hooks(task, role, self.produces, tick, inputs, mail)))
+        else:
+            for n, s in mail.items():
+                last_seq[n] = s.seq
+            _write(bus, role, number, t, _run_hooks(task, role, self.produces, tick, inputs,
+                                                    mail))
+        end = now_ns()
+        # missed: the next release came (realtime: or its time passed - the clock may
+        # have skipped ahead without releasing yet) before this run completed
+        # (lockstep: a snapshot-done observer overlaps the next tick by design)
+        realtime = self.realtime
+        missed = (overran or (bus.tick >= number + divisor
+                              and (realtime or not self.snapshot_done))
+                  or (realtime and (end - release_ns) * 1e-9 > self.period))
+        stats.record(number, (wake - release_ns) * 1e-9,
+                     (end - start) * 1e-9 + (0.0 if realtime else added_s), missed,
+                     max(skipped, extra))
+        self.last_tick = number
+        return number
+
+    def fail(self, exc: BaseException) -> None:
+        """This task raised (or met its injected crash): report it."""
+        self.code = 1
+        self.stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])
+        if isinstance(exc, InjectedFault):  # scheduled, not a bug: one line, no traceback
+            print(f"task {self.role}: {exc}", file=sys.stderr)
+        else:
+            traceback.print_exc()
+
+    def shutdown(self) -> None:
+        """``on_stop``, the safe values, ``teardown``; the state stopped unless it failed."""
+        _shutdown(self.bus, self.task, self.role, self.safe, self.stats, self.code)
+
+
+def run_unit(bus: Bus, unit: str, stop: StopFlag) -> int:
+    """The loop of one task process - one task, or (lockstep) a computer's shared process
+    (:attr:`firmware_sim.computers.Plan.units`), which runs its tasks due in each stage it
+    is released for, in plan order; returns the exit code."""
+    from firmware_sim.computers import Plan
 
     plan = Plan.from_json(bus.schema.extra["plan"])
-    spec = plan.task(role)
-    stats = bus.stats(role)
-    stats.set(pid=os.getpid())
-    pol = rt.set_policy(effective_priority(spec.priority, plan.mode))
-    stats.set(msg=pol.note)
-    rel, done = bus.sem(f"rel.{role}"), bus.sem(f"done.{role}")
+    roles = plan.units[unit]
+    runs = [TaskRun(bus, plan, r, stop) for r in roles]
+    pol = rt.set_policy(effective_priority(runs[0].spec.priority, plan.mode))
+    for r in runs:
+        r.stats.set(msg=pol.note)
+    rel = bus.sem(f"rel.{unit}")
+    chain: Any = None
     if plan.mode == "lockstep":  # the last of a stage releases the next (firmware_sim.chain)
         from firmware_sim.chain import StageChain
 
         chain = StageChain(bus, plan)
 
-        def finish(number: int) -> None:
-            chain.finished(role, number)
+        def finish(number: int, stage: int | None = None) -> None:
+            chain.finished(unit, number, stage)
     else:
-        def finish(number: int) -> None:
+        done = bus.sem(f"done.{unit}")
+
+        def finish(number: int, stage: int | None = None) -> None:
             done.release()
     ppid = os.getppid()
-    safe = {f.name: f.safe_value() for f in bus.schema.fields
-            if f.name in spec.produces and f.safe is not None}
-    produces = set(spec.produces)
-    realtime = plan.mode == "realtime"
-    # an observer with no outputs and no faults (the logger) owes the tick only its
-    # snapshot: it signals done right after reading, and its hooks (encoding, writing) run
-    # while the clock goes on; the next release waits until they are finished
-    snapshot_done = spec.observer and not produces and not spec.faults
-    task: Task | None = None
-    code = 0
+    alone = runs[0] if len(runs) == 1 else None
+    if alone is not None and alone.snapshot_done:
+        alone.finish_early = finish
+    # a shared process: per phase of the divisors, (stage, its tasks due) of each release
+    order: dict[int, list[tuple[int, list[TaskRun]]]] = {}
+    by_role = {r.role: r for r in runs}
+    current: TaskRun | None = None
     try:
-        faults = TaskFaults(role, spec.faults, plan.period * spec.divisor, plan.mode,
-                            lambda: bool(stop))
-        task = load_class(spec.cls)(**spec.params)
-        task.name, task.period, task.bus = role, plan.period * spec.divisor, bus
-        task.setup()
+        for current in runs:
+            current.setup()
+        current = None
         if pol.policy == "fifo":  # setup's threads (Zenoh's) hold the GIL in callbacks
-            stats.set(msg=f"{pol.note}; {rt.boost_threads(pol.priority)} more threads")
+            runs[0].stats.set(msg=f"{pol.note}; {rt.boost_threads(pol.priority)} more threads")
         if plan.gc_freeze:
             rt.freeze_heap()
         gcw = rt.GcWatch().install()  # the loop's collections, not start-up's
         gc_n = 0
-        stats.set(state=TASK_READY)
-        consumes, divisor, now_ns = tuple(spec.consumes), spec.divisor, rt.now_ns
-        # no injected faults (the usual case): the fault hooks are skipped altogether
-        has_faults = bool(faults)
-        added_s, overran = 0.0, False
-        last_seq = dict.fromkeys(consumes, 0)
-        last_tick = -1
+        for r in runs:
+            r.stats.set(state=TASK_READY)
+        now_ns = rt.now_ns
+        tick_k, pos = -1, 0
         while True:
             if not wait_sem(rel, WAIT_SLICE):
                 if stop or bus.state >= STATE_STOPPING or os.getppid() != ppid:
@@ -190,69 +298,42 @@ def run_task(bus: Bus, role: str, stop: StopFlag) -> int:
             wake = now_ns()
             if stop.reason or bus.state >= STATE_STOPPING:
                 break
-            if last_tick < 0:
-                stats.set(state=TASK_RUNNING)
-            extra = 0
-            while rel.value > 0:  # surplus releases pile up only if we overran
-                if wait_sem(rel, 0):
-                    extra += 1
-            number, t, inputs = bus.read_tick(consumes)
-            release_ns = stats.release_ns()
-            if snapshot_done:
-                stats.set(last_tick=number)
-                finish(number)
-            skipped = max(0, (number - last_tick) // divisor - 1) if last_tick >= 0 else 0
-            mail = {n: s for n, s in inputs.items() if s.seq != last_seq[n]}
-            tick = Tick(number, t, task.period, release_ns)
-            if has_faults:
-                if faults.busy(t):  # lockstep: still inside an overrunning run (task_faults)
-                    stats.set(last_tick=number)  # answered, not run: the clock goes on
+            if alone is not None:
+                extra = 0
+                while rel.value > 0:  # surplus releases pile up only if we overran
+                    if wait_sem(rel, 0):
+                        extra += 1
+                current = alone
+                number = alone.run(wake, extra)
+                current = None
+                if not alone.snapshot_done:
                     finish(number)
-                    continue
-                pending = faults.take_pending()
-                if pending is not None:  # lockstep: an overrun completes now, at this tick
-                    _write(bus, role, number, t, faults.outputs(
-                        t, _run_hooks(task, role, produces, *pending)))
-                faults.before_run(t)
-                for n, s in mail.items():
-                    last_seq[n] = s.seq
-                added_s = faults.delay(t)
-                overran = faults.defer(t, added_s, (tick, inputs, mail))
-                if not overran:
-                    faults.sleep(added_s)  # realtime: a real wait; lockstep: nothing to wait
-                    _write(bus, role, number, t, faults.outputs(
-                        t, _run_hooks(task, role, produces, tick, inputs, mail)))
             else:
-                for n, s in mail.items():
-                    last_seq[n] = s.seq
-                _write(bus, role, number, t,
-                       _run_hooks(task, role, produces, tick, inputs, mail))
-            end = now_ns()
-            # missed: the next release came (realtime: or its time passed - the clock may
-            # have skipped ahead without releasing yet) before this run completed
-            # (lockstep: a snapshot-done observer overlaps the next tick by design)
-            missed = (overran or (bus.tick >= number + divisor
-                                  and (realtime or not snapshot_done))
-                      or (realtime and (end - release_ns) * 1e-9 > task.period))
-            stats.record(number, (wake - release_ns) * 1e-9,
-                         (end - wake) * 1e-9 + (0.0 if realtime else added_s), missed,
-                         max(skipped, extra))
-            last_tick = number
+                k = bus.tick
+                if k != tick_k:
+                    tick_k, pos = k, 0
+                phase = order.get(k % chain.cycle)
+                if phase is None:
+                    phase = order[k % chain.cycle] = [
+                        (i, [by_role[n] for n in chain.stages[i]
+                             if n in by_role and k % chain.divisor[n] == 0])
+                        for i in chain.stages_due(unit, k)]
+                stage, due = phase[pos]
+                pos += 1
+                for current in due:
+                    current.run(wake)
+                current = None
+                finish(k, stage)
             if gcw.collections != gc_n:
                 gc_n = gcw.collections
-                stats.set(gc_n=gc_n, gc_max=gcw.max_s)
-            if not snapshot_done:
-                finish(number)
+                for r in runs:
+                    r.stats.set(gc_n=gc_n, gc_max=gcw.max_s)
     except BaseException as exc:  # report, then still try to reach the safe state
-        code = 1
-        stats.set(state=TASK_FAULT, msg=f"{type(exc).__name__}: {exc}"[:160])
-        if isinstance(exc, InjectedFault):  # scheduled, not a bug: one line, no traceback
-            print(f"task {role}: {exc}", file=sys.stderr)
-        else:
-            traceback.print_exc()
+        (current or runs[0]).fail(exc)
     finally:
-        _shutdown(bus, task, role, safe, stats, code)
-    return code
+        for r in runs:
+            r.shutdown()
+    return max(r.code for r in runs)
 
 
 def _run_hooks(task: Task, role: str, produces: set[str], tick: Tick,
@@ -299,7 +380,8 @@ def _shutdown(bus: Bus, task: Task | None, role: str, safe: dict, stats: Any,
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Child entry: ``PREFIX ROLE``; ROLE ``clock`` runs the clock, else the named task."""
+    """Child entry: ``PREFIX ROLE``; ROLE ``clock`` runs the clock, else the named task
+    process (a task, or a computer's shared process)."""
     argv = sys.argv[1:] if argv is None else argv
     prefix, role = argv
     rt.reset_policy()  # never keep a policy inherited from whoever started us
@@ -311,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
             from firmware_sim.clock import run_clock
 
             return run_clock(bus, stop)
-        return run_task(bus, role, stop)
+        return run_unit(bus, role, stop)
     finally:
         bus.close()
 

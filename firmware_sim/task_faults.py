@@ -2,8 +2,8 @@
 
 The fault model (:mod:`hil.faults`) schedules six kinds on an executive task; the
 supervisor hands them to the task with the plan (:attr:`firmware_sim.computers.TaskSpec.faults`,
-:meth:`drivers.fault_injection.FaultSpec.as_dict` dicts) and :func:`firmware_sim.task.run_task`
-asks one :class:`TaskFaults` per process, at each release, with the tick's executive time
+:meth:`drivers.fault_injection.FaultSpec.as_dict` dicts) and :func:`firmware_sim.task.run_unit`
+asks one :class:`TaskFaults` per task, at each release, with the tick's executive time
 ``t`` (s since the run start - in lockstep the simulated time ``k * period``, the same base
 as the faults' ``start_s``):
 

@@ -148,7 +148,7 @@ class Stack:
             clock_priority=EXEC_CLOCK_PRIORITY if rt else None,
             task_priority=EXEC_TASK_PRIORITY if rt else None)
         config = replace(with_faults(config, self.routes, s.run.seed, cfg.mode),
-                         gc_freeze=cfg.gc_freeze)
+                         gc_freeze=cfg.gc_freeze, lockstep_processes=cfg.lockstep_processes)
         self.exe = Executive(config)
         if rt:  # the clock starts ticking at the end of exe.start(): everything linked first
             self._await_links(own)

@@ -185,7 +185,7 @@ def run_demo(args: argparse.Namespace) -> int:
 
     def poll(e: Executive) -> None:
         if kill and not state["killed"] and time.monotonic() - t_start >= kill[1]:
-            pid = next(c.proc.pid for c in e.children if c.role == kill[0])
+            pid = e.pid_of(kill[0])
             os.kill(pid, signal.SIGKILL)
             state["killed"] = True
 

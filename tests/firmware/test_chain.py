@@ -1,6 +1,12 @@
 """Lockstep stage chaining with tasks of several rates (firmware_sim.chain): which tasks are
 due repeats with the divisors' least common multiple, a task due alone in its stage hands
-the tick on without a token, several due together hand it on exactly once."""
+the tick on without a token, several due together hand it on exactly once - whether each
+task has its process or a computer's tasks share one (then two processes share each
+stage when the tasks are split over both computers)."""
+
+import dataclasses
+
+import pytest
 
 from firmware_sim.computers import ClockSpec, Computer, ExecutiveConfig, TaskSpec
 from firmware_sim.demo import NoOp
@@ -12,20 +18,28 @@ RATES = {"a": 8.0, "b": 4.0, "c": 2.0, "d": 2.0, "e": 8.0}
 READS = {"d": ("f_c",), "e": ("f_a",)}
 
 
-def _cfg() -> ExecutiveConfig:
+EXECUTION = ("b", "e")  # split: these on the execution computer
+
+
+def _cfg(split: bool) -> ExecutiveConfig:
     fields = tuple(Field(f"f_{n}", "f8", (), "", n) for n in RATES)
     tasks = tuple(TaskSpec(n, NoOp, consumes=READS.get(n, ()), produces=(f"f_{n}",),
                            frequency=hz) for n, hz in RATES.items())
-    return ExecutiveConfig(fields=fields, computers=(Computer("mission", tasks),
-                                                     Computer("execution", ())),
-                           clock=ClockSpec(period=0.125, priority=None), mode="lockstep")
+    on_exec = EXECUTION if split else ()
+    return ExecutiveConfig(fields=fields, computers=(
+        Computer("mission", tuple(t for t in tasks if t.name not in on_exec)),
+        Computer("execution", tuple(t for t in tasks if t.name in on_exec))),
+        clock=ClockSpec(period=0.125, priority=None), mode="lockstep")
 
 
-def test_multirate_stages_hand_each_tick_on_once(nothing_left):
-    ex = Executive(_cfg())
+@pytest.mark.parametrize("processes,split", [("task", False), ("computer", False),
+                                             ("computer", True)])
+def test_multirate_stages_hand_each_tick_on_once(processes, split, nothing_left):
+    ex = Executive(dataclasses.replace(_cfg(split), lockstep_processes=processes))
     ex.start()
     try:
         assert [sorted(s) for s in ex.plan.stages] == [["a", "b", "c"], ["d", "e"]]
+        assert len(ex.plan.units) == {"task": 5, "computer": 2 if split else 1}[processes]
         done = []
         for _ in range(17):  # tick 0 .. 16: every phase of the 4-tick cycle, four times
             done.append(ex.step())

@@ -147,7 +147,7 @@ def test_sigkilled_logger_leaves_readable_file(tmp_path, nothing_left):
     ex = Executive(demo_config(mode="lockstep", log=str(path)))
     ex.start()
     ex.step(30)  # 30 ticks: 3 chunks of 8 closed, 6 ticks in the open one
-    pid = next(c.proc.pid for c in ex.children if c.role == "logger")
+    pid = ex.pid_of("logger")
     os.kill(pid, signal.SIGKILL)
     with pytest.raises(ExecutiveFault, match="logger .*SIGKILL"):
         ex.step(5)

@@ -82,7 +82,7 @@ def _run_signalling(ex, victim, sig, at_s, duration=6.0):
     sent = {}
 
     def send():
-        pid = next(c.proc.pid for c in ex.children if c.role == victim)
+        pid = ex.pid_of(victim)
         sent["ns"] = rt.now_ns()
         os.kill(pid, sig)
 
@@ -192,7 +192,7 @@ def test_task_stopped_inside_the_bus_lock_is_killed_at_shutdown(nothing_left):
     bus recovers the lock, and the motors still reach their safe state."""
     ex = Executive(demo_config())
     ex.start()
-    victim = next(c.proc.pid for c in ex.children if c.role == "navigation")
+    victim = ex.pid_of("navigation")
     ex.bus._lock.acquire()  # the victim's critical section, as it would have it
     ex.bus._h["lock_holder"][0] = victim
     os.kill(victim, signal.SIGSTOP)
@@ -255,7 +255,7 @@ def test_safe_hook_called_when_the_actuator_task_is_dead(nothing_left):
     ex = Executive(cfg)
     ex.start()
     ex.step(5)
-    os.kill(next(c.proc.pid for c in ex.children if c.role == "motor_output"), signal.SIGKILL)
+    os.kill(ex.pid_of("motor_output"), signal.SIGKILL)
     with pytest.raises(ExecutiveFault, match="motor_output"):
         ex.step(5)
     s = ex.summary
