@@ -285,9 +285,9 @@ class Executive:
 
     def pid_of(self, task: str) -> int:
         """The pid of the process that runs ``task`` (its own, or its computer's shared
-        one); KeyError if no such task process was started."""
+        one; or of the clock); KeyError if no such process was started."""
         for c in self.children:
-            if task in c.tasks:
+            if task in c.tasks or task == c.role:
                 return c.proc.pid
         raise KeyError(task)
 
