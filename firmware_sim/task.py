@@ -40,13 +40,16 @@ import signal
 import sys
 import traceback
 from collections.abc import Mapping
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import posix_ipc
 
 from firmware_sim import rt
 from firmware_sim.bus import STATE_STOPPING, Bus, Sample
 from firmware_sim.task_faults import InjectedFault, TaskFaults
+
+if TYPE_CHECKING:  # computers imports this module (Task) when it checks a configuration
+    from firmware_sim.computers import Plan
 
 # per-role states in the stats block
 TASK_NEW, TASK_READY, TASK_RUNNING, TASK_STOPPED, TASK_FAULT = 0, 1, 2, 3, 4
@@ -139,7 +142,7 @@ class TaskRun:
     is what an observer that signals done after its snapshot calls (its process's hand-on).
     """
 
-    def __init__(self, bus: Bus, plan: Any, role: str, stop: StopFlag) -> None:
+    def __init__(self, bus: Bus, plan: Plan, role: str, stop: StopFlag) -> None:
         self.bus, self.role, self.stop = bus, role, stop
         self.spec = spec = plan.task(role)
         self.stats = bus.stats(role)
@@ -161,7 +164,8 @@ class TaskRun:
         self.code = 0
 
     def setup(self) -> None:
-        """Build the task, run its ``setup`` (in this process), and report ready."""
+        """Build the task and run its ``setup`` (in this process; :func:`run_unit` reports
+        ready once every task of the process is set up)."""
         from firmware_sim.computers import load_class
 
         spec, stop = self.spec, self.stop
@@ -251,6 +255,7 @@ def run_unit(bus: Bus, unit: str, stop: StopFlag) -> int:
     plan = Plan.from_json(bus.schema.extra["plan"])
     roles = plan.units[unit]
     runs = [TaskRun(bus, plan, r, stop) for r in roles]
+    # (a shared process exists in lockstep only, where no task asks for a policy)
     pol = rt.set_policy(effective_priority(runs[0].spec.priority, plan.mode))
     for r in runs:
         r.stats.set(msg=pol.note)

@@ -237,7 +237,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--no-fifo", action="store_true", help="do not ask for SCHED_FIFO")
     r.add_argument("--spin-us", type=nonneg_float("--spin-us"), default=0.0, metavar="US",
                    help="clock: spin this long before each deadline (default 0)")
-    r.add_argument("--kill", metavar="ROLE@S", help="fault drill: SIGKILL the process of ROLE (a task or the clock; in "
+    r.add_argument("--kill", metavar="ROLE@S",
+                   help="fault drill: SIGKILL the process of ROLE (a task or the clock; in "
                    "lockstep a task's computer's shared process) after S s")
     add_json_argument(r)
     r.set_defaults(handler=run_demo)
