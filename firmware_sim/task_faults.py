@@ -124,7 +124,7 @@ def check_faults(role: str, faults: Iterable[Mapping[str, Any]]) -> tuple[dict[s
 
 
 class TaskFaults:
-    """The active faults of one task process (module docstring).
+    """The active faults of one task (module docstring).
 
     ``role``: the task's name; ``faults``: its FaultSpec dicts; ``period``: the task's own
     period (s); ``mode``: "lockstep" or "realtime"; ``stopped()``: True once the process has

@@ -52,9 +52,11 @@ from plant.world import GridWater, RecordWater, SeawayWater, World, still_water_
 
 
 def current_ned(s: Scenario) -> np.ndarray:
-    """The steady current (m/s, NED) of the scenario."""
-    d = math.radians(s.current.direction_to_deg)
-    return np.array([s.current.speed_mps * math.cos(d), s.current.speed_mps * math.sin(d), 0.0])
+    """The steady current (m/s, NED) of the scenario (the plant's
+    :meth:`plant.seaway.current.SteadyCurrent.velocity_ned`)."""
+    from plant.seaway.current import SteadyCurrent
+
+    return SteadyCurrent(s.current.speed_mps, s.current.direction_to_deg).velocity_ned()
 
 
 def hull_axis(heading_deg: float) -> np.ndarray:
