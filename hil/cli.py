@@ -14,6 +14,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import pkgutil
 import signal
 import sys
@@ -156,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: parse, dispatch, map :class:`UsageError` to exit code 2.
+    """Entry point: parse, dispatch, map :class:`UsageError` to exit code 2 (and a closed
+    stdout pipe to a quiet exit 141).
 
     While a command runs, SIGINT raises KeyboardInterrupt even if the process inherited it
     ignored (a shell without job control starts background commands so; Python then
@@ -168,12 +170,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.default_int_handler) if main_thread else None
     try:
-        return int(args.handler(args) or 0)
+        code = int(args.handler(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except UsageError as exc:
         parser.exit(2, f"phoenix-hil {args.command}: error: {exc}\n")
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout's reader left (``phoenix-hil log info X | head``):
+        # nothing more can be said there; stop quietly, as a shell filter would
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's own flush at exit too
+        os.close(devnull)
+        return 141  # 128 + SIGPIPE, the shell's code for a writer cut off by its pipe
     finally:
         if old is not None:
             signal.signal(signal.SIGINT, old)

@@ -38,12 +38,8 @@ def run_export(args: argparse.Namespace) -> int:
     from firmware_sim.logger import export_csv, read_log
 
     log = _read(args.log, read_log)
-    if str(args.csv) == "-":
-        try:
-            export_csv(log, sys.stdout, meta=args.meta, units=args.units)
-        except BrokenPipeError:  # `| head`
-            sys.stderr.close()
-        return 0
+    if str(args.csv) == "-":  # a reader that leaves (`| head`): hil.cli.main, exit 141
+        export_csv(log, sys.stdout, meta=args.meta, units=args.units)
     else:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
         with open(args.csv, "w", newline="") as out:

@@ -187,6 +187,19 @@ def test_csv_export_command(clean_log, tmp_path):
     assert bad.returncode == 2 and "LOG" in bad.stderr
 
 
+def test_export_to_a_closed_pipe_stops_quietly(clean_log):
+    """``phoenix-hil log export LOG --csv - | head -1``: once the reader has gone, the
+    export stops with the shell's code for it (141) and no traceback."""
+    r_fd, w_fd = os.pipe()
+    os.close(r_fd)  # the reader has left before the first byte
+    try:
+        r = subprocess.run([*CLI, "log", "export", str(clean_log), "--csv", "-"],
+                           stdout=w_fd, stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(w_fd)
+    assert (r.returncode, r.stderr) == (141, "")
+
+
 DTYPES = ("f8", "f4", "i8", "i4", "i2", "i1", "u8", "u4", "u2", "u1", "b1")
 
 
