@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from hil.cli import UsageError, add_json_argument, write_json
-from hil.commands.sim import add_override_arguments, scenario_from_args
+from hil.commands.sim import add_override_arguments, scenario_from_args, surge_only
 from hil.scenario import CONTROLLERS
 
 DEFAULT_SCENARIOS = ("chapter5-sine", "chapter5-pm", "chapter5-pm-10m", "harbor-buoy")
@@ -41,7 +41,7 @@ def format_table(rows: list[dict]) -> str:
 def run(args: argparse.Namespace) -> int:
     names = list(args.scenarios or []) + ([args.scenario_opt] if args.scenario_opt else [])
     names = names or list(DEFAULT_SCENARIOS)
-    scenarios = [scenario_from_args(args, name) for name in names]
+    scenarios = [surge_only(scenario_from_args(args, name), "compare") for name in names]
     controllers = args.controllers.split(",") if args.controllers else list(
         ("lqr", "lqr-ar", "smc", "dcc", "none"))
     bad = [c for c in controllers if c not in CONTROLLERS]

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.cli import add_json_argument, add_scenario_argument, positive_int, write_json
-from hil.commands.sim import add_override_arguments, scenario_from_args
+from hil.commands.sim import add_override_arguments, scenario_from_args, surge_only
 from hil.commands.sweep import parse_gains
 
 DEFAULT_ETAS = "10,50,100"
@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
 
     etas = parse_gains(args.gains)
     r_advs = parse_gains(args.r_adv, "--r-adv-list") if args.r_adv else []
-    s = scenario_from_args(args)
+    s = surge_only(scenario_from_args(args), "freqresp")
     s_smc = s if s.controller.name in ("smc", "dcc") else study.with_controller(s, "smc")
     seeds = [s.run.seed + i for i in range(args.seeds)]
     f_sea, p_sea = freqresp.sea_spectrum(s, seeds)

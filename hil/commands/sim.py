@@ -109,14 +109,21 @@ def scenario_and_faults_from_args(args: argparse.Namespace):
         raise UsageError(f"--set: {exc}") from None
 
 
+def surge_only(scenario: Scenario, command: str) -> Scenario:
+    """``scenario``, if the in-process study can fly it (it is the surge model); else a
+    UsageError naming the scenario's model and the full-stack ``run`` that flies it."""
+    if scenario.vehicle.model != "surge":
+        raise UsageError(f"vehicle.model: {scenario.vehicle.model!r} (scenario "
+                         f"{scenario.name!r}) is not flown by `{command}` (the in-process "
+                         f"study is the surge model); use `phoenix-hil run` (full stack) for "
+                         f"the {scenario.vehicle.model} vehicle")
+    return scenario
+
+
 def run(args: argparse.Namespace) -> int:
     from hil import study  # heavy imports only when a run happens
 
-    scenario = scenario_from_args(args)
-    if scenario.vehicle.model != "surge":
-        raise UsageError(f"vehicle.model: {scenario.vehicle.model!r} is not flown by `sim` "
-                         f"(the in-process study is the surge model); use `phoenix-hil run` "
-                         f"(full stack) for the {scenario.vehicle.model} vehicle")
+    scenario = surge_only(scenario_from_args(args), "sim")
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise UsageError(f"--plot: expected a .png file name, got {str(args.plot)!r}")
     result = study.simulate(scenario)

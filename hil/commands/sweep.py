@@ -15,7 +15,7 @@ from hil.cli import (
     positive_int,
     write_json,
 )
-from hil.commands.sim import add_override_arguments, scenario_from_args
+from hil.commands.sim import add_override_arguments, scenario_from_args, surge_only
 from hil.scenario import CONTROLLERS
 
 DEFAULT_GAINS = "10,25,50,100"
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     gains = parse_gains(args.gains)
     shafts = parse_shafts(args.shafts)
-    s = scenario_from_args(args)
+    s = surge_only(scenario_from_args(args), "sweep")
     if s.controller.name not in ("smc", "dcc"):
         raise UsageError(f"--controller: the sweep varies the SMC gain eta; use smc or dcc, "
                          f"not {s.controller.name!r}")

@@ -47,13 +47,20 @@ def test_bad_input_exit_2(argv, option, capsys, no_run):
 
 
 @pytest.mark.parametrize("argv", [["sim", "auvfest"],
-                                  ["sim", "station-keep", "--set", "vehicle.model=6dof"]])
-def test_sim_refuses_the_6dof_vehicle(argv, capsys, no_run):
+                                  ["sim", "station-keep", "--set", "vehicle.model=6dof"],
+                                  ["compare", "station-keep", "auvfest"],
+                                  ["sweep", "auvfest", "--controller", "smc"],
+                                  ["freqresp", "auvfest"]])
+def test_the_in_process_study_refuses_the_6dof_vehicle(argv, capsys, no_run):
+    """sim, compare, sweep and freqresp fly the surge model in process: a 6-DOF scenario is
+    refused naming the command and pointing at the full stack, never silently flown as
+    surge."""
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "vehicle.model" in err and "'6dof'" in err and "phoenix-hil run" in err
+    assert f"`{argv[0]}`" in err
 
 
 def test_sweep_writes_csv_png_json(tmp_path, capsys):
