@@ -1,10 +1,11 @@
 """The supervisor ("main" on the QNX side): start, watch, and stop the executive.
 
 :class:`Executive` checks the configuration (:func:`firmware_sim.computers.plan`, every
-error at start-up), creates the bus, starts each computer as its own process group
-(``subprocess`` with a fresh interpreter per task: no fork-after-threads, no inherited
-scheduling policy), computer by computer in the configured order, waiting for each task
-to report ready - a process per task, or in lockstep one shared by a computer's tasks
+error at start-up), creates the bus, starts each computer as its own process group (the
+spawner, a fresh single-threaded interpreter started with ``subprocess`` that imported the
+task classes once, forks each task process: no fork-after-threads, no inherited scheduling
+policy), computer by computer in the configured order, waiting for each task to report
+ready - a process per task, or in lockstep one shared by a computer's tasks
 (:attr:`~firmware_sim.computers.Plan.units`); the clock (in its computer's group) starts
 last and is released with "go".
 
