@@ -31,6 +31,7 @@ import os
 import re
 import secrets
 import struct
+import sys
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -158,6 +159,19 @@ def _word(dt: np.dtype) -> struct.Struct:
     return struct.Struct("<" + _CODES[(dt.kind, dt.itemsize)])
 
 
+def _element(mm: mmap.mmap, off: int, dt: np.dtype) -> memoryview:
+    """A one-element view of the scalar word at ``off``: ``v[0] = x`` is one aligned store
+    and ``v[0]`` one load, so a reader without the lock sees the old value or the new one.
+    Never struct for a word shared without the lock: ``pack_into`` zeroes the bytes before
+    it writes them (the watchdog once read a task's ``last_tick`` as 0), and the
+    little-endian codecs read and write byte by byte. The block is little-endian, as the
+    machines it runs on (checked at import)."""
+    return memoryview(mm)[off:off + dt.itemsize].cast(_CODES[(dt.kind, dt.itemsize)])
+
+
+assert sys.byteorder == "little", "the bus block's words are little-endian"
+
+
 @dataclass
 class _Slot:
     """One field's slot: numpy views (arrays, recovery) and struct codecs (fast path)."""
@@ -246,9 +260,9 @@ class Bus:
         mm, lay = self._mm, self.layout
         hv = np.frombuffer(mm, HEADER_DTYPE, 1, 0)
         self._h = {k: hv[k] for k in HEADER_DTYPE.names}
-        # the words the tick path touches, read and written with struct at their offsets
-        # (a numpy scalar access costs several times a struct pack/unpack)
-        self._hs = {k: (HEADER_DTYPE.fields[k][1], _word(HEADER_DTYPE[k]))
+        # the words the tick path touches: read with struct at their offsets, written
+        # through one-element views (a numpy scalar access costs several times either)
+        self._hs = {k: _element(mm, HEADER_DTYPE.fields[k][1], HEADER_DTYPE[k])
                     for k in HEADER_DTYPE.names}
         off = {k: HEADER_DTYPE.fields[k][1] for k in HEADER_DTYPE.names}
         assert off["time"] == off["tick"] + 8 and off["release_ns"] == off["tick"] + 16
@@ -277,6 +291,7 @@ class Bus:
         if self._mm is None:
             return
         self._h = {}
+        self._hs = {}
         self._slots = {}
         self._slot_lists = {}
         self._stats = {}
@@ -497,45 +512,48 @@ class Bus:
         """A copy of the header (state, tick, time, lock recoveries...)."""
         return {k: v[0].item() for k, v in self._h.items()}
 
+    # state, tick and ticks_done are read without the lock (a task's stop check, the
+    # watchdog): through the one-element views, one load each (struct's little-endian
+    # codecs read byte by byte, and a read could tear across a concurrent store)
     @property
     def state(self) -> int:
-        return _I32.unpack_from(self._mm, self._o_state)[0]
+        return self._hs["state"][0]
 
     def set_state(self, state: int) -> None:
         self.set_header(state=state)
 
     @property
     def tick(self) -> int:
-        return _I64.unpack_from(self._mm, self._o_tick)[0]
+        return self._hs["tick"][0]
 
     @property
     def ticks_done(self) -> int:
-        return _I64.unpack_from(self._mm, self._o_done)[0]
+        return self._hs["ticks_done"][0]
 
     def set_header(self, **values: Any) -> None:
         """Set header words under the lock (clock: tick, time, release_ns...)."""
-        hs, mm = self._hs, self._mm
-        packs = []
+        hs = self._hs
+        words = []
         for k, v in values.items():
             try:
-                off, st = hs[k]
+                words.append((hs[k], v))
             except KeyError:
                 raise BusError(f"unknown header word {k!r}") from None
-            packs.append((st, off, v))
         self._acquire()
         try:
-            for st, off, v in packs:
-                st.pack_into(mm, off, v)
+            for w, v in words:
+                w[0] = v
         finally:
             self._release()
 
     def begin_tick(self, tick: int, t: float, release_ns: int) -> None:
         """Lockstep step: set the header's tick, its time (s) and release (and step) ns."""
-        mm = self._mm
+        hs = self._hs
         self._acquire()
         try:
-            _TICK_TIME_REL.pack_into(mm, self._o_tick, tick, t, release_ns)
-            _I64.pack_into(mm, self._hs["step_ns"][0], release_ns)
+            hs["tick"][0] = tick
+            hs["time"][0] = t
+            hs["release_ns"][0] = hs["step_ns"][0] = release_ns
         finally:
             self._release()
 
@@ -568,72 +586,82 @@ def decode_raw(schema: Schema, raw: bytes) -> dict[str, Sample]:
     return out
 
 
-_COUNTERS = struct.Struct("<qqQQQQdd")  # last_tick .. exec_max, at offset 16 of a stats slot
-_COUNTERS_OFF = 16
-_F4 = struct.Struct("<f")  # one ring entry (s: far inside float32's range)
-
-
 class RoleStats:
     """Timing statistics of one process role, in the shared block.
 
     Single writer (the role itself; ``release_ns`` is written by the clock), lock-free:
-    readers (``bus dump``, the supervisor) may see one update half applied, which is
-    acceptable for monitoring; the final summary is read after the writer has stopped.
-    Scalar words are read and written with struct at their offsets (the tick path), the
-    rings and the message through numpy views.
+    readers (``bus dump``, the supervisor's watchdog) may see one update half applied -
+    some counters of a run new, others not yet - which is acceptable for monitoring, but
+    every word is one aligned store (:func:`_element`): never a value that was not
+    written. The final summary is read after the writer has stopped. The scalar words are
+    one-element views (the tick path), the rings and the message numpy views.
     """
 
     def __init__(self, mm: mmap.mmap, off: int) -> None:
-        assert STATS_DTYPE.fields["last_tick"][1] == _COUNTERS_OFF
         arr = np.frombuffer(mm, STATS_DTYPE, 1, off)
         self._mm, self._off = mm, off
         self._v = {k: arr[k] for k in STATS_DTYPE.names}
         self._late = arr["late"][0]
         self._exec = arr["exec"][0]
-        self._words = {k: (off + STATS_DTYPE.fields[k][1],
-                           _word(STATS_DTYPE[k]))
-                       for k in STATS_DTYPE.names if STATS_DTYPE[k].shape == ()
-                       and STATS_DTYPE[k].kind != "S"}
-        self._rel = self._words["release_ns"][0]
-        self._late_off = off + STATS_DTYPE.fields["late"][1]
-        self._exec_off = off + STATS_DTYPE.fields["exec"][1]
+        self._w = {k: _element(mm, off + STATS_DTYPE.fields[k][1], STATS_DTYPE[k])
+                   for k in STATS_DTYPE.names if STATS_DTYPE[k].shape == ()
+                   and STATS_DTYPE[k].kind != "S"}
+        ring = STATS_DTYPE["late"]
+        assert ring.base == np.dtype("<f4") and STATS_DTYPE["exec"].base == ring.base
+        self._late4 = memoryview(mm)[off + STATS_DTYPE.fields["late"][1]:][:ring.itemsize] \
+            .cast("f")
+        self._exec4 = memoryview(mm)[off + STATS_DTYPE.fields["exec"][1]:][:ring.itemsize] \
+            .cast("f")
+        w = self._w
+        self._rel = w["release_ns"]
+        self._counters = (w["last_tick"], w["runs"], w["overruns"], w["missed"], w["n"],
+                          w["late_max"], w["exec_max"])
 
     def set(self, **values: Any) -> None:
-        words, mm = self._words, self._mm
+        words = self._w
         for k, v in values.items():
             w = words.get(k)
             if w is not None:
-                w[1].pack_into(mm, w[0], v)
+                w[0] = v
                 continue
             if k == "msg":
                 v = str(v).encode("utf-8", "replace")[:STATS_MSG]
             self._v[k][0] = v
 
     def get(self, key: str) -> Any:
-        w = self._words.get(key)
+        w = self._w.get(key)
         if w is not None:
-            return w[1].unpack_from(self._mm, w[0])[0]
+            return w[0]
         v = self._v[key][0]
         if key == "msg":
             return bytes(v).decode("utf-8", "replace")
         return v.item()
 
     def release_ns(self) -> int:
-        return _SEQ.unpack_from(self._mm, self._rel)[0]
+        return self._rel[0]
 
     def set_release_ns(self, ns: int) -> None:
-        _SEQ.pack_into(self._mm, self._rel, ns)
+        self._rel[0] = ns
 
     def record(self, tick: int, late: float, exec_s: float, missed: bool,
                overruns: int = 0) -> None:
         """One completed run: lateness and execution time in seconds."""
-        mm, o = self._mm, self._off + _COUNTERS_OFF
-        _, rel, runs, ovr, mis, n, lmax, emax = _COUNTERS.unpack_from(mm, o)
-        i = (n % STATS_RING) * 4
-        _F4.pack_into(mm, self._late_off + i, late)
-        _F4.pack_into(mm, self._exec_off + i, exec_s)
-        _COUNTERS.pack_into(mm, o, tick, rel, runs + 1, ovr + overruns, mis + bool(missed),
-                            n + 1, max(lmax, late), max(emax, exec_s))
+        last, runs, ovr, mis, n, lmax, emax = self._counters
+        k = n[0]
+        i = k % STATS_RING
+        self._late4[i] = late
+        self._exec4[i] = exec_s
+        last[0] = tick
+        runs[0] += 1
+        if overruns:
+            ovr[0] += overruns
+        if missed:
+            mis[0] += 1
+        n[0] = k + 1
+        if late > lmax[0]:
+            lmax[0] = late
+        if exec_s > emax[0]:
+            emax[0] = exec_s
 
     def summary(self) -> dict[str, Any]:
         """Counts and p50/p99/max of lateness and execution time, in milliseconds.

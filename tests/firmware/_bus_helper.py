@@ -4,6 +4,11 @@ MODE hammer-write: write a = k * ones(64), b = k, c = -k for SECONDS, print writ
 MODE hammer-read:  read (a, b, c) for SECONDS, print "reads torn distinct".
 MODE hammer-read-nolock: same, bypassing the lock (shows the check can fail).
 MODE hold: take the lock, mark field 'a' mid-write, print "held", sleep (to be SIGKILLed).
+MODE words-write: role w records runs of ticks 1, 2, ... and sets the header's state (2)
+     and tick (1, 2, ...), for SECONDS; print the count.
+MODE words-read: read role w's last_tick and runs and the header's tick and state without
+     the lock (as the watchdog does) for SECONDS; print "reads backwards" - a value that
+     went back (a transient 0) counts as one backwards.
 """
 
 import sys
@@ -47,6 +52,30 @@ def main() -> None:
                 torn += 1
             seen.add(b)
         print(reads, torn, len(seen), flush=True)
+    elif mode == "words-write":
+        seconds = float(sys.argv[3])
+        end = time.monotonic() + seconds
+        stats, k = bus.stats("w"), 0
+        while time.monotonic() < end:
+            k += 1
+            stats.record(k, 0.001, 0.002, False)
+            stats.set(last_tick=k)
+            bus.set_header(state=2, tick=k)  # in this order: a tick > 0 seen, state is 2
+        print(k, flush=True)
+    elif mode == "words-read":
+        seconds = float(sys.argv[3])
+        end = time.monotonic() + seconds
+        stats = bus.stats("w")
+        reads = back = 0
+        last = [stats.get("last_tick"), stats.get("runs"), bus.tick]  # before the writer
+        while time.monotonic() < end:
+            now = [stats.get("last_tick"), stats.get("runs"), bus.tick]
+            if any(n < p for n, p in zip(now, last, strict=True)) or (
+                    reads and bus.state != 2 and now[2] > 0):
+                back += 1
+            last = [max(n, p) for n, p in zip(now, last, strict=True)]
+            reads += 1
+        print(reads, back, flush=True)
     elif mode == "hold":
         bus._acquire()
         bus._slots["a"].seq[0] += 1  # a write in progress

@@ -108,6 +108,20 @@ def test_the_torn_read_check_detects_unlocked_reads(bus):
     assert torn > 0, f"{reads} unlocked reads and none torn: the check would be vacuous"
 
 
+def test_lock_free_words_never_read_back_in_time(bus):
+    """The watchdog reads a task's ``last_tick`` and the header's tick and state without
+    the lock while the task and the clock write them: each word is one aligned store, so
+    a reader sees the old value or the new one, never a transient 0 (struct.pack_into
+    zeroes its bytes before it writes them: a 1-hour realtime run was stopped once by
+    "task 'logger' not ticking: last run tick 0")."""
+    w = _helper("words-write", bus.prefix, "3.0")
+    r = _helper("words-read", bus.prefix, "2.5")
+    reads, back = map(int, r.communicate(timeout=30)[0].split())
+    writes = int(w.communicate(timeout=30)[0])
+    assert writes > 10_000 and reads > 10_000, (writes, reads)
+    assert back == 0, f"{back} of {reads} lock-free reads went back in time"
+
+
 def test_recovers_lock_from_sigkilled_holder(bus):
     bus.write({"a": np.ones(64), "b": 1.0}, 1, 0.125)
     h = _helper("hold", bus.prefix)
