@@ -145,7 +145,6 @@ def _sem_name(prefix: str, what: str) -> str:
 _HDR = struct.Struct("<Qqd")  # seq, tick, stamp at the start of every slot
 _SEQ = struct.Struct("<Q")
 _I64 = struct.Struct("<q")
-_I32 = struct.Struct("<i")
 _TICK_TIME = struct.Struct("<qd")  # the header's tick and time, adjacent
 _TICK_TIME_REL = struct.Struct("<qdq")  # ... and release_ns after them
 _VALUE_OFF = 24
@@ -260,14 +259,15 @@ class Bus:
         mm, lay = self._mm, self.layout
         hv = np.frombuffer(mm, HEADER_DTYPE, 1, 0)
         self._h = {k: hv[k] for k in HEADER_DTYPE.names}
-        # the words the tick path touches: read with struct at their offsets, written
-        # through one-element views (a numpy scalar access costs several times either)
+        # the header's words as one-element views: every store, and every load without
+        # the lock, goes through them (read_tick and tick_info read tick, time and
+        # release_ns together under the lock, with struct); a numpy scalar access costs
+        # several times either
         self._hs = {k: _element(mm, HEADER_DTYPE.fields[k][1], HEADER_DTYPE[k])
                     for k in HEADER_DTYPE.names}
         off = {k: HEADER_DTYPE.fields[k][1] for k in HEADER_DTYPE.names}
         assert off["time"] == off["tick"] + 8 and off["release_ns"] == off["tick"] + 16
         self._o_holder, self._o_tick = off["lock_holder"], off["tick"]
-        self._o_state, self._o_done = off["state"], off["ticks_done"]
         self._pid_bytes, self._zero_bytes = _I64.pack(self._pid), _I64.pack(0)
         self._slot_lists: dict[tuple[str, ...], list[tuple[str, _Slot]]] = {}
         self._slots: dict[str, _Slot] = {}
