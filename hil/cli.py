@@ -171,7 +171,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     old = signal.signal(signal.SIGINT, signal.default_int_handler) if main_thread else None
     try:
         code = int(args.handler(args) or 0)
-        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        if sys.stdout is not None:  # a closed pipe shows here, not in the interpreter's exit
+            sys.stdout.flush()
         return code
     except UsageError as exc:
         parser.exit(2, f"phoenix-hil {args.command}: error: {exc}\n")
@@ -180,9 +181,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:  # stdout's reader left (``phoenix-hil log info X | head``):
         # nothing more can be said there; stop quietly, as a shell filter would
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's own flush at exit too
-        os.close(devnull)
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # the interpreter's own flush at exit too
+            os.close(devnull)
+        except (OSError, ValueError):  # a stdout with no descriptor (in-process callers)
+            pass
         return 141  # 128 + SIGPIPE, the shell's code for a writer cut off by its pipe
     finally:
         if old is not None:
