@@ -147,7 +147,7 @@ def test_sigkilled_logger_leaves_readable_file(tmp_path, nothing_left):
     ex = Executive(demo_config(mode="lockstep", log=str(path)))
     ex.start()
     ex.step(30)  # 30 ticks: 3 chunks of 8 closed, 6 ticks in the open one
-    pid = next(c.proc.pid for c in ex.children if c.role == "logger")
+    pid = ex.pid_of("logger")
     os.kill(pid, signal.SIGKILL)
     with pytest.raises(ExecutiveFault, match="logger .*SIGKILL"):
         ex.step(5)
@@ -185,6 +185,19 @@ def test_csv_export_command(clean_log, tmp_path):
                           str(tmp_path / "none.mcap"), "--csv", "-"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "LOG" in bad.stderr
+
+
+def test_export_to_a_closed_pipe_stops_quietly(clean_log):
+    """``phoenix-hil log export LOG --csv - | head -1``: once the reader has gone, the
+    export stops with the shell's code for it (141) and no traceback."""
+    r_fd, w_fd = os.pipe()
+    os.close(r_fd)  # the reader has left before the first byte
+    try:
+        r = subprocess.run([*CLI, "log", "export", str(clean_log), "--csv", "-"],
+                           stdout=w_fd, stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(w_fd)
+    assert (r.returncode, r.stderr) == (141, "")
 
 
 DTYPES = ("f8", "f4", "i8", "i4", "i2", "i1", "u8", "u4", "u2", "u1", "b1")
