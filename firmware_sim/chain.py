@@ -71,9 +71,13 @@ class StageChain:
                             if any(n in roles for n in now)])
         return due
 
-    def stages_due(self, unit: str, k: int) -> list[int]:
-        """The stages in which process ``unit`` has tasks due at tick ``k``, in order."""
-        return [i for i, stage in enumerate(self.due(k)) if any(u == unit for u, _, _ in stage)]
+    def unit_due(self, unit: str, k: int) -> list[tuple[int, list[str]]]:
+        """(stage, its tasks due at tick ``k``) for each stage in which process ``unit``
+        has tasks due, in order: the releases that process gets in tick ``k``."""
+        roles = self.units[unit]
+        out = [(i, [n for n in stage if n in roles and k % self.divisor[n] == 0])
+               for i, stage in enumerate(self.stages)]
+        return [(i, names) for i, names in out if names]
 
     def release_from(self, i: int, k: int) -> None:
         """Release the first stage >= ``i`` that has tasks due at tick ``k``; past the last

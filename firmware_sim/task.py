@@ -320,9 +320,7 @@ def run_unit(bus: Bus, unit: str, stop: StopFlag) -> int:
                 phase = order.get(k % chain.cycle)
                 if phase is None:
                     phase = order[k % chain.cycle] = [
-                        (i, [by_role[n] for n in chain.stages[i]
-                             if n in by_role and k % chain.divisor[n] == 0])
-                        for i in chain.stages_due(unit, k)]
+                        (i, [by_role[n] for n in names]) for i, names in chain.unit_due(unit, k)]
                 stage, due = phase[pos]
                 pos += 1
                 for current in due:
