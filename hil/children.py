@@ -15,6 +15,7 @@ import signal
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,6 +29,8 @@ PLANT_CHILD = ("import signal, sys; from firmware_sim import rt; "
 """``python -c`` program of the plant child: ``phoenix-hil`` that dies with its parent."""
 STARTUP_TIMEOUT_S = 60.0
 STDERR_TAIL_LINES = 20
+ABORT_POLL_S = 0.05
+"""How often :meth:`Child.expect` asks its ``abort`` while no line comes (s)."""
 
 
 def write_line(fd: int, text: str) -> None:
@@ -102,11 +105,20 @@ class Child:
         self.lines.append(text)
         return text
 
-    def expect(self, prefix: str, timeout: float) -> str:
-        """Read lines until one starts with ``prefix``; returns its remainder."""
+    def expect(self, prefix: str, timeout: float,
+               abort: Callable[[], bool] | None = None) -> str | None:
+        """Read lines until one starts with ``prefix``; returns its remainder. ``abort``
+        (optional) is asked every :data:`ABORT_POLL_S` while no line comes: once it
+        returns True, expect returns None (the caller says why)."""
         end = time.monotonic() + timeout
         while True:
-            line = self.readline(max(0.0, end - time.monotonic()))
+            left = max(0.0, end - time.monotonic())
+            line = self.readline(left if abort is None else min(left, ABORT_POLL_S))
+            if line is None and abort is not None:
+                if abort():
+                    return None
+                if time.monotonic() < end:
+                    continue
             if line is None:
                 raise HilError(f"{self.name}: no {prefix!r} line within {timeout:g} s")
             if line.startswith("error"):

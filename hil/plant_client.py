@@ -8,7 +8,8 @@ speaking another payload version raises :class:`drivers.plant_link.WireVersionEr
 
 Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
 with the number of CAN command frames the plant must have received first, and returns the
-plant's ``step_reply``; a refused request (duplicate, skipped number,
+plant's ``step_reply`` (:meth:`PlantClient.request_step` sends it and returns a
+:class:`PendingStep` at once, whose ``result()`` waits); a refused request (duplicate, skipped number,
 barrier timeout, version) raises :class:`StepError` with the plant's code, expected and
 received numbers; a reply for another step number also raises.  A plant that dies while
 we wait raises :class:`PlantLost` (its liveliness token vanished).
@@ -91,6 +92,68 @@ def instrument_truth(msg: dict[str, Any]):
              "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt", "leak",
              "battery_v", "position_ned")
     return InstrumentTruth(**{n: msg[n] for n in names})
+
+
+class PendingStep:
+    """A step request in flight (:meth:`PlantClient.request_step`). ``done`` is set when
+    the query has ended (its reply, or none: a timeout or a lost link); ``replied_ns``:
+    time.perf_counter_ns() when the reply arrived (None before)."""
+
+    def __init__(self, client: PlantClient, number: int) -> None:
+        self.client, self.number = client, number
+        self.done = threading.Event()
+        self.reply: zenoh.Reply | None = None
+        self.replied_ns: int | None = None
+
+    def on_reply(self, reply: zenoh.Reply) -> None:
+        """The query's reply callback (a zenoh thread)."""
+        if self.reply is None:
+            self.replied_ns = time.perf_counter_ns()
+            self.reply = reply
+        self.done.set()
+
+    def refused(self) -> bool:
+        """True once the request has ended in anything but an ok reply (an error reply,
+        no reply, a lost plant): what waits for the step's effects should stop and call
+        :meth:`result`, which raises."""
+        return self.done.is_set() and (self.reply is None or self.reply.err is not None)
+
+    def result(self) -> dict[str, Any]:
+        """Wait for the reply (up to the client's ``step_timeout_s`` + 1 s) and return the
+        ``step_reply`` fields; StepError for a refusal, a timeout or an answer for another
+        step, PlantLost when the plant vanished meanwhile."""
+        c, number = self.client, self.number
+        try:
+            self.done.wait(c.step_timeout_s + 1.0)
+        finally:
+            c._waiters.discard(self.done)
+        reply = self.reply
+        if reply is None:
+            # a query ends without reply when the link drops; its close event follows
+            if c._lost.wait(0.5) or not c._alive.is_set():
+                raise PlantLost(f"plant {c.keys.vehicle!r} vanished while step {number} "
+                                f"was pending")
+            raise StepError(f"step {number}: no reply within {c.step_timeout_s:g} s",
+                            "timeout", number, None)
+        if reply.err is not None:
+            raw = reply.err.payload.to_bytes()
+            try:
+                err = wire.decode(raw, "error")
+            except wire.WireVersionError:
+                raise
+            except wire.WireError:  # zenoh's own error reply, e.g. b"Timeout"
+                text = raw.decode(errors="replace")
+                code = "timeout" if text == "Timeout" else "transport"
+                raise StepError(f"step {number}: {text} (after {c.step_timeout_s:g} s)",
+                                code, number, None) from None
+            raise StepError(f"plant refused step {number}: {err['message']}", err["code"],
+                            err["expected"], err["got"])
+        ans = wire.decode(reply.ok.payload.to_bytes(), "step_reply")
+        if ans["step"] != number:
+            raise StepError(f"plant answered step {ans['step']} to a request for step {number}",
+                            "step", number, ans["step"])
+        c.last_step = number
+        return ans
 
 
 class PlantClient:
@@ -240,69 +303,37 @@ class PlantClient:
         """A fresh ``hello`` from the plant (mode, step, t, ...)."""
         return self._info()
 
-    def _request(self, key: str, payload: bytes) -> zenoh.Reply | None:
-        """First reply to a get on ``key``; None when the query ends without one (timeout)
-        or the plant's liveliness token vanishes meanwhile (no waiting out the timeout)."""
-        assert self.session is not None, "PlantClient is not open"
-        done = threading.Event()
-        replies: list[zenoh.Reply] = []
-
-        def on_reply(reply: zenoh.Reply) -> None:
-            replies.append(reply)
-            done.set()
-
-        self._waiters.add(done)
-        try:
-            if self._lost.is_set():
-                return None
-            # express: not held up to the batching time_limit (1 ms) of zenoh's tx queue
-            self.session.get(key, zenoh.handlers.Callback(on_reply, done.set, indirect=False),
-                             payload=payload, timeout=self.step_timeout_s, express=True)
-            done.wait(self.step_timeout_s + 1.0)
-        finally:
-            self._waiters.discard(done)
-        return replies[0] if replies else None
-
-    def step(self, number: int | None = None,
-             command_frames: int | None = None) -> dict[str, Any]:
-        """Ask the plant (lockstep) to perform step ``number`` (default last + 1).
+    def request_step(self, number: int | None = None,
+                     command_frames: int | None = None) -> PendingStep:
+        """Send step request ``number`` (default last + 1) and return at once: the
+        :class:`PendingStep` whose :meth:`~PendingStep.result` waits for the reply.
 
         ``command_frames``: the cumulative number of CAN command frames the execution side
         has put on the bus (after its fault layer) before this step; the plant waits until
-        its CAN node has received that many (None: no wait).  Returns the ``step_reply``
-        fields.
-        """
+        its CAN node has received that many (None: no wait).  A lockstep runner waits for
+        what the step causes (the truth, through the device bridge) and collects the reply
+        afterwards: the reply is then off the tick's path."""
         assert self.session is not None, "PlantClient is not open"
         number = self.last_step + 1 if number is None else int(number)
         payload = wire.encode("step_request", {"step": number, "command_frames": command_frames},
                               version=self.wire_version)
-        reply = self._request(self.keys.step, payload)
-        if reply is None:
-            # a query ends without reply when the link drops; its close event follows
-            if self._lost.wait(0.5) or not self._alive.is_set():
-                raise PlantLost(f"plant {self.keys.vehicle!r} vanished while step {number} "
-                                f"was pending")
-            raise StepError(f"step {number}: no reply within {self.step_timeout_s:g} s",
-                            "timeout", number, None)
-        if reply.err is not None:
-            raw = reply.err.payload.to_bytes()
-            try:
-                err = wire.decode(raw, "error")
-            except wire.WireVersionError:
-                raise
-            except wire.WireError:  # zenoh's own error reply, e.g. b"Timeout"
-                text = raw.decode(errors="replace")
-                code = "timeout" if text == "Timeout" else "transport"
-                raise StepError(f"step {number}: {text} (after {self.step_timeout_s:g} s)",
-                                code, number, None) from None
-            raise StepError(f"plant refused step {number}: {err['message']}", err["code"],
-                            err["expected"], err["got"])
-        ans = wire.decode(reply.ok.payload.to_bytes(), "step_reply")
-        if ans["step"] != number:
-            raise StepError(f"plant answered step {ans['step']} to a request for step {number}",
-                            "step", number, ans["step"])
-        self.last_step = number
-        return ans
+        pending = PendingStep(self, number)
+        self._waiters.add(pending.done)
+        if self._lost.is_set():
+            pending.done.set()
+            return pending
+        # express: not held up to the batching time_limit (1 ms) of zenoh's tx queue
+        self.session.get(self.keys.step, zenoh.handlers.Callback(
+            pending.on_reply, pending.done.set, indirect=False),
+            payload=payload, timeout=self.step_timeout_s, express=True)
+        return pending
+
+    def step(self, number: int | None = None,
+             command_frames: int | None = None) -> dict[str, Any]:
+        """Ask the plant (lockstep) to perform step ``number`` and wait for its reply
+        (:meth:`request_step`, then :meth:`PendingStep.result`): the ``step_reply``
+        fields."""
+        return self.request_step(number, command_frames).result()
 
     def subscribe_truth(self) -> TruthFeed:
         """A new :class:`TruthFeed` on ``phoenix/<vehicle>/truth`` (closed with the client)."""

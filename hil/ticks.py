@@ -102,13 +102,21 @@ class TickLoop:
                     return
                 t0 = clock()
                 bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
-                if k >= 1:
-                    self._step(k, frames)
-                t1 = clock()
-                counts = [int(x) for x in bridge.expect(f"bytes {k}", 10.0).split()]
+                # the step's reply is collected after the bridge's bytes: the truth it
+                # waits for is the tick's path, the reply only its check
+                pending = self._request_step(k, frames) if k >= 1 else None
+                line = bridge.expect(f"bytes {k}", 10.0,
+                                     None if pending is None else pending.refused)
+                t2 = clock()
+                if pending is not None:
+                    self._step_result(k, pending)
+                if line is None:  # refused, the plant lost, or no reply at all
+                    raise HilError(f"plant step {k} ended without a reply")
+                counts = [int(x) for x in line.split()]
                 if len(counts) != n_lines:
                     raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
-                t2 = clock()
+                # the step's part of the wait: until its reply (tick 0: no step)
+                t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
                 exe.bus.write({"link_expect": counts}, k, k * period)
                 self._operator(k)
                 try:
@@ -137,12 +145,17 @@ class TickLoop:
                             ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
 
-    def _step(self, k: int, frames: int | None) -> None:
-        """Plant step k; a plant that vanished is named as such (not as a timeout)."""
+    def _request_step(self, k: int, frames: int | None):
+        """Send plant step k (its reply: :meth:`_step_result`)."""
+        return self.stack.client.request_step(k, command_frames=frames)
+
+    def _step_result(self, k: int, pending) -> None:
+        """The reply of plant step k; a plant that vanished is named as such (not as a
+        timeout)."""
         from hil.plant_client import PlantLost, StepError
 
         try:
-            self.stack.client.step(k, command_frames=frames)
+            pending.result()
         except (StepError, PlantLost) as exc:
             self.stack.check_plant_process()
             if not self.stack.client.plant_alive or self.stack.client.wait_lost(1.0):

@@ -162,10 +162,12 @@ class MotorNode:
                          for i, s in enumerate(shafts or self.shafts)])
 
     def report(self, shaft_speeds_rps, failures=("none", "none"),
-               shafts: Sequence[ShaftParams] | None = None) -> np.ndarray:
-        """Send one status frame per shaft; return the currents reported (A)."""
+               shafts: Sequence[ShaftParams] | None = None,
+               amps: Sequence[float] | None = None) -> np.ndarray:
+        """Send one status frame per shaft; return the currents reported (A): ``amps``
+        if given (from :meth:`currents` of the same speeds), else computed here."""
         n = np.asarray(shaft_speeds_rps, dtype=float)
-        amps = self.currents(n, shafts)
+        amps = self.currents(n, shafts) if amps is None else np.asarray(amps, dtype=float)
         self.status_counter = (self.status_counter + 1) % 256
         self.status_sent += 1
         for i, shaft in enumerate(SHAFTS):

@@ -503,8 +503,11 @@ class PlantServer:
         """Advance one control period with the latest voltages; publish truth and status.
 
         ``advanced`` (lockstep: the step reply) is called once the state has advanced,
-        before the status frames and the truth go out: the requester wakes while they are
-        being encoded and sent (its next move waits for the truth and the status anyway)."""
+        before the truth and the status frames go out: the requester wakes while they are
+        being encoded and sent (its next move waits for the truth and the status anyway).
+        The truth goes before the status frames: the device bridge, which turns it into
+        the sensors' bytes, is next on a lockstep tick's path; the motor task reads the
+        status frames two stages later."""
         assert self.motor is not None
         volts = self._voltages()
         thr, fins = self.motor.thrusters, self.motor.fins
@@ -516,9 +519,10 @@ class PlantServer:
         n = self.core.state[vehicle.N_PORT:]
         t_prev = self.core.t - self.core.period  # the faults that acted during the period
         pf = self.core.faults_at(t_prev)
-        currents = self.motor.report(n, [f.value for f in pf.failures],
-                                     self.core.params_at(t_prev).shafts)
+        shafts = self.core.params_at(t_prev).shafts
+        currents = self.motor.currents(n, shafts)
         self._publish_truth(currents)
+        self.motor.report(n, [f.value for f in pf.failures], shafts, currents)
 
     # ------------------------------------------------------------------ lockstep
     def _check_request(self, query: zenoh.Query) -> dict[str, Any]:
