@@ -9,10 +9,10 @@ speaking another payload version raises :class:`drivers.plant_link.WireVersionEr
 Lockstep: :meth:`PlantClient.step` sends step ``k`` (default: the last acknowledged + 1)
 with the number of CAN command frames the plant must have received first, and returns the
 plant's ``step_reply`` (:meth:`PlantClient.request_step` sends it and returns a
-:class:`PendingStep` at once, whose ``result()`` waits); a refused request (duplicate, skipped number,
-barrier timeout, version) raises :class:`StepError` with the plant's code, expected and
-received numbers; a reply for another step number also raises.  A plant that dies while
-we wait raises :class:`PlantLost` (its liveliness token vanished).
+:class:`PendingStep` at once, whose ``result()`` waits); a refused request (duplicate,
+skipped number, barrier timeout, version) raises :class:`StepError` with the plant's
+code, expected and received numbers; a reply for another step number also raises.  A
+plant that dies while we wait raises :class:`PlantLost` (its liveliness token vanished).
 
 Truth: :meth:`PlantClient.subscribe_truth` returns a :class:`TruthFeed` (decoded wire
 ``truth`` messages, in order); :func:`instrument_truth` turns one into

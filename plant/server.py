@@ -33,10 +33,10 @@ Time modes:
 * ``realtime``: period k ends at the absolute deadline t0 + k*T on the monotonic clock;
   the server sleeps to each deadline (no accumulated drift), steps, publishes, and counts
   lateness (wake - deadline) and deadline misses (a step finished after the next deadline).
-* ``lockstep``: the server advances exactly one period per ``step_request`` and replies
-  as soon as the state has advanced, then sends the period's status frames and truth (a
-  requester waits for those on their own channels: the runner for the truth, the motor
-  task for the status frames).  Requests are numbered: step k must follow step k-1.  A
+* ``lockstep``: the server advances exactly one period per ``step_request``, publishes the
+  period's truth, replies, then sends its status frames (a requester waits for those on
+  their own channels: the device bridge and the runner for the truth, the motor task for
+  the status frames).  Requests are numbered: step k must follow step k-1.  A
   repeated number (duplicate) or a jump (a lost request) is refused with an ``error`` reply of code
   ``step`` naming the expected and received numbers; the plant does not move.  A request
   carrying ``command_frames`` waits (up to ``barrier_timeout_s``) until the CAN node has
@@ -502,26 +502,25 @@ class PlantServer:
     def period_step(self, advanced: Callable[[], None] | None = None) -> None:
         """Advance one control period with the latest voltages; publish truth and status.
 
-        ``advanced`` (lockstep: the step reply) is called once the state has advanced,
-        before the truth and the status frames go out: the requester wakes while they are
-        being encoded and sent (its next move waits for the truth and the status anyway).
-        The truth goes before the status frames: the device bridge, which turns it into
-        the sensors' bytes, is next on a lockstep tick's path; the motor task reads the
-        status frames two stages later."""
+        ``advanced`` (lockstep: the step reply) is called once the truth is out, before
+        the status frames. The truth goes first: the device bridge, which turns it into
+        the sensors' bytes, is next on a lockstep tick's path; the runner collects the
+        reply after the bridge's bytes, and the motor task reads the status frames two
+        stages later."""
         assert self.motor is not None
         volts = self._voltages()
         thr, fins = self.motor.thrusters, self.motor.fins
         self.core.advance(volts, None if thr is None else thr.voltages(),
                           None if thr is None else thr.vertical_voltages(),
                           None if fins is None else fins.angles())
-        if advanced is not None:
-            advanced()
         n = self.core.state[vehicle.N_PORT:]
         t_prev = self.core.t - self.core.period  # the faults that acted during the period
         pf = self.core.faults_at(t_prev)
         shafts = self.core.params_at(t_prev).shafts
         currents = self.motor.currents(n, shafts)
         self._publish_truth(currents)
+        if advanced is not None:
+            advanced()
         self.motor.report(n, [f.value for f in pf.failures], shafts, currents)
 
     # ------------------------------------------------------------------ lockstep
