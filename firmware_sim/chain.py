@@ -14,6 +14,15 @@ due tasks in, so it hands the tick on to itself when its next stage is its own. 
 hence every value read, is the clock's: tasks of one stage share no field
 (firmware_sim.computers).
 
+Readers' tail: the last stages of a tick may hold only snapshot observers (the logger,
+:attr:`~firmware_sim.computers.PlannedTask.snapshot_only`), which write nothing. Once the
+first of them is released the tick is done for every writer, so ``tickdone`` is posted
+then; the observers' own end (their snapshot taken) posts ``snapped`` instead, and the
+supervisor waits for it before anything writes the bus again (the next tick, the runner's
+own fields, the stop). The observers take the snapshot while the runner goes on with the
+tick's bookkeeping and the next plant step, and every value they read is the one they
+read before: nothing writes until they are done.
+
 Realtime keeps the clock in the middle of every stage: it must cut a tick short at its
 deadline (an overrun), which a chain could not.
 """
@@ -31,7 +40,7 @@ from firmware_sim.computers import Plan
 
 def sem_names(plan: Plan) -> list[str]:
     """The auxiliary semaphores a chained lockstep tick uses (the supervisor creates them)."""
-    return [f"tok.{i}" for i in range(len(plan.stages))]
+    return [*(f"tok.{i}" for i in range(len(plan.stages))), "snapped"]
 
 
 class StageChain:
@@ -51,6 +60,9 @@ class StageChain:
         self.rel = {u: bus.sem(f"rel.{u}") for u in self.units}
         self.stats = {n: bus.stats(n) for n in self.divisor}
         self.tickdone = bus.sem("tickdone")
+        self.snapped = bus.sem("snapped")
+        self.readers = {t.name for t in plan.tasks if t.snapshot_only}
+        self._tail: dict[int, int | None] = {}
         # which tasks of each stage are due repeats with the divisors' least common
         # multiple: per stage, (process, release semaphore, stats of its due tasks), made
         # once per phase
@@ -71,6 +83,21 @@ class StageChain:
                             if any(n in roles for n in now)])
         return due
 
+    def reader_tail(self, k: int) -> int | None:
+        """The first stage of tick ``k``'s readers' tail (module docstring): from it on,
+        every process due runs only snapshot observers; None if the tick has no such tail."""
+        phase = k % self.cycle
+        if phase not in self._tail:
+            start = None
+            for j, due in reversed(list(enumerate(self.due(k)))):
+                if not due:
+                    continue
+                if not all(set(self.units[u]) <= self.readers for u, _, _ in due):
+                    break
+                start = j
+            self._tail[phase] = start
+        return self._tail[phase]
+
     def unit_due(self, unit: str, k: int) -> list[tuple[int, list[str]]]:
         """(stage, its tasks due at tick ``k``) for each stage in which process ``unit``
         has tasks due, in order: the releases that process gets in tick ``k``."""
@@ -80,9 +107,11 @@ class StageChain:
         return [(i, names) for i, names in out if names]
 
     def release_from(self, i: int, k: int) -> None:
-        """Release the first stage >= ``i`` that has tasks due at tick ``k``; past the last
-        stage, end the tick."""
+        """Release the first stage >= ``i`` that has tasks due at tick ``k`` (the first
+        stage of the readers' tail: and post ``tickdone``); past the last stage, end the
+        tick (``snapped`` after a readers' tail, else ``tickdone``)."""
         phase = self.due(k)
+        tail = self.reader_tail(k)
         for j in range(i, len(self.stages)):
             due = phase[j]
             if due:
@@ -93,9 +122,11 @@ class StageChain:
                     for st in stats:
                         st.set_release_ns(now)
                     rel.release()
+                if j == tail:  # only readers from here on: done for every writer
+                    self.tickdone.release()
                 return
         self.bus.set_header(ticks_done=k)
-        self.tickdone.release()
+        (self.tickdone if tail is None else self.snapped).release()
 
     def finished(self, unit: str, k: int, stage: int | None = None) -> None:
         """Process ``unit`` has finished (or answered) its runs of tick ``k`` in ``stage``

@@ -19,8 +19,9 @@ Lockstep has no time to keep: the step is the tick. :meth:`Executive.step
 <firmware_sim.supervisor.Executive.step>` writes the header of tick k (executive time
 ``k * period``, nothing from the wall clock, so the same inputs give the same bus history)
 and releases the first stage itself, the tasks release each next one
-(:mod:`firmware_sim.chain`), the tick's last task sets ``ticks_done`` and posts
-``tickdone``, and the supervisor records the tick in the clock's statistics. The clock
+(:mod:`firmware_sim.chain`), the tick's last writer posts ``tickdone`` (the logger's
+snapshot, ``ticks_done`` and ``snapped`` follow: the chain's readers' tail), and the
+supervisor records the tick in the clock's statistics. The clock
 process stays up and idle (its place on the execution computer, its realtime job): one
 process hand-over fewer per tick than a clock relaying the step.
 """

@@ -158,6 +158,13 @@ class PlannedTask:
     observer: bool
     faults: tuple[dict, ...] = ()
 
+    @property
+    def snapshot_only(self) -> bool:
+        """An observer with no outputs and no faults (the logger): it owes a tick only its
+        snapshot of the bus, so its own work overlaps the next tick
+        (:mod:`firmware_sim.task`, :mod:`firmware_sim.chain`)."""
+        return self.observer and not self.produces and not self.faults
+
 
 @dataclass(frozen=True)
 class Plan:

@@ -34,7 +34,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -207,6 +207,7 @@ class Executive:
         self._last_done = -1
         self._next_tick = 0  # lockstep: the tick the next step() releases
         self._chain: Any = None  # lockstep: firmware_sim.chain.StageChain, on first step()
+        self._unsettled = False  # lockstep: the last tick's snapshot observers may still read
         self._lags: list[tuple[str, Any, int]] | None = None  # check(): (task, stats, lag)
         self._start_ns = 0
         self._poller: select.poll | None = None
@@ -380,50 +381,87 @@ class Executive:
                 and bus.stats(t.name).get("last_tick") < h["tick"]]
 
     # ------------------------------------------------------------------ running
-    def step(self, n: int = 1) -> int:
+    def step(self, n: int = 1, writes: Mapping[str, Any] | None = None,
+             owner: str | None = None) -> int:
         """Lockstep: advance ``n`` ticks, each after the previous completed; returns the
-        last completed tick. Raises :class:`ExecutiveFault` (after stopping) on a fault."""
+        last completed tick. ``writes``: fields the caller sets for the first of them (the
+        runner's ``link_expect``, an operator's override), written stamped with that tick
+        (``owner`` as :meth:`firmware_sim.bus.Bus.write`) once the previous tick's
+        snapshot observers are done (:meth:`settle`): a caller writes the bus between ticks
+        this way, never directly. Raises :class:`ExecutiveFault` (after stopping) on a
+        fault."""
         if self.plan.mode != "lockstep":
             raise RuntimeError("step() is for lockstep mode")
         bus = self.bus
         done = bus.sem("tickdone")
-        if self._chain is None:
-            from firmware_sim.chain import StageChain
-
-            self._chain = StageChain(bus, self.plan)
+        chain = self._lockstep_chain()
         clock = bus.stats("clock")
-        timeout_ns = round(self.plan.lockstep_timeout * 1e9)
-        for _ in range(n):
-            reason = self.check()
+        for i in range(n):
+            reason = self._settle()
+            if reason is None:
+                reason = self.check()
             if reason is None:
                 # the step is the tick source: release tick k's first stage here (no
                 # hand-over to the clock process; firmware_sim.chain)
                 k = self._next_tick
+                if writes and i == 0:
+                    bus.write(writes, k, k * self.plan.period, owner=owner)
                 t0 = rt.now_ns()
                 bus.begin_tick(k, k * self.plan.period, t0)
-                self._chain.release_from(0, k)
+                chain.release_from(0, k)
                 released = rt.now_ns()
-                while True:
-                    try:
-                        done.acquire(0.05)
-                        break
-                    except posix_ipc.BusyError:
-                        reason = self.check()
-                        if reason is None and rt.now_ns() - t0 > timeout_ns:
-                            stuck = self._stuck_tasks()
-                            who = f": task {stuck[0]!r} not ticking" if stuck else ""
-                            reason = self.fault = (f"lockstep tick {bus.tick} not done within "
-                                                   f"{self.plan.lockstep_timeout} s{who}")
-                            self.noticed_ns = rt.now_ns()
-                        if reason:
-                            break
+                reason = self._await_tick(done, t0)
                 if reason is None:
                     clock.record(k, (released - t0) * 1e-9, (rt.now_ns() - t0) * 1e-9, False)
                     self._next_tick = k + 1
+                    self._unsettled = chain.reader_tail(k) is not None
             if reason:
                 summary = self.stop(reason, fault=True)
                 raise ExecutiveFault(reason, summary)
-        return bus.ticks_done
+        return self._next_tick - 1
+
+    def _lockstep_chain(self) -> Any:
+        if self._chain is None:
+            from firmware_sim.chain import StageChain
+
+            self._chain = StageChain(self.bus, self.plan)
+        return self._chain
+
+    def settle(self) -> None:
+        """Lockstep: wait until the last tick's snapshot observers (the logger) hold their
+        snapshot (:mod:`firmware_sim.chain`, readers' tail), so the bus may be written;
+        at once when they are. Raises :class:`ExecutiveFault` (after stopping) on a fault."""
+        reason = self._settle()
+        if reason:
+            summary = self.stop(reason, fault=True)
+            raise ExecutiveFault(reason, summary)
+
+    def _settle(self) -> str | None:
+        if not self._unsettled:
+            return None
+        reason = self._await_tick(self.bus.sem("snapped"), rt.now_ns())
+        if reason is None:
+            self._unsettled = False
+        return reason
+
+    def _await_tick(self, sem: posix_ipc.Semaphore, t0: int) -> str | None:
+        """Wait for ``sem`` (a tick's end), watching the children every 50 ms; the fault
+        reason (a dead task, or nothing within ``lockstep_timeout`` of ``t0``) or None."""
+        timeout_ns = round(self.plan.lockstep_timeout * 1e9)
+        while True:
+            try:
+                sem.acquire(0.05)
+                return None
+            except posix_ipc.BusyError:
+                reason = self.check()
+                if reason is None and rt.now_ns() - t0 > timeout_ns:
+                    stuck = self._stuck_tasks()
+                    who = f": task {stuck[0]!r} not ticking" if stuck else ""
+                    reason = self.fault = (f"lockstep tick {self.bus.tick} not done within "
+                                           f"{self.plan.lockstep_timeout} s{who}")
+                    self.noticed_ns = rt.now_ns()
+                if reason:
+                    return reason
 
     def run(self, duration: float | None = None, ticks: int | None = None,
             on_poll: Callable[[Executive], None] | None = None) -> dict:
@@ -437,7 +475,7 @@ class Executive:
                 pass
         try:
             if self.plan.mode == "lockstep":
-                while self._signal is None and (ticks is None or self.bus.ticks_done + 1 < ticks):
+                while self._signal is None and (ticks is None or self._next_tick < ticks):
                     self.step()
                     if on_poll:
                         on_poll(self)
@@ -476,6 +514,9 @@ class Executive:
         safe_report: dict[str, Any] = {}
         timing: dict[str, Any] = {}
         header: dict[str, Any] = {}
+        late = self._settle() if bus is not None and not fault else None
+        if late:  # the last tick's snapshot is taken before the stop writes a thing
+            reason, fault = late, True
         if bus is not None:
             self._unlocked(lambda: bus.set_state(STATE_STOPPING))
             safe_report = self._safe_state()

@@ -154,7 +154,7 @@ class TaskRun:
         # an observer with no outputs and no faults (the logger) owes the tick only its
         # snapshot: it signals done right after reading, and its hooks (encoding, writing)
         # run while the clock goes on; the next release waits until they are finished
-        self.snapshot_done = spec.observer and not self.produces and not spec.faults
+        self.snapshot_done = spec.snapshot_only
         self.finish_early: Any = None
         self.task: Task | None = None
         self.faults: TaskFaults | None = None

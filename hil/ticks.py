@@ -91,7 +91,7 @@ class TickLoop:
         n = self.n_ticks()
         frames = None
         clock = time.perf_counter_ns
-        bridge, exe, period = self.stack.bridge, self.stack.exe, self.period
+        bridge, exe = self.stack.bridge, self.stack.exe
         n_lines = len(self.stack.lines())
         # summed here, into phase_ns at the end (or when a signal stops the run)
         plant_ns = bridge_ns = exe_ns = runner_ns = 0
@@ -117,10 +117,8 @@ class TickLoop:
                     raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
                 # the step's part of the wait: until its reply (tick 0: no step)
                 t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
-                exe.bus.write({"link_expect": counts}, k, k * period)
-                self._operator(k)
-                try:
-                    exe.step()
+                try:  # written once the logger holds the last tick's snapshot
+                    exe.step(writes={"link_expect": counts, **self._operator(k)})
                 except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop
                     if not self.signal:
                         raise
@@ -212,25 +210,28 @@ class TickLoop:
                 last_done = done
                 self._record_bus(0)
                 self.ticks = max(0, done + 1)
-                self._operator(self.ticks)
+                override = self._operator(self.ticks)
+                if override:
+                    self.stack.exe.bus.write(override, self.ticks, self.ticks * self.period)
                 self._status(self.ticks)
 
-    def _operator(self, k: int) -> None:
-        """The operator's drive-home override: ``safety_override`` True, written once at
-        the first tick k with k * period >= ``cfg.override_at_s`` at which the operator's
-        radio link is up (no ``lost_comms`` active; a deferred override is counted in
-        ``operator_blocked_ticks``); the field keeps it."""
+    def _operator(self, k: int) -> dict[str, bool]:
+        """The operator's drive-home override at tick ``k``: ``{safety_override: True}``
+        (for the caller to write, stamped with tick k) once, at the first tick k with
+        k * period >= ``cfg.override_at_s`` at which the operator's radio link is up (no
+        ``lost_comms`` active; a deferred override is counted in
+        ``operator_blocked_ticks``), else nothing; the field keeps it."""
         from firmware_sim.tasks.safety import OVERRIDE_FIELD
 
         at, t = self.cfg.override_at_s, k * self.period
         if at is None or self._override_sent or t < at - 1e-9:
-            return
+            return {}
         if any(f.active(t) for f in self.routes.operator):
             self.operator_blocked_ticks += 1
-            return
-        self.stack.exe.bus.write({OVERRIDE_FIELD: True}, k, t)
+            return {}
         self._override_sent = True
         self.override_sent_s = t
+        return {OVERRIDE_FIELD: True}
 
     def _status(self, k: int) -> None:
         """After every tick (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the

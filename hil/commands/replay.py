@@ -115,8 +115,7 @@ def replay_log(path: str | Path, max_report: int = 5,
                 if data:
                     write_all(ports[n], data)
                 counts.append(cnt)
-            exe.bus.write({"link_expect": counts}, k, k * period)
-            exe.step()
+            exe.step(writes={"link_expect": counts})
             got = exe.bus.read(COMPARED)
             for f in COMPARED:
                 rec = row[f]

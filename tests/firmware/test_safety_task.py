@@ -69,9 +69,8 @@ def test_safety_task_degrades_aborts_logs_and_takes_the_override(tmp_path, monke
     seen = []
     try:
         for k in range(80):
-            if k == 64:  # t = 8 s: the operator overrides the leak abort
-                ex.bus.write({"safety_override": True}, k, k * 0.125, owner="hil")
-            ex.step()
+            # t = 8 s: the operator overrides the leak abort
+            ex.step(writes={"safety_override": True} if k == 64 else None, owner="hil")
             s = ex.bus.read(["safety_mode", "safety_thrust_ok", "safety_use"])
             seen.append((k * 0.125, s["safety_mode"].value, s["safety_thrust_ok"].value,
                          [bool(x) for x in s["safety_use"].value]))

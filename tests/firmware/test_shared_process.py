@@ -133,3 +133,26 @@ def test_a_hung_task_in_a_shared_process_is_the_one_named(nothing_left):
     # the shared process was killed; the motors are zeroed by their own task all the same
     assert ex.summary["safe_state"]["prop_voltage"]["value"] == 0.0
     nothing_left(ex.summary, ex.prefix)
+
+
+def test_what_the_caller_writes_between_ticks_is_logged_with_its_own_tick(tmp_path,
+                                                                         nothing_left):
+    """step() returns once the writers are done; the logger takes the tick's snapshot
+    meanwhile (firmware_sim.chain, readers' tail). What the caller writes for the next tick
+    (``step(writes=...)``) waits for that snapshot: every tick's log row holds the value
+    written for that tick, never the next one's."""
+    path = tmp_path / "w.mcap"
+    base = demo_config(mode="lockstep", log=str(path))
+    cfg = dataclasses.replace(base, fields=(*base.fields, Field("ext_in", "f8", (), "", "hil")))
+    ex = Executive(cfg)
+    ex.start()
+    try:
+        for k in range(60):
+            assert ex.step(writes={"ext_in": float(k)}, owner="hil") == k
+    finally:
+        s = ex.stop("end of run")
+    assert s["exit_code"] == 0 and s["ticks_done"] == 60, s["reason"]
+    rows = read_log(path).ticks
+    assert len(rows) == 60
+    assert [(r["ext_in"]["tick"], r["ext_in"]["value"]) for r in rows] == \
+        [(k, float(k)) for k in range(60)]
