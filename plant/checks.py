@@ -23,7 +23,7 @@ def finite(name: str, value: ArrayLike, last_dim: int | None = None) -> NDArray[
     arr = _as_float_array(name, value)
     if last_dim is not None and (arr.ndim == 0 or arr.shape[-1] != last_dim):
         raise ValueError(f"{name}: must have shape (..., {last_dim}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name}: must be finite (got NaN or inf)")
     return arr
 

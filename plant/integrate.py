@@ -48,20 +48,40 @@ def rk4_step(f: Derivative, t: float, y: np.ndarray, dt: float) -> np.ndarray:
     return y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def integrate_fixed(f: Derivative, t0: float, y0: np.ndarray, dt: float,
-                    substeps: int = 10) -> np.ndarray:
-    """Advance ``y0`` from ``t0`` to ``t0 + dt`` with ``substeps`` equal RK4 steps.
-
-    ``dt`` is the outer (control) interval in s; the internal step is ``dt / substeps``.
-    """
+def _steps(t0: float, dt: float, substeps: int) -> tuple[float, float]:
+    """(t0, h) of ``substeps`` equal steps over ``dt`` s from ``t0``, checked."""
     dt = _check_dt(dt)
     if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
     t0 = float(t0)
     if not math.isfinite(t0):
         raise ValueError(f"t0 must be finite, got {t0!r}")
-    h = dt / int(substeps)
+    return t0, dt / int(substeps)
+
+
+def integrate_fixed(f: Derivative, t0: float, y0: np.ndarray, dt: float,
+                    substeps: int = 10) -> np.ndarray:
+    """Advance ``y0`` from ``t0`` to ``t0 + dt`` with ``substeps`` equal RK4 steps.
+
+    ``dt`` is the outer (control) interval in s; the internal step is ``dt / substeps``.
+    """
+    t0, h = _steps(t0, dt, substeps)
     y = np.asarray(y0, dtype=float)
     for i in range(int(substeps)):
         y = rk4_step(f, t0 + i * h, y, h)
     return y
+
+
+def stage_times(t0: float, dt: float, substeps: int = 10) -> tuple[float, list[float]]:
+    """(h, times): the internal step h = dt / substeps and the times (s) at which
+    :func:`integrate_fixed` asks ``f`` for the derivative, each once, in order: for every
+    step i from t_i = t0 + i*h, t_i, t_i + h/2 (its second and third stage) and t_i + h,
+    computed as :func:`rk4_step` computes them (a compiled integrator that samples its
+    input at these times takes the same arithmetic path)."""
+    t0, h = _steps(t0, dt, substeps)
+    h2 = 0.5 * h
+    times = []
+    for i in range(int(substeps)):
+        t = t0 + i * h
+        times += [t, t + h2, t + h]
+    return h, times

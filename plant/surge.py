@@ -157,6 +157,26 @@ def steady_current(u_c: float) -> Disturbance:
     return disturbance
 
 
+def thrust_drive(n, u_r, factor, beta: float, gamma: float, astern: float):
+    """Thrust drive (m/s^2) of a shaft at speed ``n`` (rev/s) and surge speed ``u_r``
+    (m/s): ``factor * eta(n) * (beta/2 * n*|n| + gamma/2 * |n| * u_r)``, eta = ``astern``
+    going astern, else 1. Numbers or numpy arrays (broadcast); plant.vehicle compiles the
+    same function for its integrator: the one formula of the thrust."""
+    return (0.5 * factor) * np.where(n < 0.0, astern, 1.0) * abs(n) * (beta * n + gamma * u_r)
+
+
+def drag_rate(u_r, big_f, du_f_dt, alpha: float, k_b: float):
+    """du_r/dt (m/s^2), eq. 2.94: drag, thrust state and the buoyancy-mismatch term
+    (numbers or arrays; compiled by plant.vehicle too)."""
+    return alpha * u_r * abs(u_r) + big_f + k_b * du_f_dt
+
+
+def lag_rate(thrust, big_f, tau: float):
+    """dF/dt (m/s^3): the thrust state's first-order lag toward the thrust drive (numbers
+    or arrays; compiled by plant.vehicle too)."""
+    return (thrust - big_f) / tau
+
+
 def shaft_thrust(shaft_speeds: ArrayLike, u_r: ArrayLike, p: SurgeParams,
                  thrust_factor: ArrayLike = 1.0) -> np.ndarray:
     """Per-shaft thrust drive (m/s^2), shape (..., 2):
@@ -167,9 +187,7 @@ def shaft_thrust(shaft_speeds: ArrayLike, u_r: ArrayLike, p: SurgeParams,
     """
     n = np.asarray(shaft_speeds, dtype=float)
     u = np.asarray(u_r, dtype=float)[..., None]
-    abs_n = np.abs(n)
-    eta = np.where(n < 0.0, p.astern_efficiency, 1.0)
-    return (0.5 * thrust_factor) * eta * abs_n * (p.beta * n + p.gamma * u)
+    return thrust_drive(n, u, thrust_factor, p.beta, p.gamma, p.astern_efficiency)
 
 
 def derivative(state: ArrayLike, shaft_speeds: ArrayLike, u_f: ArrayLike, du_f_dt: ArrayLike,
@@ -188,8 +206,8 @@ def derivative(state: ArrayLike, shaft_speeds: ArrayLike, u_f: ArrayLike, du_f_d
                                     thrust.shape)
         out = np.empty(batch + (3,))
     out[..., 0] = u_r + u_f
-    out[..., 1] = p.alpha * u_r * np.abs(u_r) + big_f + p.mismatch_gain * du_f_dt
-    out[..., 2] = (thrust - big_f) / p.tau
+    out[..., 1] = drag_rate(u_r, big_f, du_f_dt, p.alpha, p.mismatch_gain)
+    out[..., 2] = lag_rate(thrust, big_f, p.tau)
     return out
 
 

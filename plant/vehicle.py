@@ -10,6 +10,7 @@ Pure functions, no global state: the in-process study and the plant process shar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from plant import propulsion, surge
 from plant.checks import finite, finite_float
-from plant.integrate import integrate_fixed
+from plant.integrate import stage_times
 from plant.propulsion import PORT, STARBOARD, Failures, ShaftFailure, ShaftParams
 from plant.surge import Disturbance, SurgeParams
 
@@ -67,16 +68,15 @@ def shaft_targets(voltages: ArrayLike, params: VehicleParams,
                      for i, s in enumerate(params.shafts)], axis=-1)
 
 
-def _rhs(y: np.ndarray, n_ss: np.ndarray, u_f: ArrayLike, du_f_dt: ArrayLike, params: VehicleParams,
-         factors: np.ndarray) -> np.ndarray:
-    n = y[..., N_PORT:]
-    batch = np.broadcast_shapes(y.shape[:-1], np.shape(u_f), np.shape(du_f_dt),
-                                n_ss.shape[:-1])
-    out = np.empty(batch + (STATE_SIZE,))
-    surge.derivative(y[..., :N_PORT], n, u_f, du_f_dt, params.surge, factors,
-                     out=out[..., :N_PORT])
-    out[..., N_PORT:] = (n_ss - n) / np.array([s.time_constant_s for s in params.shafts])
-    return out
+def _prm(params: VehicleParams) -> tuple[float, ...]:
+    sp = params.surge
+    return (sp.alpha, sp.beta, sp.gamma, sp.astern_efficiency, sp.tau, sp.mismatch_gain,
+            params.port.time_constant_s, params.starboard.time_constant_s)
+
+
+def _rows(batch: tuple[int, ...], a: np.ndarray, width: int) -> np.ndarray:
+    """``a`` (..., width) broadcast to ``batch`` + (width,), as contiguous rows."""
+    return np.ascontiguousarray(np.broadcast_to(a, batch + (width,))).reshape(-1, width)
 
 
 def derivative(state: ArrayLike, voltages: ArrayLike, u_f: ArrayLike, du_f_dt: ArrayLike,
@@ -88,7 +88,18 @@ def derivative(state: ArrayLike, voltages: ArrayLike, u_f: ArrayLike, du_f_dt: A
     if factors is None:
         factors = propulsion.thrust_factors(failures)
     y = np.asarray(state, dtype=float)
-    return _rhs(y, shaft_targets(voltages, params, failures), u_f, du_f_dt, params, factors)
+    n_ss = shaft_targets(voltages, params, failures)
+    uf, af = np.asarray(u_f, dtype=float), np.asarray(du_f_dt, dtype=float)
+    batch = np.broadcast_shapes(y.shape[:-1], n_ss.shape[:-1], np.shape(factors)[:-1],
+                                uf.shape, af.shape)
+    from plant.vehicle_kernel import rates_all  # numba's import on first use only
+
+    out = np.empty((math.prod(batch), STATE_SIZE))
+    rates_all(_rows(batch, y, STATE_SIZE), _rows(batch, n_ss, 2),
+               _rows(batch, np.asarray(factors, dtype=float), 2),
+               np.broadcast_to(uf, batch).reshape(-1), np.broadcast_to(af, batch).reshape(-1),
+               _prm(params), out)
+    return out.reshape(batch + (STATE_SIZE,))
 
 
 def step(state: ArrayLike, voltages: ArrayLike, t: float, dt: float,
@@ -97,24 +108,37 @@ def step(state: ArrayLike, voltages: ArrayLike, t: float, dt: float,
          substeps: int = 10) -> np.ndarray:
     """Advance the vehicle state (..., 5) from ``t`` over ``dt`` (s) with ``voltages``
     (..., 2) V [port, starboard] held. ``disturbance(t) -> (u_f, du_f_dt)`` is sampled at
-    every RK4 stage; ``failures`` / ``thrust_loss`` are per shaft [port, starboard].
-    Voltages beyond the drive limit saturate (see :func:`plant.propulsion.is_saturated`);
-    NaN/inf anywhere, a wrong shape or dt <= 0 raise ValueError naming the argument."""
+    every RK4 stage (``substeps`` steps of dt/substeps: at each step's start, middle and
+    end, :func:`plant.integrate.stage_times`); ``failures`` / ``thrust_loss`` are per shaft
+    [port, starboard]. Voltages beyond the drive limit saturate (see
+    :func:`plant.propulsion.is_saturated`); NaN/inf anywhere, a wrong shape or dt <= 0
+    raise ValueError naming the argument. The arithmetic is
+    :func:`plant.integrate.integrate_fixed`'s, compiled
+    (:func:`plant.vehicle_kernel.rk4_all`)."""
     params = VehicleParams() if params is None else params
     disturbance = surge.still_water if disturbance is None else disturbance
     y0 = finite("state", state, last_dim=STATE_SIZE)
     v = finite("voltages", voltages, last_dim=2)
     t = finite_float("t", t)
     finite_float("dt", dt, positive=True)
+    h, times = stage_times(t, dt, substeps)
     failures = tuple(propulsion.as_failure("failures", f) for f in failures)
     factors = propulsion.thrust_factors(failures, thrust_loss)
     n_ss = shaft_targets(v, params, failures)  # voltage held: constant over the step
+    water = [surge._sample(disturbance, tt) for tt in times]
+    batch = np.broadcast_shapes(y0.shape[:-1], n_ss.shape[:-1], factors.shape[:-1],
+                                *(np.shape(w[0]) for w in water),
+                                *(np.shape(w[1]) for w in water))
+    uf = np.empty((len(times),) + batch)
+    af = np.empty((len(times),) + batch)
+    for j, (u_j, a_j) in enumerate(water):
+        uf[j], af[j] = u_j, a_j
+    from plant.vehicle_kernel import rk4_all
 
-    def f(tt: float, y: np.ndarray) -> np.ndarray:
-        u_f, a_f = surge._sample(disturbance, tt)
-        return _rhs(y, n_ss, u_f, a_f, params, factors)
-
-    return integrate_fixed(f, t, y0, dt, substeps)
+    out = np.empty((math.prod(batch), STATE_SIZE))
+    rk4_all(_rows(batch, y0, STATE_SIZE), _rows(batch, n_ss, 2), _rows(batch, factors, 2),
+             uf.reshape(len(times), -1), af.reshape(len(times), -1), h, _prm(params), out)
+    return out.reshape(batch + (STATE_SIZE,))
 
 
 def ground_velocity(state: ArrayLike, u_f: ArrayLike) -> np.ndarray:
