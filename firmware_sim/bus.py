@@ -480,7 +480,7 @@ class Bus:
                 return v
             if s.kind == "b" and type(v) is bool:
                 return v
-            if np.ndim(v) != 0:
+            if type(v) is not int and np.ndim(v) != 0:
                 raise BusError(f"field {name!r}: value of shape {np.shape(v)}, declared ()")
             if s.kind == "f":
                 return float(v)
@@ -501,6 +501,8 @@ class Bus:
         if a.shape != s.value.shape:
             raise BusError(f"field {name!r}: value of shape {a.shape}, declared "
                            f"{s.value.shape}")
+        if a.dtype == s.value.dtype:  # nothing to convert, nothing to lose
+            return a.tobytes()
         c = a.astype(s.value.dtype)
         if s.kind in "biu" and not np.array_equal(c, a):
             raise BusError(f"field {name!r}: value {v!r} not representable as "

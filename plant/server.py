@@ -174,6 +174,9 @@ class PlantCore:
         self.vertical_voltage = np.zeros(2)
         if self.six is not None:
             self.state = np.array(self.six.surge_view(self.six.water_ned(0.0)[0])[0])
+        else:  # compile (or load from numba's cache) the integrator now, at start-up, not
+            # in the first period (a realtime deadline, a lockstep client's timeout)
+            vehicle.step(self.state, np.zeros(2), 0.0, self.period, substeps=self.substeps)
 
     @property
     def yaw_enabled(self) -> bool:
