@@ -53,8 +53,9 @@ Time modes:
 * ``lockstep``: sim time is frozen at the last tick's t_K = K * period (0 before the
   first). Command-mode dialogue from the sensor tasks (their set-up) is answered at once at
   that time, unpaced. ``tick K``: wait for the truth of plant step K (K >= 1; the runner
-  sends the tick after the plant acknowledged the step), give it to every emulator, poll
-  each at t_K, write all its output to the pty (unpaced) and report the byte counts. The
+  sends the tick, then the step request), give it to every emulator, poll each at t_K,
+  write all its output to the pty (unpaced) and report the byte counts - from zenoh's
+  callback thread when the truth comes after the tick (:class:`TickAnswer`). The
   emulators' first frames fall one ping period after their start command at t = 0, so tick
   0 needs no truth.
 * ``realtime``: one :class:`drivers.pty.DeviceRunner` thread per device paces bytes at the
@@ -274,6 +275,7 @@ class LockstepPump:
                  truths: queue.SimpleQueue, link: TruthLink | None = None) -> None:
         self.devices, self.ports, self.period = dict(devices), dict(ports), period
         self.truths = truths
+        self._held: dict[str, Any] | None = None  # taken from ``truths`` by ready()
         self.link = link if link is not None else TruthLink((), 0)
         self.t = 0.0
         self.bytes_out = {n: 0 for n in devices}
@@ -294,13 +296,25 @@ class LockstepPump:
                 write_all(port, out)
                 self.bytes_out[name] += len(out)
 
+    def ready(self, k: int) -> bool:
+        """True once a truth of step >= ``k`` has arrived (older ones are dropped); does
+        not wait."""
+        while self._held is None or self._held["step"] < k:
+            try:
+                self._held = self.truths.get_nowait()
+            except queue.Empty:
+                return False
+        return True
+
     def truth_for(self, k: int):
         from hil.plant_client import instrument_truth
 
         end = time.monotonic() + TRUTH_TIMEOUT_S
         while True:
+            msg, self._held = self._held, None
             try:
-                msg = self.truths.get(timeout=max(0.0, end - time.monotonic()))
+                if msg is None:
+                    msg = self.truths.get(timeout=max(0.0, end - time.monotonic()))
             except queue.Empty:
                 raise BridgeError(f"truth of plant step {k} not received within "
                                   f"{TRUTH_TIMEOUT_S} s") from None
@@ -342,6 +356,53 @@ class LockstepPump:
         return {**{n: device_stats(self.devices[n], bytes_out=self.bytes_out[n],
                                    bytes_in=self.bytes_in[n]) for n in self.devices},
                 "plant_link": self.link.counters}
+
+
+class TickAnswer:
+    """Lockstep: answers ``tick K`` (``bytes K ...``, :meth:`LockstepPump.tick`) as soon
+    as both the tick and plant step K's truth are here, on whichever thread brings the
+    second: the runner's line on the main thread (:meth:`tick`) or the truth on zenoh's
+    callback thread (:meth:`truth_arrived`). No hand-over between the two threads: the
+    truth is usually the second, and the bytes leave from the thread that received it.
+    Everything that touches the pump holds :attr:`lock`."""
+
+    def __init__(self, pump: LockstepPump, say: Any) -> None:
+        self.pump, self.say = pump, say
+        self.lock = threading.Lock()
+        self.waiting: int | None = None  # a tick whose truth has not come yet
+        self.since = 0.0
+        self.error: BaseException | None = None  # raised on the callback thread
+
+    def tick(self, k: int) -> None:
+        """The runner's ``tick k`` (main thread)."""
+        with self.lock:
+            if k == 0 or self.pump.ready(k):  # tick 0 needs no truth
+                self._answer(k)
+            else:
+                self.waiting, self.since = k, time.monotonic()
+
+    def truth_arrived(self) -> None:
+        """A truth message was queued for the pump (callback thread)."""
+        with self.lock:
+            k = self.waiting
+            if k is not None and self.pump.ready(k):
+                self.waiting = None
+                try:
+                    self._answer(k)
+                except BaseException as exc:  # reported by check() on the main thread
+                    self.error = exc
+
+    def check(self) -> None:
+        """Raise what went wrong on the callback thread, or BridgeError when the awaited
+        truth is :data:`TRUTH_TIMEOUT_S` late (main thread, every pass of its loop)."""
+        if self.error is not None:
+            raise self.error
+        if self.waiting is not None and time.monotonic() - self.since > TRUTH_TIMEOUT_S:
+            raise BridgeError(f"truth of plant step {self.waiting} not received within "
+                              f"{TRUTH_TIMEOUT_S} s")
+
+    def _answer(self, k: int) -> None:
+        self.say(f"bytes {k} " + " ".join(map(str, self.pump.tick(k))))
 
 
 def _say(text: str) -> None:
@@ -393,6 +454,8 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
     link_lock = threading.Lock()
     ports = open_ports(devices, urls, _log)
     truths: queue.SimpleQueue = queue.SimpleQueue()
+    pump = LockstepPump(devices, ports, period, truths, link)
+    answer = TickAnswer(pump, _say)
     latest: dict[str, Any] = {}
     session = sub = token_sub = None
     runners: list[DeviceRunner] = []
@@ -408,6 +471,8 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
             if mode == "realtime":  # lockstep: the pump feeds the link tick by tick
                 with link_lock:
                     latest["truth"] = link.feed(float(msg["t"]), instrument_truth(msg))
+            else:
+                answer.truth_arrived()
 
         def realtime_stats() -> dict[str, Any]:
             out = {}
@@ -453,7 +518,6 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                        for n in devices]
         link_deadline = time.monotonic() + wait_s
         announced = False
-        pump = LockstepPump(devices, ports, period, truths, link)
         masters = {p.master: n for n, p in ports.items()} if mode == "lockstep" else {}
         buf = b""
         while not stop.is_set():
@@ -479,9 +543,11 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                                             0.25 if announced else 0.02)
             except InterruptedError:
                 continue
+            answer.check()
             for fd in ready:
                 if fd in masters:
-                    pump.serve_input(masters[fd])
+                    with answer.lock:
+                        pump.serve_input(masters[fd])
             if 0 not in ready:
                 for r in runners:
                     if r.error is not None:
@@ -497,10 +563,10 @@ def run(endpoint: list[str], vehicle: str, mode: str, seed: int, period: float,
                 if not cmd:
                     continue
                 if cmd[0] == "tick" and mode == "lockstep":
-                    k = int(cmd[1])
-                    _say(f"bytes {k} " + " ".join(map(str, pump.tick(k))))
+                    answer.tick(int(cmd[1]))
                 elif cmd[0] == "stats":
-                    st = pump.stats() if mode == "lockstep" else realtime_stats()
+                    with answer.lock:
+                        st = pump.stats() if mode == "lockstep" else realtime_stats()
                     _say("stats " + json.dumps(st, sort_keys=True))
                 elif cmd[0] == "stop":
                     stop.set()
