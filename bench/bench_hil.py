@@ -11,9 +11,10 @@ phase, start-up excluded and reported apart), then the in-process ``sim`` of the
 scenario and duration (ideal and motor propulsion), and prints the ratios and the
 breakdown per tick:
 
-* runner phases (measured in the runner around each call): plant step request -> reply
-  (Zenoh query + the plant's step + its CAN barrier), device bridge (pipe + emulators +
-  pty writes), executive tick (all stages), runner bookkeeping;
+* runner phases (measured in the runner): plant step request -> its reply (Zenoh query +
+  the plant's CAN barrier, step, truth out and reply), device bridge until its bytes line
+  (the truth's way to the bridge + emulators + pty writes + pipe), executive tick (every
+  writer's stage; the logger's snapshot overlaps what follows), runner bookkeeping;
 * inside those: the plant's own compute (PlantCore.advance + truth + wire encoding, timed
   here in process), hence the Zenoh/transport share of the step; per task the execution
   time p50 from the executive's stats (serial = the sensor tasks, EKF = the dcc task,
@@ -158,8 +159,8 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
     pc = plant_compute_ms(s)
     print("time per tick (ms):")
     print(f"  plant step request->reply {ph['plant_step']:.3f}  (plant compute {pc:.3f}, "
-          f"Zenoh query + plant loop + CAN barrier {ph['plant_step'] - pc:.3f})")
-    print(f"  device bridge (pipe, emulators, pty writes) {ph['bridge']:.3f}")
+          f"Zenoh query + CAN barrier + truth out {ph['plant_step'] - pc:.3f})")
+    print(f"  device bridge after the reply (emulators, pty writes, pipe) {ph['bridge']:.3f}")
     print(f"  executive tick, all stages {ph['executive']:.3f}")
     print(f"  runner bookkeeping (bus reads, truth feed) {ph['runner']:.3f}")
     tt = hil["task_timing"]
