@@ -76,7 +76,9 @@ def _prm(params: VehicleParams) -> tuple[float, ...]:
 
 def _rows(batch: tuple[int, ...], a: np.ndarray, width: int) -> np.ndarray:
     """``a`` (..., width) broadcast to ``batch`` + (width,), as contiguous rows."""
-    return np.ascontiguousarray(np.broadcast_to(a, batch + (width,))).reshape(-1, width)
+    if a.shape != batch + (width,):
+        a = np.broadcast_to(a, batch + (width,))
+    return np.ascontiguousarray(a).reshape(-1, width)
 
 
 def derivative(state: ArrayLike, voltages: ArrayLike, u_f: ArrayLike, du_f_dt: ArrayLike,
@@ -127,8 +129,7 @@ def step(state: ArrayLike, voltages: ArrayLike, t: float, dt: float,
     n_ss = shaft_targets(v, params, failures)  # voltage held: constant over the step
     water = [surge._sample(disturbance, tt) for tt in times]
     batch = np.broadcast_shapes(y0.shape[:-1], n_ss.shape[:-1], factors.shape[:-1],
-                                *(np.shape(w[0]) for w in water),
-                                *(np.shape(w[1]) for w in water))
+                                *(np.shape(x) for w in water for x in w if type(x) is not float))
     uf = np.empty((len(times),) + batch)
     af = np.empty((len(times),) + batch)
     for j, (u_j, a_j) in enumerate(water):
