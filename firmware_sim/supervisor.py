@@ -387,9 +387,9 @@ class Executive:
         last completed tick. ``writes``: fields the caller sets for the first of them (the
         runner's ``link_expect``, an operator's override), written stamped with that tick
         (``owner`` as :meth:`firmware_sim.bus.Bus.write`) once the previous tick's
-        snapshot observers are done (:meth:`settle`): a caller writes the bus between ticks
-        this way, never directly. Raises :class:`ExecutiveFault` (after stopping) on a
-        fault."""
+        snapshot observers hold their snapshot (the chain's readers' tail): a caller
+        writes the bus between ticks this way, never directly. Raises
+        :class:`ExecutiveFault` (after stopping) on a fault."""
         if self.plan.mode != "lockstep":
             raise RuntimeError("step() is for lockstep mode")
         bus = self.bus
@@ -427,16 +427,10 @@ class Executive:
             self._chain = StageChain(self.bus, self.plan)
         return self._chain
 
-    def settle(self) -> None:
-        """Lockstep: wait until the last tick's snapshot observers (the logger) hold their
-        snapshot (:mod:`firmware_sim.chain`, readers' tail), so the bus may be written;
-        at once when they are. Raises :class:`ExecutiveFault` (after stopping) on a fault."""
-        reason = self._settle()
-        if reason:
-            summary = self.stop(reason, fault=True)
-            raise ExecutiveFault(reason, summary)
-
     def _settle(self) -> str | None:
+        """Lockstep: wait until the last tick's snapshot observers (the logger) hold their
+        snapshot (:mod:`firmware_sim.chain`, readers' tail), so the bus may be written; at
+        once when they do. The fault reason or None."""
         if not self._unsettled:
             return None
         reason = self._await_tick(self.bus.sem("snapped"), rt.now_ns())

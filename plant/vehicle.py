@@ -69,6 +69,7 @@ def shaft_targets(voltages: ArrayLike, params: VehicleParams,
 
 
 def _prm(params: VehicleParams) -> tuple[float, ...]:
+    """The kernel's parameter tuple (plant.vehicle_kernel._rates5)."""
     sp = params.surge
     return (sp.alpha, sp.beta, sp.gamma, sp.astern_efficiency, sp.tau, sp.mismatch_gain,
             params.port.time_constant_s, params.starboard.time_constant_s)
