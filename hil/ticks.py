@@ -91,7 +91,7 @@ class TickLoop:
         n = self.n_ticks()
         frames = None
         clock = time.perf_counter_ns
-        bridge, exe, period = self.stack.bridge, self.stack.exe, self.period
+        bridge, exe = self.stack.bridge, self.stack.exe
         n_lines = len(self.stack.lines())
         # summed here, into phase_ns at the end (or when a signal stops the run)
         plant_ns = bridge_ns = exe_ns = runner_ns = 0
@@ -102,17 +102,23 @@ class TickLoop:
                     return
                 t0 = clock()
                 bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
-                if k >= 1:
-                    self._step(k, frames)
-                t1 = clock()
-                counts = [int(x) for x in bridge.expect(f"bytes {k}", 10.0).split()]
+                # the step's reply is collected after the bridge's bytes: the truth it
+                # waits for is the tick's path, the reply only its check
+                pending = self._request_step(k, frames) if k >= 1 else None
+                line = bridge.expect(f"bytes {k}", 10.0,
+                                     None if pending is None else pending.refused)
+                t2 = clock()
+                if pending is not None:
+                    self._step_result(k, pending)
+                if line is None:  # refused, the plant lost, or no reply at all
+                    raise HilError(f"plant step {k} ended without a reply")
+                counts = [int(x) for x in line.split()]
                 if len(counts) != n_lines:
                     raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
-                t2 = clock()
-                exe.bus.write({"link_expect": counts}, k, k * period)
-                self._operator(k)
-                try:
-                    exe.step()
+                # the step's part of the wait: until its reply (tick 0: no step)
+                t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
+                try:  # written once the logger holds the last tick's snapshot
+                    exe.step(writes={"link_expect": counts, **self._operator(k)})
                 except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop
                     if not self.signal:
                         raise
@@ -137,12 +143,17 @@ class TickLoop:
                             ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
 
-    def _step(self, k: int, frames: int | None) -> None:
-        """Plant step k; a plant that vanished is named as such (not as a timeout)."""
+    def _request_step(self, k: int, frames: int | None):
+        """Send plant step k (its reply: :meth:`_step_result`)."""
+        return self.stack.client.request_step(k, command_frames=frames)
+
+    def _step_result(self, k: int, pending) -> None:
+        """The reply of plant step k; a plant that vanished is named as such (not as a
+        timeout)."""
         from hil.plant_client import PlantLost, StepError
 
         try:
-            self.stack.client.step(k, command_frames=frames)
+            pending.result()
         except (StepError, PlantLost) as exc:
             self.stack.check_plant_process()
             if not self.stack.client.plant_alive or self.stack.client.wait_lost(1.0):
@@ -199,25 +210,28 @@ class TickLoop:
                 last_done = done
                 self._record_bus(0)
                 self.ticks = max(0, done + 1)
-                self._operator(self.ticks)
+                override = self._operator(self.ticks)
+                if override:
+                    self.stack.exe.bus.write(override, self.ticks, self.ticks * self.period)
                 self._status(self.ticks)
 
-    def _operator(self, k: int) -> None:
-        """The operator's drive-home override: ``safety_override`` True, written once at
-        the first tick k with k * period >= ``cfg.override_at_s`` at which the operator's
-        radio link is up (no ``lost_comms`` active; a deferred override is counted in
-        ``operator_blocked_ticks``); the field keeps it."""
+    def _operator(self, k: int) -> dict[str, bool]:
+        """The operator's drive-home override at tick ``k``: ``{safety_override: True}``
+        (for the caller to write, stamped with tick k) once, at the first tick k with
+        k * period >= ``cfg.override_at_s`` at which the operator's radio link is up (no
+        ``lost_comms`` active; a deferred override is counted in
+        ``operator_blocked_ticks``), else nothing; the field keeps it."""
         from firmware_sim.tasks.safety import OVERRIDE_FIELD
 
         at, t = self.cfg.override_at_s, k * self.period
         if at is None or self._override_sent or t < at - 1e-9:
-            return
+            return {}
         if any(f.active(t) for f in self.routes.operator):
             self.operator_blocked_ticks += 1
-            return
-        self.stack.exe.bus.write({OVERRIDE_FIELD: True}, k, t)
+            return {}
         self._override_sent = True
         self.override_sent_s = t
+        return {OVERRIDE_FIELD: True}
 
     def _status(self, k: int) -> None:
         """After every tick (lockstep: tick ``k`` done; realtime: ``k`` ticks done): the
