@@ -153,11 +153,6 @@ _CODES = {("f", 8): "d", ("f", 4): "f", ("f", 2): "e", ("i", 1): "b", ("i", 2): 
           ("u", 8): "Q", ("b", 1): "?"}
 
 
-def _word(dt: np.dtype) -> struct.Struct:
-    """The little-endian struct codec of one scalar dtype."""
-    return struct.Struct("<" + _CODES[(dt.kind, dt.itemsize)])
-
-
 def _element(mm: mmap.mmap, off: int, dt: np.dtype) -> memoryview:
     """A one-element view of the scalar word at ``off``: ``v[0] = x`` is one aligned store
     and ``v[0]`` one load, so a reader without the lock sees the old value or the new one.

@@ -104,7 +104,8 @@ class TickLoop:
                 bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
                 # the step's reply is collected after the bridge's bytes: the truth it
                 # waits for is the tick's path, the reply only its check
-                pending = self._request_step(k, frames) if k >= 1 else None
+                pending = self.stack.client.request_step(k, command_frames=frames) \
+                    if k >= 1 else None
                 line = bridge.expect(f"bytes {k}", 10.0,
                                      None if pending is None else pending.refused)
                 t2 = clock()
@@ -142,10 +143,6 @@ class TickLoop:
             for key, dt in (("plant_step", plant_ns), ("bridge", bridge_ns),
                             ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
-
-    def _request_step(self, k: int, frames: int | None):
-        """Send plant step k (its reply: :meth:`_step_result`)."""
-        return self.stack.client.request_step(k, command_frames=frames)
 
     def _step_result(self, k: int, pending) -> None:
         """The reply of plant step k; a plant that vanished is named as such (not as a
