@@ -99,13 +99,15 @@ class TickLoop:
             for k in range(n):
                 if self.signal:
                     self.exit_reason = self.signal
-                    return
+                    break
                 t0 = clock()
                 bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
                 # the step's reply is collected after the bridge's bytes: the truth it
                 # waits for is the tick's path, the reply only its check
                 pending = self.stack.client.request_step(k, command_frames=frames) \
                     if k >= 1 else None
+                if k >= 2:  # the last tick's truth, recorded while this step runs
+                    self._truth_until(k - 1)
                 line = bridge.expect(f"bytes {k}", 10.0,
                                      None if pending is None else pending.refused)
                 t2 = clock()
@@ -124,21 +126,21 @@ class TickLoop:
                     if not self.signal:
                         raise
                     self.exit_reason = self.signal
-                    return
+                    break
                 t3 = clock()
                 frames = self._record_bus(k)
-                if k >= 1:
-                    self._truth_until(k)
                 self.ticks = k + 1
                 if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
                     self.exit_reason = "mission over"
-                    return
+                    break
                 t4 = clock()
                 plant_ns += t1 - t0
                 bridge_ns += t2 - t1
                 exe_ns += t3 - t2
                 runner_ns += t4 - t3
                 self._status(k)
+            if self.ticks >= 2:  # the truth of the last tick's step
+                self._truth_until(self.ticks - 1)
         finally:
             for key, dt in (("plant_step", plant_ns), ("bridge", bridge_ns),
                             ("executive", exe_ns), ("runner", runner_ns)):
