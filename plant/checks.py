@@ -6,6 +6,8 @@ a check either passes the value through (as float64) or raises.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -52,10 +54,13 @@ def finite_float(name: str, value: ArrayLike, positive: bool = False,
                  nonnegative: bool = False) -> float:
     """``value`` as one finite Python float (optionally > 0 or >= 0); ValueError naming
     ``name`` otherwise (also for an array of more than one element)."""
-    arr = finite(name, value)
-    if arr.size != 1:
-        raise ValueError(f"{name}: must be a single number, got shape {arr.shape}")
-    x = float(arr.reshape(()))
+    if type(value) is float and math.isfinite(value):  # the common case, without an array
+        x = value
+    else:
+        arr = finite(name, value)
+        if arr.size != 1:
+            raise ValueError(f"{name}: must be a single number, got shape {arr.shape}")
+        x = float(arr.reshape(()))
     if positive and x <= 0.0:
         raise ValueError(f"{name}: must be > 0, got {x!r}")
     if nonnegative and x < 0.0:

@@ -124,9 +124,11 @@ def as_failure(name: str, failure: ShaftFailure | str) -> ShaftFailure:
 
 def applied_voltage(voltage: ArrayLike, params: ShaftParams) -> np.ndarray:
     """The voltage the drive delivers: ``voltage`` limited to +/- voltage_limit (V).
-    NaN/inf raises ValueError naming ``voltage``."""
-    v = finite("voltage", voltage)
-    return np.clip(v, -params.voltage_limit, params.voltage_limit)
+    NaN/inf raises ValueError naming ``voltage``. A Python float gives a float."""
+    lim = params.voltage_limit
+    if type(voltage) is float and math.isfinite(voltage):  # one shaft's voltage, as is
+        return min(max(voltage, -lim), lim)
+    return np.clip(finite("voltage", voltage), -lim, lim)
 
 
 def is_saturated(voltage: ArrayLike, params: ShaftParams) -> np.ndarray:

@@ -64,8 +64,10 @@ def shaft_targets(voltages: ArrayLike, params: VehicleParams,
                   failures: Failures = NO_FAILURES) -> np.ndarray:
     """Steady shaft speeds n_ss (..., 2) rev/s the held ``voltages`` (..., 2) drive toward."""
     v = np.asarray(voltages, dtype=float)
-    return np.stack([propulsion.steady_shaft_speed(v[..., i], s, failures[i])
-                     for i, s in enumerate(params.shafts)], axis=-1)
+    per_shaft = v.tolist() if v.shape == (2,) else [v[..., i] for i in range(2)]  # one
+    return np.stack([propulsion.steady_shaft_speed(x, s, f)  # vehicle: plain floats
+                     for x, s, f in zip(per_shaft, params.shafts, failures, strict=True)],
+                    axis=-1)
 
 
 def _prm(params: VehicleParams) -> tuple[float, ...]:

@@ -72,7 +72,8 @@ class GridWater:
         return vel, np.asarray(kin.acceleration, float).reshape(-1, 3)
 
     def __call__(self, t: float, north: float, east: float, depth: float):
-        if np.ndim(t):  # several times (the 6-DOF plant's stage times): one by one
+        if type(t) is not float and np.ndim(t):  # several times (the 6-DOF plant's stage
+            # times): one by one
             pairs = [self(tj, north, east, depth) for tj in np.ravel(t).tolist()]
             return (np.array([p[0] for p in pairs]).reshape(np.shape(t) + (3,)),
                     np.array([p[1] for p in pairs]).reshape(np.shape(t) + (3,)))
