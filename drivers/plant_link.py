@@ -140,6 +140,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import struct
 from collections.abc import Mapping
 from typing import Any
@@ -332,6 +333,19 @@ class _Layout:
         for name, base, n in self.numbers:
             self.offsets[name] = off
             off += struct.calcsize("<" + _CODE[base]) * (n or 1)
+        # unpack's plan: (name, base, n, first index in the flat tuple), and the indices of
+        # every float, checked in one pass
+        self._plan: list[tuple[str, str, int | None, int]] = []
+        floats: list[int] = []
+        i = 0
+        for name, base, n in self.numbers:
+            self._plan.append((name, base, n, i))
+            width = 2 if base == "int?" else n or 1
+            if base == "float":
+                floats += range(i, i + width)
+            i += width
+        self._floats = None if not floats else operator.itemgetter(*floats) \
+            if len(floats) > 1 else (lambda flat, j=floats[0]: (flat[j],))
 
     def pack(self, body: Mapping[str, Any], head: bytes) -> bytes:
         flat: list[Any] = []
@@ -358,26 +372,34 @@ class _Layout:
                             f"{off + self.struct.size}")
         flat = self.struct.unpack_from(buf, off)
         off += self.struct.size
+        finite = self._floats is None or all(map(math.isfinite, self._floats(flat)))
         out: dict[str, Any] = {}
-        i = 0
-        for name, base, n in self.numbers:
-            where = f"{kind}.{name}"
+        for name, base, n, i in self._plan:
             if base == "int?":
                 flag, v = flat[i], flat[i + 1]
-                i += 2
                 if flag not in (0, 1):
-                    raise WireError(f"{where}: present flag {flag} is neither 0 nor 1")
+                    raise WireError(f"{kind}.{name}: present flag {flag} is neither 0 nor 1")
                 out[name] = v if flag else None
                 continue
-            vals = flat[i:i + (n or 1)]
-            i += n or 1
-            if base == "float" and not all(map(math.isfinite, vals)):
-                raise WireError(f"{where}: expected finite numbers, got {list(vals)!r}")
+            if n is None:
+                v = flat[i]
+                if base == "float" and not finite and not math.isfinite(v):
+                    raise WireError(f"{kind}.{name}: expected finite numbers, got {[v]!r}")
+                if base == "bool":
+                    if v not in (0, 1):
+                        raise WireError(f"{kind}.{name}: boolean byte {[v]!r} is neither 0 "
+                                        f"nor 1")
+                    v = bool(v)
+                out[name] = v
+                continue
+            vals = list(flat[i:i + n])
+            if base == "float" and not finite and not all(map(math.isfinite, vals)):
+                raise WireError(f"{kind}.{name}: expected finite numbers, got {vals!r}")
             if base == "bool":
                 if any(v not in (0, 1) for v in vals):
-                    raise WireError(f"{where}: boolean byte {list(vals)!r} is neither 0 nor 1")
-                vals = tuple(bool(v) for v in vals)
-            out[name] = vals[0] if n is None else list(vals)
+                    raise WireError(f"{kind}.{name}: boolean byte {vals!r} is neither 0 nor 1")
+                vals = [bool(v) for v in vals]
+            out[name] = vals
         for name, n in self.strings:
             texts = []
             for _ in range(n or 1):

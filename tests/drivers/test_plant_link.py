@@ -139,6 +139,14 @@ def test_corrupt_payloads_refused_naming_the_field():
     nan[20:28] = struct.pack("<d", math.nan)
     with pytest.raises(wire.WireError, match=r"truth\.state: expected finite"):
         wire.decode(bytes(nan))
+    # a scalar float, and the one float of a kind (each checked in decode's single pass)
+    reply = {"step": 1, "t": 0.125, "command_frames": 2, "command_seq": 1}
+    for kind, fields, name in (("truth", _truth(), "heading_deg"), ("step_reply", reply, "t")):
+        raw = bytearray(wire.encode(kind, fields))
+        at = wire.offsets(kind)[name]
+        raw[at:at + 8] = struct.pack("<d", math.inf)
+        with pytest.raises(wire.WireError, match=rf"{kind}\.{name}: expected finite"):
+            wire.decode(bytes(raw))
     bad_bool = bytearray(good)
     bad_bool[260] = 7
     with pytest.raises(wire.WireError, match=r"truth\.leak: boolean byte"):
