@@ -8,15 +8,19 @@ waits until the run writes ``pids.json`` (every process is up and the ticking ph
 begins), then attaches one ``py-spy record`` per process (sampling without pausing the
 target, ``--nonblocking``; on-CPU samples only, or with ``--idle`` also the time spent
 waiting on a semaphore, a pipe or a Zenoh reply) until that process exits. Writes
-``DIR/<role>.svg`` (runner, plant, bridge, clock, dvl, adv, ..., logger) and
+``DIR/<role>.svg`` (runner, plant, bridge, clock, dvl, adv, ..., logger; ``--format raw``:
+collapsed stacks in ``DIR/<role>.txt``, to grep and sum) and
 ``DIR/summary.json`` (the run's summary, whose ``phases_ms_per_tick`` splits the tick), and
 prints the phases and each task's execution time per tick.
 
 py-spy is a test extra (``pip install -e '.[test]'``, or ``pip install py-spy``); it needs
 ptrace rights on the processes (the same user, and ``kernel.yama.ptrace_scope`` 0, or root).
-Sampling adds load: the phases measured under the profiler are slower than a plain run's
-(compare with ``bench/bench_hil.py``); the flame graphs show where each process spends its
-time, not the absolute speed.
+"On-CPU" means runnable to py-spy: a process woken while both cores are busy is
+sampled where it waits for one (after a semaphore post or a wait, e.g. ``wait_sem``), so
+on 2 cores those lines measure contention, not work. Sampling adds load: the phases
+measured under the profiler are slower than a plain run's (compare with
+``bench/bench_hil.py``); the flame graphs show where each process spends its time, not the
+absolute speed.
 """
 
 from __future__ import annotations
@@ -63,15 +67,23 @@ def cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+FORMATS = {"flamegraph": ".svg", "raw": ".txt", "speedscope": ".json"}
+"""py-spy record's output formats and the file name ending of each."""
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--duration", type=float, default=60.0, help="vehicle seconds (60)")
     p.add_argument("--scenario", default="station-keep")
-    p.add_argument("--out", type=Path, default=Path("out/profile"), help="where the SVGs go")
+    p.add_argument("--out", type=Path, default=Path("out/profile"), help="where the profiles go")
     p.add_argument("--rate", type=int, default=40,
                    help="py-spy samples per second per process (40)")
     p.add_argument("--idle", action="store_true",
                    help="sample waiting threads too (where the wall time goes, not the CPU)")
+    p.add_argument("--format", choices=tuple(FORMATS), default="flamegraph",
+                   help="py-spy's output: flamegraph (SVG, default), raw (collapsed stacks, "
+                        "one 'frame;frame;... count' line each: grep and sum them), "
+                        "speedscope (JSON)")
     p.add_argument("--no-spy", action="store_true",
                    help="no flame graphs: only the CPU time per tick of each process")
     a = p.parse_args()
@@ -98,8 +110,8 @@ def main() -> int:
                 continue
             spies.append((role, subprocess.Popen(
                 [spy, "record", "--pid", str(pid), "--rate", str(a.rate), "--nonblocking",
-                 *(["--idle"] if a.idle else []), "--format", "flamegraph", "--output",
-                 str(out / f"{role}.svg")],
+                 *(["--idle"] if a.idle else []), "--format", a.format, "--output",
+                 str(out / f"{role}{FORMATS[a.format]}")],
                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
         cpu0 = {r: cpu_s(pid) for r, pid in procs.items()}
         cpu1 = dict(cpu0)
@@ -136,7 +148,7 @@ def main() -> int:
     print(f"CPU ms/tick (user+system, all threads; ticking phase and stop): total "
           f"{sum(per.values()):.2f}: " + ", ".join(f"{r} {v:.2f}" for r, v in per.items()))
     if spies:
-        print("flame graphs: " + ", ".join(str(out / f"{r}.svg") for r, _ in spies))
+        print("profiles: " + ", ".join(str(out / f"{r}{FORMATS[a.format]}") for r, _ in spies))
     return rc
 
 
