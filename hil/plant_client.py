@@ -192,6 +192,7 @@ class PlantClient:
         self._feeds: list[TruthFeed] = []
         self._waiters: set[threading.Event] = set()
         self._transports = None
+        self._querier: tuple[float, zenoh.Querier] | None = None  # (its timeout s, it)
 
     # ------------------------------------------------------------------ lifecycle
     def _open_session(self, deadline: float) -> zenoh.Session:
@@ -237,6 +238,12 @@ class PlantClient:
             except Exception:
                 pass
         self._feeds.clear()
+        if self._querier is not None:
+            try:
+                self._querier[1].undeclare()
+            except Exception:
+                pass
+            self._querier = None
         for name in ("_live_sub", "_transports"):
             entity = getattr(self, name)
             if entity is not None:
@@ -322,11 +329,26 @@ class PlantClient:
         if self._lost.is_set():
             pending.done.set()
             return pending
-        # express: not held up to the batching time_limit (1 ms) of zenoh's tx queue
-        self.session.get(self.keys.step, zenoh.handlers.Callback(
-            pending.on_reply, pending.done.set, indirect=False),
-            payload=payload, timeout=self.step_timeout_s, express=True)
+        self._step_querier().get(zenoh.handlers.Callback(
+            pending.on_reply, pending.done.set, indirect=False), payload=payload)
         return pending
+
+    def _step_querier(self) -> zenoh.Querier:
+        """The querier of ``phoenix/<vehicle>/step``, declared once (again when
+        ``step_timeout_s`` changed): cheaper per request than ``session.get``.
+
+        * consolidation NONE: the one plant's reply is handed over as it arrives. The
+          default (latest per key) holds every reply until the query ends, and the plant
+          ends it only after its status frames (1.2 ms later, measured here);
+        * express: not held up to the batching time_limit (1 ms) of zenoh's tx queue."""
+        if self._querier is None or self._querier[0] != self.step_timeout_s:
+            if self._querier is not None:
+                self._querier[1].undeclare()
+            assert self.session is not None
+            self._querier = (self.step_timeout_s, self.session.declare_querier(
+                self.keys.step, timeout=self.step_timeout_s, express=True,
+                consolidation=zenoh.ConsolidationMode.NONE))
+        return self._querier[1]
 
     def step(self, number: int | None = None,
              command_frames: int | None = None) -> dict[str, Any]:
