@@ -382,13 +382,15 @@ class Executive:
 
     # ------------------------------------------------------------------ running
     def step(self, n: int = 1, writes: Mapping[str, Any] | None = None,
-             owner: str | None = None) -> int:
+             owner: str | None = None, meanwhile: Callable[[], None] | None = None) -> int:
         """Lockstep: advance ``n`` ticks, each after the previous completed; returns the
         last completed tick. ``writes``: fields the caller sets for the first of them (the
         runner's ``link_expect``, an operator's override), written stamped with that tick
         (``owner`` as :meth:`firmware_sim.bus.Bus.write`) once the previous tick's
         snapshot observers hold their snapshot (the chain's readers' tail): a caller
-        writes the bus between ticks this way, never directly. Raises
+        writes the bus between ticks this way, never directly. ``meanwhile``: the
+        caller's own work, called once while the first tick runs (its tasks on the other
+        core); what it raises is raised when that tick is done. Raises
         :class:`ExecutiveFault` (after stopping) on a fault."""
         if self.plan.mode != "lockstep":
             raise RuntimeError("step() is for lockstep mode")
@@ -396,6 +398,7 @@ class Executive:
         done = bus.sem("tickdone")
         chain = self._lockstep_chain()
         clock = bus.stats("clock")
+        late: BaseException | None = None  # what ``meanwhile`` raised
         for i in range(n):
             reason = self._settle()
             if reason is None:
@@ -410,6 +413,11 @@ class Executive:
                 bus.begin_tick(k, k * self.plan.period, t0)
                 chain.release_from(0, k)
                 released = rt.now_ns()
+                if meanwhile is not None and i == 0:
+                    try:
+                        meanwhile()
+                    except BaseException as exc:
+                        late = exc
                 reason = self._await_tick(done, t0)
                 if reason is None:
                     clock.record(k, (released - t0) * 1e-9, (rt.now_ns() - t0) * 1e-9, False)
@@ -417,7 +425,9 @@ class Executive:
                     self._unsettled = chain.reader_tail(k) is not None
             if reason:
                 summary = self.stop(reason, fault=True)
-                raise ExecutiveFault(reason, summary)
+                raise ExecutiveFault(reason, summary) from late
+            if late is not None:
+                raise late
         return self._next_tick - 1
 
     def _lockstep_chain(self) -> Any:

@@ -6,6 +6,7 @@ drive-home override."""
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -106,28 +107,29 @@ class TickLoop:
                 # waits for is the tick's path, the reply only its check
                 pending = self.stack.client.request_step(k, command_frames=frames) \
                     if k >= 1 else None
-                if k >= 2:  # the last tick's truth, recorded while this step runs
-                    self._truth_until(k - 1)
                 line = bridge.expect(f"bytes {k}", 10.0,
                                      None if pending is None else pending.refused)
                 t2 = clock()
-                if pending is not None:
-                    self._step_result(k, pending)
                 if line is None:  # refused, the plant lost, or no reply at all
+                    if pending is not None:  # raises what went wrong, if it knows
+                        self._step_result(k, pending)
                     raise HilError(f"plant step {k} ended without a reply")
                 counts = [int(x) for x in line.split()]
                 if len(counts) != n_lines:
                     raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
-                # the step's part of the wait: until its reply (tick 0: no step)
-                t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
-                try:  # written once the logger holds the last tick's snapshot
-                    exe.step(writes={"link_expect": counts, **self._operator(k)})
+                try:  # written once the logger holds the last tick's snapshot; the step's
+                    # reply and truth are taken while the tick runs, off its path
+                    exe.step(writes={"link_expect": counts, **self._operator(k)},
+                             meanwhile=None if pending is None else
+                             functools.partial(self._step_done, k, pending))
                 except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop
                     if not self.signal:
                         raise
                     self.exit_reason = self.signal
                     break
                 t3 = clock()
+                # the step's part of the wait: until its reply (tick 0: no step)
+                t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
                 frames = self._record_bus(k)
                 self.ticks = k + 1
                 if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
@@ -139,12 +141,16 @@ class TickLoop:
                 exe_ns += t3 - t2
                 runner_ns += t4 - t3
                 self._status(k)
-            if self.ticks >= 2:  # the truth of the last tick's step
-                self._truth_until(self.ticks - 1)
         finally:
             for key, dt in (("plant_step", plant_ns), ("bridge", bridge_ns),
                             ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
+
+    def _step_done(self, k: int, pending) -> None:
+        """Plant step ``k``'s reply checked and its truth recorded (both have come, or
+        are on their way, when the bridge's bytes of tick k are here)."""
+        self._step_result(k, pending)
+        self._truth_until(k)
 
     def _step_result(self, k: int, pending) -> None:
         """The reply of plant step k; a plant that vanished is named as such (not as a
