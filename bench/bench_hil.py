@@ -1,8 +1,8 @@
 """Lockstep full HIL stack vs the in-process study, same scenario, same run; where the time
 per tick goes.
 
-    python bench/bench_hil.py [--duration S] [--scenario NAME] [--processes computer|task|both]
-                              [--pairs N]
+    python bench/bench_hil.py [--duration S] [--scenario NAME]
+                              [--processes firmware|computer|task|both] [--pairs N]
 
 Runs ``phoenix-hil run --lockstep`` (plant process, device bridge on ptys, executive with
 every Phoenix task and the MCAP logger, CAN over Zenoh) for S seconds of vehicle time
@@ -24,9 +24,10 @@ breakdown per tick:
   per tick from below whatever the hand-overs, hence the best speed-up the plumbing could
   reach as it stands (printed as "CPU bound").
 ``--processes both`` (the default) runs the HIL stack twice, alternating, with
-``lockstep_processes`` "task" (a process per task) and "computer" (a computer's tasks share
-one process), prints both breakdowns and their ratio, and checks that both give the same
-commands digest and the same log bytes.
+``lockstep_processes`` "computer" (a computer's tasks share one process) and "firmware"
+(every task of both computers in one process, the default; "task": a process per task),
+prints both breakdowns and their ratio, and checks that both give the same commands digest
+and the same log bytes.
 Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 """
 
@@ -132,13 +133,19 @@ def hil_run(a: argparse.Namespace, processes: str) -> dict:
     return hil
 
 
+LAYOUTS = {"firmware": "every task of both computers in one process",
+           "computer": "a computer's tasks share a process", "task": "a process per task"}
+"""The ``lockstep_processes`` layouts, as the report names them."""
+BOTH = ("computer", "firmware")
+"""What ``--processes both`` compares: the layout before issue 13's firmware process, and it."""
+
+
 def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
     """The breakdown of one run (see the module docstring)."""
     ticks = hil["ticks"]
     wall = hil["wall_s"]
-    shared = hil["processes"] == "computer"
-    print(f"== lockstep_processes = {hil['processes']!r} ("
-          + ("a computer's tasks share a process" if shared else "a process per task") + ")")
+    print(f"== lockstep_processes = {hil['processes']!r} ({LAYOUTS[hil['processes']]})")
+    shared = hil["processes"] != "task"  # the sensor tasks run one after the other
     print(f"determinism: commands digest {hil['commands_digest'][:16]}, log sha256 "
           f"{hil['log_sha'][:16]} (one seed: both the same every run)")
     per_tick = wall / ticks * 1e3
@@ -199,9 +206,10 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--duration", type=float, default=300.0, help="vehicle seconds (300)")
     p.add_argument("--scenario", default="station-keep")
-    p.add_argument("--processes", choices=("computer", "task", "both"), default="both",
-                   help="lockstep_processes of the HIL run: a computer's tasks share a "
-                   "process, a process per task, or both side by side (default)")
+    p.add_argument("--processes", choices=(*LAYOUTS, "both"), default="both",
+                   help="lockstep_processes of the HIL run: every task in one process "
+                   "(firmware), a computer's tasks share one (computer), a process per task "
+                   "(task), or computer and firmware side by side (both, the default)")
     p.add_argument("--pairs", type=int, default=1, metavar="N",
                    help="with --processes both: N alternating pairs of runs (default 1)")
     a = p.parse_args()
@@ -209,7 +217,7 @@ def main() -> int:
     from hil.runner import RunConfig, load_scenario
 
     s = load_scenario(RunConfig(scenario=a.scenario, overrides=overrides(a)))
-    modes = ("task", "computer") if a.processes == "both" else (a.processes,)
+    modes = BOTH if a.processes == "both" else (a.processes,)
     runs = [hil_run(a, m) for _ in range(a.pairs if a.processes == "both" else 1)
             for m in modes]
     for hil in runs:
@@ -231,10 +239,10 @@ def main() -> int:
             print(f"  {m:8s}: " + ", ".join(f"{h['speedup']:.1f}x" for h in mine)
                   + " real time; CPU per tick " + ", ".join(
                       f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms")
-        task, comp = ([h for h in runs if h["processes"] == m] for m in modes)
-        ratio = sum(c["speedup"] for c in comp) / sum(t["speedup"] for t in task)
+        old, new = ([h for h in runs if h["processes"] == m] for m in modes)
+        ratio = sum(h["speedup"] for h in new) / sum(h["speedup"] for h in old)
         same = {(h["commands_digest"], h["log_sha"]) for h in runs}
-        print(f"  computer / task speed-up: {ratio:.2f}; commands digest and log sha256 "
+        print(f"  {modes[1]} / {modes[0]} speed-up: {ratio:.2f}; commands digest and log sha256 "
               + ("identical in every run" if len(same) == 1 else f"DIFFER: {sorted(same)}"))
         if len(same) != 1:
             return 1

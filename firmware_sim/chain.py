@@ -8,10 +8,10 @@ waiting, and the one that finds none is the stage's last: it gives the next stag
 tasks its tokens, stamps their release times and releases them - or, after the last
 stage, sets the header's ``ticks_done`` and posts ``tickdone`` (the supervisor's
 :meth:`~firmware_sim.supervisor.Executive.step` returns). One process hand-over per stage
-instead of two (task -> clock -> next task), and none to start the tick. A computer's
-shared process (``lockstep_processes`` "computer") is one participant of each stage it has
-due tasks in, so it hands the tick on to itself when its next stage is its own. The stage order,
-hence every value read, is the clock's: tasks of one stage share no field
+instead of two (task -> clock -> next task), and none to start the tick. A shared
+process (``lockstep_processes`` "firmware" or "computer") is one participant of each stage
+it has due tasks in, so it hands the tick on to itself when its next stage is its own. The
+stage order, hence every value read, is the clock's: tasks of one stage share no field
 (firmware_sim.computers).
 
 Readers' tail: the last stages of a tick may hold only snapshot observers (the logger,

@@ -14,12 +14,22 @@ after it (e.g. navigation listed before the DCC reads last tick's commanded rpm)
 one stage share no field, so running them concurrently cannot change any value read.
 
 Processes (:attr:`Plan.units`): realtime runs every task in its own process (the clock
-releases each at its deadline and cuts an overrun short). Lockstep has no deadline; with
-``lockstep_processes`` "computer" (the default) the tasks of one computer share one
-process, ``computer.<name>``, which runs their stages in order, so a tick wakes one process
-per computer instead of one per task - the same values in the same order, since a stage's
-tasks share no field. Observers (the logger, which overlaps the next tick) and tasks with
-a ``task_crash`` or ``task_hang`` fault (a fault of their own process) keep a process each.
+releases each at its deadline and cuts an overrun short). Lockstep has no deadline, and its
+stages run one after the other whatever the processes; ``lockstep_processes`` says how the
+tasks share them:
+
+* "firmware" (the default): every task of both computers in one process,
+  ``firmware.all``, which runs the stages in order; a Phoenix tick wakes it and the logger.
+  The computers still talk only through the shared-memory bus and its lock, as every task
+  reads and writes it; only the process wake-ups between them are gone (1.24-1.44x faster
+  lockstep than "computer" in 5 alternating pairs of bench_hil runs here);
+* "computer": the tasks of one computer share one process, ``computer.<name>``;
+* "task": a process per task, as realtime.
+
+The same values in the same order in every layout, since a stage's tasks share no field
+(the logs are byte-identical). Observers (the logger, which overlaps the next tick) and
+tasks with a ``task_crash`` or ``task_hang`` fault (a fault of their own process) keep a
+process each.
 """
 
 from __future__ import annotations
@@ -35,7 +45,7 @@ from firmware_sim.schema import Field, Schema, field_list
 
 RESERVED = ("clock", "supervisor")
 MODES = ("realtime", "lockstep")
-LOCKSTEP_PROCESSES = ("computer", "task")
+LOCKSTEP_PROCESSES = ("computer", "firmware", "task")
 PROCESS_FAULTS = ("task_crash", "task_hang")
 """Task faults that act on the task's process: such a task never shares one."""
 
@@ -94,8 +104,9 @@ class ExecutiveConfig:
     (a dead process is noticed at once, through its pidfd, whatever this is).
     ``gc_freeze``: every executive process freezes its heap after start-up
     (:func:`firmware_sim.rt.freeze_heap`); False only to measure what that prevents.
-    ``lockstep_processes``: "computer" (a computer's tasks share a process in lockstep, see
-    the module docstring) or "task" (a process per task, as realtime always has)."""
+    ``lockstep_processes``: "firmware" (every task in one process in lockstep, see the
+    module docstring), "computer" (a computer's tasks share a process) or "task" (a
+    process per task, as realtime always has)."""
 
     fields: tuple[Field, ...]
     computers: tuple[Computer, ...]
@@ -107,7 +118,7 @@ class ExecutiveConfig:
     lockstep_timeout: float = 5.0
     watchdog_periods: float = 2.5
     gc_freeze: bool = True
-    lockstep_processes: str = "computer"
+    lockstep_processes: str = "firmware"
 
     def task_names(self) -> tuple[str, ...]:
         """Every configured task name, computer by computer."""
@@ -183,7 +194,7 @@ class Plan:
     watchdog_periods: float = 2.5
     gc_freeze: bool = True
     notes: tuple[str, ...] = ()
-    lockstep_processes: str = "computer"
+    lockstep_processes: str = "firmware"
 
     @property
     def stages(self) -> list[list[str]]:
@@ -193,22 +204,31 @@ class Plan:
     @property
     def units(self) -> dict[str, tuple[str, ...]]:
         """The executive's task processes: name -> the tasks it runs, in plan order (see
-        the module docstring). A process of one task is named after it, a computer's shared
-        one ``computer.<name>`` (a dot no task name has)."""
+        the module docstring). A process of one task is named after it, a shared one
+        ``firmware.all`` or ``computer.<name>`` (a dot no task name has)."""
         units: dict[str, tuple[str, ...]] = {}
-        share = self.mode == "lockstep" and self.lockstep_processes == "computer"
-        for comp in self.computers:
-            alone = [t.name for t in self.tasks if t.computer == comp and (
+        share = self.mode == "lockstep" and self.lockstep_processes != "task"
+        groups = [("firmware.all", self.computers)] if self.lockstep_processes == "firmware" \
+            else [(f"computer.{c}", (c,)) for c in self.computers]
+        for unit, comps in groups:
+            alone = [t.name for t in self.tasks if t.computer in comps and (
                 not share or t.observer or any(f.get("kind") in PROCESS_FAULTS
                                                for f in t.faults))]
             shared = tuple(t.name for t in self.tasks
-                           if t.computer == comp and t.name not in alone)
+                           if t.computer in comps and t.name not in alone)
             if len(shared) > 1:
-                units[f"computer.{comp}"] = shared
+                units[unit] = shared
             else:
                 alone += shared
             units.update((n, (n,)) for n in alone)
         return units
+
+    def computers_of(self, roles: Iterable[str]) -> str:
+        """The computer(s) of tasks ``roles``, in plan order, joined by "+" (the process
+        group a process of these tasks belongs to; "mission+execution" for
+        ``firmware.all``)."""
+        comp = {t.name: t.computer for t in self.tasks}
+        return "+".join(dict.fromkeys(comp[r] for r in roles))
 
     def unit_of(self) -> dict[str, str]:
         """Task name -> the name of the process that runs it."""

@@ -247,7 +247,7 @@ class Executive:
                 units = {u: roles for u, roles in self.units.items()
                          if computer[roles[0]] == comp}
                 for u, roles in units.items():
-                    self._spawn(u, comp, roles)
+                    self._spawn(u, self.plan.computers_of(roles), roles)
                 self._wait_ready([r for roles in units.values() for r in roles])
             self._spawn("clock", self.plan.clock_computer)
             self._wait_ready(["clock"])

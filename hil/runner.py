@@ -126,9 +126,10 @@ class RunConfig:
     ``gc_freeze``: the executive's processes and the runner freeze their heaps after
     start-up (firmware_sim.rt.freeze_heap); False only to measure the stalls it prevents
     (bench/bench_gc.py).
-    ``lockstep_processes``: "computer" (lockstep: a computer's tasks share one process) or
-    "task" (a process per task); the values are the same (firmware_sim.computers), the
-    speed is not (bench/bench_hil.py compares them).
+    ``lockstep_processes``: "firmware" (lockstep: every task in one process, the logger
+    apart), "computer" (a computer's tasks share one process) or "task" (a process per
+    task); the values are the same (firmware_sim.computers), the speed is not
+    (bench/bench_hil.py compares them).
     ``can``: the python-can bus of the motor task and of the plant this run starts
     (``can.Bus`` keywords, :func:`drivers.motor_can.parse_can_spec`; None: CAN over Zenoh
     on the plant's can/motor key). ``serial``: line name -> pyserial URL of a real
@@ -152,7 +153,7 @@ class RunConfig:
     step_timeout_s: float = 3.0
     override_at_s: float | None = None
     gc_freeze: bool = True
-    lockstep_processes: str = "computer"
+    lockstep_processes: str = "firmware"
     can: dict[str, Any] | None = None
     serial: dict[str, str] = field(default_factory=dict)
     mission: Any = None

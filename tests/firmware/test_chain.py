@@ -33,13 +33,14 @@ def _cfg(split: bool) -> ExecutiveConfig:
 
 
 @pytest.mark.parametrize("processes,split", [("task", False), ("computer", False),
-                                             ("computer", True)])
+                                             ("computer", True), ("firmware", True)])
 def test_multirate_stages_hand_each_tick_on_once(processes, split, nothing_left):
     ex = Executive(dataclasses.replace(_cfg(split), lockstep_processes=processes))
     ex.start()
     try:
         assert [sorted(s) for s in ex.plan.stages] == [["a", "b", "c"], ["d", "e"]]
-        assert len(ex.plan.units) == {"task": 5, "computer": 2 if split else 1}[processes]
+        assert len(ex.plan.units) == {"task": 5, "computer": 2 if split else 1,
+                                      "firmware": 1}[processes]
         done = []
         for _ in range(17):  # tick 0 .. 16: every phase of the 4-tick cycle, four times
             done.append(ex.step())

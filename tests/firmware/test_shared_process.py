@@ -1,4 +1,5 @@
-"""Lockstep with a computer's tasks in one process (``lockstep_processes`` "computer",
+"""Lockstep with tasks sharing a process (``lockstep_processes`` "firmware", the default:
+every task of both computers in one; "computer": a computer's tasks in one;
 firmware_sim.computers): which tasks share, that the bus history is the one a process per
 task gives, and that a fault inside a shared process is named and still ends in the safe
 state."""
@@ -18,12 +19,19 @@ def _units(cfg: ExecutiveConfig) -> dict[str, tuple[str, ...]]:
     return plan(cfg).units
 
 
-def test_a_computer_shares_one_process_in_lockstep_only(tmp_path):
+def test_tasks_share_processes_in_lockstep_only(tmp_path):
     log = str(tmp_path / "x.mcap")
-    shared = _units(demo_config(mode="lockstep", log=log))
-    assert shared == {"computer.mission": ("sensors", "navigation", "dcc", "mission", "safety"),
-                      "logger": ("logger",),  # an observer overlaps the next tick: alone
-                      "computer.execution": ("voltage_map", "motor_output")}
+    mission = ("sensors", "navigation", "dcc", "mission", "safety")
+    execution = ("voltage_map", "motor_output")
+    assert _units(demo_config(mode="lockstep", log=log)) == {
+        "firmware.all": (*mission, *execution),
+        "logger": ("logger",)}  # an observer overlaps the next tick: alone
+    by_computer = dataclasses.replace(demo_config(mode="lockstep", log=log),
+                                      lockstep_processes="computer")
+    assert _units(by_computer) == {"computer.mission": mission, "logger": ("logger",),
+                                   "computer.execution": execution}
+    assert plan(by_computer).computers_of(execution) == "execution"
+    assert plan(by_computer).computers_of((*mission, *execution)) == "mission+execution"
     per_task = {n: (n,) for n in ("sensors", "navigation", "dcc", "mission", "safety",
                                   "voltage_map", "motor_output", "logger")}
     assert _units(demo_config(mode="realtime", log=log)) == per_task
@@ -38,10 +46,11 @@ def test_a_task_with_a_process_fault_keeps_its_own_process(kind):
     cfg = demo_config(mode="lockstep").with_task_faults([fault])
     units = _units(cfg)
     assert units["dcc"] == ("dcc",)
-    assert units["computer.mission"] == ("sensors", "navigation", "mission", "safety")
+    assert units["firmware.all"] == ("sensors", "navigation", "mission", "safety",
+                                     "voltage_map", "motor_output")
     slow = {**fault, "kind": "slow", "params": {"delay_s": 0.2}}  # a fault of the run
     assert "dcc" in _units(demo_config(mode="lockstep").with_task_faults([slow]))[
-        "computer.mission"]
+        "firmware.all"]
 
 
 def test_a_computer_of_one_task_is_that_task_s_process():
@@ -73,7 +82,8 @@ def test_shared_processes_log_the_bytes_a_process_per_task_logs(tmp_path, nothin
     """Stages run in order inside a shared process; tasks of one stage share no field: the
     same values, the same log, byte for byte (the log leaves out the process layout)."""
     s_task, p_task, _ = _log_run(tmp_path, "task")
-    s_comp, p_comp, prefix = _log_run(tmp_path, "computer")
+    s_comp, p_comp, _ = _log_run(tmp_path, "computer")
+    s_fw, p_fw, prefix = _log_run(tmp_path, "firmware")
     assert sorted(s_task["children"]) == ["clock", "dcc", "logger", "mission", "motor_output",
                                           "navigation", "safety", "sensors", "spawner",
                                           "voltage_map"]
@@ -81,7 +91,9 @@ def test_shared_processes_log_the_bytes_a_process_per_task_logs(tmp_path, nothin
                                           "logger", "spawner"]
     assert s_comp["children"]["computer.mission"]["tasks"] == [
         "sensors", "navigation", "dcc", "mission", "safety"]
-    assert p_task.read_bytes() == p_comp.read_bytes()
+    assert sorted(s_fw["children"]) == ["clock", "firmware.all", "logger", "spawner"]
+    assert s_fw["children"]["firmware.all"]["computer"] == "mission+execution"
+    assert p_task.read_bytes() == p_comp.read_bytes() == p_fw.read_bytes()
     log = read_log(p_comp)
     assert [row["prop_voltage"]["tick"] for row in log.ticks] == list(range(40))
     for name in ("sensors", "dcc", "mission", "motor_output"):  # every task ran every due tick
@@ -106,8 +118,8 @@ def test_a_raising_task_in_a_shared_process_is_named_and_its_mates_reach_safe_st
     ex = Executive(_fault_cfg(at_tick=4))
     ex.start()
     assert ex.pid_of("bad") == ex.pid_of("motor_output")
-    with pytest.raises(ExecutiveFault, match=r"computer\.execution \(pid \d+, execution: "
-                       r"tasks voltage_map, motor_output, bad\) exited with code 1: task "
+    with pytest.raises(ExecutiveFault, match=r"firmware\.all \(pid \d+, mission\+execution: "
+                       r"tasks sensors, .*, motor_output, bad\) exited with code 1: task "
                        r"'bad': RuntimeError: drill fault at tick 4"):
         ex.step(10)
     s = ex.summary
@@ -156,3 +168,27 @@ def test_what_the_caller_writes_between_ticks_is_logged_with_its_own_tick(tmp_pa
     assert len(rows) == 60
     assert [(r["ext_in"]["tick"], r["ext_in"]["value"]) for r in rows] == \
         [(k, float(k)) for k in range(60)]
+
+
+def test_what_the_caller_does_meanwhile_is_raised_once_the_tick_is_done(nothing_left):
+    """step(meanwhile=...) runs the caller's work once, after releasing the first tick;
+    what it raises comes out of step() only when that tick has completed, so the next
+    step starts from a finished tick."""
+    ex = Executive(demo_config(mode="lockstep"))
+    ex.start()
+    calls = []
+
+    def fails() -> None:
+        calls.append(ex.bus.tick)
+        raise LookupError("the caller's own error")
+
+    try:
+        assert ex.step(meanwhile=lambda: calls.append(ex.bus.tick)) == 0
+        with pytest.raises(LookupError, match="the caller's own error"):
+            ex.step(3, meanwhile=fails)
+        assert ex.bus.ticks_done == 1  # tick 1 completed; the error stopped the loop there
+        assert ex.step() == 2
+    finally:
+        s = ex.stop("end of run")
+    assert calls == [0, 1] and s["exit_code"] == 0 and s["ticks_done"] == 3, s["reason"]
+    nothing_left(s, ex.prefix)
