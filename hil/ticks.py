@@ -6,6 +6,7 @@ drive-home override."""
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -99,7 +100,7 @@ class TickLoop:
             for k in range(n):
                 if self.signal:
                     self.exit_reason = self.signal
-                    return
+                    break
                 t0 = clock()
                 bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
                 # the step's reply is collected after the bridge's bytes: the truth it
@@ -109,30 +110,31 @@ class TickLoop:
                 line = bridge.expect(f"bytes {k}", 10.0,
                                      None if pending is None else pending.refused)
                 t2 = clock()
-                if pending is not None:
-                    self._step_result(k, pending)
                 if line is None:  # refused, the plant lost, or no reply at all
+                    if pending is not None:  # raises what went wrong, if it knows
+                        self._step_result(k, pending)
                     raise HilError(f"plant step {k} ended without a reply")
                 counts = [int(x) for x in line.split()]
                 if len(counts) != n_lines:
                     raise HilError(f"device bridge reported {len(counts)} counts for tick {k}")
-                # the step's part of the wait: until its reply (tick 0: no step)
-                t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
-                try:  # written once the logger holds the last tick's snapshot
-                    exe.step(writes={"link_expect": counts, **self._operator(k)})
+                try:  # written once the logger holds the last tick's snapshot; the step's
+                    # reply and truth are taken while the tick runs, off its path
+                    exe.step(writes={"link_expect": counts, **self._operator(k)},
+                             meanwhile=None if pending is None else
+                             functools.partial(self._step_done, k, pending))
                 except posix_ipc.SignalError:  # Ctrl-C while waiting for the tick: stop
                     if not self.signal:
                         raise
                     self.exit_reason = self.signal
-                    return
+                    break
                 t3 = clock()
+                # the step's part of the wait: until its reply (tick 0: no step)
+                t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
                 frames = self._record_bus(k)
-                if k >= 1:
-                    self._truth_until(k)
                 self.ticks = k + 1
                 if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
                     self.exit_reason = "mission over"
-                    return
+                    break
                 t4 = clock()
                 plant_ns += t1 - t0
                 bridge_ns += t2 - t1
@@ -143,6 +145,12 @@ class TickLoop:
             for key, dt in (("plant_step", plant_ns), ("bridge", bridge_ns),
                             ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
+
+    def _step_done(self, k: int, pending) -> None:
+        """Plant step ``k``'s reply checked and its truth recorded (both have come, or
+        are on their way, when the bridge's bytes of tick k are here)."""
+        self._step_result(k, pending)
+        self._truth_until(k)
 
     def _step_result(self, k: int, pending) -> None:
         """The reply of plant step k; a plant that vanished is named as such (not as a
