@@ -21,8 +21,9 @@ tasks share them:
 * "firmware" (the default): every task of both computers in one process,
   ``firmware.all``, which runs the stages in order; a Phoenix tick wakes it and the logger.
   The computers still talk only through the shared-memory bus and its lock, as every task
-  reads and writes it; only the process wake-ups between them are gone (1.24-1.44x faster
-  lockstep than "computer" in 5 alternating pairs of bench_hil runs here);
+  reads and writes it; only the process wake-ups between them are gone (against
+  "computer": 1.24-1.44x in 5 alternating pairs of bench_hil runs on a loaded host, 1.01x
+  in 4 pairs on a quiet one);
 * "computer": the tasks of one computer share one process, ``computer.<name>``;
 * "task": a process per task, as realtime.
 

@@ -45,15 +45,15 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    t_k, writes the bytes to the ptys unpaced and answers
    ``bytes k n_dvl n_adv n_tcm2 n_depth n_leak n_battery``.
 3. The runner writes those counts to the bus field ``link_expect`` (stamped tick k) and
-   releases executive tick k (:meth:`Executive.step`). The sensor tasks read exactly
+   releases executive tick k (:meth:`Executive.step`; while the tick runs it checks the
+   plant's reply to step k and records the truth of step k). The sensor tasks read exactly
    those counts (blocking, timeout), decode, write; navigation and the DCC run; the motor
    task waits for the status frames echoing command k-1, maps rpm -> volts and sends the
    CAN pair (with the heading hold also THRUSTER_CMD) with counter k mod 256 (bus
    ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger takes the tick's
    snapshot (and encodes it while the next tick runs).
-4. The runner reads ``can_cmd_frames`` and the commanded rpm for tick k, and the truth of
-   step k for the metrics. Nothing depends on the wall clock: one seed -> the same bytes,
-   commands and summary every run.
+4. The runner reads ``can_cmd_frames`` and the commanded rpm for tick k. Nothing depends
+   on the wall clock: one seed -> the same bytes, commands and summary every run.
 
 FAULTS: one :class:`hil.faults.FaultPlan` per run - the scenario TOML's ``[[faults]]``
 tables, then ``RunConfig.faults`` (``--fault`` strings) - routed by target

@@ -507,9 +507,9 @@ class PlantServer:
 
         ``advanced`` (lockstep: the step reply) is called once the truth is out, before
         the status frames. The truth goes first: the device bridge, which turns it into
-        the sensors' bytes, is next on a lockstep tick's path; the runner collects the
-        reply after the bridge's bytes, and the motor task reads the status frames two
-        stages later."""
+        the sensors' bytes, is next on a lockstep tick's path; the runner checks the
+        reply while the executive's tick runs, and the motor task reads the status frames
+        two stages later."""
         assert self.motor is not None
         volts = self._voltages()
         thr, fins = self.motor.thrusters, self.motor.fins
