@@ -122,7 +122,7 @@ def as_failure(name: str, failure: ShaftFailure | str) -> ShaftFailure:
         raise ValueError(f"{name}: unknown shaft failure {failure!r} (known: {known})") from None
 
 
-def applied_voltage(voltage: ArrayLike, params: ShaftParams) -> np.ndarray:
+def applied_voltage(voltage: ArrayLike, params: ShaftParams) -> np.ndarray | float:
     """The voltage the drive delivers: ``voltage`` limited to +/- voltage_limit (V).
     NaN/inf raises ValueError naming ``voltage``. A Python float gives a float."""
     lim = params.voltage_limit
