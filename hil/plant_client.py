@@ -192,7 +192,8 @@ class PlantClient:
         self._feeds: list[TruthFeed] = []
         self._waiters: set[threading.Event] = set()
         self._transports = None
-        self._querier: tuple[float, zenoh.Querier] | None = None  # (its timeout s, it)
+        self._querier: zenoh.Querier | None = None  # of the step key (_step_querier)
+        self._querier_timeout_s = 0.0  # the timeout it was declared with
 
     # ------------------------------------------------------------------ lifecycle
     def _open_session(self, deadline: float) -> zenoh.Session:
@@ -238,13 +239,7 @@ class PlantClient:
             except Exception:
                 pass
         self._feeds.clear()
-        if self._querier is not None:
-            try:
-                self._querier[1].undeclare()
-            except Exception:
-                pass
-            self._querier = None
-        for name in ("_live_sub", "_transports"):
+        for name in ("_querier", "_live_sub", "_transports"):
             entity = getattr(self, name)
             if entity is not None:
                 try:
@@ -341,14 +336,15 @@ class PlantClient:
           default (latest per key) holds every reply until the query ends, and the plant
           ends it only after its status frames (1.2 ms later, measured here);
         * express: not held up to the batching time_limit (1 ms) of zenoh's tx queue."""
-        if self._querier is None or self._querier[0] != self.step_timeout_s:
+        if self._querier is None or self._querier_timeout_s != self.step_timeout_s:
             if self._querier is not None:
-                self._querier[1].undeclare()
+                self._querier.undeclare()
             assert self.session is not None
-            self._querier = (self.step_timeout_s, self.session.declare_querier(
+            self._querier_timeout_s = self.step_timeout_s
+            self._querier = self.session.declare_querier(
                 self.keys.step, timeout=self.step_timeout_s, express=True,
-                consolidation=zenoh.ConsolidationMode.NONE))
-        return self._querier[1]
+                consolidation=zenoh.ConsolidationMode.NONE)
+        return self._querier
 
     def step(self, number: int | None = None,
              command_frames: int | None = None) -> dict[str, Any]:
