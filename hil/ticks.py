@@ -55,7 +55,7 @@ class TickLoop:
         self.operator_blocked_ticks = 0
         self.on_tick: Callable[[int], None] | None = None
         self.mission_over: int | None = None  # tick at which the mission ended
-        self._bus_fields = ("n_cmd", "prop_voltage", "can_cmd_frames", "est_x", "est_u_f",
+        self._bus_fields = ("n_cmd", "prop_voltage", "est_x", "est_u_f",
                             *(("nav_xy", "mission_mode") if cfg.mission is not None else ()))
         """The bus fields :meth:`_record_bus` reads every tick."""
 
@@ -70,7 +70,7 @@ class TickLoop:
         """Control ticks of the run."""
         return int(round(self.s.run.duration_s / self.period))
 
-    def _record_bus(self, k: int) -> int:
+    def _record_bus(self, k: int) -> None:
         """Record the command in force after tick ``k`` (lockstep; realtime: the tick the
         newest command was written at). A task that skipped a run (an injected ``slow``)
         leaves its last output in force."""
@@ -85,7 +85,11 @@ class TickLoop:
             if self.mission_over is None and "mission_mode" in b and b["mission_mode"].valid \
                     and int(b["mission_mode"].value) in MISSION_OVER:
                 self.mission_over = tick
-        return int(b["can_cmd_frames"].value)
+
+    def _command_frames(self) -> int:
+        """The CAN command frames the motor task has put on the bus so far (after its fault
+        layer): the next plant step's barrier."""
+        return int(self.stack.exe.bus.read_one("can_cmd_frames").value)
 
     def run_lockstep(self) -> None:
         """The LOCKSTEP PROTOCOL (:mod:`hil.runner`), tick by tick; stops at a signal."""
@@ -96,17 +100,27 @@ class TickLoop:
         n_lines = len(self.stack.lines())
         # summed here, into phase_ns at the end (or when a signal stops the run)
         plant_ns = bridge_ns = exe_ns = runner_ns = 0
+        unrecorded: int | None = None  # the last tick done, its commands not yet recorded
         try:
             for k in range(n):
                 if self.signal:
                     self.exit_reason = self.signal
                     break
+                # tick k - 1, the last done, ended the mission's tail (known before its
+                # record: a mission that ended at k - 1 itself has its tail to go)
+                if self.mission_over is not None and \
+                        k - 1 >= self.mission_over + MISSION_TAIL_TICKS:
+                    self.exit_reason = "mission over"
+                    break
                 t0 = clock()
-                bridge.send(f"tick {k}")  # it waits for step k's truth meanwhile
                 # the step's reply is collected after the bridge's bytes: the truth it
                 # waits for is the tick's path, the reply only its check
                 pending = self.stack.client.request_step(k, command_frames=frames) \
                     if k >= 1 else None
+                bridge.send(f"tick {k}")  # it waits for step k's truth
+                if unrecorded is not None:  # off the path: the plant and the bridge work,
+                    self._record_bus(unrecorded)  # and nothing writes the bus until exe.step
+                    unrecorded = None
                 line = bridge.expect(f"bytes {k}", 10.0,
                                      None if pending is None else pending.refused)
                 t2 = clock()
@@ -130,11 +144,9 @@ class TickLoop:
                 t3 = clock()
                 # the step's part of the wait: until its reply (tick 0: no step)
                 t1 = t0 if pending is None else min(max(pending.replied_ns or t2, t0), t2)
-                frames = self._record_bus(k)
+                frames = self._command_frames()
+                unrecorded = k
                 self.ticks = k + 1
-                if self.mission_over is not None and k >= self.mission_over + MISSION_TAIL_TICKS:
-                    self.exit_reason = "mission over"
-                    break
                 t4 = clock()
                 plant_ns += t1 - t0
                 bridge_ns += t2 - t1
@@ -145,6 +157,8 @@ class TickLoop:
             for key, dt in (("plant_step", plant_ns), ("bridge", bridge_ns),
                             ("executive", exe_ns), ("runner", runner_ns)):
                 self.phase_ns[key] += dt
+        if unrecorded is not None:
+            self._record_bus(unrecorded)
 
     def _step_done(self, k: int, pending) -> None:
         """Plant step ``k``'s reply checked and its truth recorded (both have come, or
