@@ -181,6 +181,11 @@ class _Slot:
     full: struct.Struct | None  # scalar: seq, tick, stamp, value in one record
     val: struct.Struct | None
     nbytes: int
+    exact: type | None = None
+    """A scalar of this Python type is written as it is, unchecked: float for f8, bool
+    for bool, int for integers (within ``lo``..``hi``); None: always checked."""
+    lo: int = 0
+    hi: int = 0
 
 
 class Bus:
@@ -273,11 +278,15 @@ class Bus:
             scalar = f.shape == ()
             dt = np.dtype(f.dtype)
             code = _CODES[(dt.kind, dt.itemsize)]
+            exact = {"b": bool, "i": int, "u": int}.get(dt.kind, float if code == "d" else None)
+            lo, hi = (int(np.iinfo(dt).min), int(np.iinfo(dt).max)) if dt.kind in "iu" \
+                else (0, 0)
             self._slots[f.name] = _Slot(
                 off, a["seq"], a["tick"], a["stamp"], a["value"] if scalar else a["value"][0],
                 scalar, f.writer, dt.kind,
                 struct.Struct("<Qqd" + code) if scalar else None,
-                struct.Struct("<" + code), dt.itemsize * int(np.prod(f.shape, dtype=int)))
+                struct.Struct("<" + code), dt.itemsize * int(np.prod(f.shape, dtype=int)),
+                exact, lo, hi)
         self._stats = {r: RoleStats(mm, off)
                        for r, off in zip(self.schema.roles, lay.stats_offs, strict=True)}
 
@@ -450,8 +459,9 @@ class Bus:
             if owner is not None and s.writer != owner:
                 raise BusError(f"task {owner!r} may not write field {n!r} "
                                f"(writer is {s.writer!r})")
-            if not (s.kind == "f" and type(v) is float):  # else the common case, as is
-                v = self._coerce(n, s, v)
+            if not (s.scalar and type(v) is s.exact and (s.exact is not int
+                                                          or s.lo <= v <= s.hi)):
+                v = self._coerce(n, s, v)  # else the common case, as it is
             staged.append((s, v))
         mm = self._mm
         self._acquire()
