@@ -169,7 +169,7 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
           f"Zenoh query + CAN barrier + truth out {ph['plant_step'] - pc:.3f})")
     print(f"  device bridge after the reply (emulators, pty writes, pipe) {ph['bridge']:.3f}")
     print(f"  executive tick, all stages {ph['executive']:.3f}")
-    print(f"  runner bookkeeping (bus reads, truth feed) {ph['runner']:.3f}")
+    print(f"  runner bookkeeping (the CAN frame count, progress) {ph['runner']:.3f}")
     tt = hil["task_timing"]
     sensors = ("dvl", "adv", "compass", "aux")
     serial = sum(tt[r]["exec_p50_ms"] for r in sensors)
@@ -177,13 +177,15 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
           "sensor tasks " + ("one after the other" if shared else "in parallel") + "):")
     print(f"    serial tasks (sum of 4) {serial:.3f}: " + ", ".join(
         f"{r} {tt[r]['exec_p50_ms']:.3f}" for r in sensors))
-    print(f"    navigation {tt['navigation']['exec_p50_ms']:.3f}, dcc (EKF + SMC + bus) "
+    print(f"    navigation {tt['navigation']['exec_p50_ms']:.3f}, safety "
+          f"{tt['safety']['exec_p50_ms']:.3f}, dcc (EKF + SMC + bus) "
           f"{tt['dcc']['exec_p50_ms']:.3f} (one SurgeEKF step in process "
           f"{ekf_step_ms(s):.3f}), motor (map + CAN send + status wait) "
           f"{tt['motor']['exec_p50_ms']:.3f}, logger {tt['logger']['exec_p50_ms']:.3f}")
     clock = tt["clock"]["exec_p50_ms"]
     first = serial if shared else max(tt[r]["exec_p50_ms"] for r in sensors)
-    work = first + sum(tt[r]["exec_p50_ms"] for r in ("navigation", "dcc", "motor", "logger"))
+    nav_safety = (sum if shared else max)(tt[r]["exec_p50_ms"] for r in ("navigation", "safety"))
+    work = first + nav_safety + sum(tt[r]["exec_p50_ms"] for r in ("dcc", "motor", "logger"))
     print(f"    clock's tick (release -> all done) p50 {clock:.3f}; hand-over overhead "
           f"(semaphores, wake-ups, 2 cores) ~{clock - work:.3f}")
     print("  (bus reads/writes are inside each task's exec time; see bench_executive.py)")

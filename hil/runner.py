@@ -39,8 +39,9 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    step), integrates [t_{k-1}, t_k] with the newest command,
    publishes truth (step k), sends MOTOR_STATUS frames, and replies. A lost, duplicated
    or late step is refused by number (StepError), never absorbed.
-2. The runner sends ``tick k`` to the bridge (pipe; sent just before the step request of
-   1., so the bridge is already waiting when the truth arrives); the bridge takes the
+2. The runner sends ``tick k`` to the bridge (pipe; sent just after the step request of
+   1., long before the truth arrives), then records tick k-1's commands (4.) while the
+   plant and the bridge work; the bridge takes the
    truth of step k (published by the plant before its reply), polls every emulator at
    t_k, writes the bytes to the ptys unpaced and answers
    ``bytes k n_dvl n_adv n_tcm2 n_depth n_leak n_battery``.
@@ -52,8 +53,10 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    CAN pair (with the heading hold also THRUSTER_CMD) with counter k mod 256 (bus
    ``motor_cmd_seq``; frames out so far: ``can_cmd_frames``); the logger takes the tick's
    snapshot (and encodes it while the next tick runs).
-4. The runner reads ``can_cmd_frames`` and the commanded rpm for tick k. Nothing depends
-   on the wall clock: one seed -> the same bytes, commands and summary every run.
+4. The runner reads ``can_cmd_frames`` (the next step's barrier), and the commanded rpm
+   for tick k once step k+1 is asked for (nothing writes the bus until executive tick
+   k+1). Nothing depends on the wall clock: one seed -> the same bytes, commands and
+   summary every run.
 
 FAULTS: one :class:`hil.faults.FaultPlan` per run - the scenario TOML's ``[[faults]]``
 tables, then ``RunConfig.faults`` (``--fault`` strings) - routed by target
