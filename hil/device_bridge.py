@@ -53,9 +53,11 @@ Time modes:
 * ``lockstep``: sim time is frozen at the last tick's t_K = K * period (0 before the
   first). Command-mode dialogue from the sensor tasks (their set-up) is answered at once at
   that time, unpaced. ``tick K``: wait for the truth of plant step K (K >= 1; the runner
-  sends the tick, then the step request), give it to every emulator, poll each at t_K,
-  write all its output to the pty (unpaced) and report the byte counts - from zenoh's
-  callback thread when the truth comes after the tick (:class:`TickAnswer`). The
+  sends the step request, then the tick), give it to every emulator, poll each at t_K,
+  report the byte counts, then write all the output to the ptys (unpaced: the sensor
+  tasks read exactly the reported counts, blocking, so the writes go on while the runner
+  releases the tick) - from zenoh's callback thread when the truth comes after the tick
+  (:class:`TickAnswer`). The
   emulators' first frames fall one ping period after their start command at t = 0, so tick
   0 needs no truth.
 * ``realtime``: one :class:`drivers.pty.DeviceRunner` thread per device paces bytes at the
@@ -278,6 +280,7 @@ class LockstepPump:
         self._held: dict[str, Any] | None = None  # taken from ``truths`` by ready()
         self.link = link if link is not None else TruthLink((), 0)
         self.t = 0.0
+        self._out: list[tuple[str, bytes]] = []  # polled, not yet written (poll, flush)
         self.bytes_out = {n: 0 for n in devices}
         self.bytes_in = {n: 0 for n in devices}
         # ports with a file descriptor are read only when select says so (one syscall a
@@ -334,23 +337,36 @@ class LockstepPump:
             self.serve_input(name)
 
     def tick(self, k: int) -> list[int]:
-        """Tick ``k``: answer the typed input, give the truth of step k to every emulator,
-        poll each at t_K and write its output; returns the byte counts (devices' order)."""
+        """Tick ``k``: :meth:`poll`, then :meth:`flush`; returns the byte counts."""
+        counts = self.poll(k)
+        self.flush()
+        return counts
+
+    def poll(self, k: int) -> list[int]:
+        """Tick ``k``'s output: answer the typed input, give the truth of step k to every
+        emulator and poll each at t_K; returns the byte counts (devices' order). The bytes
+        are held for :meth:`flush`."""
         self.t = t = k * self.period
         truth = self.link.feed(t, self.truth_for(k)) if k >= 1 else None
         self.serve_waiting()
         counts = []
-        ports, bytes_out = self.ports, self.bytes_out
+        held = self._out
         for name, dev in self.devices.items():
             if truth is not None:
                 dev.set_truth(truth)
             out = dev.poll(t)
-            n = len(out)
-            if n:
-                write_all(ports[name], out)
-                bytes_out[name] += n
-            counts.append(n)
+            if out:
+                held.append((name, out))
+            counts.append(len(out))
         return counts
+
+    def flush(self) -> None:
+        """Write the output :meth:`poll` held to the ptys."""
+        ports, bytes_out = self.ports, self.bytes_out
+        held, self._out = self._out, []
+        for name, out in held:
+            write_all(ports[name], out)
+            bytes_out[name] += len(out)
 
     def stats(self) -> dict[str, Any]:
         return {**{n: device_stats(self.devices[n], bytes_out=self.bytes_out[n],
@@ -402,7 +418,9 @@ class TickAnswer:
                               f"{TRUTH_TIMEOUT_S} s")
 
     def _answer(self, k: int) -> None:
-        self.say(f"bytes {k} " + " ".join(map(str, self.pump.tick(k))))
+        """The counts first, then the bytes: the runner's release and the writes overlap."""
+        self.say(f"bytes {k} " + " ".join(map(str, self.pump.poll(k))))
+        self.pump.flush()
 
 
 def _say(text: str) -> None:

@@ -41,10 +41,10 @@ LOCKSTEP PROTOCOL (one control period T = 1/run.control_rate_hz, tick k at t_k =
    or late step is refused by number (StepError), never absorbed.
 2. The runner sends ``tick k`` to the bridge (pipe; sent just after the step request of
    1., long before the truth arrives), then records tick k-1's commands (4.) while the
-   plant and the bridge work; the bridge takes the
-   truth of step k (published by the plant before its reply), polls every emulator at
-   t_k, writes the bytes to the ptys unpaced and answers
-   ``bytes k n_dvl n_adv n_tcm2 n_depth n_leak n_battery``.
+   plant and the bridge work; the bridge takes the truth of step k (published by the
+   plant before its reply), polls every emulator at t_k, answers
+   ``bytes k n_dvl n_adv n_tcm2 n_depth n_leak n_battery`` and then writes the bytes to
+   the ptys unpaced (the sensor tasks read the announced counts blocking).
 3. The runner writes those counts to the bus field ``link_expect`` (stamped tick k) and
    releases executive tick k (:meth:`Executive.step`; while the tick runs it checks the
    plant's reply to step k and records the truth of step k). The sensor tasks read exactly
