@@ -185,9 +185,10 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
     clock = tt["clock"]["exec_p50_ms"]
     first = serial if shared else max(tt[r]["exec_p50_ms"] for r in sensors)
     nav_safety = (sum if shared else max)(tt[r]["exec_p50_ms"] for r in ("navigation", "safety"))
-    work = first + nav_safety + sum(tt[r]["exec_p50_ms"] for r in ("dcc", "motor", "logger"))
-    print(f"    clock's tick (release -> all done) p50 {clock:.3f}; hand-over overhead "
-          f"(semaphores, wake-ups, 2 cores) ~{clock - work:.3f}")
+    # the tick is done for the runner once the writers are: the logger's snapshot overlaps
+    work = first + nav_safety + sum(tt[r]["exec_p50_ms"] for r in ("dcc", "motor"))
+    print(f"    clock's tick (release -> every writer done) p50 {clock:.3f}; between the runs "
+          f"(hand-overs, wake-ups, stats) ~{clock - work:.3f}")
     print("  (bus reads/writes are inside each task's exec time; see bench_executive.py)")
     ps = hil.get("plant_steps", {})
     print(f"  plant steps served {ps.get('steps_served')}, of which waited for command "
