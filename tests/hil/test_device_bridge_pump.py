@@ -4,9 +4,12 @@ emulators without frame records sending the same bytes as with them."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import select
+from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +23,17 @@ T = 0.125
 
 def _client(port: PtyPort) -> int:
     return os.open(port.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+
+
+_TRUTH_FIELDS = ("t", "ground_velocity_body", "water_velocity_body", "altitude_m", "depth_m",
+                 "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt",
+                 "leak", "battery_v", "position_ned")
+
+
+def _truth_msg(truth: ScriptedTruth, k: int) -> dict:
+    """Plant step ``k``'s truth message (as the bridge's feed holds it) from a script."""
+    tr = truth(k * T)
+    return {"step": k, **{n: getattr(tr, n) for n in _TRUTH_FIELDS}}
 
 
 def _read_all(fd: int, wait: float = 1.0) -> bytes:
@@ -59,35 +73,38 @@ def test_typed_command_is_answered_at_the_tick_and_quiet_devices_stay_quiet():
             p.close()
 
 
-def test_frames_fall_on_their_ping_ticks_with_truth_from_the_wire():
-    truth = ScriptedTruth()
+@contextlib.contextmanager
+def _depth_pump() -> Iterator[tuple[LockstepPump, Any, int, queue.SimpleQueue]]:
+    """A pump of one depth sensor (no frame records) on a pty: (pump, the emulator, the
+    client's fd, the truth queue), closed afterwards."""
     link = TruthLink((), 1)
-    devs = make_devices({}, 3, keep_emitted=False)
+    dev = make_devices({}, 3, keep_emitted=False)["depth"]
     port = PtyPort()
     fd = _client(port)
     truths: queue.SimpleQueue = queue.SimpleQueue()
-    names = ("t", "ground_velocity_body", "water_velocity_body", "altitude_m", "depth_m",
-             "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt", "leak",
-             "battery_v", "position_ned")
     try:
-        pump = LockstepPump({"depth": LinkGate(devs["depth"], link)}, {"depth": port}, T,
-                            truths, link)
-        counts = []
-        for k in range(17):
-            if k:
-                tr = truth(k * T)
-                truths.put({"step": k, **{n: getattr(tr, n) for n in names}})
-            counts.append(pump.tick(k)[0])
-        got = _read_all(fd)
+        yield LockstepPump({"depth": LinkGate(dev, link)}, {"depth": port}, T, truths,
+                           link), dev, fd, truths
     finally:
         os.close(fd)
         port.close()
+
+
+def test_frames_fall_on_their_ping_ticks_with_truth_from_the_wire():
+    truth = ScriptedTruth()
+    with _depth_pump() as (pump, dev, fd, truths):
+        counts = []
+        for k in range(17):
+            if k:
+                truths.put(_truth_msg(truth, k))
+            counts.append(pump.tick(k)[0])
+        got = _read_all(fd)
     # depth at 10 Hz, at most one frame per 8 Hz tick: the first one period after the first
     # truth (tick 1, t = 0.125 s), then one on every tick
     assert counts[:2] == [0, 0] and all(c > 0 for c in counts[2:])
     assert sum(counts) == len(got) == pump.bytes_out["depth"]
-    assert got.count(b"\r\n") == 15 and devs["depth"].frames == 15
-    assert devs["depth"].pop_emitted() == []  # no records kept
+    assert got.count(b"\r\n") == 15 and dev.frames == 15
+    assert dev.pop_emitted() == []  # no records kept
 
 
 def test_without_frame_records_the_bytes_are_the_same():
@@ -106,3 +123,24 @@ def test_without_frame_records_the_bytes_are_the_same():
         assert out_a and out_a == out_b, name
         assert a.frames == b.frames > 0, name
         assert len(a.pop_emitted()) == a.frames and b.pop_emitted() == [], name
+
+
+def test_a_ticks_counts_come_before_its_bytes():
+    """poll reports the counts and holds the bytes; flush writes exactly them (the bridge
+    answers the runner between the two, so the writes overlap the tick's release)."""
+    truth = ScriptedTruth()
+    with _depth_pump() as (pump, _, fd, truths):
+        for k in (0, 1):  # depth's first frame falls at tick 2
+            if k:
+                truths.put(_truth_msg(truth, k))
+            pump.tick(k)
+        _read_all(fd, 0.05)
+        truths.put(_truth_msg(truth, 2))
+        before = pump.bytes_out["depth"]
+        (n,) = pump.poll(2)
+        assert n > 0 and _read_all(fd, 0.1) == b""  # counted, not yet on the line
+        pump.flush()
+        got = _read_all(fd)
+        assert len(got) == n == pump.bytes_out["depth"] - before and got.endswith(b"\r\n")
+        pump.flush()  # nothing held twice
+        assert _read_all(fd, 0.05) == b""
