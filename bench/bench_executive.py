@@ -5,7 +5,7 @@
 * lockstep: wall time of one ``Executive.step()`` (tick request -> every stage released,
   run, done -> tick done for every writer; a logger's snapshot overlaps) with no-op tasks,
   for several wirings. Goal < 200 us per tick (the executive adds < 2 % to a
-  100x-real-time HIL budget of 12.5 ms per 8 Hz tick).
+  10x-real-time HIL budget of 12.5 ms per 8 Hz tick, 16 % to the 1.25 ms of 100x).
   Lockstep runs every process SCHED_OTHER (see task.effective_priority). Beside it the
   CPU (user + system, from /proc) per tick of the stepping process and per run of one
   task process: with no-op tasks that is the task framework's own cost.
