@@ -57,9 +57,8 @@ Time modes:
   report the byte counts, then write all the output to the ptys (unpaced: the sensor
   tasks read exactly the reported counts, blocking, so the writes go on while the runner
   releases the tick) - from zenoh's callback thread when the truth comes after the tick
-  (:class:`TickAnswer`). The
-  emulators' first frames fall one ping period after their start command at t = 0, so tick
-  0 needs no truth.
+  (:class:`TickAnswer`). The emulators' first frames fall one ping period after their
+  start command at t = 0, so tick 0 needs no truth.
 * ``realtime``: one :class:`drivers.pty.DeviceRunner` thread per device paces bytes at the
   device's baud rate on the wall clock, fed the newest truth received.
 

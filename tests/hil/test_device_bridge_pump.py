@@ -5,6 +5,7 @@ emulators without frame records sending the same bytes as with them."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import queue
 import select
@@ -25,15 +26,10 @@ def _client(port: PtyPort) -> int:
     return os.open(port.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
 
 
-_TRUTH_FIELDS = ("t", "ground_velocity_body", "water_velocity_body", "altitude_m", "depth_m",
-                 "heading_deg", "pitch_deg", "roll_deg", "temperature_c", "salinity_ppt",
-                 "leak", "battery_v", "position_ned")
-
-
 def _truth_msg(truth: ScriptedTruth, k: int) -> dict:
     """Plant step ``k``'s truth message (as the bridge's feed holds it) from a script."""
     tr = truth(k * T)
-    return {"step": k, **{n: getattr(tr, n) for n in _TRUTH_FIELDS}}
+    return {"step": k, **{f.name: getattr(tr, f.name) for f in dataclasses.fields(tr)}}
 
 
 def _read_all(fd: int, wait: float = 1.0) -> bytes:
