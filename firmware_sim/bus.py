@@ -186,6 +186,11 @@ class _Slot:
     for bool, int for integers (within ``lo``..``hi``); None: always checked."""
     lo: int = 0
     hi: int = 0
+    items: struct.Struct | None = None
+    """An array whose elements have an ``exact`` type: all its elements in one record. A
+    list of exactly that many values of that type is packed with it, as it is (an integer
+    out of range, which struct refuses, is then checked as any other value); None: always
+    checked."""
 
 
 class Bus:
@@ -279,14 +284,15 @@ class Bus:
             dt = np.dtype(f.dtype)
             code = _CODES[(dt.kind, dt.itemsize)]
             exact = {"b": bool, "i": int, "u": int}.get(dt.kind, float if code == "d" else None)
+            count = int(np.prod(f.shape, dtype=int))
             lo, hi = (int(np.iinfo(dt).min), int(np.iinfo(dt).max)) if dt.kind in "iu" \
                 else (0, 0)
             self._slots[f.name] = _Slot(
                 off, a["seq"], a["tick"], a["stamp"], a["value"] if scalar else a["value"][0],
                 scalar, f.writer, dt.kind,
                 struct.Struct("<Qqd" + code) if scalar else None,
-                struct.Struct("<" + code), dt.itemsize * int(np.prod(f.shape, dtype=int)),
-                exact, lo, hi)
+                struct.Struct("<" + code), dt.itemsize * count, exact, lo, hi,
+                None if scalar or exact is None else struct.Struct(f"<{count}{code}"))
         self._stats = {r: RoleStats(mm, off)
                        for r, off in zip(self.schema.roles, lay.stats_offs, strict=True)}
 
@@ -408,9 +414,17 @@ class Bus:
         finally:
             self._release()
 
-    def read_tick(self, names: Iterable[str]) -> tuple[int, float, dict[str, Sample]]:
-        """(current tick, its time, snapshot of ``names``) in one critical section."""
+    def read_tick(self, names: Iterable[str], copied: bool = False
+                  ) -> tuple[int, float, dict[str, Sample]]:
+        """(current tick, its time, snapshot of ``names``) in one critical section.
+
+        ``copied``: the lock is held only to copy the fields' bytes, which are decoded
+        after it (the same samples): a snapshot of every field (the logger's, which
+        starts with the tick's end, when the runner reads the CAN frame count for the next
+        plant step) then keeps nobody waiting for its ~100 samples."""
         slots = self._slot_list(names)
+        if copied:
+            return self._read_tick_copied(slots)
         mm, out = self._mm, {}
         self._acquire()
         try:
@@ -424,6 +438,23 @@ class Bus:
                 out[n] = Sample(value, raw >> 1, k, stamp, raw > 0 and k >= 0)
         finally:
             self._release()
+        return tick, t, out
+
+    def _read_tick_copied(self, slots: list[tuple[str, _Slot]]
+                          ) -> tuple[int, float, dict[str, Sample]]:
+        """read_tick's loop on :meth:`raw_data`'s copy (an array through frombuffer:
+        the slot's own view, which the locked loop copies, would read the live block)."""
+        tick, t, raw = self.raw_data()
+        base, out = self.layout.data_off, {}
+        for n, s in slots:
+            off = s.off - base
+            if s.scalar:
+                seq, k, stamp, value = s.full.unpack_from(raw, off)
+            else:
+                seq, k, stamp = _HDR.unpack_from(raw, off)
+                value = np.frombuffer(raw, s.value.dtype, s.value.size,
+                                      off + _VALUE_OFF).reshape(s.value.shape).copy()
+            out[n] = Sample(value, seq >> 1, k, stamp, seq > 0 and k >= 0)
         return tick, t, out
 
     def read_one(self, name: str) -> Sample:
@@ -459,9 +490,11 @@ class Bus:
             if owner is not None and s.writer != owner:
                 raise BusError(f"task {owner!r} may not write field {n!r} "
                                f"(writer is {s.writer!r})")
-            if not (s.scalar and type(v) is s.exact and (s.exact is not int
-                                                          or s.lo <= v <= s.hi)):
-                v = self._coerce(n, s, v)  # else the common case, as it is
+            if s.scalar:
+                if not (type(v) is s.exact and (s.exact is not int or s.lo <= v <= s.hi)):
+                    v = self._coerce(n, s, v)  # else the common case, as it is
+            else:
+                v = self._packed(n, s, v)
             staged.append((s, v))
         mm = self._mm
         self._acquire()
@@ -476,6 +509,19 @@ class Bus:
                 _HDR.pack_into(mm, s.off, raw + 1, tick, stamp)
         finally:
             self._release()
+
+    @classmethod
+    def _packed(cls, name: str, s: _Slot, v: Any) -> bytes:
+        """An array's bytes: a list of the field's exact element type packed as it is
+        (the bytes numpy would make: the runner's ``link_expect`` counts, the tasks' float
+        pairs), anything else checked and converted by :meth:`_coerce`."""
+        if (s.items is not None and type(v) is list and len(v) * s.val.size == s.nbytes
+                and all(type(x) is s.exact for x in v)):
+            try:
+                return s.items.pack(*v)
+            except struct.error:  # an integer out of range: _coerce names it
+                pass
+        return cls._coerce(name, s, v)
 
     @staticmethod
     def _coerce(name: str, s: _Slot, v: Any) -> Any:

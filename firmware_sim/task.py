@@ -185,7 +185,8 @@ class TaskRun:
         start = now_ns()
         if self.last_tick < 0:
             stats.set(state=TASK_RUNNING)
-        number, t, inputs = bus.read_tick(self.consumes)
+        # a snapshot observer (the logger) holds the lock only to copy the fields
+        number, t, inputs = bus.read_tick(self.consumes, copied=self.snapshot_done)
         release_ns = stats.release_ns()
         if self.snapshot_done:
             stats.set(last_tick=number)

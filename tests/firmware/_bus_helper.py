@@ -2,6 +2,8 @@
 
 MODE hammer-write: write a = k * ones(64), b = k, c = -k for SECONDS, print writes.
 MODE hammer-read:  read (a, b, c) for SECONDS, print "reads torn distinct".
+MODE hammer-read-copied: same, with read_tick(copied=True) (the bytes copied under the lock,
+     decoded after it).
 MODE hammer-read-nolock: same, bypassing the lock (shows the check can fail).
 MODE hold: take the lock, mark field 'a' mid-write, print "held", sleep (to be SIGKILLed).
 MODE words-write: role w records runs of ticks 1, 2, ... and sets the header's state (2)
@@ -31,15 +33,16 @@ def main() -> None:
             k += 1
             bus.write({"a": k * ones, "b": float(k), "c": -float(k)}, k, k * 0.125)
         print(k, flush=True)
-    elif mode in ("hammer-read", "hammer-read-nolock"):
+    elif mode in ("hammer-read", "hammer-read-copied", "hammer-read-nolock"):
         seconds = float(sys.argv[3])
         end = time.monotonic() + seconds
         reads = torn = 0
         seen = set()
         slots = bus._slots
         while time.monotonic() < end:
-            if mode == "hammer-read":
-                s = bus.read(("a", "b", "c"))
+            if mode != "hammer-read-nolock":
+                s = bus.read(("a", "b", "c")) if mode == "hammer-read" else \
+                    bus.read_tick(("a", "b", "c"), copied=True)[2]
                 a, b, c = s["a"].value, s["b"].value, s["c"].value
                 seqs = {s["a"].seq, s["b"].seq, s["c"].seq}
             else:

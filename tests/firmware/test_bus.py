@@ -50,6 +50,65 @@ def test_roundtrip_seq_tick_stamp(bus):
         other.close()
 
 
+def test_a_copied_read_decodes_the_samples_a_locked_read_does():
+    """read_tick(copied=True) (the logger's snapshot: the lock held for one copy) returns
+    the samples of the plain read_tick, for every kind of field, written or never."""
+    fields = (Field("f", "f8", (2,), "", "w"), Field("g", "f4", (3,), "", "w"),
+              Field("b", "b1", (3,), "", "w"), Field("k", "i8", (), "", "w"),
+              Field("u", "u1", (4, 2), "", "w"), Field("x", "f8", (), "", "w"),
+              Field("never", "f8", (2,), "", "w"))
+    names = tuple(f.name for f in fields)
+    b = Bus.create(Schema(fields, roles=("clock", "w")))
+    try:
+        b.begin_tick(7, 0.875, 0)
+        b.write({"f": [1.0, float("nan")], "g": [1.5, -2.25, 3.0], "b": [True, False, True],
+                 "k": -5, "u": np.arange(8).reshape(4, 2), "x": 2.5}, 7, 0.875, owner="w")
+        locked, copied = b.read_tick(names), b.read_tick(names, copied=True)
+        assert locked[:2] == copied[:2] == (7, 0.875)
+        for n in names:
+            a, c = locked[2][n], copied[2][n]
+            assert c[1:] == a[1:], n  # seq, tick, stamp, valid
+            assert type(c.value) is type(a.value), n
+            if isinstance(a.value, np.ndarray):
+                assert c.value.dtype == a.value.dtype and c.value.shape == a.value.shape, n
+                assert c.value.tobytes() == a.value.tobytes(), n
+                c.value[...] = 0  # a copy of its own, as a locked read gives
+            else:
+                assert c.value == a.value, n
+        assert copied[2]["never"].valid is False and copied[2]["k"].value == -5
+    finally:
+        b.close()
+        b.unlink()
+
+
+def test_a_list_is_written_as_numpy_would_write_it_and_refused_as_it_would_be():
+    """A list of the field's exact element type is packed straight into the slot (the fast
+    path); the bytes are numpy's, and whatever the fast path cannot take (an integer out
+    of range, another element type, a wrong length) is converted or refused as before."""
+    fields = (Field("i", "i4", (3,), "", "w"), Field("f", "f8", (2,), "", "w"),
+              Field("b", "b1", (2,), "", "w"), Field("g", "f4", (2,), "", "w"))
+    b = Bus.create(Schema(fields, roles=("clock", "w")))
+    try:
+        for v in ({"i": [7, -2**31, 2**31 - 1], "f": [0.1, -float("inf")],
+                   "b": [True, False], "g": [0.1, 2.0]},
+                  {"i": [1.0, 2.0, 3.0], "f": [1, 2], "b": [1, 0], "g": [1, 2]}):
+            b.write(v, 1, 0.125, owner="w")
+            got = b.read(tuple(v))
+            for n, x in v.items():
+                want = np.asarray(x).astype(got[n].value.dtype)
+                assert got[n].value.tobytes() == want.tobytes(), (n, x)
+        with pytest.raises(BusError, match="'i'.*not representable"):
+            b.write({"i": [0, 2**31, 0]}, 2, 0.25, owner="w")
+        with pytest.raises(BusError, match="'i'.*shape"):
+            b.write({"i": [1, 2]}, 2, 0.25, owner="w")
+        with pytest.raises(BusError, match="'b'.*not representable"):
+            b.write({"b": [2, 0]}, 2, 0.25, owner="w")
+        assert b.read_one("i").seq == 2  # the refused writes left nothing behind
+    finally:
+        b.close()
+        b.unlink()
+
+
 def test_write_refusals_name_the_field(bus):
     with pytest.raises(BusError, match="'zz'"):
         bus.write({"zz": 1.0}, 0, 0.0)
@@ -86,10 +145,12 @@ def test_unique_prefixes_and_cleanup_of_dead_runs():
     assert leftovers(f"/phx.{pid}.abcdef01") == []
 
 
-def test_no_torn_multifield_reads_across_processes(bus):
-    """One writer and two readers hammer (a[64], b, c) with a == b, c == -b."""
+@pytest.mark.parametrize("read", ["hammer-read", "hammer-read-copied"])
+def test_no_torn_multifield_reads_across_processes(bus, read):
+    """One writer and two readers hammer (a[64], b, c) with a == b, c == -b (``read_tick``
+    ``copied``: the bytes copied under the lock, decoded after it)."""
     w = _helper("hammer-write", bus.prefix, "3.0")  # outlives the readers (start-up skew)
-    readers = [_helper("hammer-read", bus.prefix, "2.0") for _ in range(2)]
+    readers = [_helper(read, bus.prefix, "2.0") for _ in range(2)]
     results = [tuple(map(int, r.communicate(timeout=30)[0].split())) for r in readers]
     writes = int(w.communicate(timeout=30)[0])
     for reads, torn, distinct in results:
