@@ -17,7 +17,9 @@ stage order, hence every value read, is the clock's: tasks of one stage share no
 Readers' tail: the last stages of a tick may hold only snapshot observers (the logger,
 :attr:`~firmware_sim.computers.PlannedTask.snapshot_only`), which write nothing. Once the
 first of them is released the tick is done for every writer, so ``tickdone`` is posted
-then; the observers' own end (their snapshot taken) posts ``snapped`` instead, and the
+then, just before their release (the supervisor wakes first: its next plant step waits for
+it, and a release first had it queued behind the logger's wake-up, ~250 us a tick); the
+observers' own end (their snapshot taken) posts ``snapped`` instead, and the
 supervisor waits for it before anything writes the bus again (the next tick, the runner's
 own fields, the stop). The observers take the snapshot while the runner goes on with the
 tick's bookkeeping and the next plant step, and every value they read is the one they
@@ -115,6 +117,10 @@ class StageChain:
         for j in range(i, len(self.stages)):
             due = phase[j]
             if due:
+                if j == tail:  # only readers from here on: done for every writer; the
+                    # supervisor first, whose next plant step waits for it, then the
+                    # readers, who have until the next tick's first write (_settle)
+                    self.tickdone.release()
                 for _ in range(len(due) - 1):  # tokens first: a quick process must not
                     self.tokens[j].release()  # think itself the last
                 for _, rel, stats in due:
@@ -122,8 +128,6 @@ class StageChain:
                     for st in stats:
                         st.set_release_ns(now)
                     rel.release()
-                if j == tail:  # only readers from here on: done for every writer
-                    self.tickdone.release()
                 return
         self.bus.set_header(ticks_done=k)
         (self.tickdone if tail is None else self.snapped).release()

@@ -60,3 +60,43 @@ def test_multirate_stages_hand_each_tick_on_once(processes, split, nothing_left)
         assert (timing["overruns"], timing["missed"]) == (0, 0), n
     assert s["exit_code"] == 0
     nothing_left(s, ex.prefix)
+
+
+class _Post:
+    """A semaphore that records its posts in a shared journal."""
+
+    def __init__(self, name: str, journal: list[str]) -> None:
+        self.name, self.journal = name, journal
+
+    def release(self) -> None:
+        self.journal.append(self.name)
+
+
+class _Stats:
+    def set_release_ns(self, ns: int) -> None:
+        pass
+
+
+def test_the_tick_ends_for_the_supervisor_before_the_readers_are_released():
+    """Only snapshot observers (the logger) are left after the writers' last stage: the
+    chain posts ``tickdone`` first and releases the observers after, so the supervisor,
+    whose next plant step waits for it, is not queued behind the logger's wake-up (its
+    snapshot is awaited anyway before the next tick writes: ``snapped``)."""
+    from types import SimpleNamespace
+
+    from firmware_sim.chain import StageChain
+
+    journal: list[str] = []
+    bus = SimpleNamespace(sem=lambda what: _Post(what, journal), stats=lambda n: _Stats(),
+                          set_header=lambda **kw: journal.append(f"ticks_done={kw}"))
+    task = lambda name, stage, reader=False: SimpleNamespace(  # noqa: E731
+        name=name, divisor=1, stage=stage, snapshot_only=reader)
+    plan = SimpleNamespace(stages=[["motor"], ["logger"]],
+                           tasks=[task("motor", 0), task("logger", 1, reader=True)],
+                           units={"firmware.all": ("motor",), "logger": ("logger",)})
+    chain = StageChain(bus, plan)
+    assert chain.reader_tail(0) == 1
+    chain.finished("firmware.all", 0, 0)  # the writers' last stage is done
+    assert journal == ["tickdone", "rel.logger"]
+    chain.finished("logger", 0, 1)  # the logger holds its snapshot
+    assert journal[2:] == ["ticks_done={'ticks_done': 0}", "snapped"]
