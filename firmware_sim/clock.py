@@ -12,8 +12,11 @@ waits for their done semaphores until the next deadline (an unfinished task is a
 overrun: the remaining stages are skipped for that tick, and the clock's ``msg`` names the
 task, ``overrun: task 'dcc' not done by the deadline of tick k``, for the supervisor's
 watchdog). After the last stage it sets ``ticks_done``. A tick that completes after its
-deadline is a miss too. After any miss the ``msg`` also says how late the clock woke and how
-long each stage took (:func:`miss_note`), so that the summary alone tells where the time went.
+deadline is a miss too, but not a tick the executive's stop cut short: its tasks exit at
+the stop instead of running it, and the clock waits to the deadline in vain (such a last
+tick was counted a miss: a stop lands in the ~3 ms a tick's stages take once in ~40).
+After any miss the ``msg`` also says how late the clock woke and how long each stage took
+(:func:`miss_note`), so that the summary alone tells where the time went.
 
 Lockstep has no time to keep: the step is the tick. :meth:`Executive.step
 <firmware_sim.supervisor.Executive.step>` writes the header of tick k (executive time
@@ -147,6 +150,8 @@ def run_clock(bus: Bus, stop: StopFlag) -> int:
                 spans.append((due, rt.now_ns() - begin))
             if not complete:
                 break
+        if not complete and (stop or bus.state >= STATE_STOPPING):
+            break  # the stop cut this tick short (its tasks exit instead of running it)
         if complete:
             bus.set_header(ticks_done=k)
         end = rt.now_ns()

@@ -402,8 +402,6 @@ class Executive:
         for i in range(n):
             reason = self._settle()
             if reason is None:
-                reason = self.check()
-            if reason is None:
                 # the step is the tick source: release tick k's first stage here (no
                 # hand-over to the clock process; firmware_sim.chain)
                 k = self._next_tick
@@ -413,12 +411,15 @@ class Executive:
                 bus.begin_tick(k, k * self.plan.period, t0)
                 chain.release_from(0, k)
                 released = rt.now_ns()
-                if meanwhile is not None and i == 0:
+                # the watchdog's pass while the tick runs, off its path (a task that is
+                # dead or stuck leaves the tick undone: _await_tick checks every 50 ms)
+                reason = self.check()
+                if reason is None and meanwhile is not None and i == 0:
                     try:
                         meanwhile()
                     except BaseException as exc:
                         late = exc
-                reason = self._await_tick(done, t0)
+                reason = reason or self._await_tick(done, t0)
                 if reason is None:
                     clock.record(k, (released - t0) * 1e-9, (rt.now_ns() - t0) * 1e-9, False)
                     self._next_tick = k + 1

@@ -200,6 +200,33 @@ def test_realtime_miss_says_where_the_tick_went(nothing_left):
     nothing_left(s, ex.prefix)
 
 
+def test_a_tick_the_stop_cuts_short_is_not_a_miss(nothing_left):
+    """realtime: the stop lands while tick k's slowed dcc (90 ms of its 125) runs; the
+    stages after it exit at the stop instead of running tick k, which is then left undone,
+    not missed (the clock used to wait to its deadline and count it: the whole suite's
+    test_realtime_10s_no_deadline_misses failed so once, "task 'motor' not done by the
+    deadline of tick 79", the run's last)."""
+    from firmware_sim import rt
+
+    ex = Executive(_cfg(FaultSpec("slow", "task.dcc", 0.0, None, {"delay_s": 0.09}),
+                        mode="realtime"))
+    ex.start()
+    try:
+        while ex.bus.ticks_done < 4:
+            time.sleep(0.01)
+        h = ex.bus.header()
+        k = (rt.now_ns() - h["t0_ns"]) // h["period_ns"] + 1  # the next tick
+        rt.sleep_until(h["t0_ns"] + k * h["period_ns"] + 15_000_000)  # dcc runs it
+        cut = ex.bus.tick
+    finally:
+        s = ex.stop("test")
+    assert cut == k and s["ticks_done"] == k  # tick k was released and never completed
+    clock = s["timing"]["clock"]
+    assert clock["missed"] == 0, clock["msg"]
+    assert s["timing"]["dcc"]["missed"] == 0
+    nothing_left(s, ex.prefix)
+
+
 def test_output_faults_off_stuck_delayed_on_the_bus(nothing_left):
     """From t = 1 s (tick 8) for 1 s: ``off`` - rpm_cmd not written (tick and value held
     from tick 7); ``stuck`` - written every tick with tick 8's value; ``delayed`` 0.25 s -
