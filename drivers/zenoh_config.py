@@ -18,6 +18,17 @@ through :func:`make_config`, so the defaults are the same everywhere:
   milliseconds through its liveliness token and its closed TCP link regardless of the
   lease.
 
+The unicast transport is zenoh's *low-latency* one (``transport/unicast/lowlatency``, which
+needs QoS off): each message is written to the link as it is sent, with no priority queues,
+no batching and no tx thread in between. A lockstep tick crosses zenoh several times on its
+path (the motor's CAN frames, the step query, its reply, the truth, the status frames), all
+small messages one at a time, so the universal transport's queueing is only overhead
+there: a get/reply round trip between two processes took 142-180 us instead of 211-269 us
+(alternating, this VM), and ``bench_hil.py`` went 1.17x faster (median of 5 alternating
+pairs). Publishers' ``express`` and priorities have no effect on it. A peer configured
+otherwise (a router or a user's session with zenoh's defaults) still links and answers,
+either way round.
+
 Endpoints are zenoh locators ``tcp/HOST:PORT`` (also ``udp/``, ``tls/``, ``quic/``).  The
 loopback default is ``tcp/127.0.0.1:7447``; the distributed setup is
 ``phoenix-hil plant --listen tcp/0.0.0.0:7447`` on the vehicle host and
@@ -102,6 +113,7 @@ def config_dict(
     keep_alive: int = DEFAULT_KEEP_ALIVE,
     gossip: bool = False,
     multicast: bool = False,
+    lowlatency: bool = True,
 ) -> dict[str, Any]:
     """The zenoh configuration as a plain dict (see :func:`make_config`)."""
     if mode not in MODES:
@@ -129,6 +141,7 @@ def config_dict(
         "transport": {
             "link": {"tx": {"lease": int(lease_ms), "keep_alive": int(keep_alive)}},
             "shared_memory": {"enabled": False},
+            "unicast": {"lowlatency": bool(lowlatency), "qos": {"enabled": not lowlatency}},
         },
     }
 
@@ -144,6 +157,8 @@ def make_config(**options: Any) -> zenoh.Config:
     ``lease_ms``/``keep_alive``: link lease and keep-alives per lease.
     ``gossip``/``multicast``: scouting, both off by default (turn gossip on only to let
     three or more peers find each other over existing links).
+    ``lowlatency``: zenoh's low-latency unicast transport (default on; see the module
+    docstring), or its universal one with QoS (priorities, express, batching).
     """
     return zenoh.Config.from_json5(json.dumps(config_dict(**options)))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 
 import pytest
 import zenoh
@@ -23,6 +24,33 @@ def test_default_config_is_explicit_and_quiet():
     assert json.loads(cfg.get_json("scouting/multicast/enabled")) is False
     assert json.loads(cfg.get_json("listen/endpoints")) == []
     assert json.loads(cfg.get_json("transport/link/tx/lease")) == 1000
+    assert json.loads(cfg.get_json("transport/unicast/lowlatency")) is True
+    assert json.loads(cfg.get_json("transport/unicast/qos/enabled")) is False
+    universal = zc.config_dict(lowlatency=False)["transport"]["unicast"]
+    assert universal == {"lowlatency": False, "qos": {"enabled": True}}
+
+
+@pytest.mark.parametrize("listener_low, dialer_low", [(True, False), (False, True)])
+def test_a_peer_on_the_universal_transport_still_links_and_answers(listener_low, dialer_low):
+    """Our sessions use zenoh's low-latency transport; a peer with zenoh's default one (a
+    router, a user's own session) links with them and a query gets its reply."""
+    ep = zc.loopback_endpoint()
+    a = zenoh.open(zc.make_config(listen=[ep], lowlatency=listener_low))
+    try:
+        q = a.declare_queryable("t/echo", lambda q: q.reply(q.key_expr, q.payload.to_bytes()))
+        b = zenoh.open(zc.make_config(connect=[ep], lowlatency=dialer_low))
+        try:
+            got: list[bytes] = []
+            deadline = time.monotonic() + 5.0
+            while not got and time.monotonic() < deadline:  # until the link is up
+                got = [r.ok.payload.to_bytes() for r in b.get("t/echo", payload=b"ping",
+                                                              timeout=1.0) if r.ok]
+            assert got == [b"ping"]
+        finally:
+            b.close()
+        q.undeclare()
+    finally:
+        a.close()
 
 
 @pytest.mark.parametrize("bad", ["127.0.0.1:7447", "tcp/127.0.0.1", "tcp/127.0.0.1:99999",
