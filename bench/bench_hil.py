@@ -2,7 +2,8 @@
 per tick goes.
 
     python bench/bench_hil.py [--duration S] [--scenario NAME]
-                              [--processes firmware|computer|task|both] [--pairs N]
+                              [--processes firmware|computer|task|both]
+                              [--cpu-hold on|off|both] [--pairs N]
 
 Runs ``phoenix-hil run --lockstep`` (plant process, device bridge on ptys, executive with
 every Phoenix task and the MCAP logger, CAN over Zenoh) for S seconds of vehicle time
@@ -28,6 +29,9 @@ breakdown per tick:
 (every task of both computers in one process, the default; "task": a process per task),
 prints both breakdowns and their ratio, and checks that both give the same commands digest
 and the same log bytes.
+``--cpu-hold both`` instead runs the chosen layout alternately without and with the
+runner's hold on the CPUs' wake-up latency (firmware_sim.rt.CpuLatencyHold, on by default;
+it needs write access to /dev/cpu_dma_latency, and the report says when it was refused).
 Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 """
 
@@ -109,12 +113,14 @@ def overrides(a: argparse.Namespace) -> dict:
     return {"run.duration_s": a.duration, "run.settle_s": min(60.0, a.duration / 4)}
 
 
-def hil_run(a: argparse.Namespace, processes: str) -> dict:
-    """One lockstep HIL run with ``lockstep_processes`` = ``processes``: its summary plus
-    wall times, log size and digest, and the CPU per tick of every process."""
+def hil_run(a: argparse.Namespace, processes: str, hold: bool) -> dict:
+    """One lockstep HIL run with ``lockstep_processes`` = ``processes`` and the CPU
+    wake-up latency held (``hold``) or not: its summary plus wall times, log size and
+    digest, and the CPU per tick of every process."""
     from hil.runner import RunConfig, run
 
-    cfg = RunConfig(scenario=a.scenario, overrides=overrides(a), lockstep_processes=processes)
+    cfg = RunConfig(scenario=a.scenario, overrides=overrides(a), lockstep_processes=processes,
+                    cpu_latency_hold=hold)
     with tempfile.TemporaryDirectory() as out:
         cfg.out_dir, cfg.plot = Path(out), False
         sampler = CpuSampler(Path(out))
@@ -129,7 +135,8 @@ def hil_run(a: argparse.Namespace, processes: str) -> dict:
         hil["log_mb"] = (Path(out) / "run.mcap").stat().st_size / 1e6
         hil["log_sha"] = hashlib.sha256((Path(out) / "run.mcap").read_bytes()).hexdigest()
     hil["cpu"] = sampler.per_tick_ms(hil["ticks"])
-    hil["processes"] = processes
+    hil["processes"], hil["hold"] = processes, hold
+    hil["variant"] = f"{processes}, CPU hold {'on' if hold else 'off'}"
     return hil
 
 
@@ -144,7 +151,11 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
     """The breakdown of one run (see the module docstring)."""
     ticks = hil["ticks"]
     wall = hil["wall_s"]
-    print(f"== lockstep_processes = {hil['processes']!r} ({LAYOUTS[hil['processes']]})")
+    print(f"== lockstep_processes = {hil['processes']!r} ({LAYOUTS[hil['processes']]}), "
+          f"CPU wake-up latency {'held at 0 us' if hil['hold'] else 'not held'}")
+    notes = [n for n in hil.get("realtime_notes", ()) if n.startswith("CPU wake-up")]
+    if hil["hold"] and notes and "not held" in notes[0]:
+        print(f"  ({notes[0]})")
     shared = hil["processes"] != "task"  # the sensor tasks run one after the other
     print(f"determinism: commands digest {hil['commands_digest'][:16]}, log sha256 "
           f"{hil['log_sha'][:16]} (one seed: both the same every run)")
@@ -213,19 +224,27 @@ def main() -> int:
                    help="lockstep_processes of the HIL run: every task in one process "
                    "(firmware), a computer's tasks share one (computer), a process per task "
                    "(task), or computer and firmware side by side (both, the default)")
+    p.add_argument("--cpu-hold", choices=("on", "off", "both"), default="on",
+                   help="hold the CPUs' wake-up latency at 0 us for the run (on, the "
+                   "runner's default: firmware_sim.rt.CpuLatencyHold), leave the host's idle "
+                   "policy (off), or off and on side by side (both)")
     p.add_argument("--pairs", type=int, default=1, metavar="N",
-                   help="with --processes both: N alternating pairs of runs (default 1)")
+                   help="with a 'both': N alternating pairs of runs (default 1)")
     a = p.parse_args()
+    if a.processes == "both" and a.cpu_hold == "both":
+        p.error("compare one thing at a time: --processes both or --cpu-hold both")
     from hil import study
     from hil.runner import RunConfig, load_scenario
 
     s = load_scenario(RunConfig(scenario=a.scenario, overrides=overrides(a)))
-    modes = BOTH if a.processes == "both" else (a.processes,)
-    runs = [hil_run(a, m) for _ in range(a.pairs if a.processes == "both" else 1)
-            for m in modes]
+    holds = {"on": (True,), "off": (False,), "both": (False, True)}[a.cpu_hold]
+    modes = [(m, h) for m in (BOTH if a.processes == "both" else (a.processes,))
+             for h in holds]
+    runs = [hil_run(a, m, h) for _ in range(a.pairs if len(modes) == 2 else 1)
+            for m, h in modes]
     for hil in runs:
         if hil["exit_code"]:
-            print(f"HIL run ({hil['processes']}) failed: {hil['exit_reason']}")
+            print(f"HIL run ({hil['variant']}) failed: {hil['exit_reason']}")
             return 1
     sims = {}
     for prop in ("ideal", "motor"):
@@ -237,15 +256,16 @@ def main() -> int:
         report(hil, s, sims, a)
     if len(modes) == 2:
         print("== side by side (alternating runs, this machine, this load):")
-        for m in modes:
-            mine = [h for h in runs if h["processes"] == m]
-            print(f"  {m:8s}: " + ", ".join(f"{h['speedup']:.1f}x" for h in mine)
-                  + " real time; CPU per tick " + ", ".join(
-                      f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms")
-        old, new = ([h for h in runs if h["processes"] == m] for m in modes)
+        by = {m: [h for h in runs if (h["processes"], h["hold"]) == m] for m in modes}
+        for mine in by.values():
+            print(f"  {mine[0]['variant']:24s}: " + ", ".join(
+                f"{h['speedup']:.1f}x" for h in mine) + " real time; CPU per tick "
+                + ", ".join(f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms")
+        old, new = by.values()
         ratio = sum(h["speedup"] for h in new) / sum(h["speedup"] for h in old)
         same = {(h["commands_digest"], h["log_sha"]) for h in runs}
-        print(f"  {modes[1]} / {modes[0]} speed-up: {ratio:.2f}; commands digest and log sha256 "
+        print(f"  ({new[0]['variant']}) / ({old[0]['variant']}) speed-up: {ratio:.2f}; "
+              "commands digest and log sha256 "
               + ("identical in every run" if len(same) == 1 else f"DIFFER: {sorted(same)}"))
         if len(same) != 1:
             return 1

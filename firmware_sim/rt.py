@@ -21,6 +21,15 @@
   (log indexes, histories) grow by a quarter of the old generation - rarely in a minute,
   surely in an hour - so every executive, plant and runner process freezes its heap once
   start-up is over, and each role reports its collections and longest pause.
+* :class:`CpuLatencyHold` asks the kernel to keep every CPU's wake-up from idle within a
+  bound (a PM QoS request on ``/dev/cpu_dma_latency``, as cyclictest makes; 0 us: the
+  idle loop polls instead of halting) for as long as it is held. A HIL tick hands over
+  between five processes, so each CPU idles for 0.1-1 ms many times a tick; a CPU that
+  halts there comes back slow - on this kind of VM, 49 us of plant physics took 86 us after
+  a 300 us sleep with the hold and 138 us without it, 227 us after 1 ms - and lockstep ran
+  1.13-1.33x faster with the hold (bench/bench_hil.py ``--cpu-hold both``). The request ends
+  when the file is closed, by :meth:`CpuLatencyHold.release` or by the holder's death;
+  the file is root's alone by default (``note`` then says how to grant it).
 * :func:`sleep_until` sleeps to an absolute CLOCK_MONOTONIC deadline with
   ``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`` through ctypes (Python 3.11 has no
   binding), so periods never accumulate drift; optionally it wakes ``spin_ns`` early and
@@ -80,6 +89,65 @@ def host_steal_ns() -> int | None:
 HOST_MISS_STEAL_NS = 1_000_000
 """A missed tick is the host's when the hypervisor stole at least this much CPU time (ns,
 all CPUs) between the previous tick's wake-up and the miss (see :func:`host_steal_ns`)."""
+
+
+CPU_DMA_LATENCY = "/dev/cpu_dma_latency"
+"""The kernel's PM QoS interface for the CPUs' wake-up latency (Documentation/power/
+pm_qos_interface.rst): a process writes a bound (us, binary int32) and holds it while the
+file is open."""
+
+
+class CpuLatencyHold:
+    """A PM QoS request that every CPU wakes from idle within ``max_us`` (see the module
+    docstring), held from construction until :meth:`release` (also a context manager).
+
+    ``held``: whether the kernel took it; ``note``: one line for the run's notes, what is
+    held or why not (no such file: not Linux, or a container without it; no permission:
+    how to grant it without running as root). Nothing is raised: without the hold a run is
+    only slower."""
+
+    def __init__(self, max_us: int = 0, path: str = CPU_DMA_LATENCY) -> None:
+        if int(max_us) != max_us or max_us < 0:
+            raise ValueError(f"max_us: must be an integer >= 0 (us), got {max_us!r}")
+        self._fd: int | None = None
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CLOEXEC)
+        except FileNotFoundError:
+            self.note = f"CPU wake-up latency not held: no {path} on this system"
+            return
+        except PermissionError:
+            self.note = (f"CPU wake-up latency not held: {path} is writable by root only; "
+                         f"grant it to a group with a udev rule, e.g. KERNEL==\"cpu_dma_latency"
+                         f"\", GROUP=\"realtime\", MODE=\"0660\" in "
+                         f"/etc/udev/rules.d/99-cpu-dma-latency.rules")
+            return
+        except OSError as exc:
+            self.note = f"CPU wake-up latency not held: {path}: {exc}"
+            return
+        try:
+            os.write(fd, int(max_us).to_bytes(4, sys.byteorder, signed=True))
+        except OSError as exc:
+            os.close(fd)
+            self.note = f"CPU wake-up latency not held: writing {path}: {exc}"
+            return
+        self._fd = fd
+        self.note = f"CPU wake-up latency held at {max_us} us ({path})"
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def release(self) -> None:
+        """End the request (closing the file ends it); idempotent."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
+
+    def __enter__(self) -> CpuLatencyHold:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 def sleep_until(deadline_ns: int, spin_ns: int = 0) -> int:

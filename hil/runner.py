@@ -99,7 +99,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from firmware_sim.rt import GcWatch, fifo_privilege_hint, freeze_heap
+from firmware_sim.rt import CpuLatencyHold, GcWatch, fifo_privilege_hint, freeze_heap
 from hil.fault_routes import route_faults
 from hil.scenario import Scenario
 from hil.stack import EXEC_CLOCK_PRIORITY, Stack
@@ -129,6 +129,11 @@ class RunConfig:
     ``gc_freeze``: the executive's processes and the runner freeze their heaps after
     start-up (firmware_sim.rt.freeze_heap); False only to measure the stalls it prevents
     (bench/bench_gc.py).
+    ``cpu_latency_hold``: the runner holds the CPUs' wake-up latency at 0 us for the run
+    (:class:`firmware_sim.rt.CpuLatencyHold`: idle CPUs poll instead of halting, so the
+    process woken next on the tick's path does not start cold; where the kernel refuses,
+    the run goes on without it and ``realtime_notes`` says why); False: the host's own idle
+    policy (bench/bench_hil.py ``--cpu-hold both`` compares the two).
     ``lockstep_processes``: "firmware" (lockstep: every task in one process, the logger
     apart), "computer" (a computer's tasks share one process) or "task" (a process per
     task); the values are the same (firmware_sim.computers), the speed is not
@@ -156,6 +161,7 @@ class RunConfig:
     step_timeout_s: float = 3.0
     override_at_s: float | None = None
     gc_freeze: bool = True
+    cpu_latency_hold: bool = True
     lockstep_processes: str = "firmware"
     can: dict[str, Any] | None = None
     serial: dict[str, str] = field(default_factory=dict)
@@ -215,6 +221,9 @@ class HilRun:
             self.loop.progress = Progress(self.s.run.duration_s,
                                           f"{self.cfg.mode} {self.s.name}")
         progress = self.loop.progress
+        hold = CpuLatencyHold() if self.cfg.cpu_latency_hold else None
+        if hold is not None:
+            self.stack.rt_notes.append(hold.note)
         try:
             try:
                 self.stack.start()
@@ -234,6 +243,8 @@ class HilRun:
                 self.gc_watch.remove()
                 self.stack.stop(self.exit_reason, self.fault)
         finally:
+            if hold is not None:
+                hold.release()
             for sg, h in old.items():
                 signal.signal(sg, h)
             if progress is not None:

@@ -5,6 +5,7 @@ agreement with the in-process study, and nothing left behind."""
 from __future__ import annotations
 
 import json
+import os
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from firmware_sim.logger import read_log
+from firmware_sim.rt import CPU_DMA_LATENCY
 from hil.runner import RunConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -106,6 +108,11 @@ def test_nothing_left_behind(pair):
     for out in pair[0]:
         assert leftovers(out) == []
     assert all(s["leftover_names"] == [] for s in pair[1])
+    # the CPU wake-up latency was held for the run (or the note says why not) and released
+    assert all(any(n.startswith("CPU wake-up latency") for n in s["realtime_notes"])
+               for s in pair[1])
+    fds = Path("/proc/self/fd")
+    assert CPU_DMA_LATENCY not in {os.path.realpath(fds / fd) for fd in os.listdir(fds)}
 
 
 ADV_GARBAGE = "garbage:target=adv,start_s=5,duration_s=20,rate=0.01"
