@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -50,6 +51,18 @@ def _reap(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         proc.kill()
     proc.communicate(timeout=30)
+
+
+def _hang(proc: subprocess.Popen) -> None:
+    """SIGSTOP the process and return once it is stopped (state T in /proc): the signal is
+    delivered asynchronously, and a request sent at once could still be served (seen once:
+    a step answered after the kill)."""
+    os.kill(proc.pid, signal.SIGSTOP)
+    deadline = time.monotonic() + 5.0
+    stat = Path(f"/proc/{proc.pid}/stat")
+    while stat.read_text().rsplit(")", 1)[1].split()[0] != "T":
+        assert time.monotonic() < deadline, f"plant {proc.pid} not stopped 5 s after SIGSTOP"
+        time.sleep(0.001)
 
 
 def _port(ep: str) -> int:
@@ -119,7 +132,7 @@ def test_hung_plant_is_declared_lost_after_the_lease():
     try:
         with PlantClient(ep, timeout_s=START_TIMEOUT, step_timeout_s=10.0) as c:
             c.step()
-            os.kill(proc.pid, signal.SIGSTOP)
+            _hang(proc)
             t0 = time.monotonic()
             with pytest.raises(PlantLost, match="vanished while step 2 was pending"):
                 c.step()
@@ -144,14 +157,14 @@ def test_lockstep_plant_starved_for_longer_than_the_realtime_lease_is_not_lost()
         with PlantClient(ep, timeout_s=START_TIMEOUT, step_timeout_s=6.0,
                          lease_ms=lease_for("lockstep")) as c:
             c.step()
-            os.kill(proc.pid, signal.SIGSTOP)
+            _hang(proc)
             threading.Timer(2.0, os.kill, (proc.pid, signal.SIGCONT)).start()
             t0 = time.monotonic()
             assert c.step()["step"] == 2  # answered after the stall, link kept
             assert time.monotonic() - t0 > 1.5
             assert c.plant_alive
             c.step_timeout_s = 1.5
-            os.kill(proc.pid, signal.SIGSTOP)
+            _hang(proc)
             t0 = time.monotonic()
             with pytest.raises(StepError) as err:
                 c.step()
