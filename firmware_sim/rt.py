@@ -27,7 +27,7 @@
   between five processes, so each CPU idles for 0.1-1 ms many times a tick; a CPU that
   halts there comes back slow - on this kind of VM, 49 us of plant physics took 86 us after
   a 300 us sleep with the hold and 138 us without it, 227 us after 1 ms - and lockstep ran
-  1.13-1.33x faster with the hold (bench/bench_hil.py ``--cpu-hold both``). The request ends
+  1.13-1.43x faster with the hold (bench/bench_hil.py ``--cpu-hold both``). The request ends
   when the file is closed, by :meth:`CpuLatencyHold.release` or by the holder's death;
   the file is root's alone by default (``note`` then says how to grant it).
 * :func:`sleep_until` sleeps to an absolute CLOCK_MONOTONIC deadline with
