@@ -159,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
                     mode="realtime" if args.realtime else "lockstep",
                     out_dir=out_dir, plant=args.plant, vehicle=args.vehicle,
                     status=not args.quiet, plot=not args.no_plot,
-                    override_at_s=args.override_at, can=args.can, serial=serial_urls)
+                    override_at_s=args.override_at, can=args.can, serial=serial_urls,
+                    cpu_latency_hold=not args.no_cpu_hold)
     try:  # the run's configuration (fault routing included) is checked before any process
         configured = HilRun(cfg)
     except ValueError as exc:
@@ -229,6 +230,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "shortest way (the mission file's shortest_turn = false; Table D.1's "
                    "timeout at (100, -85))")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
+    p.add_argument("--no-cpu-hold", action="store_true",
+                   help="leave the CPUs' idle policy alone (by default the run holds their "
+                   "wake-up latency at 0 us through /dev/cpu_dma_latency, where permitted: "
+                   "idle CPUs poll instead of halting, lockstep runs faster and a polling "
+                   "CPU draws more power)")
     p.add_argument("--quiet", action="store_true",
                    help="no live progress line (sim time, percent, speed-up, ETA on stderr: "
                    "a bar on a terminal, a line every 10 %% on a pipe)")

@@ -77,17 +77,21 @@ def leftovers(out_dir: Path, timeout: float = 10.0) -> list[str]:
         time.sleep(0.2)
 
 
+def open_paths(pid: int | str = "self") -> set[str]:
+    """What process ``pid`` has open (its /proc fd links; empty once it is gone)."""
+    fd_dir = Path(f"/proc/{pid}/fd")
+    out = set()
+    try:
+        for fd in os.listdir(fd_dir):
+            try:
+                out.add(os.readlink(fd_dir / fd))
+            except OSError:
+                continue
+    except (FileNotFoundError, PermissionError):
+        pass
+    return out
+
+
 def _pty_open(path: str, pids: dict[str, int]) -> bool:
     """True if one of the run's processes still holds ``path`` (or its master) open."""
-    for pid in pids.values():
-        fd_dir = f"/proc/{pid}/fd"
-        try:
-            for fd in os.listdir(fd_dir):
-                try:
-                    if os.readlink(f"{fd_dir}/{fd}") in (path, "/dev/ptmx"):
-                        return True
-                except OSError:
-                    continue
-        except (FileNotFoundError, PermissionError):
-            continue
-    return False
+    return any(open_paths(pid) & {path, "/dev/ptmx"} for pid in pids.values())

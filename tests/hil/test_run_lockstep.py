@@ -5,7 +5,6 @@ agreement with the in-process study, and nothing left behind."""
 from __future__ import annotations
 
 import json
-import os
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -18,7 +17,7 @@ from firmware_sim.rt import CPU_DMA_LATENCY
 from hil.runner import RunConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _hil_stack import SHORT, leftovers, lockstep_pair  # noqa: E402
+from _hil_stack import SHORT, leftovers, lockstep_pair, open_paths  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -111,8 +110,7 @@ def test_nothing_left_behind(pair):
     # the CPU wake-up latency was held for the run (or the note says why not) and released
     assert all(any(n.startswith("CPU wake-up latency") for n in s["realtime_notes"])
                for s in pair[1])
-    fds = Path("/proc/self/fd")
-    assert CPU_DMA_LATENCY not in {os.path.realpath(fds / fd) for fd in os.listdir(fds)}
+    assert CPU_DMA_LATENCY not in open_paths()
 
 
 ADV_GARBAGE = "garbage:target=adv,start_s=5,duration_s=20,rate=0.01"

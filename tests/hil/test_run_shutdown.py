@@ -13,8 +13,10 @@ from pathlib import Path
 
 import pytest
 
+from firmware_sim.rt import CPU_DMA_LATENCY
+
 sys.path.insert(0, str(Path(__file__).parent))
-from _hil_stack import alive, leftovers  # noqa: E402
+from _hil_stack import alive, leftovers, open_paths  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -36,10 +38,14 @@ def _wait_ticking(proc: subprocess.Popen, out: Path, timeout: float = 90.0) -> d
     return json.loads((out / "pids.json").read_text())
 
 
-def test_ctrl_c_stops_everything_cleanly(tmp_path):
-    proc = _start(tmp_path)
+@pytest.mark.parametrize("extra", [(), ("--no-cpu-hold",)], ids=["cpu-hold", "no-cpu-hold"])
+def test_ctrl_c_stops_everything_cleanly(tmp_path, extra):
+    """... and while it ticked the runner held the CPUs' wake-up latency (where this
+    machine permits), unless told not to."""
+    proc = _start(tmp_path, *extra)
     try:
-        _wait_ticking(proc, tmp_path)
+        info = _wait_ticking(proc, tmp_path)
+        held = CPU_DMA_LATENCY in open_paths(info["runner"])
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
     finally:
@@ -50,6 +56,12 @@ def test_ctrl_c_stops_everything_cleanly(tmp_path):
     assert summary["exit_reason"] == "SIGINT"
     assert summary["ticks"] > 8
     assert leftovers(tmp_path) == []
+    notes = [n for n in summary["realtime_notes"] if n.startswith("CPU wake-up latency")]
+    if extra:
+        assert not held and notes == []
+    else:
+        assert len(notes) == 1 and held == notes[0].startswith("CPU wake-up latency held")
+        assert held or not os.access(CPU_DMA_LATENCY, os.W_OK), notes
 
 
 def test_plant_crash_stops_everything(tmp_path):
