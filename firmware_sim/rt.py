@@ -110,25 +110,14 @@ class CpuLatencyHold:
         if int(max_us) != max_us or max_us < 0:
             raise ValueError(f"max_us: must be an integer >= 0 (us), got {max_us!r}")
         self._fd: int | None = None
+        fd = None
         try:
             fd = os.open(path, os.O_WRONLY | os.O_CLOEXEC)
-        except FileNotFoundError:
-            self.note = f"CPU wake-up latency not held: no {path} on this system"
-            return
-        except PermissionError:
-            self.note = (f"CPU wake-up latency not held: {path} is writable by root only; "
-                         f"grant it to a group with a udev rule, e.g. KERNEL==\"cpu_dma_latency"
-                         f"\", GROUP=\"realtime\", MODE=\"0660\" in "
-                         f"/etc/udev/rules.d/99-cpu-dma-latency.rules")
-            return
-        except OSError as exc:
-            self.note = f"CPU wake-up latency not held: {path}: {exc}"
-            return
-        try:
             os.write(fd, int(max_us).to_bytes(4, sys.byteorder, signed=True))
         except OSError as exc:
-            os.close(fd)
-            self.note = f"CPU wake-up latency not held: writing {path}: {exc}"
+            if fd is not None:
+                os.close(fd)
+            self.note = f"CPU wake-up latency not held: {_refusal(path, exc)}"
             return
         self._fd = fd
         self.note = f"CPU wake-up latency held at {max_us} us ({path})"
@@ -148,6 +137,17 @@ class CpuLatencyHold:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+def _refusal(path: str, exc: OSError) -> str:
+    """Why the PM QoS file at ``path`` could not take the request, and what to do."""
+    if isinstance(exc, FileNotFoundError):
+        return f"no {path} on this system"
+    if isinstance(exc, PermissionError):
+        return (f"{path} is writable by root only; grant it to a group with a udev rule, "
+                f"e.g. KERNEL==\"cpu_dma_latency\", GROUP=\"realtime\", MODE=\"0660\" in "
+                f"/etc/udev/rules.d/99-cpu-dma-latency.rules")
+    return f"{path}: {exc}"
 
 
 def sleep_until(deadline_ns: int, spin_ns: int = 0) -> int:
