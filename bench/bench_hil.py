@@ -3,7 +3,7 @@ per tick goes.
 
     python bench/bench_hil.py [--duration S] [--scenario NAME]
                               [--processes firmware|computer|task|both]
-                              [--cpu-hold on|off|both] [--pairs N]
+                              [--cpu-hold on|off|both] [--runs N]
 
 Runs ``phoenix-hil run --lockstep`` (plant process, device bridge on ptys, executive with
 every Phoenix task and the MCAP logger, CAN over Zenoh) for S seconds of vehicle time
@@ -32,6 +32,12 @@ and the same log bytes.
 ``--cpu-hold both`` instead runs the chosen layout alternately without and with the
 runner's hold on the CPUs' wake-up latency (firmware_sim.rt.CpuLatencyHold, on by default;
 it needs write access to /dev/cpu_dma_latency, and the report says when it was refused).
+``--runs N`` runs each variant N times (alternating with a 'both') and ends with each
+variant's speed-ups, their median and range, and each run's wall time per CPU time
+(:func:`wall_per_cpu`). This machine runs Python at one of two speeds and switches between
+them within minutes, both CPUs at once (a pass of 1e6 pure-Python additions took 21-25 ms
+or 42-55 ms, with nothing else running), and a run's speed-up follows: take the median of
+several, and compare two trees by their wall/CPU, which the host's speed moves far less.
 Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 """
 
@@ -41,6 +47,7 @@ import argparse
 import hashlib
 import json
 import os
+import statistics
 import sys
 import tempfile
 import threading
@@ -140,6 +147,13 @@ def hil_run(a: argparse.Namespace, processes: str, hold: bool) -> dict:
     return hil
 
 
+def wall_per_cpu(hil: dict) -> float:
+    """Wall time per tick over the CPU time per tick of every process: how well the
+    plumbing overlaps and hands over, whatever the host's speed (a host running Python at
+    half speed doubles both). 1/cores would be every core busy all the time."""
+    return hil["wall_s"] / hil["ticks"] * 1e3 / sum(hil["cpu"].values())
+
+
 LAYOUTS = {"firmware": "every task of both computers in one process",
            "computer": "a computer's tasks share a process", "task": "a process per task"}
 """The ``lockstep_processes`` layouts, as the report names them."""
@@ -228,9 +242,12 @@ def main() -> int:
                    help="hold the CPUs' wake-up latency at 0 us for the run (on, the "
                    "runner's default: firmware_sim.rt.CpuLatencyHold), leave the host's idle "
                    "policy (off), or off and on side by side (both)")
-    p.add_argument("--pairs", type=int, default=1, metavar="N",
-                   help="with a 'both': N alternating pairs of runs (default 1)")
+    p.add_argument("--runs", "--pairs", type=int, default=1, metavar="N",
+                   help="runs of each variant, alternating with a 'both' (default 1); the "
+                   "report ends with their speed-ups, median and range")
     a = p.parse_args()
+    if a.runs < 1:
+        p.error(f"--runs: must be >= 1, got {a.runs}")
     if a.processes == "both" and a.cpu_hold == "both":
         p.error("compare one thing at a time: --processes both or --cpu-hold both")
     from hil import study
@@ -240,8 +257,7 @@ def main() -> int:
     holds = {"on": (True,), "off": (False,), "both": (False, True)}[a.cpu_hold]
     modes = [(m, h) for m in (BOTH if a.processes == "both" else (a.processes,))
              for h in holds]
-    runs = [hil_run(a, m, h) for _ in range(a.pairs if len(modes) == 2 else 1)
-            for m, h in modes]
+    runs = [hil_run(a, m, h) for _ in range(a.runs) for m, h in modes]
     for hil in runs:
         if hil["exit_code"]:
             print(f"HIL run ({hil['variant']}) failed: {hil['exit_reason']}")
@@ -254,18 +270,24 @@ def main() -> int:
         sims[prop] = (time.perf_counter() - t, res)
     for hil in runs[-len(modes):]:
         report(hil, s, sims, a)
-    if len(modes) == 2:
-        print("== side by side (alternating runs, this machine, this load):")
-        by = {m: [h for h in runs if (h["processes"], h["hold"]) == m] for m in modes}
+    by = {m: [h for h in runs if (h["processes"], h["hold"]) == m] for m in modes}
+    if len(runs) > 1:
+        print("== every run (" + ("alternating, " if len(modes) == 2 else "")
+              + "this machine, this load):")
         for mine in by.values():
-            print(f"  {mine[0]['variant']:24s}: " + ", ".join(
-                f"{h['speedup']:.1f}x" for h in mine) + " real time; CPU per tick "
-                + ", ".join(f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms")
-        old, new = by.values()
-        ratio = sum(h["speedup"] for h in new) / sum(h["speedup"] for h in old)
+            speed = [h["speedup"] for h in mine]
+            print(f"  {mine[0]['variant']:24s}: "
+                  + ", ".join(f"{x:.1f}x" for x in speed)
+                  + f"; median {statistics.median(speed):.1f}x ({min(speed):.1f}-"
+                  f"{max(speed):.1f}); CPU per tick "
+                  + ", ".join(f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms; wall/CPU "
+                  + ", ".join(f"{wall_per_cpu(h):.2f}" for h in mine))
+        if len(modes) == 2:
+            old, new = by.values()
+            ratio = sum(h["speedup"] for h in new) / sum(h["speedup"] for h in old)
+            print(f"  ({new[0]['variant']}) / ({old[0]['variant']}) speed-up: {ratio:.2f}")
         same = {(h["commands_digest"], h["log_sha"]) for h in runs}
-        print(f"  ({new[0]['variant']}) / ({old[0]['variant']}) speed-up: {ratio:.2f}; "
-              "commands digest and log sha256 "
+        print("  commands digest and log sha256 "
               + ("identical in every run" if len(same) == 1 else f"DIFFER: {sorted(same)}"))
         if len(same) != 1:
             return 1
