@@ -167,9 +167,9 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
     wall = hil["wall_s"]
     print(f"== lockstep_processes = {hil['processes']!r} ({LAYOUTS[hil['processes']]}), "
           f"CPU wake-up latency {'held at 0 us' if hil['hold'] else 'not held'}")
-    notes = [n for n in hil.get("realtime_notes", ()) if n.startswith("CPU wake-up")]
-    if hil["hold"] and notes and "not held" in notes[0]:
-        print(f"  ({notes[0]})")
+    if hil["hold"] and not hil["cpu_latency_held"]:
+        print("  (" + next(n for n in hil["realtime_notes"] if n.startswith("CPU wake-up"))
+              + ")")
     shared = hil["processes"] != "task"  # the sensor tasks run one after the other
     print(f"determinism: commands digest {hil['commands_digest'][:16]}, log sha256 "
           f"{hil['log_sha'][:16]} (one seed: both the same every run)")

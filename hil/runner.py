@@ -132,7 +132,8 @@ class RunConfig:
     ``cpu_latency_hold``: the runner holds the CPUs' wake-up latency at 0 us for the run
     (:class:`firmware_sim.rt.CpuLatencyHold`: idle CPUs poll instead of halting, so the
     process woken next on the tick's path does not start cold; where the kernel refuses,
-    the run goes on without it and ``realtime_notes`` says why); False: the host's own idle
+    the run goes on without it, the summary's ``cpu_latency_held`` is false and its
+    ``realtime_notes`` say why and how to grant it); False: the host's own idle
     policy (bench/bench_hil.py ``--cpu-hold both`` compares the two).
     ``lockstep_processes``: "firmware" (lockstep: every task in one process, the logger
     apart), "computer" (a computer's tasks share one process) or "task" (a process per
@@ -206,6 +207,8 @@ class HilRun:
         self.exit_reason = "end of run"
         self.fault = False
         self.t_end = 0.0
+        self.cpu_latency_held: bool | None = None
+        """Whether the kernel took the run's CPU wake-up latency hold (None: not asked)."""
 
     def _on_signal(self, signum: int, frame: object) -> None:
         self.loop.signal = signal.Signals(signum).name
@@ -223,6 +226,7 @@ class HilRun:
         progress = self.loop.progress
         hold = CpuLatencyHold() if self.cfg.cpu_latency_hold else None
         if hold is not None:
+            self.cpu_latency_held = hold.held
             self.stack.rt_notes.append(hold.note)
         try:
             try:

@@ -206,6 +206,7 @@ def summary(run: HilRun) -> dict[str, Any]:
             "deadline_misses", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms")}
         if cfg.mode == "realtime" else {},
         "realtime_notes": st.rt_notes,
+        "cpu_latency_held": run.cpu_latency_held,
         "host_steal_ms": st.exe_summary.get("host_steal_ms"),
         "serial": _serial(run),
         "can": {"frames_sent": motor.get("can_sent"),

@@ -108,8 +108,9 @@ def test_nothing_left_behind(pair):
         assert leftovers(out) == []
     assert all(s["leftover_names"] == [] for s in pair[1])
     # the CPU wake-up latency was held for the run (or the note says why not) and released
-    assert all(any(n.startswith("CPU wake-up latency") for n in s["realtime_notes"])
-               for s in pair[1])
+    assert all(isinstance(s["cpu_latency_held"], bool) and any(
+        n.startswith("CPU wake-up latency " + ("held" if s["cpu_latency_held"] else "not held"))
+        for n in s["realtime_notes"]) for s in pair[1])
     assert CPU_DMA_LATENCY not in open_paths()
 
 

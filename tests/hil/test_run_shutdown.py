@@ -58,9 +58,11 @@ def test_ctrl_c_stops_everything_cleanly(tmp_path, extra):
     assert leftovers(tmp_path) == []
     notes = [n for n in summary["realtime_notes"] if n.startswith("CPU wake-up latency")]
     if extra:
-        assert not held and notes == []
+        assert not held and notes == [] and summary["cpu_latency_held"] is None
     else:
-        assert len(notes) == 1 and held == notes[0].startswith("CPU wake-up latency held")
+        assert summary["cpu_latency_held"] is held and len(notes) == 1
+        assert notes[0].startswith("CPU wake-up latency held" if held else
+                                   "CPU wake-up latency not held")
         assert held or not os.access(CPU_DMA_LATENCY, os.W_OK), notes
 
 
