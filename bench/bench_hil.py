@@ -150,8 +150,10 @@ def hil_run(a: argparse.Namespace, processes: str, hold: bool) -> dict:
 def wall_per_cpu(hil: dict) -> float:
     """Wall time per tick over the CPU time per tick of every process: how well the
     plumbing overlaps and hands over, whatever the host's speed (a host running Python at
-    half speed doubles both). 1/cores would be every core busy all the time."""
-    return hil["wall_s"] / hil["ticks"] * 1e3 / sum(hil["cpu"].values())
+    half speed doubles both). 1/cores would be every core busy all the time; NaN when no
+    CPU was sampled (a run too short for the sampler)."""
+    cpu = sum(hil["cpu"].values())
+    return hil["wall_s"] / max(hil["ticks"], 1) * 1e3 / cpu if cpu > 0 else float("nan")
 
 
 LAYOUTS = {"firmware": "every task of both computers in one process",
