@@ -34,10 +34,11 @@ runner's hold on the CPUs' wake-up latency (firmware_sim.rt.CpuLatencyHold, on b
 it needs write access to /dev/cpu_dma_latency, and the report says when it was refused).
 ``--runs N`` runs each variant N times (alternating with a 'both') and ends with each
 variant's speed-ups, their median and range, and each run's wall time per CPU time
-(:func:`wall_per_cpu`). This machine runs Python at one of two speeds and switches between
-them within minutes, both CPUs at once (a pass of 1e6 pure-Python additions took 21-25 ms
-or 42-55 ms, with nothing else running), and a run's speed-up follows: take the median of
-several, and compare two trees by their wall/CPU, which the host's speed moves far less.
+(:func:`wall_per_cpu`). Each CPU of this machine runs Python at one of two speeds and
+switches between them within seconds to minutes, on its own (a pass of 1e6 pure-Python
+additions, pinned to one CPU, took 21-28 ms or 42-55 ms, with nothing else running), and
+a run's speed-up follows: take the median of several, and compare two trees by their
+wall/CPU, which the host's speed moves far less.
 Goal (issue 13): >= 50x real time, 100x (1.25 ms per tick; 1 h in 36 s) the aim.
 """
 
