@@ -161,8 +161,9 @@ def plant_argv(cfg: RunConfig, s: Scenario, listen: str, json_path: Path) -> lis
     argv = [cfg.python, "-c", PLANT_CHILD, "plant"]
     if cfg.scenario:
         argv.append(cfg.scenario)
+    # the runner holds the CPUs' wake-up latency for the whole run (or was told not to)
     argv += ["--lockstep" if cfg.mode == "lockstep" else "--realtime", "--listen", listen,
-             "--vehicle", cfg.vehicle, "--json", str(json_path)]
+             "--vehicle", cfg.vehicle, "--json", str(json_path), "--no-cpu-hold"]
     for k, v in cfg.overrides.items():
         argv += ["--set", f"{k}={toml_literal(v)}"]
     for f in cfg.faults:

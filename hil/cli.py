@@ -63,6 +63,18 @@ def add_json_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_cpu_hold_argument(parser: argparse.ArgumentParser, who: str) -> None:
+    """Add ``--no-cpu-hold``: ``who`` (the run, the plant) then leaves the CPUs' idle
+    policy alone instead of holding their wake-up latency at 0 us
+    (:class:`firmware_sim.rt.CpuLatencyHold`)."""
+    parser.add_argument(
+        "--no-cpu-hold", action="store_true",
+        help=f"leave the CPUs' idle policy alone (by default {who} holds their wake-up "
+        "latency at 0 us through /dev/cpu_dma_latency, where permitted: idle CPUs poll "
+        "instead of halting, a woken process starts at once, and a polling CPU draws more "
+        "power)")
+
+
 def _jsonable(obj: Any) -> Any:
     """Convert numpy scalars/arrays and non-finite floats into plain JSON values."""
     if isinstance(obj, dict):

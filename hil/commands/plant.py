@@ -29,6 +29,7 @@ from drivers.zenoh_config import (
 )
 from hil.cli import (
     UsageError,
+    add_cpu_hold_argument,
     add_json_argument,
     add_scenario_argument,
     positive_float,
@@ -75,6 +76,7 @@ CAN_HELP = ("python-can bus of the motor controllers as INTERFACE:CHANNEL[,key=v
 
 def run(args: argparse.Namespace) -> int:
     from drivers.motor_can import CanSpecError
+    from firmware_sim.rt import CpuLatencyHold
     from hil.commands.sim import scenario_and_faults_from_args
     from hil.world import world_from_scenario
     from plant.faults import KINDS as PLANT_FAULT_KINDS
@@ -114,6 +116,8 @@ def run(args: argparse.Namespace) -> int:
             from firmware_sim.rt import set_policy
 
             policy = set_policy(args.priority)
+        hold = None if args.no_cpu_hold else CpuLatencyHold()
+        held = None if hold is None else hold.held  # (released at the end)
         try:
             where = ", ".join([f"listen {e}" for e in listen] +
                               [f"connect {e}" for e in args.connect or ()])
@@ -123,12 +127,16 @@ def run(args: argparse.Namespace) -> int:
             duration = args.plant_duration if args.realtime else None
             server.serve(stop, duration)
         finally:
+            if hold is not None:
+                hold.release()
             server.close()
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     summary = {"scenario": scenario.name, "seed": scenario.run.seed,
                "policy": policy.note if policy else "lockstep (no pacing)",
+               "cpu_latency_held": held,
+               "cpu_latency_note": None if hold is None else hold.note,
                "faults": [f.as_dict() for f in plant_side], **server.summary()}
     print(json.dumps({"plant_summary": summary}, sort_keys=True), flush=True)
     write_json(summary, args.json)
@@ -181,5 +189,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    metavar="S",
                    help="realtime: stop after S simulated seconds (default: run until stopped)")
     add_override_arguments(p, duration=False)
+    add_cpu_hold_argument(p, "the plant")
     add_json_argument(p)
     p.set_defaults(handler=run)

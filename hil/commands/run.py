@@ -33,6 +33,7 @@ from pathlib import Path
 
 from hil.cli import (
     UsageError,
+    add_cpu_hold_argument,
     add_json_argument,
     add_scenario_argument,
     positive_float,
@@ -230,11 +231,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "shortest way (the mission file's shortest_turn = false; Table D.1's "
                    "timeout at (100, -85))")
     p.add_argument("--no-plot", action="store_true", help="skip run.png")
-    p.add_argument("--no-cpu-hold", action="store_true",
-                   help="leave the CPUs' idle policy alone (by default the run holds their "
-                   "wake-up latency at 0 us through /dev/cpu_dma_latency, where permitted: "
-                   "idle CPUs poll instead of halting, lockstep runs faster and a polling "
-                   "CPU draws more power)")
+    add_cpu_hold_argument(p, "the run")
     p.add_argument("--quiet", action="store_true",
                    help="no live progress line (sim time, percent, speed-up, ETA on stderr: "
                    "a bar on a terminal, a line every 10 %% on a pipe)")

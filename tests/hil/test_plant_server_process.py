@@ -20,8 +20,11 @@ from drivers.zenoh_config import (
     loopback_endpoint,
     open_session,
 )
-from firmware_sim.rt import load_scaled
+from firmware_sim.rt import CPU_DMA_LATENCY, load_scaled
 from hil.plant_client import PlantClient, PlantLost, StepError
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _hil_stack import open_paths  # noqa: E402
 
 CLI = "import sys; from hil.cli import main; sys.exit(main())"
 START_TIMEOUT = load_scaled(30.0)  # a cold interpreter importing numpy/scipy, loaded machine
@@ -89,6 +92,7 @@ def test_plant_process_lockstep_then_sigterm_leaves_nothing():
                 last = feed.get(10.0)
             assert last["step"] == 40 and last["t"] == pytest.approx(5.0)
             assert _listening(_port(ep))
+            held = CPU_DMA_LATENCY in open_paths(proc.pid)  # the plant's own hold
             os.kill(proc.pid, signal.SIGTERM)
             assert c.wait_lost(5.0), "plant's liveliness token outlived SIGTERM"
         out, err = proc.communicate(timeout=30)
@@ -97,6 +101,8 @@ def test_plant_process_lockstep_then_sigterm_leaves_nothing():
     assert proc.returncode == 0, err
     summary = json.loads(out.strip().splitlines()[-1])["plant_summary"]
     assert summary["steps"] == 40 and summary["step_errors"] == 1
+    assert summary["cpu_latency_held"] is held  # held where this machine permits it
+    assert held or not os.access(CPU_DMA_LATENCY, os.W_OK), summary["cpu_latency_note"]
     assert not os.path.exists(f"/proc/{proc.pid}")
     assert not _listening(_port(ep)), "the plant's port is still listening after exit"
     rtt.sort()
@@ -179,7 +185,8 @@ def test_lockstep_plant_starved_for_longer_than_the_realtime_lease_is_not_lost()
 def test_realtime_process_runs_its_duration_and_reports_lateness(tmp_path):
     ep = loopback_endpoint()
     out_json = tmp_path / "plant.json"
-    proc = _start("--realtime", "--duration", "2", "--listen", ep, "--json", str(out_json))
+    proc = _start("--realtime", "--duration", "2", "--listen", ep, "--json", str(out_json),
+                  "--no-cpu-hold")
     try:
         out, err = proc.communicate(timeout=60)
     finally:
@@ -187,6 +194,7 @@ def test_realtime_process_runs_its_duration_and_reports_lateness(tmp_path):
     assert proc.returncode == 0, err
     s = json.loads(out_json.read_text())
     assert s["mode"] == "realtime" and s["ticks"] == 16 and s["t"] == pytest.approx(2.0)
+    assert s["cpu_latency_held"] is None and s["cpu_latency_note"] is None  # not asked
     for key in ("deadline_misses", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
         assert key in s
     assert not _listening(_port(ep))

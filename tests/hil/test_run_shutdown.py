@@ -46,6 +46,8 @@ def test_ctrl_c_stops_everything_cleanly(tmp_path, extra):
     try:
         info = _wait_ticking(proc, tmp_path)
         held = CPU_DMA_LATENCY in open_paths(info["runner"])
+        # one request is enough: the plant the run started leaves it to the runner
+        assert CPU_DMA_LATENCY not in open_paths(info["plant"])
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
     finally:
