@@ -148,12 +148,17 @@ def hil_run(a: argparse.Namespace, processes: str, hold: bool) -> dict:
     return hil
 
 
+def cpu_per_tick_ms(hil: dict) -> float:
+    """CPU per tick (ms, user + system, all threads) summed over the run's processes."""
+    return sum(hil["cpu"].values())
+
+
 def wall_per_cpu(hil: dict) -> float:
     """Wall time per tick over the CPU time per tick of every process: how well the
     plumbing overlaps and hands over, whatever the host's speed (a host running Python at
     half speed doubles both). 1/cores would be every core busy all the time; NaN when no
     CPU was sampled (a run too short for the sampler)."""
-    cpu = sum(hil["cpu"].values())
+    cpu = cpu_per_tick_ms(hil)
     return hil["wall_s"] / max(hil["ticks"], 1) * 1e3 / cpu if cpu > 0 else float("nan")
 
 
@@ -222,7 +227,7 @@ def report(hil: dict, s, sims: dict, a: argparse.Namespace) -> None:
     print(f"  plant steps served {ps.get('steps_served')}, of which waited for command "
           f"frames still in flight {ps.get('steps_waited_for_frames')}")
     cpu = hil["cpu"]
-    total = sum(cpu.values())
+    total = cpu_per_tick_ms(hil)
     cores = os.cpu_count() or 1
     print(f"CPU per tick (ms, user+system, all threads): total {total:.2f} = " + ", ".join(
         f"{r} {v:.2f}" for r, v in sorted(cpu.items(), key=lambda kv: -kv[1])))
@@ -283,7 +288,7 @@ def main() -> int:
                   + ", ".join(f"{x:.1f}x" for x in speed)
                   + f"; median {statistics.median(speed):.1f}x ({min(speed):.1f}-"
                   f"{max(speed):.1f}); CPU per tick "
-                  + ", ".join(f"{sum(h['cpu'].values()):.2f}" for h in mine) + " ms; wall/CPU "
+                  + ", ".join(f"{cpu_per_tick_ms(h):.2f}" for h in mine) + " ms; wall/CPU "
                   + ", ".join(f"{wall_per_cpu(h):.2f}" for h in mine))
         if len(modes) == 2:
             old, new = by.values()
